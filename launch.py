@@ -38,8 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--altitude", type=float, default=None, metavar="FT", help="initial altitude, ft (default: the maneuver's)")
     f.add_argument("--airspeed", type=float, default=None, metavar="KT", help="initial calibrated airspeed, kt (default: the maneuver's)")
     f.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
-    f.add_argument("--plant", choices=("sim", "hardware"), default="sim")
-    f.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address (with --plant hardware; not available yet)")
+    f.add_argument("--plant", choices=("sim", "hardware"), default="sim", help="sim: the simulated plant; hardware: the rig over UDP (docs/hardware-protocol.md)")
+    f.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address, with --plant hardware (e.g. an emulate-hardware on 127.0.0.1:9870)")
     f.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig")
     f.add_argument("--duration", type=float, default=None, metavar="S", help="flight seconds (default: the maneuver's)")
     f.add_argument("--seed", type=int, default=0)
@@ -52,6 +52,23 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1; anything else is reachable by others)")
     f.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
     f.add_argument("--no-pace", action="store_true", help="with --view: do not slow the run to real time")
+
+    e = sub.add_parser(
+        "emulate-hardware",
+        help="the simulated rig behind the UDP hardware protocol, in real time (for fly --plant hardware)",
+        description="Steps the simulated plant in real time behind docs/hardware-protocol.md: velocity-controlled drives, "
+        "a 100 ms command watchdog, feedback at 250 Hz to the first host that sends a valid command, and fault injection.",
+    )
+    e.add_argument("--port", type=int, required=True, help="UDP port to listen on (0: any free port, printed)")
+    e.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    e.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--feedback-rate", type=float, default=250.0, metavar="HZ", help="feedback packets per second (default 250; must divide the 1 kHz plant rate)")
+    e.add_argument("--drop", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams lost, each direction")
+    e.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="added latency, each direction")
+    e.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="extra latency, uniform in [0, MS]")
+    e.add_argument("--corrupt", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams with one bit flipped")
+    e.add_argument("--die-after", type=float, default=None, metavar="S", help="stop dead after S seconds (a crashed target)")
 
     v = sub.add_parser("view", help="the browser viewer: 3D cockpit, playback, plots, logs, and flying from the browser")
     v.add_argument("log", type=Path, nargs="?", default=None, metavar="LOG", help="a run log to open")
@@ -154,6 +171,15 @@ def main(argv: list[str] | None = None) -> int:
                     washout_file=args.washout,
                     washout_scale=scale,  # type: ignore[arg-type]
                 )
+            )
+        if args.command == "emulate-hardware":
+            from smp_flightsim.commands import emulate
+
+            return emulate.run(
+                emulate.EmulateArgs(
+                    args.port, args.host, args.uncertainty, args.seed, args.feedback_rate,
+                    args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after,
+                )  # fmt: skip
             )
         if args.command == "replay":
             from smp_flightsim.commands import replay

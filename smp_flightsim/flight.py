@@ -19,14 +19,17 @@ from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, quaternion_to_matrix
 from cueing.limits import TranslationLimits
 from cueing.washout import CueSample, Washout, WashoutParams, WashoutResult, run_batch
+from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
+from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.model.workspace import inscribed_box
-from smp_flightsim.runlog import RunLog, RunLogWriter
+from smp_flightsim.reference import sample
+from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
 from smp_flightsim.summary import summarise
 
 
@@ -188,3 +191,45 @@ def fly_logged(
         }
         writer.close("complete", summary=summary)
     return result, summary
+
+
+def fly_hardware_logged(
+    spec: FlightSpec,
+    controller: Controller[Any],
+    config: HardwareConfig,
+    path: Path,
+    on_row: Any = None,
+    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
+) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
+    """Fly `spec` on the rig over the link and write the run log at `path` (marked aborted, with
+    the reason, when the run stopped early). OSError when the log cannot be written."""
+    tr, mode, _, _, ref = prepared or prepare(spec)
+    mech = config.safety.mechanical
+    meta = {
+        "software_version": __version__,
+        "controller": controller.describe(),
+        "plant": "hardware",
+        "hardware": {"rig": config.rig_text, "soft_stage_limits_m": [config.safety.soft_min_m, config.safety.soft_max_m],
+                     "watchdog_cycles": config.safety.watchdog_cycles},
+        "control_rate_hz": spec.control_rate_hz,
+        "duration_s": spec.maneuver.duration_s,
+    } | flight_metadata(spec, tr, mode)  # fmt: skip
+    if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
+        raise ValueError("the hardware loop's control rate must be the flight's")
+    with RunLogWriter(path, meta) as writer:
+
+        def row(r: np.ndarray) -> None:
+            writer.write(r)
+            if on_row is not None:
+                on_row(r)
+
+        run = fly_hardware(controller, sample(ref, ref.time_s, neutral_pose(mech)), config, on_row=row)
+        log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
+        summary = (summarise(log) if log.rows else {}) | {
+            "loop": run.loop,
+            "link": run.link,
+            "stop": run.stop.as_dict(),
+            "approach_s": run.approach_s,
+        }
+        writer.close("aborted" if run.stop.reason else "complete", reason=run.stop.reason, summary=summary)
+    return run, log, summary

@@ -12,7 +12,7 @@ describes it for people. Columns (exactly these names, in this order; more may f
     u1 ... u6                                                           N (1-3), generalised N m (4-6)
     dk_hat1 ... dk_hat6                                                 observer estimate, SI; empty when none
     limit_flags                                                         `LimitFlag` bits, see below
-    dk1 ... dk6                                                         true Delta_K (simulation), SI
+    dk1 ... dk6                                                         true Delta_K (simulation), SI; empty on the rig
     qa1_rad_s ... qa6_rad_s                                             motor-side rates, Eq. (13)
     sigma1 ... sigma6                                                   sliding variable; empty when none
     ref_xdot_m_s ... ref_yawdot_deg_s, ref_xddot_m_s2 ... ref_yawddot_deg_s2   x_d_dot, x_d_ddot
@@ -68,7 +68,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
 )
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 INDEX = {name: i for i, name in enumerate(COLUMNS)}
-OPTIONAL_EMPTY = frozenset([f"dk_hat{i}" for i in range(1, 7)] + [f"sigma{i}" for i in range(1, 7)])
+OPTIONAL_EMPTY = frozenset([f"dk_hat{i}" for i in range(1, 7)] + [f"sigma{i}" for i in range(1, 7)] + [f"dk{i}" for i in range(1, 7)])
 STATUSES = ("running", "complete", "aborted")
 
 

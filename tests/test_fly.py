@@ -77,7 +77,6 @@ def test_fly_command_writes_a_log_and_a_summary(tmp_path):
         (("--altitude", "25000", "--duration", "5"), "does not trim"),
         (("--maneuver", "missing.toml"), "cannot read"),
         (("--maneuver", "loop"), "unknown maneuver"),
-        (("--plant", "hardware"), "not available yet"),
         (("--washout-scale", "1,x,1"), "--washout-scale"),
         (("--airspeed", "5000"), "--airspeed"),
     ],

@@ -8,12 +8,16 @@ import time
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from aircraft.maneuver import ManeuverError, resolve
 from cueing.washout import WashoutParams, washout_params_from_dict
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly_logged, initial_state, prepare
+from smp_flightsim.flight import FlightSpec, fly_hardware_logged, fly_logged, initial_state, prepare
+from smp_flightsim.hardware.endpoint import parse_address
+from smp_flightsim.hardware.link import HardwareConfig
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
@@ -82,9 +86,23 @@ class _Progress:
             print(file=sys.stderr)
 
 
+def _hardware_config(args: FlyArgs) -> HardwareConfig | None:
+    if args.plant == "sim":
+        if args.hardware is not None:
+            raise UserError("--hardware HOST:PORT needs --plant hardware")
+        return None
+    if args.hardware is None:
+        raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
+    if args.view:
+        raise UserError("--view is not available with --plant hardware (the viewer would share the real-time loop's process); open the log with `launch.py view` afterwards")
+    try:
+        return HardwareConfig(parse_address(args.hardware))
+    except ValueError as exc:
+        raise UserError(f"--hardware: {exc}") from None
+
+
 def run(args: FlyArgs) -> int:
-    if args.plant != "sim":
-        raise UserError("--plant hardware is not available yet (the hardware link is a later issue); use --plant sim")
+    hardware = _hardware_config(args)
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
         controller = make_controller(args.controller)
@@ -102,6 +120,8 @@ def run(args: FlyArgs) -> int:
     jsbsim_s = time.perf_counter() - start
     mode, mode_error = prepared[1], prepared[2]
     path = args.log or default_log_path(args.runs_dir, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
+    if hardware is not None:
+        return _run_hardware(args, spec, controller, hardware, prepared, path)
     progress = _Progress(len(prepared[4].time_s), f"flying {maneuver.name}")
     viewer = live = None
     if args.view:
@@ -133,4 +153,32 @@ def run(args: FlyArgs) -> int:
         viewer.load_log(path)
         print(f"the run is in the viewer at {viewer.url}; Ctrl-C to stop", flush=True)
         live.serve_forever()
+    return 0
+
+
+def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: HardwareConfig, prepared: Any, path: Path) -> int:
+    """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early."""
+    m = spec.maneuver
+    print(f"{m.name}: {m.aircraft}, {m.duration_s:g} s; {controller.name} on the rig at {config.rig_text} "
+          f"(control {config.control_rate_hz:g} Hz); Ctrl-C stops it safely", flush=True)  # fmt: skip
+    try:
+        run, log, summary = fly_hardware_logged(spec, controller, config, path, prepared=prepared)
+    except OSError as exc:
+        raise UserError(f"cannot write the log {path}: {exc}") from None
+    if log.rows:
+        print(render(summary))
+    lp, st, ln = summary["loop"], summary["stop"], summary["link"]
+    print(f"loop: {lp['periods']} periods, jitter p50 {lp['jitter_p50_ms']:.3f} ms, p99 {lp['jitter_p99_ms']:.3f} ms, "
+          f"max {lp['jitter_max_ms']:.3f} ms, {lp['missed_deadlines']} missed deadlines")  # fmt: skip
+    dropped = {k: v for k, v in ln.items() if k not in ("received", "accepted", "sent", "lost", "feedback_dropped") and v}
+    print(f"link: {ln.get('sent', 0)} commands sent, {ln.get('accepted', 0)} feedback packets accepted, {ln.get('lost', 0)} lost, "
+          f"{ln['feedback_dropped']} dropped" + (f" ({', '.join(f'{k} {v}' for k, v in dropped.items())})" if dropped else ""))  # fmt: skip
+    if run.approach_s:
+        print(f"moved to the start pose first ({run.approach_s:.1f} s)")
+    stopped = "confirmed by the rig" if st["confirmed_by_rig"] else "NOT confirmed by the rig"
+    print(f"controlled stop: set-points at zero {st['ramp_s'] * 1e3:.0f} ms after the decision, drives disabled {stopped}")
+    if st["reason"]:
+        print(f"ABORTED at flight time {max(st['at_flight_time_s'], 0.0):.2f} s: {st['reason']}; log {path}", file=sys.stderr)
+        return 1
+    print(f"log {path}")
     return 0

@@ -51,7 +51,11 @@ class DriveStatus(IntFlag):
 
 
 class ProtocolError(ValueError):
-    """A packet that must be dropped (wrong size, magic, version or checksum, non-finite values)."""
+    """A packet that must be dropped; `reason` is one of size, checksum, magic, version, value."""
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -79,21 +83,21 @@ def _seal(body: bytes) -> bytes:
 
 def _open(packet: bytes, size: int, magic: int, what: str) -> bytes:
     if len(packet) != size:
-        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size}")
+        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size}", "size")
     body, (crc,) = packet[:-4], _CRC.unpack(packet[-4:])
     if zlib.crc32(body) != crc:
-        raise ProtocolError(f"{what}: bad checksum")
+        raise ProtocolError(f"{what}: bad checksum", "checksum")
     got_magic, version = struct.unpack(">IH", body[:6])
     if got_magic != magic:
-        raise ProtocolError(f"{what}: bad magic 0x{got_magic:08x}")
+        raise ProtocolError(f"{what}: bad magic 0x{got_magic:08x}", "magic")
     if version != VERSION:
-        raise ProtocolError(f"{what}: unsupported version {version} (this side speaks {VERSION})")
+        raise ProtocolError(f"{what}: unsupported version {version} (this side speaks {VERSION})", "version")
     return body
 
 
 def encode_command(c: Command) -> bytes:
     if not all(math.isfinite(v) for v in c.motor_rates_rad_s):
-        raise ProtocolError("command: non-finite set-point")
+        raise ProtocolError("command: non-finite set-point", "value")
     return _seal(_COMMAND.pack(COMMAND_MAGIC, VERSION, int(c.mode), 0, c.sequence & 0xFFFFFFFF, c.send_time_ns, *c.motor_rates_rad_s))
 
 
@@ -101,9 +105,9 @@ def decode_command(packet: bytes) -> Command:
     body = _open(packet, COMMAND_SIZE, COMMAND_MAGIC, "command")
     _, _, mode, _, seq, t, *rates = _COMMAND.unpack(body)
     if mode not in Mode._value2member_map_:
-        raise ProtocolError(f"command: unknown mode {mode}")
+        raise ProtocolError(f"command: unknown mode {mode}", "value")
     if not all(math.isfinite(v) for v in rates):
-        raise ProtocolError("command: non-finite set-point")
+        raise ProtocolError("command: non-finite set-point", "value")
     return Command(seq, t, Mode(mode), tuple(rates))  # type: ignore[arg-type]
 
 
@@ -120,7 +124,7 @@ def decode_feedback(packet: bytes) -> Feedback:
     _, _, status, seq, last, t = vals[:6]
     counts, ahrs = vals[6:12], vals[12:18]
     if not all(math.isfinite(v) for v in ahrs):
-        raise ProtocolError("feedback: non-finite AHRS value")
+        raise ProtocolError("feedback: non-finite AHRS value", "value")
     return Feedback(seq, last, DriveStatus(status), t, tuple(counts), tuple(ahrs[:3]), tuple(ahrs[3:]))  # type: ignore[arg-type]
 
 

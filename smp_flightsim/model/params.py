@@ -44,6 +44,8 @@ class MechanicalParams:
     stage_max_m: float = 0.745  # q reverse limit
     stage_rate_max_m_s: float = 0.5  # Table I, q_dot_sat for i = 1..3
     wheel_rate_max_rad_s: float = math.radians(600.0)  # Table I, q_dot_sat for i = 4..6
+    # Table I lists no stage acceleration; 4.9 m/s^2 reproduces Table II's X and Y rows (NOTES.md 1).
+    stage_accel_max_m_s2: float = 4.9
     stage_angles_rad: tuple[float, float, float] = (0.0, 2 * math.pi / 3, 4 * math.pi / 3)
     gravity_m_s2: float = GRAVITY_M_S2
 
@@ -59,6 +61,7 @@ class MechanicalParams:
             "gear_ratio": self.gear_ratio,
             "stage_rate_max_m_s": self.stage_rate_max_m_s,
             "wheel_rate_max_rad_s": self.wheel_rate_max_rad_s,
+            "stage_accel_max_m_s2": self.stage_accel_max_m_s2,
         }
         for name, value in positive.items():
             if not (value > 0 and math.isfinite(value)):
@@ -77,6 +80,13 @@ class MechanicalParams:
         """Joint-rate limits [m/s x3, rad/s x3] (Table I)."""
         s, w = self.stage_rate_max_m_s, self.wheel_rate_max_rad_s
         return np.array([s, s, s, w, w, w])
+
+    def joint_accel_limits(self) -> np.ndarray:
+        """Joint acceleration limits [m/s^2 x3, rad/s^2 x3]: the assumed stage acceleration, and the
+        same motor acceleration through the gearbox at the wheels (102.6 rad/s^2), as the
+        wheel-rate limit is the stages' motor speed."""
+        f = self.motor_rate_factors()
+        return self.stage_accel_max_m_s2 * f[0] / f
 
     def motor_rate_factors(self) -> np.ndarray:
         """Eq. (13) in consistent units: motor rad/s per joint unit/s.

@@ -13,8 +13,6 @@ from scipy.optimize import minimize
 from smp_flightsim.model.kinematics import cockpit_position, geometry, jacobian_parts, stage_positions
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 
-# Table I lists no stage acceleration; 4.9 m/s^2 reproduces Table II's X and Y rows (NOTES.md 1).
-ASSUMED_STAGE_ACCEL_M_S2 = 4.9
 
 
 @dataclass(frozen=True)
@@ -28,7 +26,7 @@ class Workspace:
     z_range_m: tuple[float, float]
     neutral_m: tuple[float, float, float]
     velocity_m_s: tuple[float, float, float]  # pure-axis speed with all stages at q_max
-    acceleration_m_s2: tuple[float, float, float]  # same with ASSUMED_STAGE_ACCEL_M_S2
+    acceleration_m_s2: tuple[float, float, float]  # with MechanicalParams.stage_accel_max_m_s2
     angular_rate_rad_s: tuple[float, float, float]  # at Table II's stage positions (see below)
     best_angular_rate_rad_s: tuple[float, float, float]  # best over symmetric stage positions
     best_angular_rate_at_q_m: tuple[float, float, float]  # where that best is reached
@@ -72,7 +70,7 @@ def compute_workspace(mech: MechanicalParams = MechanicalParams()) -> Workspace:
     qm = 0.5 * (mech.stage_min_m + mech.stage_max_m)
     neutral = cockpit_position(geometry(mech), np.array([qm] * 3))
     rates = mech.joint_rate_limits()
-    accel = np.array([ASSUMED_STAGE_ACCEL_M_S2] * 3 + [math.inf] * 3)
+    accel = np.array([mech.stage_accel_max_m_s2] * 3 + [math.inf] * 3)
     qs = np.linspace(mech.stage_min_m, mech.stage_max_m, 93)
     ang = np.array([[_pure_axis_limit(mech, q, 3 + a, rates) for a in range(3)] for q in qs])
     best = ang.argmax(axis=0)

@@ -1,0 +1,270 @@
+"""A hardware emulator: the simulated plant behind the rig's UDP protocol, in real time.
+
+What it emulates (the paper's cRIO-9082 target with its velocity-controlled drives):
+- Drives: each follows its joint-rate set-point (motor set-point / Eq. 13 factor) within the
+  joint acceleration limits, through a PI velocity servo of bandwidth `servo_bandwidth_rad_s`
+  (k) acting on the plant of Eq. (2) with the nominal model,
+  u = M_A (k e + k^2/4 int e) + f + g with e = J q_dot_drive - v (critically damped),
+  so the rig preset's friction, CoM offset, inertia and slip act as they would on the rig.
+  Disabled drives servo to zero velocity (holding still as brakes would).
+- Modes: HOLD enables the drives at zero velocity (and clears a tripped watchdog); ENABLE
+  follows the set-points (ignored until enabled); STOP ramps every drive to zero at its
+  acceleration limit, then disables.
+- Its own watchdog: no valid command for `watchdog_s` (100 ms) -> the STOP ramp, WATCHDOG bit.
+- Feedback at `feedback_rate_hz` (250 Hz; the AHRS inside updates at 100 Hz) to the peer (the first host that sent a valid command): raw
+  encoder counts, the AHRS's output with yaw wrapped to +/-pi, the physics time as time stamp.
+- Faults on both directions (`Faults`): loss, bit flips, latency and jitter; `die_after_s` stops
+  it dead, as a crashed target or a pulled cable would.
+
+The physics steps at the plant rate on the monotonic clock (`run`); `step`, `apply` and
+`feedback` are plain methods so tests can drive it without a clock.
+"""
+
+from __future__ import annotations
+
+import gc
+import heapq
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smp_flightsim.control.model_terms import nominal_terms
+from smp_flightsim.hardware.endpoint import Address, Endpoint
+from smp_flightsim.hardware.measurement import wrap_pi
+from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_command, encode_feedback
+from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
+from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
+from smp_flightsim.model.uncertainty import preset
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Injected link faults, applied to every datagram in both directions."""
+
+    drop: float = 0.0  # fraction lost
+    delay_ms: float = 0.0  # added latency
+    jitter_ms: float = 0.0  # extra latency, uniform in [0, jitter_ms]
+    corrupt: float = 0.0  # fraction with one bit flipped
+    die_after_s: float | None = None  # stop dead after this long
+
+    def __post_init__(self) -> None:
+        for name in ("drop", "corrupt"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"--{name} must be a fraction in [0, 1], got {v}")
+        for name in ("delay_ms", "jitter_ms"):
+            v = getattr(self, name)
+            if not (v >= 0.0 and math.isfinite(v)):
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {v}")
+        if self.die_after_s is not None and not (self.die_after_s > 0 and math.isfinite(self.die_after_s)):
+            raise ValueError(f"--die-after must be positive, got {self.die_after_s}")
+
+
+@dataclass(frozen=True)
+class EmulatorParams:
+    plant: PlantParams = field(default_factory=lambda: PlantParams(uncertainty=preset("rig")))
+    feedback_rate_hz: float = 250.0
+    watchdog_s: float = 0.1
+    servo_bandwidth_rad_s: float = 400.0
+    start_pose: tuple[float, ...] | None = None  # None: neutral
+    faults: Faults = field(default_factory=Faults)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        div = self.plant.plant_rate_hz / self.feedback_rate_hz
+        if not (self.feedback_rate_hz > 0 and abs(div - round(div)) < 1e-9 and round(div) >= 1):
+            raise ValueError(f"the feedback rate must divide the plant rate {self.plant.plant_rate_hz:g} Hz")
+        if not self.watchdog_s > 0:
+            raise ValueError("watchdog_s must be positive")
+        if not self.servo_bandwidth_rad_s > 0:
+            raise ValueError("servo_bandwidth_rad_s must be positive")
+
+
+class LossyChannel:
+    """Drops, corrupts and delays datagrams (seeded); `due` returns those whose time has come."""
+
+    def __init__(self, faults: Faults, rng: np.random.Generator) -> None:
+        self.faults, self._rng = faults, rng
+        self._queue: list[tuple[int, int, bytes, Address]] = []
+        self._n = 0
+        self.dropped = 0
+        self.corrupted = 0
+
+    def push(self, data: bytes, addr: Address, now_ns: int) -> None:
+        f = self.faults
+        if f.drop and self._rng.random() < f.drop:
+            self.dropped += 1
+            return
+        if f.corrupt and self._rng.random() < f.corrupt:
+            bit = int(self._rng.integers(len(data) * 8))
+            buf = bytearray(data)
+            buf[bit // 8] ^= 1 << (bit % 8)
+            data = bytes(buf)
+            self.corrupted += 1
+        delay_ms = f.delay_ms + (self._rng.random() * f.jitter_ms if f.jitter_ms else 0.0)
+        self._n += 1
+        heapq.heappush(self._queue, (now_ns + int(delay_ms * 1e6), self._n, data, addr))
+
+    def due(self, now_ns: int) -> list[tuple[bytes, Address]]:
+        out = []
+        while self._queue and self._queue[0][0] <= now_ns:
+            _, _, data, addr = heapq.heappop(self._queue)
+            out.append((data, addr))
+        return out
+
+    def next_due_ns(self) -> int | None:
+        return self._queue[0][0] if self._queue else None
+
+
+class RigEmulator:
+    """The emulated target (see the module docstring)."""
+
+    def __init__(self, params: EmulatorParams, bind: Address) -> None:
+        self.params = params
+        pp = params.plant
+        self.plant = SimulatedPlant(pp, seed=params.seed)
+        self.plant.reset(InitialState(params.start_pose))
+        self.endpoint: Endpoint[Command] = Endpoint(bind, decode_command)
+        rng = np.random.default_rng([params.seed, 7])
+        self.inbound = LossyChannel(params.faults, rng)
+        self.outbound = LossyChannel(params.faults, rng)
+        mech = pp.mechanical
+        self._geo, self._inertia = geometry(mech), inertia(mech)
+        self._factor = mech.motor_rate_factors()
+        self._accel_step = mech.joint_accel_limits() / pp.plant_rate_hz
+        self._dt_ns = round(1e9 / pp.plant_rate_hz)
+        self._fb_div = round(pp.plant_rate_hz / params.feedback_rate_hz)
+        self.enabled = False
+        self.mode = Mode.STOP
+        self.watchdog_tripped = False
+        self.setpoint = np.zeros(6)  # joint rates asked for
+        self.drive = np.zeros(6)  # joint rates the drives command now
+        self._servo_int = np.zeros(6)  # integral of the servo's velocity error (pose space)
+        self.steps = 0
+        self._last_command_ns: int | None = None
+        self._last_command_seq = 0
+        self._fb_seq = 0
+        self.watchdog_trips = 0
+        self.ignored_while_disabled = 0
+        SimulatedPlant(pp).advance(np.zeros(6), 1)  # load the compiled code before the clock starts
+        self.feedback()
+        self._fb_seq = 0
+
+    @property
+    def time_ns(self) -> int:
+        return self.steps * self._dt_ns
+
+    def apply(self, cmd: Command) -> None:
+        """Act on a valid command (received now)."""
+        self._last_command_ns = self.time_ns
+        self._last_command_seq = cmd.sequence
+        if cmd.mode == Mode.STOP:
+            self.mode = Mode.STOP
+        elif cmd.mode == Mode.HOLD:
+            self.enabled, self.watchdog_tripped, self.mode = True, False, Mode.HOLD
+            self.setpoint[:] = 0.0
+        elif self.enabled and self.mode != Mode.STOP:
+            self.mode = Mode.ENABLE
+            self.setpoint[:] = np.asarray(cmd.motor_rates_rad_s) / self._factor
+        else:
+            self.ignored_while_disabled += 1
+
+    def step(self) -> None:
+        """One plant step: watchdog, drive ramps, velocity servo, physics."""
+        now = self.time_ns
+        if self.enabled and self.mode != Mode.STOP and (self._last_command_ns is None or now - self._last_command_ns > self.params.watchdog_s * 1e9):
+            self.mode, self.watchdog_tripped = Mode.STOP, True
+            self.watchdog_trips += 1
+        target = self.setpoint if (self.enabled and self.mode == Mode.ENABLE) else np.zeros(6)
+        self.drive = np.clip(target, self.drive - self._accel_step, self.drive + self._accel_step)
+        if self.mode == Mode.STOP and not np.any(self.drive):
+            self.enabled = False
+        b = self.plant.buffers
+        parts = jacobian_parts(self._geo, b.q, b.x[4], b.x[5])
+        m_a, f, _, g = nominal_terms(self._inertia, b.x, b.v)
+        k = self.params.servo_bandwidth_rad_s
+        e = pose_rates(parts, self.drive) - b.v
+        self._servo_int += e / self.params.plant.plant_rate_hz
+        u = m_a @ (k * e + 0.25 * k * k * self._servo_int) + f + g
+        self.plant.advance(u, 1)
+        self.steps += 1
+
+    def status(self) -> DriveStatus:
+        s = DriveStatus(0)
+        if self.enabled:
+            s |= DriveStatus.ENABLED
+        if self.watchdog_tripped:
+            s |= DriveStatus.WATCHDOG
+        mech = self.params.plant.mechanical
+        for i, bit in enumerate((DriveStatus.STAGE1_LIMIT, DriveStatus.STAGE2_LIMIT, DriveStatus.STAGE3_LIMIT)):
+            if not mech.stage_min_m + 1e-4 < self.plant.buffers.q[i] < mech.stage_max_m - 1e-4:
+                s |= bit
+        return s
+
+    def feedback(self) -> bytes:
+        """The feedback packet of the current state."""
+        b = self.plant.buffers
+        imu = b.imu
+        self._fb_seq += 1
+        fb = Feedback(
+            self._fb_seq,
+            self._last_command_seq,
+            self.status(),
+            self.time_ns,
+            tuple(int(c) for c in counts_from_joints(b.q)),  # type: ignore[arg-type]
+            (float(imu[0]), float(imu[1]), wrap_pi(float(imu[2]))),
+            (float(imu[3]), float(imu[4]), float(imu[5])),
+        )
+        return encode_feedback(fb)
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
+        """Step in real time until `should_stop()` or `die_after_s`; why it ended."""
+        die = self.params.faults.die_after_s
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again: collections stay short
+        t0 = time.monotonic_ns()
+        while True:
+            now = time.monotonic_ns() - t0
+            if die is not None and now >= die * 1e9:
+                return f"died after {die:g} s as asked (--die-after)"
+            if should_stop():
+                return "stopped"
+            for data, addr in self.endpoint.receive_raw():
+                self.inbound.push(data, addr, now)
+            for data, addr in self.inbound.due(now):
+                if (cmd := self.endpoint.accept(data, addr)) is not None:
+                    self.apply(cmd)
+            for _ in range(now // self._dt_ns - self.steps):
+                self.step()
+                if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:
+                    self.outbound.push(self.feedback(), self.endpoint.peer, now)
+            for data, addr in self.outbound.due(now):
+                self.endpoint.send(data, addr)
+            wake = (self.steps + 1) * self._dt_ns
+            nxt = self.outbound.next_due_ns()
+            if nxt is not None:
+                wake = min(wake, nxt)
+            pause = (wake - (time.monotonic_ns() - t0)) * 1e-9
+            if pause > 0:
+                time.sleep(pause)
+
+    def stats(self) -> dict[str, int]:
+        c = self.endpoint.counts
+        return {
+            "commands_received": c["received"],
+            "commands_accepted": c["accepted"],
+            **{f"commands_dropped_{k}": v for k, v in sorted(c.items()) if k not in ("received", "accepted", "sent", "lost", "send_failed")},
+            "commands_lost_in_sequence": c["lost"],
+            "feedback_sent": c["sent"],
+            "injected_drops": self.inbound.dropped + self.outbound.dropped,
+            "injected_corruptions": self.inbound.corrupted + self.outbound.corrupted,
+            "watchdog_trips": self.watchdog_trips,
+            "set_points_ignored_while_disabled": self.ignored_while_disabled,
+        }
+
+    def close(self) -> None:
+        self.endpoint.close()

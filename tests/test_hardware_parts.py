@@ -1,0 +1,231 @@
+"""The hardware link's parts without a clock: safety layer, force -> velocity, sensor stage,
+endpoint filtering and the emulated target's modes and watchdog."""
+
+import math
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from smp_flightsim.control.model_terms import nominal_terms
+from smp_flightsim.hardware import protocol as p
+from smp_flightsim.hardware.emulator import EmulatorParams, Faults, LossyChannel, RigEmulator
+from smp_flightsim.hardware.endpoint import Endpoint, parse_address
+from smp_flightsim.hardware.measurement import FeedbackFilter
+from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
+from smp_flightsim.hardware.setpoints import VelocityIntegrator
+from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.kinematics import geometry, jacobian, stage_positions
+from smp_flightsim.model.params import MechanicalParams
+from smp_flightsim.model.plant import LimitFlag, PlantParams, neutral_pose
+
+MECH = MechanicalParams()
+DT = 0.02
+MID = 0.5 * (MECH.stage_min_m + MECH.stage_max_m)
+
+
+def test_rates_and_accelerations_are_limited():
+    lim = SafetyLimiter(SafetyParams())
+    q = np.array([MID] * 3 + [0.0] * 3)
+    out, flags = lim.limit(q, np.array([9.0, 0.0, 0.0, 0.0, 0.0, -99.0]), DT)
+    amax = MECH.joint_accel_limits()
+    np.testing.assert_allclose(out, [amax[0] * DT, 0, 0, 0, 0, -amax[5] * DT])
+    assert flags & LimitFlag.STAGE1_RATE and flags & LimitFlag.WHEEL3_RATE and not flags & LimitFlag.STAGE2_RATE
+    for _ in range(50):
+        out, _ = lim.limit(q, np.array([9.0, 0, 0, 0, 0, -99.0]), DT)
+    np.testing.assert_allclose(out[[0, 5]], MECH.joint_rate_limits()[[0, 5]] * [1, -1])
+
+
+def test_a_stage_driven_at_the_end_stop_brakes_before_the_soft_limit():
+    params = SafetyParams()
+    lim = SafetyLimiter(params)
+    q = np.array([MID] * 3 + [0.0] * 3)
+    hit = 0
+    for _ in range(200):
+        out, flags = lim.limit(q, np.array([0.5, -0.5, 0.0, 0, 0, 0]), DT)
+        q[0:3] += out[0:3] * DT
+        hit |= flags
+        assert params.soft_min_m - 1e-12 <= q[1] and q[0] <= params.soft_max_m + 1e-12
+    assert q[0] > params.soft_max_m - 1e-3 and q[1] < params.soft_min_m + 1e-3  # it did get there
+    assert hit & LimitFlag.STAGE1_END and hit & LimitFlag.STAGE2_END
+    away, _ = lim.limit(q, np.array([-0.01, 0.01, 0, 0, 0, 0]), DT)
+    assert away[0] < 0 < away[1]  # away from the limit is allowed
+
+
+def test_stop_ramp_reaches_zero_within_the_stop_time_from_top_speed():
+    params = SafetyParams()
+    lim = SafetyLimiter(params, initial_rates=MECH.joint_rate_limits() * [1, -1, 1, -1, 1, -1])
+    t = 0.0
+    while not lim.stopped:
+        prev = lim.last.copy()
+        out = lim.stop_ramp(DT)
+        assert np.all(np.abs(out - prev) <= MECH.joint_accel_limits() * DT + 1e-12)
+        t += DT
+    assert t <= params.stop_within_s
+
+
+def test_non_finite_set_points_never_pass_and_the_watchdog_counts():
+    with pytest.raises(UnsafeCommand):
+        SafetyLimiter(SafetyParams()).limit(np.full(6, MID), np.array([0, 0, math.nan, 0, 0, 0]), DT)
+    w = Watchdog(3)
+    assert not w.cycle(False) and not w.cycle(False) and not w.cycle(True)
+    assert [w.cycle(False) for _ in range(3)] == [False, False, True]
+
+
+def test_force_becomes_the_velocity_the_model_predicts():
+    """u = M_A a + f + g integrates to v + a dt, mapped by J^-1 (Eq. 1)."""
+    pose = neutral_pose(MECH) + [0.01, -0.02, 0.0, 0.1, -0.05, 0.3]
+    q = np.zeros(6)
+    q[0:3] = stage_positions(geometry(MECH), pose[0:3])
+    v0 = np.array([0.01, 0.0, -0.02, 0.05, 0.1, -0.2])
+    a = np.array([0.3, -0.1, 0.2, 1.0, -0.5, 0.25])
+    m_a, f, _, g = nominal_terms(inertia(MECH), pose, v0)
+    integ = VelocityIntegrator(MECH, v0)
+    qd = integ.joint_rates(m_a @ a + f + g, pose, q, DT)
+    np.testing.assert_allclose(integ.v_cmd, v0 + a * DT, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(jacobian(geometry(MECH), q, pose[4], pose[5]) @ qd, v0 + a * DT, atol=1e-12)
+    integ.project(qd * 0.5)
+    np.testing.assert_allclose(integ.v_cmd, 0.5 * (v0 + a * DT), atol=1e-12)
+
+
+def _feedback(seq: int, t_ns: int, q: np.ndarray, yaw: float) -> p.Feedback:
+    counts = tuple(int(c) for c in p.counts_from_joints(q))
+    return p.Feedback(seq, 0, p.DriveStatus.ENABLED, t_ns, counts, (0.0, 0.0, yaw), (0.0, 0.0, 0.0))  # type: ignore[arg-type]
+
+
+def test_sensor_stage_unwraps_yaw_and_differentiates_counts():
+    f = FeedbackFilter(yaw_near_rad=2 * math.pi + 3.0)  # the reference starts a revolution on
+    q = np.array([MID] * 3 + [0.0] * 3)
+    f.update(_feedback(1, 0, q, 3.0))
+    assert f.imu[2] == pytest.approx(2 * math.pi + 3.0)
+    for k in range(1, 200):  # stage 1 at 10 mm/s, yaw through +pi
+        q[0] = MID + 0.01 * k * 0.01
+        f.update(_feedback(k + 1, k * 10_000_000, q, float((3.0 + 0.01 * k + math.pi) % (2 * math.pi) - math.pi)))
+    assert f.imu[2] == pytest.approx(2 * math.pi + 3.0 + 1.99, abs=1e-9)
+    assert f.qd[0] == pytest.approx(0.01, rel=1e-3)
+    m = f.measure(2.0, 0)
+    assert m.pose[5] == pytest.approx(f.imu[2]) and np.all(np.isfinite(m.rate))
+
+
+def _sock() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    return s
+
+
+def _drain(ep: Endpoint, expect: int) -> list:
+    got: list = []
+    for _ in range(200):
+        raw = ep.receive_raw()
+        got += [ep.accept(d, a) for d, a in raw]
+        if len(got) >= expect:
+            break
+        time.sleep(0.001)
+    return got
+
+
+def test_endpoint_drops_strangers_corruption_and_stale_sequences():
+    rig, stranger = _sock(), _sock()
+    ep: Endpoint[p.Feedback] = Endpoint(("127.0.0.1", 0), p.decode_feedback, peer=rig.getsockname())
+    q = np.array([MID] * 3 + [0.0] * 3)
+    good = [p.encode_feedback(_feedback(s, s, q, 0.0)) for s in (1, 2, 5)]
+    bad_crc = bytearray(good[1])
+    bad_crc[30] ^= 0x10
+    rig.sendto(good[0], ep.address)
+    stranger.sendto(good[1], ep.address)  # valid, but not from the rig
+    rig.sendto(bytes(bad_crc), ep.address)
+    rig.sendto(good[0], ep.address)  # duplicate sequence
+    rig.sendto(good[2], ep.address)  # 3 and 4 lost
+    rig.sendto(b"\x00" * 10, ep.address)
+    got = _drain(ep, 6)
+    assert [g.sequence for g in got if g is not None] == [1, 5]
+    assert ep.counts["stranger"] == 1 and ep.counts["checksum"] == 1 and ep.counts["sequence"] == 1 and ep.counts["size"] == 1
+    assert ep.counts["lost"] == 3 and ep.dropped() == 4
+    for s in (rig, stranger):
+        s.close()
+    ep.close()
+
+
+def test_addresses_are_checked():
+    assert parse_address("localhost:9870") == ("127.0.0.1", 9870)
+    for bad in ("9870", "host:", ":9870", "127.0.0.1:99999", "no-such-host.invalid:1"):
+        with pytest.raises(ValueError):
+            parse_address(bad)
+
+
+def _command(seq: int, mode: p.Mode, rates=(0.0,) * 6) -> p.Command:
+    return p.Command(seq, 0, mode, tuple(rates))  # type: ignore[arg-type]
+
+
+def test_emulated_target_modes_and_its_watchdog():
+    emu = RigEmulator(EmulatorParams(), ("127.0.0.1", 0))
+    factor = MECH.motor_rate_factors()
+    emu.apply(_command(1, p.Mode.ENABLE, factor * 0.01))
+    assert emu.ignored_while_disabled == 1 and not emu.enabled  # set-points need HOLD first
+    emu.apply(_command(2, p.Mode.HOLD))
+    emu.apply(_command(3, p.Mode.ENABLE, factor * [0.0, 0.0, 0.0, 0.5, 0.5, 0.5]))
+    for _ in range(50):
+        emu.step()
+    assert emu.status() & p.DriveStatus.ENABLED
+    np.testing.assert_allclose(emu.plant.buffers.qd[3:6], 0.5, rtol=0.05)  # the drives follow
+    for _ in range(200):  # no command for 200 ms
+        emu.step()
+    assert emu.watchdog_trips == 1 and emu.status() & p.DriveStatus.WATCHDOG and not emu.enabled
+    assert np.all(np.abs(emu.plant.buffers.qd) < 1e-3)
+    fb = p.decode_feedback(emu.feedback())
+    assert fb.last_command_sequence == 3 and -math.pi <= fb.euler_rad[2] < math.pi
+    emu.apply(_command(4, p.Mode.HOLD))
+    assert emu.enabled and not emu.status() & p.DriveStatus.WATCHDOG
+    emu.apply(_command(5, p.Mode.STOP))
+    emu.step()
+    assert not emu.enabled
+    emu.close()
+
+
+def test_emulated_target_rejects_strangers_and_corrupted_commands():
+    emu = RigEmulator(EmulatorParams(), ("127.0.0.1", 0))
+    app, stranger = _sock(), _sock()
+    app.sendto(p.encode_command(_command(1, p.Mode.HOLD)), emu.endpoint.address)
+    stranger.sendto(p.encode_command(_command(2, p.Mode.STOP)), emu.endpoint.address)
+    bad = bytearray(p.encode_command(_command(2, p.Mode.STOP)))
+    bad[9] ^= 1
+    app.sendto(bytes(bad), emu.endpoint.address)
+    applied = 0
+    for _ in range(200):
+        for d, a in emu.endpoint.receive_raw():
+            if (c := emu.endpoint.accept(d, a)) is not None:
+                emu.apply(c)
+                applied += 1
+        if emu.endpoint.counts["received"] >= 3:
+            break
+    assert applied == 1 and emu.enabled  # the stranger's STOP and the damaged one were not obeyed
+    assert emu.endpoint.counts["stranger"] == 1 and emu.endpoint.counts["checksum"] == 1
+    for s in (app, stranger):
+        s.close()
+    emu.close()
+
+
+def test_lossy_channel_is_seeded_and_does_what_it_says():
+    def run(seed: int) -> tuple[int, int, list]:
+        ch = LossyChannel(Faults(drop=0.1, corrupt=0.05, delay_ms=5, jitter_ms=2), np.random.default_rng(seed))
+        for i in range(2000):
+            ch.push(bytes(48), ("127.0.0.1", 1), i * 1_000_000)
+        out = ch.due(2000 * 1_000_000 + 10_000_000)
+        return ch.dropped, ch.corrupted, [d for d, _ in out]
+
+    d1, c1, out1 = run(1)
+    assert (d1, c1, out1) == run(1)
+    assert 150 < d1 < 250 and 50 < c1 < 150 and len(out1) == 2000 - d1
+    assert sum(any(d) for d in out1) == c1
+    ch = LossyChannel(Faults(delay_ms=5), np.random.default_rng(0))
+    ch.push(b"x", ("127.0.0.1", 1), 0)
+    assert ch.due(4_999_999) == [] and ch.due(5_000_000) == [(b"x", ("127.0.0.1", 1))]
+
+
+def test_emulator_parameters_are_checked():
+    for bad in (dict(drop=1.5), dict(corrupt=-0.1), dict(delay_ms=-1), dict(die_after_s=0)):
+        with pytest.raises(ValueError):
+            Faults(**bad)
+    with pytest.raises(ValueError):
+        EmulatorParams(PlantParams(), feedback_rate_hz=300.0)
