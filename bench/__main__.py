@@ -8,7 +8,8 @@ Keys (more may be added):
   transport_delay_ms        per controller, reference -> platform response on sine-roll and the dutch roll (cross-correlation)
   paper_suite_s             wall time of `launch.py paper`
   solve_ivp_ratio           the same closed loop with scipy's solve_ivp between control steps, wall time / ours, same accuracy
-  loop_jitter_p99_ms, missed_deadlines   the hardware loop against the emulator (None until that issue lands)
+  loop_jitter_p99_ms, missed_deadlines   the 50 Hz hardware loop over 60 s of phugoid against the emulator (bench.hardware_loop;
+                            lateness after each deadline, p50/max too); None with --quick
 """
 
 from __future__ import annotations
@@ -150,12 +151,14 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no paper suite (for a look, not for the record)")
     args = ap.parse_args()
+    from bench import hardware_loop
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
     factor, fly_wall = fly_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
+    loop = None if args.quick else hardware_loop.measure(60.0)
     res: dict[str, Any] = {
         "fly_realtime_factor": factor,
         "fly_wall_s": fly_wall,
@@ -167,11 +170,14 @@ def main() -> int:
         "transport_delay_ms": transport_delays(),
         "paper_suite_s": None if args.quick else paper_suite(),
         "solve_ivp_ratio": solve_ivp_ratio(),
-        "loop_jitter_p99_ms": None,
-        "missed_deadlines": None,
+        "loop_jitter_p99_ms": None if loop is None else loop["jitter_p99_ms"],
+        "missed_deadlines": None if loop is None else loop["missed_deadlines"],
+        "loop_jitter_p50_ms": None if loop is None else loop["jitter_p50_ms"],
+        "loop_jitter_max_ms": None if loop is None else loop["jitter_max_ms"],
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
     }
-    targets = {"fly_realtime_factor": (">=", 200), "pipeline_over_jsbsim": ("<=", 5), "controller_step_p99_us": ("<=", 100)}
+    targets = {"fly_realtime_factor": (">=", 200), "pipeline_over_jsbsim": ("<=", 5), "controller_step_p99_us": ("<=", 100),
+               "loop_jitter_p99_ms": ("<=", 1), "missed_deadlines": ("<=", 0)}  # fmt: skip
     print(f"{'key':<26} {'value':>14}  target")
     for key, value in res.items():
         if isinstance(value, dict):
