@@ -116,7 +116,8 @@ def test_a_dead_emulator_brings_a_controlled_stop_and_an_aborted_log(tmp_path, c
     assert "ABORTED" in capsys.readouterr().err
 
 
-def test_sigterm_stops_the_rig_and_marks_the_log(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_and_ctrl_c_stop_the_rig_and_mark_the_log(tmp_path, sig):
     log = tmp_path / "term.csv"
     with emulator() as emu:
         fly = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", "dutch-roll", "--plant", "hardware",
@@ -125,11 +126,11 @@ def test_sigterm_stops_the_rig_and_marks_the_log(tmp_path):
         while not log.exists() or log.read_text().count("\n") < 50:  # flying for a second
             assert time.monotonic() < deadline and fly.poll() is None
             time.sleep(0.2)
-        fly.send_signal(signal.SIGTERM)
+        fly.send_signal(sig)
         out, err = fly.communicate(timeout=10)
     meta = json.loads(log.with_suffix(".json").read_text())
     assert fly.returncode == 1, out + err
-    assert meta["status"] == "aborted" and meta["reason"] == "interrupted by SIGTERM"
+    assert meta["status"] == "aborted" and meta["reason"] == f"interrupted by {sig.name}"
     assert meta["summary"]["stop"]["confirmed_by_rig"]
 
 
