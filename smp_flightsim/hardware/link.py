@@ -172,6 +172,7 @@ class _Session:
         self.should_stop = should_stop
         self.sequence = 0
         self.status_flags = 0  # LimitFlag END bits of the limit switches the rig reports
+        self.safety_flags = 0  # LimitFlag bits the safety layer set in the last period
 
     def tick(self) -> tuple[int, bool]:
         """Wait for the next period and take the feedback that arrived; (periods elapsed, fresh)."""
@@ -232,6 +233,25 @@ class _Session:
                 return
             if time.monotonic() > deadline:
                 raise HardwareAbort(f"the rig at {self.config.rig_text} did not enable its drives within {self.config.connect_timeout_s:g} s")
+
+    def control_period(self, controller: Controller[Any], state: Any, integrator: VelocityIntegrator, rk: ReferenceSample,
+                       t_s: float, step_s: float) -> tuple[Measurement, Any, Any, int, np.ndarray]:  # fmt: skip
+        """Measure, run the controller, limit and send its set-points: (measurement, command,
+        state, LimitFlag bits the safety layer set, motor set-points sent)."""
+        meas = self.filter.measure(t_s, self.safety_flags | self.status_flags)
+        cmd, state = controller.step(state, meas, rk, step_s)
+        u = np.asarray(cmd.u, dtype=float)
+        if u.shape != (6,) or not np.all(np.isfinite(u)):
+            raise UnsafeCommand(f"controller {controller.name} returned a non-finite command at t = {t_s:.3f} s")
+        safe, self.safety_flags = self.limiter.limit(meas.q, integrator.joint_rates(u, meas.pose, meas.q, self.dt), self.dt)
+        integrator.project(safe)
+        return meas, cmd, state, self.safety_flags, self.send(Mode.ENABLE, safe)
+
+    def wait_and_check(self) -> int:
+        """The next period (how many elapsed), after the checks of `check`."""
+        periods, fresh = self.tick()
+        self.check(fresh)
+        return periods
 
     def controlled_stop(self, reason: str | None, at_s: float) -> StopReport:
         """Ramp every set-point to zero at its acceleration limit, then STOP (sent three times)."""
@@ -299,41 +319,36 @@ def fly_hardware(
     """Fly `reference` (absolute, one sample per control period) on the rig; never raises for the
     rig's sake: a run that ends early comes back with `stop.reason` set."""
     _warm_up(controller, reference.at(0), config)
+    n = reference.pose.shape[0]
+    table = np.full((n, len(COLUMNS)), np.nan)
+    poll_stop, restore = _stop_requests()
+    try:
+        session = _Session(config, float(reference.pose[0, 5]), poll_stop)
+    except BaseException:
+        restore()
+        raise
     gc_was_on = gc.isenabled()
     gc.collect()
     gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
-    poll_stop, restore = _stop_requests()
-    n = reference.pose.shape[0]
-    table = np.full((n, len(COLUMNS)), np.nan)
-    session = _Session(config, float(reference.pose[0, 5]), poll_stop)
     rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
     try:
         session.connect()
         session.enable()
         approach_s, state, integrator = _approach(session, controller, reference.at(0))
-        dt, k, periods, flags = session.dt, 0, 1, 0
-        if state is None:
+        if state is None or integrator is None:
             meas = session.filter.measure(0.0, session.status_flags)
             state = controller.initial_state(meas, reference.at(0))
             integrator = VelocityIntegrator(config.safety.mechanical, meas.rate)
-        assert integrator is not None
+        k, periods, dt = 0, 1, session.dt
         while k < n:
-            meas = session.filter.measure(k * dt, flags | session.status_flags)
             rk = reference.at(k)
-            cmd, state = controller.step(state, meas, rk, periods * dt)
-            u = np.asarray(cmd.u, dtype=float)
-            if u.shape != (6,) or not np.all(np.isfinite(u)):
-                raise UnsafeCommand(f"controller {controller.name} returned a non-finite command at t = {k * dt:.3f} s")
-            safe, flags = session.limiter.limit(meas.q, integrator.joint_rates(u, meas.pose, meas.q, dt), dt)
-            integrator.project(safe)
-            qa = session.send(Mode.ENABLE, safe)
-            _log_row(table[rows], k * dt, rk, meas, u, cmd.dk_hat, cmd.sigma, flags | meas.limit_flags, qa)
+            meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
+            _log_row(table[rows], k * dt, rk, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, flags | meas.limit_flags, qa)
             if on_row is not None:
                 on_row(table[rows])
             rows += 1
             at_s = k * dt
-            periods, fresh = session.tick()
-            session.check(fresh)
+            periods = session.wait_and_check()
             k += periods
     except (HardwareAbort, UnsafeCommand) as exc:
         reason = str(exc)
@@ -341,20 +356,21 @@ def fly_hardware(
         try:
             session.controlled_stop(f"{type(exc).__name__}: {exc}", at_s)
         finally:
-            session.endpoint.close()
-            restore()
-            if gc_was_on:
-                gc.enable()
+            _close(session, restore, gc_was_on)
         raise
     try:
         stop = session.controlled_stop(reason, at_s)
     finally:
-        session.endpoint.close()
-        restore()
-        if gc_was_on:
-            gc.enable()
+        _close(session, restore, gc_was_on)
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
     return HardwareRun(table[:rows], stop, session.stats.summary(), link, approach_s)
+
+
+def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool) -> None:
+    session.endpoint.close()
+    restore()
+    if gc_was_on:
+        gc.enable()
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator | None]:
@@ -372,18 +388,10 @@ def _approach(session: _Session, controller: Controller[Any], start: ReferenceSa
     origin = meas.pose.copy()
     state = controller.initial_state(meas, minimum_jerk(origin, start.pose, duration, 0.0))
     integrator = VelocityIntegrator(c.safety.mechanical, meas.rate)
-    t, periods, flags = 0.0, 1, 0
+    t, periods = 0.0, 1
     while t < duration + 0.5:
-        meas = session.filter.measure(t, flags | session.status_flags)
-        cmd, state = controller.step(state, meas, minimum_jerk(origin, start.pose, duration, t), periods * session.dt)
-        u = np.asarray(cmd.u, dtype=float)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
-            raise UnsafeCommand(f"controller {controller.name} returned a non-finite command while approaching the start pose")
-        safe, flags = session.limiter.limit(meas.q, integrator.joint_rates(u, meas.pose, meas.q, session.dt), session.dt)
-        integrator.project(safe)
-        session.send(Mode.ENABLE, safe)
-        periods, fresh = session.tick()
-        session.check(fresh)
+        _, _, state, _, _ = session.control_period(controller, state, integrator, minimum_jerk(origin, start.pose, duration, t), t, periods * session.dt)
+        periods = session.wait_and_check()
         t += periods * session.dt
     return t, state, integrator
 
