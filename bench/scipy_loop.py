@@ -61,11 +61,11 @@ def ours(plant_rate_hz: float = 1000.0) -> tuple[np.ndarray, float]:
 
 def scipy_user(rtol: float) -> tuple[np.ndarray, float]:
     plant = SimulatedPlant(PlantParams(uncertainty=UNC, sensors=SensorParams.ideal()))
-    pk, uk, ou = plant._pk, plant._uk, np.zeros(6)
+    pk, uk, work, ou, out = plant._pk, plant._uk, plant._work, np.zeros(6), np.empty((4, 6))
 
     def _rhs(t: float, s: np.ndarray, u: np.ndarray) -> np.ndarray:
-        xd, vd, qd, _ = plant_module._derivative(pk, uk, t, s[0:6], s[6:12], s[12:18], u, ou)
-        return np.concatenate([xd, vd, qd])
+        plant_module._derivative(pk, uk, work, t, s[0:6], s[6:12], s[12:18], u, ou, out)
+        return out[0:3].flatten()  # x_dot, v_dot, q_dot
 
     s = np.concatenate([plant.buffers.x, plant.buffers.v, plant.buffers.q])
     rolls = []

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from smp_flightsim.model.kinematics import inplace
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -58,21 +59,28 @@ def mass_matrix_rate(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
     return m
 
 
-@njit(cache=True)
-def coriolis(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
-    """f(x, x_dot), Eq. (2b)."""
+@inplace
+def coriolis_into(b: Inertia, x: np.ndarray, xd: np.ndarray, f: np.ndarray) -> None:
+    """f (6,) = f(x, x_dot), Eq. (2b)."""
     st, ct = np.sin(x[4]), np.cos(x[4])
     phd, thd, psd = xd[3], xd[4], xd[5]
-    f = np.zeros(6)
+    f[0:3] = 0.0
     f[3] = -b.axial * ct * thd * psd
     f[4] = (b.transverse - b.axial) * st * ct * psd * psd + b.axial * ct * phd * psd
     f[5] = 2.0 * (b.axial - b.transverse) * st * ct * thd * psd - b.axial * ct * phd * thd
-    return f
 
 
 @njit(cache=True)
-def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np.ndarray:
-    """Gradient of the potential m g (Z + z-component of R(x) r_c), generalised forces (N, N m).
+def coriolis(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
+    """f(x, x_dot) as a new array."""
+    f = np.empty(6)
+    coriolis_into(b, x, xd, f)
+    return f
+
+
+@inplace
+def gravity_vector_into(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray, g: np.ndarray) -> None:
+    """g (6,) = gradient of the potential m g (Z + z-component of R(x) r_c), generalised forces (N, N m).
 
     r_c is the centre-of-mass offset from the sphere centre in body axes (m). With
     R = Rz Ry Rx, (R r_c)_z = -s_theta r_x + c_theta s_phi r_y + c_theta c_phi r_z.
@@ -81,10 +89,17 @@ def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np
     sp, cp = np.sin(x[3]), np.cos(x[3])
     st, ct = np.sin(x[4]), np.cos(x[4])
     rx, ry, rz = com_offset_body[0], com_offset_body[1], com_offset_body[2]
-    g = np.zeros(6)
+    g[:] = 0.0
     g[2] = mg
     g[3] = mg * (ct * cp * ry - ct * sp * rz)
     g[4] = mg * (-ct * rx - st * sp * ry - st * cp * rz)
+
+
+@njit(cache=True)
+def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np.ndarray:
+    """The gravity vector as a new array (see `gravity_vector_into`)."""
+    g = np.empty(6)
+    gravity_vector_into(b, x, com_offset_body, g)
     return g
 
 

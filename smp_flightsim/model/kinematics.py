@@ -28,6 +28,13 @@ from smp_flightsim.model.params import MechanicalParams
 
 _SQRT2 = np.sqrt(2.0)
 
+# The `_into` kernels write into arrays they are given and allocate nothing, so they compile
+# without numba's reference counting (`_nrt=False`): the plant's step calls them about 60000
+# times per simulated minute, and NRT's out-of-line incref/decref calls on every array view and
+# tuple member were half of its time. Such a kernel may not allocate, copy slices or return an
+# array; the allocating functions beside them wrap them for callers outside the plant.
+inplace = njit(cache=True, _nrt=False)
+
 
 class Geometry(NamedTuple):
     """The geometric part of `MechanicalParams` in the plain form the compiled code takes."""
@@ -53,11 +60,12 @@ def geometry(params: MechanicalParams) -> Geometry:
     )
 
 
-@njit(cache=True)
-def cockpit_position(g: Geometry, q: np.ndarray) -> np.ndarray:
-    """P0(q), Eq. (1) with the corrected Z: the cockpit centre (m) for stage positions q[0:3].
+@inplace
+def cockpit_position_into(g: Geometry, q: np.ndarray, out: np.ndarray) -> None:
+    """P0(q), Eq. (1) with the corrected Z: the cockpit centre (m) for stage positions q[0:3],
+    written to out (3,).
 
-    Raises nothing; returns NaN in Z when the stages are too far apart for the sphere to touch
+    Raises nothing; gives NaN in Z when the stages are too far apart for the sphere to touch
     all three wheels (only outside the stage limits).
     """
     q1, q2, q3 = q[0], q[1], q[2]
@@ -65,17 +73,22 @@ def cockpit_position(g: Geometry, q: np.ndarray) -> np.ndarray:
     px = (q2 + q3) * (q1 * q1 - q2 * q3) / (2.0 * s)
     py = np.sqrt(3.0) * (q2 - q3) * (q1 * q1 + q2 * q3 + 2.0 * q1 * (q2 + q3)) / (6.0 * s)
     rho2 = (px - q1) ** 2 + py * py
-    out = np.empty(3)
     out[0] = px
     out[1] = py
     out[2] = g.wheel_height + np.sqrt(g.contact_distance**2 - rho2)
-    return out
 
 
 @njit(cache=True)
-def inv3(a: np.ndarray) -> np.ndarray:
-    """Inverse of a 3x3 matrix by cofactors (small, allocation-light, no LAPACK call)."""
-    out = np.empty((3, 3))
+def cockpit_position(g: Geometry, q: np.ndarray) -> np.ndarray:
+    """P0(q) as a new array (see `cockpit_position_into`)."""
+    out = np.empty(3)
+    cockpit_position_into(g, q, out)
+    return out
+
+
+@inplace
+def _inv3_into(a: np.ndarray, out: np.ndarray) -> None:
+    """Inverse of a 3x3 matrix by cofactors into out (no LAPACK call)."""
     out[0, 0] = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     out[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
     out[0, 2] = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
@@ -86,22 +99,23 @@ def inv3(a: np.ndarray) -> np.ndarray:
     out[2, 1] = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
     out[2, 2] = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
     det = a[0, 0] * out[0, 0] + a[0, 1] * out[1, 0] + a[0, 2] * out[2, 0]
-    return out / det
+    for i in range(3):
+        for j in range(3):
+            out[i, j] /= det
 
 
-@njit(cache=True)
-def matmul3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a b for 3x3 matrices, written out (numba's @ calls BLAS, slow for 3x3)."""
-    out = np.empty((3, 3))
+@inplace
+def _matmul3_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a b for 3x3 matrices, written out (numba's @ calls BLAS, slow for 3x3)."""
     for i in range(3):
         for j in range(3):
             out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
-    return out
 
 
-@njit(cache=True)
-def solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x with a x = b for a 3x3 a (Cramer's rule: no inverse, one small allocation)."""
+@inplace
+def solve3_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = x with a x = b for a 3x3 a (Cramer's rule: no inverse); out may be b."""
+    b0, b1, b2 = b[0], b[1], b[2]
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     c01 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
     c02 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
@@ -112,23 +126,22 @@ def solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     c21 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
     c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
     det = a[0, 0] * c00 + a[0, 1] * c10 + a[0, 2] * c20
-    out = np.empty(3)
-    out[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
-    out[1] = (c10 * b[0] + c11 * b[1] + c12 * b[2]) / det
-    out[2] = (c20 * b[0] + c21 * b[1] + c22 * b[2]) / det
-    return out
+    out[0] = (c00 * b0 + c01 * b1 + c02 * b2) / det
+    out[1] = (c10 * b0 + c11 * b1 + c12 * b2) / det
+    out[2] = (c20 * b0 + c21 * b1 + c22 * b2) / det
 
 
-@njit(cache=True)
-def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
-    """M(q) = dP0/dq1..3, Eq. (1a), exact (implicit differentiation of the circumcentre).
+@inplace
+def position_jacobian_into(g: Geometry, q: np.ndarray, p0: np.ndarray, m: np.ndarray, work: np.ndarray) -> None:
+    """M(q) = dP0/dq1..3, Eq. (1a), exact (implicit differentiation of the circumcentre), into m
+    (3, 3); work is (3, 3, 3) scratch.
 
     The circumcentre c and squared circumradius s solve |c - q_i u_i|^2 = s (i = 1..3);
     differentiating gives A [dc/dq_j; ds/dq_j] = 2 delta_ij (c - q_i u_i) . u_i with rows
     A_i = [2 (c - q_i u_i)^T, -1], and dZ/dq_j = -(ds/dq_j) / (2 (Z - h)).
     """
-    a = np.empty((3, 3))
-    b = np.zeros((3, 3))
+    a, b, a_inv = work[0], work[1], work[2]
+    b[:, :] = 0.0
     for i in range(3):
         dx = p0[0] - q[i] * g.cos_a[i]
         dy = p0[1] - q[i] * g.sin_a[i]
@@ -136,22 +149,28 @@ def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
         a[i, 1] = 2.0 * dy
         a[i, 2] = -1.0
         b[i, i] = 2.0 * (dx * g.cos_a[i] + dy * g.sin_a[i])
-    sol = matmul3(inv3(a), b)  # rows: dcx/dq, dcy/dq, ds/dq
-    m = np.empty((3, 3))
+    _inv3_into(a, a_inv)
+    _matmul3_into(a_inv, b, m)  # rows: dcx/dq, dcy/dq, ds/dq
     dz = p0[2] - g.wheel_height
     for j in range(3):
-        m[0, j] = sol[0, j]
-        m[1, j] = sol[1, j]
-        m[2, j] = -sol[2, j] / (2.0 * dz)
-    return m
+        m[2, j] = -m[2, j] / (2.0 * dz)
 
 
 @njit(cache=True)
-def euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
-    """[T] of Eq. (1): space-frame angular velocity -> ZYX Euler rates (singular at theta = +/-90 deg)."""
+def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
+    """M(q) as a new array (see `position_jacobian_into`)."""
+    m = np.empty((3, 3))
+    position_jacobian_into(g, q, p0, m, np.empty((3, 3, 3)))
+    return m
+
+
+@inplace
+def euler_rate_matrix_into(theta: float, psi: float, t: np.ndarray) -> None:
+    """[T] of Eq. (1) into t (3, 3): space-frame angular velocity -> ZYX Euler rates (singular
+    at theta = +/-90 deg)."""
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    t = np.zeros((3, 3))
+    t[:, :] = 0.0
     t[0, 0] = cp / ct
     t[0, 1] = sp / ct
     t[1, 0] = -sp
@@ -159,24 +178,36 @@ def euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
     t[2, 0] = st * cp / ct
     t[2, 1] = st * sp / ct
     t[2, 2] = 1.0
-    return t
 
 
 @njit(cache=True)
-def contact_directions(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
-    """Rows n_i: unit vectors from the cockpit centre towards small sphere i (base frame)."""
-    n = np.empty((3, 3))
+def euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
+    """[T] as a new array (see `euler_rate_matrix_into`)."""
+    t = np.empty((3, 3))
+    euler_rate_matrix_into(theta, psi, t)
+    return t
+
+
+@inplace
+def contact_directions_into(g: Geometry, q: np.ndarray, p0: np.ndarray, n: np.ndarray) -> None:
+    """Rows n_i into n (3, 3): unit vectors from the cockpit centre towards small sphere i (base frame)."""
     for i in range(3):
         n[i, 0] = (q[i] * g.cos_a[i] - p0[0]) / g.contact_distance
         n[i, 1] = (q[i] * g.sin_a[i] - p0[1]) / g.contact_distance
         n[i, 2] = (g.wheel_height - p0[2]) / g.contact_distance
-    return n
 
 
 @njit(cache=True)
-def wheel_matrix(g: Geometry, n: np.ndarray) -> np.ndarray:
-    """Columns w_i of Eq. (1c) before [T]: space-frame angular velocity per unit wheel rate (rad/rad)."""
-    w = np.empty((3, 3))
+def contact_directions(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
+    """The rows n_i as a new array (see `contact_directions_into`)."""
+    n = np.empty((3, 3))
+    contact_directions_into(g, q, p0, n)
+    return n
+
+
+@inplace
+def _wheel_matrix_into(g: Geometry, n: np.ndarray, w: np.ndarray) -> None:
+    """Columns w_i of Eq. (1c) before [T] into w: space-frame angular velocity per unit wheel rate (rad/rad)."""
     k = g.wheel_radius / (_SQRT2 * g.sphere_radius)
     for i in range(3):
         a0, a1, a2 = g.cos_a[i], g.sin_a[i], 1.0
@@ -184,12 +215,11 @@ def wheel_matrix(g: Geometry, n: np.ndarray) -> np.ndarray:
         w[0, i] = k * (a0 - proj * n[i, 0])
         w[1, i] = k * (a1 - proj * n[i, 1])
         w[2, i] = k * (a2 - proj * n[i, 2])
-    return w
 
 
-@njit(cache=True)
-def coupling_matrix(g: Geometry, n: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Space-frame angular velocity per unit stage rate, -(3/|H|^2) [H x] M (Eq. 1b, normalised).
+@inplace
+def _coupling_matrix_into(g: Geometry, n: np.ndarray, m: np.ndarray, c: np.ndarray) -> None:
+    """Space-frame angular velocity per unit stage rate into c, -(3/|H|^2) [H x] M (Eq. 1b, normalised).
 
     H = sum_i R n_i (m). Units: rad/s per m/s.
     """
@@ -197,12 +227,10 @@ def coupling_matrix(g: Geometry, n: np.ndarray, m: np.ndarray) -> np.ndarray:
     hy = g.sphere_radius * (n[0, 1] + n[1, 1] + n[2, 1])
     hz = g.sphere_radius * (n[0, 2] + n[1, 2] + n[2, 2])
     k = -3.0 / (hx * hx + hy * hy + hz * hz)
-    c = np.empty((3, 3))
     for j in range(3):
         c[0, j] = k * (hy * m[2, j] - hz * m[1, j])
         c[1, j] = k * (hz * m[0, j] - hx * m[2, j])
         c[2, j] = k * (hx * m[1, j] - hy * m[0, j])
-    return c
 
 
 class JacobianParts(NamedTuple):
@@ -218,15 +246,34 @@ class JacobianParts(NamedTuple):
 
 
 @njit(cache=True)
+def new_jacobian_parts() -> JacobianParts:
+    """Uninitialised storage for `jacobian_parts_into`."""
+    e = np.empty((7, 3, 3))
+    return JacobianParts(e[0], e[1], e[2], e[3], e[4], e[5], e[6])
+
+
+@inplace
+def jacobian_parts_into(
+    g: Geometry, q: np.ndarray, theta: float, psi: float, parts: JacobianParts, p0: np.ndarray, work: np.ndarray
+) -> None:
+    """All blocks of J(q) of Eq. (1) for stage positions q[0:3] and attitude (theta, psi), into
+    parts; p0 (3,) receives P0(q), work is (3, 3, 3) scratch."""
+    cockpit_position_into(g, q, p0)
+    position_jacobian_into(g, q, p0, parts.m, work)
+    contact_directions_into(g, q, p0, parts.n)
+    _wheel_matrix_into(g, parts.n, parts.wheel)
+    _coupling_matrix_into(g, parts.n, parts.m, parts.coupling)
+    euler_rate_matrix_into(theta, psi, parts.t)
+    _matmul3_into(parts.t, parts.coupling, parts.n_t)
+    _matmul3_into(parts.t, parts.wheel, parts.n_r)
+
+
+@njit(cache=True)
 def jacobian_parts(g: Geometry, q: np.ndarray, theta: float, psi: float) -> JacobianParts:
-    """All blocks of J(q) of Eq. (1) for stage positions q[0:3] and attitude (theta, psi)."""
-    p0 = cockpit_position(g, q)
-    m = position_jacobian(g, q, p0)
-    n = contact_directions(g, q, p0)
-    w = wheel_matrix(g, n)
-    c = coupling_matrix(g, n, m)
-    t = euler_rate_matrix(theta, psi)
-    return JacobianParts(m, matmul3(t, c), matmul3(t, w), w, c, t, n)
+    """The blocks of J(q) as new arrays (see `jacobian_parts_into`)."""
+    parts = new_jacobian_parts()
+    jacobian_parts_into(g, q, theta, psi, parts, np.empty(3), np.empty((3, 3, 3)))
+    return parts
 
 
 @njit(cache=True)
@@ -240,29 +287,39 @@ def jacobian(g: Geometry, q: np.ndarray, theta: float, psi: float) -> np.ndarray
     return j
 
 
+@inplace
+def joint_rates_into(parts: JacobianParts, v: np.ndarray, qd: np.ndarray) -> None:
+    """qd (6,) = J^-1 v using the block-triangular structure of J (qd must not be v)."""
+    qs = qd[0:3]
+    solve3_into(parts.m, v[0:3], qs)
+    nt = parts.n_t
+    for i in range(3):
+        qd[3 + i] = v[3 + i] - (nt[i, 0] * qs[0] + nt[i, 1] * qs[1] + nt[i, 2] * qs[2])
+    solve3_into(parts.n_r, qd[3:6], qd[3:6])
+
+
 @njit(cache=True)
 def joint_rates(parts: JacobianParts, v: np.ndarray) -> np.ndarray:
-    """q_dot = J^-1 v using the block-triangular structure of J."""
+    """q_dot = J^-1 v as a new array."""
     qd = np.empty(6)
-    qs = solve3(parts.m, v[0:3])
-    nt = parts.n_t
-    rot = np.empty(3)
-    for i in range(3):
-        rot[i] = v[3 + i] - (nt[i, 0] * qs[0] + nt[i, 1] * qs[1] + nt[i, 2] * qs[2])
-    qw = solve3(parts.n_r, rot)
-    qd[0:3] = qs
-    qd[3:6] = qw
+    joint_rates_into(parts, v, qd)
     return qd
 
 
-@njit(cache=True)
-def pose_rates(parts: JacobianParts, qd: np.ndarray) -> np.ndarray:
-    """J q_dot."""
-    out = np.empty(6)
+@inplace
+def pose_rates_into(parts: JacobianParts, qd: np.ndarray, out: np.ndarray) -> None:
+    """out (6,) = J q_dot (out must not be qd)."""
     m, nt, nr = parts.m, parts.n_t, parts.n_r
     for i in range(3):
         out[i] = m[i, 0] * qd[0] + m[i, 1] * qd[1] + m[i, 2] * qd[2]
         out[3 + i] = nt[i, 0] * qd[0] + nt[i, 1] * qd[1] + nt[i, 2] * qd[2] + nr[i, 0] * qd[3] + nr[i, 1] * qd[4] + nr[i, 2] * qd[5]
+
+
+@njit(cache=True)
+def pose_rates(parts: JacobianParts, qd: np.ndarray) -> np.ndarray:
+    """J q_dot as a new array."""
+    out = np.empty(6)
+    pose_rates_into(parts, qd, out)
     return out
 
 
@@ -288,13 +345,12 @@ def stage_positions(g: Geometry, p0: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R = Rz(psi) Ry(theta) Rx(phi): body-frame vectors to base-frame vectors."""
+@inplace
+def rotation_matrix_into(phi: float, theta: float, psi: float, r: np.ndarray) -> None:
+    """r (3, 3) = Rz(psi) Ry(theta) Rx(phi): body-frame vectors to base-frame vectors."""
     cf, sf = np.cos(phi), np.sin(phi)
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    r = np.empty((3, 3))
     r[0, 0] = cp * ct
     r[0, 1] = cp * st * sf - sp * cf
     r[0, 2] = cp * st * cf + sp * sf
@@ -304,19 +360,32 @@ def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     r[2, 0] = -st
     r[2, 1] = ct * sf
     r[2, 2] = ct * cf
+
+
+@njit(cache=True)
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R as a new array (see `rotation_matrix_into`)."""
+    r = np.empty((3, 3))
+    rotation_matrix_into(phi, theta, psi, r)
     return r
+
+
+@inplace
+def body_rates_into(phi: float, theta: float, euler_rates: np.ndarray, out: np.ndarray) -> None:
+    """out (3,) = body-frame angular velocity (p, q, r) from ZYX Euler angles and their rates (rad/s)."""
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    phd, thd, psd = euler_rates[0], euler_rates[1], euler_rates[2]
+    out[0] = phd - psd * st
+    out[1] = thd * cf + psd * ct * sf
+    out[2] = -thd * sf + psd * ct * cf
 
 
 @njit(cache=True)
 def body_rates(phi: float, theta: float, euler_rates: np.ndarray) -> np.ndarray:
-    """Body-frame angular velocity (p, q, r) from ZYX Euler angles and their rates (rad/s)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    phd, thd, psd = euler_rates[0], euler_rates[1], euler_rates[2]
+    """Body rates as a new array (see `body_rates_into`)."""
     out = np.empty(3)
-    out[0] = phd - psd * st
-    out[1] = thd * cf + psd * ct * sf
-    out[2] = -thd * sf + psd * ct * cf
+    body_rates_into(phi, theta, euler_rates, out)
     return out
 
 

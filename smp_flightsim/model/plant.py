@@ -26,23 +26,27 @@ from enum import IntFlag
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from smp_flightsim.model import uncertainty as unc_mod
-from smp_flightsim.model.dynamics import Inertia, coriolis, gravity_vector, inertia
+from smp_flightsim.model.dynamics import Inertia, coriolis_into, gravity_vector_into, inertia
 from smp_flightsim.model.kinematics import (
     Geometry,
+    JacobianParts,
     body_rates,
+    body_rates_into,
     cockpit_position,
     geometry,
-    solve3,
+    inplace,
     jacobian_parts,
+    jacobian_parts_into,
     joint_rates,
-    pose_rates,
+    joint_rates_into,
+    pose_rates_into,
+    solve3_into,
     stage_positions,
 )
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.sensors import SensorKernel, SensorParams, assemble_measurement, quantise, sensor_kernel
+from smp_flightsim.model.sensors import SensorKernel, SensorParams, assemble_measurement, quantise, quantise_into, sensor_kernel
 from smp_flightsim.model.uncertainty import Uncertainty, UncertaintyKernel
 
 
@@ -126,7 +130,7 @@ class PlantBuffers(NamedTuple):
     imu_bias: np.ndarray
 
 
-@njit(cache=True)
+@inplace
 def _saturate(pk: PlantKernel, q: np.ndarray, qd: np.ndarray) -> int:
     """Clip qd in place to the rate limits and stop stages at their ends; the bits that acted."""
     mask = 0
@@ -145,33 +149,87 @@ def _saturate(pk: PlantKernel, q: np.ndarray, qd: np.ndarray) -> int:
     return mask
 
 
-@njit(cache=True)
-def _derivative(pk: PlantKernel, uk: UncertaintyKernel, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray, u: np.ndarray, ou: np.ndarray):
-    parts = jacobian_parts(pk.geo, q, x[4], x[5])
-    qd = joint_rates(parts, v)
+class PlantWork(NamedTuple):
+    """Scratch of the compiled step, allocated once per plant so that a step allocates nothing."""
+
+    parts: JacobianParts
+    p0: np.ndarray  # (3,) P0(q)
+    jac: np.ndarray  # (3, 3, 3) position-Jacobian scratch
+    rot: np.ndarray  # (3, 3) R(x)
+    inertia: np.ndarray  # (3, 3) rotational block of M_A
+    stage: np.ndarray  # (3, 6) x, v, q at an RK4 stage
+    k: np.ndarray  # (4, 4, 6) per RK4 stage: x_dot, v_dot, q_dot, Delta_K
+    forces: np.ndarray  # (3, 6) f, gravity, Delta_D
+    raw: np.ndarray  # (6,) AHRS sample
+    enc: np.ndarray  # (6,) encoder reading
+
+
+def new_work() -> PlantWork:
+    """Uninitialised scratch for one plant."""
+    e = np.empty
+    parts = JacobianParts(*e((7, 3, 3)))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
+
+
+@inplace
+def _derivative(
+    pk: PlantKernel,
+    uk: UncertaintyKernel,
+    w: PlantWork,
+    t: float,
+    x: np.ndarray,
+    v: np.ndarray,
+    q: np.ndarray,
+    u: np.ndarray,
+    ou: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q) under u."""
+    xd, vd, qd, dk = out[0], out[1], out[2], out[3]
+    parts = w.parts
+    jacobian_parts_into(pk.geo, q, x[4], x[5], parts, w.p0, w.jac)
+    joint_rates_into(parts, v, qd)
     _saturate(pk, q, qd)
-    dk = unc_mod.kinematic(uk, t, x, qd, parts, ou)
-    xd = pose_rates(parts, qd) + dk
+    unc_mod.kinematic_into(uk, t, x, qd, parts, ou, dk, w.rot)
+    pose_rates_into(parts, qd, xd)
+    for i in range(6):
+        xd[i] += dk[i]
     b = unc_mod.true_inertia(uk, pk.nominal, t)
-    rhs = u - coriolis(b, x, xd) - gravity_vector(b, x, unc_mod.com_offset(uk, t)) - unc_mod.dynamic(uk, t, xd)
-    vd = np.empty(6)
-    vd[0:3] = rhs[0:3] / b.mass
+    rhs, grav, dd = w.forces[0], w.forces[1], w.forces[2]
+    coriolis_into(b, x, xd, rhs)
+    gravity_vector_into(b, x, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
+    unc_mod.dynamic_into(uk, t, xd, dd)
+    for i in range(6):
+        rhs[i] = u[i] - rhs[i] - grav[i] - dd[i]
+    for i in range(3):
+        vd[i] = rhs[i] / b.mass
     st, ct = np.sin(x[4]), np.cos(x[4])
-    ir = np.zeros((3, 3))
+    ir = w.inertia
+    ir[:, :] = 0.0
     ir[0, 0] = b.axial
     ir[1, 1] = b.transverse
     ir[0, 2] = ir[2, 0] = -b.axial * st
     ir[2, 2] = b.axial * st * st + b.transverse * ct * ct
-    vd[3:6] = solve3(ir, rhs[3:6])
-    return xd, vd, qd, dk
+    solve3_into(ir, rhs[3:6], vd[3:6])
 
 
-@njit(cache=True)
+@inplace
+def _stage(w: PlantWork, x: np.ndarray, v: np.ndarray, q: np.ndarray, k: np.ndarray, a: float) -> None:
+    """The RK4 stage state (x, v, q) + a k into w.stage."""
+    xs, vs, qs = w.stage[0], w.stage[1], w.stage[2]
+    for i in range(6):
+        xs[i] = x[i] + a * k[0, i]
+        vs[i] = v[i] + a * k[1, i]
+        qs[i] = q[i] + a * k[2, i]
+
+
+@inplace
 def advance(
     pk: PlantKernel,
     uk: UncertaintyKernel,
     sk: SensorKernel,
     b: PlantBuffers,
+    w: PlantWork,
     u: np.ndarray,
     h: float,
     n_steps: int,
@@ -187,24 +245,30 @@ def advance(
     imu_row = 0
     ou_a = np.exp(-h / uk.ou_tau_s)
     ou_b = np.sqrt(1.0 - ou_a * ou_a)
+    x, v, q = b.x, b.v, b.q
+    xs, vs, qs = w.stage[0], w.stage[1], w.stage[2]
+    k1, k2, k3, k4 = w.k[0], w.k[1], w.k[2], w.k[3]
+    hh, c = 0.5 * h, h / 6.0
     for s in range(n_steps):
         t = b.step[0] * h
-        x, v, q = b.x.copy(), b.v.copy(), b.q.copy()
-        k1x, k1v, k1q, _ = _derivative(pk, uk, t, x, v, q, u, b.ou)
+        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1)
         if b.step[0] % sk.imu_div == 0:
-            raw = np.empty(6)
-            raw[0:3] = x[3:6]
-            raw[3:6] = body_rates(x[3], x[4], k1x[3:6])
-            raw += b.imu_bias + imu_noise[imu_row]
+            raw = w.raw
+            raw[0], raw[1], raw[2] = x[3], x[4], x[5]
+            body_rates_into(x[3], x[4], k1[0, 3:6], raw[3:6])
+            for i in range(6):
+                raw[i] += b.imu_bias[i] + imu_noise[imu_row, i]
+                b.imu[i] += sk.imu_alpha * (raw[i] - b.imu[i])
             imu_row += 1
-            b.imu[:] += sk.imu_alpha * (raw - b.imu)
-        k2x, k2v, k2q, _ = _derivative(pk, uk, t + 0.5 * h, x + 0.5 * h * k1x, v + 0.5 * h * k1v, q + 0.5 * h * k1q, u, b.ou)
-        k3x, k3v, k3q, _ = _derivative(pk, uk, t + 0.5 * h, x + 0.5 * h * k2x, v + 0.5 * h * k2v, q + 0.5 * h * k2q, u, b.ou)
-        k4x, k4v, k4q, _ = _derivative(pk, uk, t + h, x + h * k3x, v + h * k3v, q + h * k3q, u, b.ou)
-        c = h / 6.0
-        x += c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        v += c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-        q += c * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
+        _stage(w, x, v, q, k1, hh)
+        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k2)
+        _stage(w, x, v, q, k2, hh)
+        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k3)
+        _stage(w, x, v, q, k3, h)
+        _derivative(pk, uk, w, t + h, xs, vs, qs, u, b.ou, k4)
+        for j, y in ((0, x), (1, v), (2, q)):
+            for i in range(6):
+                y[i] += c * (k1[j, i] + 2.0 * k2[j, i] + 2.0 * k3[j, i] + k4[j, i])
         mask = 0
         for i in range(3):
             if q[i] < pk.stage_min:
@@ -213,30 +277,30 @@ def advance(
             elif q[i] > pk.stage_max:
                 q[i] = pk.stage_max
                 mask |= 1 << (6 + i)
-        parts = jacobian_parts(pk.geo, q, x[4], x[5])
-        qd = joint_rates(parts, v)
-        sat = _saturate(pk, q, qd)
+        jacobian_parts_into(pk.geo, q, x[4], x[5], w.parts, w.p0, w.jac)
+        joint_rates_into(w.parts, v, b.qd)
+        sat = _saturate(pk, q, b.qd)
         if sat != 0:
-            v = pose_rates(parts, qd)
+            pose_rates_into(w.parts, b.qd, v)
         mask |= sat
         for i in range(N_LIMIT_BITS):
             if mask & (1 << i):
                 b.flag_count[i] += 1
         mask_all |= mask
-        b.x[:] = x
-        b.v[:] = v
-        b.q[:] = q
-        b.qd[:] = qd
         if uk.ou_win[0] <= t < uk.ou_win[1]:
-            b.ou[:] = ou_a * b.ou + ou_b * uk.ou_std * ou_noise[s]
-        enc = quantise(sk, q)
-        b.enc_pos[:] += sk.enc_alpha * (enc - b.enc_pos)
-        b.enc_vel[:] += sk.enc_alpha * ((enc - b.enc_prev) / h - b.enc_vel)
-        b.enc_prev[:] = enc
+            for i in range(6):
+                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * ou_noise[s, i]
+        enc = w.enc
+        quantise_into(sk, q, enc)
+        for i in range(6):
+            b.enc_pos[i] += sk.enc_alpha * (enc[i] - b.enc_pos[i])
+            b.enc_vel[i] += sk.enc_alpha * ((enc[i] - b.enc_prev[i]) / h - b.enc_vel[i])
+            b.enc_prev[i] = enc[i]
         b.step[0] += 1
-    xd, _, _, dk = _derivative(pk, uk, b.step[0] * h, b.x, b.v, b.q, u, b.ou)
-    b.xd[:] = xd
-    b.dk[:] = dk
+    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, k1)
+    for i in range(6):
+        b.xd[i] = k1[0, i]
+        b.dk[i] = k1[3, i]
     return mask_all
 
 
@@ -263,6 +327,7 @@ class SimulatedPlant:
         )
         self._uk = unc_mod.kernel(params.uncertainty)
         self._sk = sensor_kernel(params.sensors, mech, self.dt_s)
+        self._work = new_work()
         self._rng = np.random.default_rng(seed)
         self._ou_on = bool(np.any(self._uk.ou_std != 0.0))
         self._imu_std = params.sensors.imu_noise_std()
@@ -319,7 +384,7 @@ class SimulatedPlant:
             self._rng.standard_normal(out=self._ou_noise)
         self._rng.standard_normal(out=self._imu_noise)
         self._imu_noise *= self._imu_std
-        return advance(self._pk, self._uk, self._sk, self.buffers, u, self.dt_s, n_steps, self._ou_noise, self._imu_noise)
+        return advance(self._pk, self._uk, self._sk, self.buffers, self._work, u, self.dt_s, n_steps, self._ou_noise, self._imu_noise)
 
     @property
     def time_s(self) -> float:

@@ -25,6 +25,7 @@ from smp_flightsim.model.kinematics import (
     Geometry,
     cockpit_position,
     euler_rates_from_body,
+    inplace,
     position_jacobian,
 )
 from smp_flightsim.model.params import MechanicalParams
@@ -99,13 +100,21 @@ def sensor_kernel(sp: SensorParams, mech: MechanicalParams, plant_dt_s: float) -
     return SensorKernel(cpu, lowpass_alpha(sp.lowpass_hz, plant_dt_s), lowpass_alpha(sp.lowpass_hz, 1.0 / sp.imu_rate_hz), div)
 
 
-@njit(cache=True)
-def quantise(sk: SensorKernel, q: np.ndarray) -> np.ndarray:
-    """Encoder reading of the joint positions q (6,)."""
-    out = q.copy()
+@inplace
+def quantise_into(sk: SensorKernel, q: np.ndarray, out: np.ndarray) -> None:
+    """out (6,) = encoder reading of the joint positions q (6,)."""
     for i in range(6):
         if sk.counts_per_unit[i] > 0.0:
             out[i] = np.round(q[i] * sk.counts_per_unit[i]) / sk.counts_per_unit[i]
+        else:
+            out[i] = q[i]
+
+
+@njit(cache=True)
+def quantise(sk: SensorKernel, q: np.ndarray) -> np.ndarray:
+    """The encoder reading as a new array (see `quantise_into`)."""
+    out = np.empty(6)
+    quantise_into(sk, q, out)
     return out
 
 

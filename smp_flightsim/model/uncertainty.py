@@ -16,10 +16,9 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from smp_flightsim.model.dynamics import Inertia
-from smp_flightsim.model.kinematics import JacobianParts, rotation_matrix
+from smp_flightsim.model.kinematics import JacobianParts, inplace, rotation_matrix_into
 
 Vec6 = tuple[float, float, float, float, float, float]
 Vec3 = tuple[float, float, float]
@@ -340,6 +339,7 @@ class UncertaintyKernel(NamedTuple):
     d_inertia_win: np.ndarray
     com_offset: np.ndarray  # (3,) m, body axes
     com_win: np.ndarray
+    no_com_offset: np.ndarray  # (3,) zeros, the offset outside com_win
 
 
 _OFF = np.array([math.inf, math.inf])
@@ -377,21 +377,33 @@ def kernel(unc: Uncertainty) -> UncertaintyKernel:
         ou_std, scalar(RandomSlip, "correlation_time_s", 1.0), ou_win,
         float(flat[0]), flat_win, float(coup[0]), coup_win,
         d_step, d_win, fric, scalar(CoulombFriction, "smoothing_rate", 1e-3), fric_win,
-        d_inertia, d_inertia_win, com, com_win,
+        d_inertia, d_inertia_win, com, com_win, np.zeros(3),
     )  # fmt: skip
 
 
-@njit(cache=True)
+@inplace
 def _on(win: np.ndarray, t: float) -> bool:
     return win[0] <= t < win[1]
 
 
-@njit(cache=True)
-def kinematic(
-    k: UncertaintyKernel, t: float, x: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray
-) -> np.ndarray:
-    """Delta_K (6,) at time t for pose x, joint rates qd and the random-slip state ou."""
-    dk = np.zeros(6)
+@inplace
+def _radius_excess(r: np.ndarray, n: np.ndarray, c2: float) -> float:
+    """R / rho - 1 for the contact in base-frame direction n (body direction R^T n) on the
+    ellipsoid with squared axis ratio c2."""
+    b0 = r[0, 0] * n[0] + r[1, 0] * n[1] + r[2, 0] * n[2]
+    b1 = r[0, 1] * n[0] + r[1, 1] * n[1] + r[2, 1] * n[2]
+    b2 = r[0, 2] * n[0] + r[1, 2] * n[1] + r[2, 2] * n[2]
+    return np.sqrt(b0 * b0 + b1 * b1 + b2 * b2 / c2) - 1.0
+
+
+@inplace
+def kinematic_into(
+    k: UncertaintyKernel, t: float, x: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray,
+    r: np.ndarray,
+) -> None:
+    """dk (6,) = Delta_K at time t for pose x, joint rates qd and the random-slip state ou; r is
+    (3, 3) scratch."""
+    dk[:] = 0.0
     if _on(k.k_step_win, t):
         for i in range(6):
             dk[i] += k.k_step[i]
@@ -406,17 +418,11 @@ def kinematic(
     if _on(k.slip_win, t):
         w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
     if k.flattening > 0.0 and _on(k.flat_win, t):
-        r = rotation_matrix(x[3], x[4], x[5])
+        rotation_matrix_into(x[3], x[4], x[5], r)
         c2 = (1.0 - k.flattening) ** 2
-        extra = np.empty(3)
-        for i in range(3):
-            n = parts.n[i]
-            # body-frame direction of contact i: R^T n
-            b0 = r[0, 0] * n[0] + r[1, 0] * n[1] + r[2, 0] * n[2]
-            b1 = r[0, 1] * n[0] + r[1, 1] * n[1] + r[2, 1] * n[2]
-            b2 = r[0, 2] * n[0] + r[1, 2] * n[1] + r[2, 2] * n[2]
-            extra[i] = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2 / c2) - 1.0  # R / rho - 1
-        w0, w1, w2 = w0 + extra[0], w1 + extra[1], w2 + extra[2]
+        w0 += _radius_excess(r, parts.n[0], c2)
+        w1 += _radius_excess(r, parts.n[1], c2)
+        w2 += _radius_excess(r, parts.n[2], c2)
     a0, a1, a2 = w0 * qd[3], w1 * qd[4], w2 * qd[5]
     nr = parts.n_r
     for i in range(3):
@@ -425,21 +431,21 @@ def kinematic(
         nt = parts.n_t
         for i in range(3):
             dk[3 + i] += k.coupling * (nt[i, 0] * qd[0] + nt[i, 1] * qd[1] + nt[i, 2] * qd[2])
-    return dk
 
 
-@njit(cache=True)
-def dynamic(k: UncertaintyKernel, t: float, xd: np.ndarray) -> np.ndarray:
-    """The explicit part of Delta_D (6,): step and Coulomb friction at true rates xd."""
-    dd = np.zeros(6)
+@inplace
+def dynamic_into(k: UncertaintyKernel, t: float, xd: np.ndarray, dd: np.ndarray) -> None:
+    """dd (6,) = the explicit part of Delta_D: step and Coulomb friction at true rates xd."""
+    dd[:] = 0.0
     if _on(k.d_step_win, t):
-        dd += k.d_step
+        for i in range(6):
+            dd[i] += k.d_step[i]
     if _on(k.friction_win, t):
-        dd += k.friction * np.tanh(xd / k.friction_rate)
-    return dd
+        for i in range(6):
+            dd[i] += k.friction[i] * np.tanh(xd[i] / k.friction_rate)
 
 
-@njit(cache=True)
+@inplace
 def true_inertia(k: UncertaintyKernel, nominal: Inertia, t: float) -> Inertia:
     """The plant's mass properties at time t (nominal, or nominal plus the mismatch)."""
     if _on(k.d_inertia_win, t):
@@ -452,9 +458,7 @@ def true_inertia(k: UncertaintyKernel, nominal: Inertia, t: float) -> Inertia:
     return nominal
 
 
-@njit(cache=True)
-def com_offset(k: UncertaintyKernel, t: float) -> np.ndarray:
-    """The centre-of-mass offset (body axes, m) at time t."""
-    if _on(k.com_win, t):
-        return k.com_offset
-    return np.zeros(3)
+@inplace
+def com_offset_on(k: UncertaintyKernel, t: float) -> bool:
+    """Whether the centre-of-mass offset acts at time t (`com_offset`, else `no_com_offset`)."""
+    return _on(k.com_win, t)
