@@ -20,13 +20,16 @@ axis, softly limited to the acceleration limits, passed through the classical hi
 first-order stage the platform returns to neutral under sustained acceleration at the filter's
 own slow rate, which is below what the high-pass passes: no false cue.
 
-The same `step` runs sample by sample (streaming) and in `run_batch`.
+`Washout.run` is the one implementation: `step` runs it on one sample (streaming), `run_batch` on a
+whole recording. Only the linear filter's state recursion loops over the samples; the input
+and output stages are elementwise over all of them.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -69,6 +72,26 @@ class CueSample:
 
 
 @dataclass(frozen=True)
+class CueSeries:
+    """n samples of aircraft motion, the fields of `CueSample` stacked along a first axis."""
+
+    body_to_ned: np.ndarray  # (n, 3, 3)
+    specific_force_body_m_s2: np.ndarray  # (n, 3)
+    gravity_m_s2: np.ndarray  # (n,)
+    euler_rad: np.ndarray  # (n, 3)
+    euler_rates_rad_s: np.ndarray  # (n, 3)
+    euler_accel_rad_s2: np.ndarray  # (n, 3)
+
+    @staticmethod
+    def of(samples: Sequence[CueSample]) -> CueSeries:
+        """The samples stacked."""
+        return CueSeries(*(np.array([getattr(s, f.name) for s in samples], dtype=np.float64) for f in fields(CueSeries)))
+
+    def __len__(self) -> int:
+        return len(self.gravity_m_s2)
+
+
+@dataclass(frozen=True)
 class PlatformSample:
     """x_d, x_d_dot, x_d_ddot in the base frame (translation about neutral, m; attitude, rad)."""
 
@@ -83,6 +106,14 @@ class WashoutState:
     yaw0_rad: float
     exceed_velocity: int = 0  # samples whose output velocity exceeded the limits
     exceed_acceleration: int = 0
+
+
+@dataclass(frozen=True)
+class WashoutResult:
+    pose: np.ndarray  # (n, 6)
+    rate: np.ndarray
+    accel: np.ndarray
+    final_state: WashoutState
 
 
 @dataclass(frozen=True)
@@ -101,46 +132,46 @@ class Washout:
         yaw0 = float(first.euler_rad[2]) if self.params.heading_offset else 0.0
         return WashoutState(np.zeros((3, self.filt.order)), yaw0)
 
-    def _acceleration(self, s: CueSample, yaw0: float) -> np.ndarray:
-        a_ned = s.body_to_ned @ s.specific_force_body_m_s2 + np.array([0.0, 0.0, s.gravity_m_s2])
+    def _filter_input(self, s: CueSeries, yaw0: float) -> np.ndarray:
+        """(n, 3) the inertial acceleration in the base frame, scaled and softly clipped."""
+        gravity = np.zeros((len(s), 3))
+        gravity[:, 2] = s.gravity_m_s2
+        a_ned = (s.body_to_ned @ s.specific_force_body_m_s2[:, :, None])[:, :, 0] + gravity
         c, sn = math.cos(yaw0), math.sin(yaw0)
-        a_heading = np.array([c * a_ned[0] + sn * a_ned[1], -sn * a_ned[0] + c * a_ned[1], a_ned[2]])
-        return _FLIP * a_heading
+        a_heading = np.column_stack([c * a_ned[:, 0] + sn * a_ned[:, 1], -sn * a_ned[:, 0] + c * a_ned[:, 1], a_ned[:, 2]])
+        return soft_clip(np.asarray(self.params.scale) * (_FLIP * a_heading), np.asarray(self.limits.acceleration_m_s2))
+
+    def run(self, state: WashoutState, s: CueSeries) -> WashoutResult:
+        """The platform reference for the samples s from `state`, and the state after them."""
+        lim, f = self.limits, self.filt
+        acc_in = self._filter_input(s, state.yaw0_rad)
+        x = np.empty((len(s) + 1, 3, f.order))  # filter state before each sample
+        x[0] = state.filter_state
+        for k in range(len(s)):
+            x[k + 1] = x[k] @ f.a.T + acc_in[k][:, None] * f.b
+        y = x[:-1] @ f.c.T + acc_in[:, :, None] * f.d  # (n, 3 axes, [pos, vel, acc])
+        pos, vel, acc = soft_limit(y[:, :, 0], y[:, :, 1], y[:, :, 2], np.asarray(lim.position_m))
+        pose = np.hstack([pos, _FLIP * (s.euler_rad - np.array([0.0, 0.0, state.yaw0_rad]))])
+        rate = np.hstack([vel, _FLIP * s.euler_rates_rad_s])
+        accel = np.hstack([acc, _FLIP * s.euler_accel_rad_s2])
+        ev = state.exceed_velocity + int(np.count_nonzero(np.any(np.abs(vel) > np.asarray(lim.velocity_m_s), axis=1)))
+        ea = state.exceed_acceleration + int(np.count_nonzero(np.any(np.abs(acc) > np.asarray(lim.acceleration_m_s2), axis=1)))
+        return WashoutResult(pose, rate, accel, WashoutState(x[-1], state.yaw0_rad, ev, ea))
 
     def step(self, state: WashoutState, s: CueSample) -> tuple[PlatformSample, WashoutState]:
-        """One sample: the platform reference and the next state."""
-        lim = self.limits
-        acc_in = soft_clip(np.asarray(self.params.scale) * self._acceleration(s, state.yaw0_rad), np.asarray(lim.acceleration_m_s2))
-        f = self.filt
-        y = state.filter_state @ f.c.T + acc_in[:, None] * f.d  # (3 axes, [pos, vel, acc])
-        nxt = state.filter_state @ f.a.T + acc_in[:, None] * f.b
-        pos, vel, acc = soft_limit(y[:, 0], y[:, 1], y[:, 2], np.asarray(lim.position_m))
-        pose = np.concatenate([pos, _FLIP * (s.euler_rad - np.array([0.0, 0.0, state.yaw0_rad]))])
-        rate = np.concatenate([vel, _FLIP * s.euler_rates_rad_s])
-        accel = np.concatenate([acc, _FLIP * s.euler_accel_rad_s2])
-        ev = state.exceed_velocity + int(np.any(np.abs(vel) > np.asarray(lim.velocity_m_s)))
-        ea = state.exceed_acceleration + int(np.any(np.abs(acc) > np.asarray(lim.acceleration_m_s2)))
-        return PlatformSample(pose, rate, accel), WashoutState(nxt, state.yaw0_rad, ev, ea)
+        """One sample (streaming): the platform reference and the next state."""
+        res = self.run(state, CueSeries.of([s]))
+        return PlatformSample(res.pose[0], res.rate[0], res.accel[0]), res.final_state
 
 
-@dataclass(frozen=True)
-class WashoutResult:
-    pose: np.ndarray  # (n, 6)
-    rate: np.ndarray
-    accel: np.ndarray
-    final_state: WashoutState
-
-
-def run_batch(washout: Washout, samples: list[CueSample]) -> WashoutResult:
-    """`step` over a whole recording."""
-    if not samples:
+def run_batch(washout: Washout, samples: CueSeries | Sequence[CueSample]) -> WashoutResult:
+    """The washout over a whole recording, from its initial state."""
+    series = samples if isinstance(samples, CueSeries) else CueSeries.of(samples)
+    if not len(series):
         raise ValueError("no samples to wash out")
-    state = washout.initial_state(samples[0])
-    pose, rate, accel = (np.empty((len(samples), 6)) for _ in range(3))
-    for k, s in enumerate(samples):
-        out, state = washout.step(state, s)
-        pose[k], rate[k], accel[k] = out.pose, out.rate, out.accel
-    return WashoutResult(pose, rate, accel, state)
+    first = CueSample(series.body_to_ned[0], series.specific_force_body_m_s2[0], float(series.gravity_m_s2[0]), series.euler_rad[0],
+                      series.euler_rates_rad_s[0], series.euler_accel_rad_s2[0])  # fmt: skip
+    return washout.run(washout.initial_state(first), series)
 
 
 def washout_params_from_dict(d: dict[str, object], base: WashoutParams = WashoutParams()) -> WashoutParams:

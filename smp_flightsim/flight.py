@@ -18,7 +18,7 @@ from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, quaternion_to_matrix
 from cueing.limits import TranslationLimits
-from cueing.washout import CueSample, Washout, WashoutParams, WashoutResult, run_batch
+from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
@@ -52,7 +52,7 @@ class TabulatedReference:
         return cols(self.pose), cols(self.rate), cols(self.accel)
 
 
-def cue_samples(tr: FlightTrajectory, t_s: np.ndarray) -> list[CueSample]:
+def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
     """The trajectory resampled at t_s (linear interpolation; held before the first sample)."""
     lin = lambda a: np.column_stack([np.interp(t_s, tr.time_s, a[:, i]) for i in range(a.shape[1])])  # noqa: E731
     q = lin(tr.quaternion_wxyz)
@@ -61,7 +61,7 @@ def cue_samples(tr: FlightTrajectory, t_s: np.ndarray) -> list[CueSample]:
     f, eu, er = lin(tr.specific_force_body_m_s2), lin(tr.euler_rad), lin(tr.euler_rates_rad_s)
     ea = lin(tr.euler_accelerations())
     g = np.interp(t_s, tr.time_s, tr.gravity_m_s2)
-    return [CueSample(r[k], f[k], float(g[k]), eu[k], er[k], ea[k]) for k in range(len(t_s))]
+    return CueSeries(r, f, g, eu, er, ea)
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def reference_from_trajectory(
     """Wash out a flight trajectory onto the control grid: the platform reference."""
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
-    res = run_batch(Washout(params, platform_limits(), dt), cue_samples(tr, t))
+    res = run_batch(Washout(params, platform_limits(), dt), cue_series(tr, t))
     return res, TabulatedReference(t, res.pose, res.rate, res.accel)
 
 
