@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from aircraft.maneuver import TRIM_MODES, Maneuver, ManeuverError
-from aircraft.properties import CATALOG, read, write
+from aircraft.properties import CATALOG, node, read, write
 from aircraft.trajectory import FlightTrajectory, quaternions_from_matrices
 
 
@@ -111,23 +111,24 @@ def fly(m: Maneuver) -> FlightTrajectory:
         used = sorted({i.control for i in m.inputs})
         try:
             base = {c: read(fdm, c) for c in used}
+            controls = [(node(fdm, c), base[c], [i for i in m.inputs if i.control == c], CATALOG[c].to_si) for c in used]
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} has no control property {exc.args[0]}") from None
         t0 = read(fdm, "time")
-        paths = [CATALOG[k].path for k in _STATE]
+        try:
+            getters = [node(fdm, k).get_double_value for k in _STATE]
+        except KeyError as exc:
+            raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
         scale = np.array([CATALOG[k].to_si for k in _STATE])
         prop = fdm.get_propagate()
         warnings.filterwarnings("ignore", category=PendingDeprecationWarning)  # jsbsim returns numpy.matrix
         for k in range(n):
             t = k / m.rate_hz
-            for c in used:
-                write(fdm, c, base[c] + sum(i.value for i in m.inputs if i.control == c and i.start_s <= t < i.stop_s))
+            for control, base_value, inputs, to_si in controls:
+                control.set_double_value((base_value + sum(i.value for i in inputs if i.start_s <= t < i.stop_s)) / to_si)
             if not fdm.run():
                 raise FlightError(f"JSBSim stopped at t = {t:.2f} s")
-            try:
-                rec[k] = [fdm[p] for p in paths]
-            except KeyError as exc:
-                raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
+            rec[k] = [get() for get in getters]
             tl2b[k] = prop.get_Tl2b()
     del captured
     rec *= scale

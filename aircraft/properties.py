@@ -80,3 +80,14 @@ def write(fdm: Any, name: str, si_value: float) -> None:
     """Set catalog entry `name` from an SI value."""
     p = CATALOG[name]
     fdm[p.path] = si_value / p.to_si
+
+
+def node(fdm: Any, name: str) -> Any:
+    """JSBSim's property node of catalog entry `name`, for reading and writing it every step
+    without a path lookup (`get_double_value()`, `set_double_value(v)`, in JSBSim's unit);
+    KeyError naming the path when the aircraft lacks it."""
+    path = CATALOG[name].path
+    found = fdm.get_property_manager().get_node(path)
+    if found is None:
+        raise KeyError(path)
+    return found
