@@ -33,13 +33,17 @@ sigma(0) = 0, which removes the slow reaching phase of Table III's gains.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
+from numba import njit
 
 from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
 from smp_flightsim.control.model_terms import NominalModel, nominal_terms, spow
-from smp_flightsim.control.observer import ObserverParams, ObserverState, encoder_motion, initial_observer_state, observer_step
+from smp_flightsim.control.observer import ObserverParams, ObserverState, encoder_motion, initial_observer_state, observer_update
+from smp_flightsim.model.dynamics import Inertia
+from smp_flightsim.model.kinematics import Geometry
 from smp_flightsim.model.params import DobSmcGains, MechanicalParams
 
 Form = Literal["consistent", "printed"]
@@ -80,10 +84,11 @@ class DobSmc(NominalModel):
             "observer": asdict(self.observer),
         }
 
-    def _sigma(self, e: np.ndarray, ed: np.ndarray, integral: np.ndarray, dk: np.ndarray) -> np.ndarray:
-        g = self.gains
-        sigma = ed + g.c1 * e + g.c2.per_axis() * integral
-        return sigma + dk if self.form == "printed" else sigma
+    @cached_property
+    def _per_axis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """c2, k1, p per axis, and the observer's lambda."""
+        g, o = self.gains, self.observer
+        return g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), np.array([o.lambda0, o.lambda1, o.lambda2])
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
         obs = initial_observer_state(meas.pose, meas.q)
@@ -95,19 +100,38 @@ class DobSmc(NominalModel):
         return DobSmcState(obs, integral)
 
     def step(self, state: DobSmcState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, DobSmcState]:
-        g = self.gains
-        jqd, dpose = encoder_motion(self._geometry, state.observer.q_prev, meas.q, meas.qdot, meas.pose[4], meas.pose[5])
-        obs = observer_step(self.observer, state.observer, meas.pose, jqd, dpose, meas.q, dt_s)
-        dk, dkd = obs.z1, obs.z2
-        e = ref.pose - meas.pose
-        ed = ref.rate - jqd - dk
-        sigma = self._sigma(e, ed, state.integral, dk)
-        acc = ref.accel + g.c1 * ed + g.c2.per_axis() * e + (dkd if self.form == "printed" else -dkd)
-        m, f, md, grav = nominal_terms(self._inertia, meas.pose, jqd + dk)
-        u = f + grav + m @ acc + 0.5 * (md @ sigma) + g.k1.per_axis() * spow(sigma, g.p.per_axis()) + g.rho_d * np.sign(sigma)
+        g, o, s = self.gains, self.observer, state.observer
+        c2, k1, p, lam = self._per_axis
+        u_model, sigma, e, z0, z1, z2 = _step(
+            self._geometry, self._inertia, s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel,
+            state.integral, g.c1, c2, self.form == "printed", lam, o.lipschitz, o.third_row_l, o.increments, dt_s,
+        )  # fmt: skip
+        # the reaching terms in numpy: its power differs from numba's in the last bit
+        u = u_model + k1 * spow(sigma, p) + g.rho_d * np.sign(sigma)
         integral = state.integral if meas.limit_flags else state.integral + e * dt_s
-        return Command(u, dk.copy(), sigma), DobSmcState(obs, integral)
+        return Command(u, z1.copy(), sigma), DobSmcState(ObserverState(z0, z1, z2, meas.q.copy()), integral)
 
     def with_gains(self, **changes: Any) -> DobSmc:
         """A copy with some Table III gains changed (e.g. for tuning studies)."""
         return replace(self, gains=replace(self.gains, **changes))
+
+
+@njit(cache=True)
+def _step(
+    geo: Geometry, inertia: Inertia, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray,
+    q: np.ndarray, qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray,
+    c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool, increments: bool, dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step up to the reaching terms: the observer (Eq. 3), sigma (Eq. 5) and the model part
+    of u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot sigma. Returns (that part of u, sigma, e, z0, z1, z2)."""
+    jqd, dpose = encoder_motion(geo, q_prev, q, qdot, pose[4], pose[5])
+    z0, z1, z2 = observer_update(z0, z1, z2, pose, jqd, dpose, dt, lam, lip, third_row_l, increments)
+    dk, dkd = z1, z2
+    e = ref_pose - pose
+    ed = ref_rate - jqd - dk
+    sigma = ed + c1 * e + c2 * integral
+    if printed:
+        sigma = sigma + dk
+    acc = ref_accel + c1 * ed + c2 * e + (dkd if printed else -dkd)
+    m, f, md, grav = nominal_terms(inertia, pose, jqd + dk)
+    return f + grav + m @ acc + 0.5 * (md @ sigma), sigma, e, z0, z1, z2

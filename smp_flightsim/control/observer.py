@@ -112,10 +112,3 @@ def encoder_motion(g: Geometry, q_prev: np.ndarray, q: np.ndarray, qd: np.ndarra
     jqd = pose_rates(parts, qd)
     mid = jacobian_parts(g, 0.5 * (q + q_prev), theta, psi)
     return jqd, pose_rates(mid, q - q_prev)
-
-
-def observer_step(p: ObserverParams, s: ObserverState, pose: np.ndarray, jqd: np.ndarray, dpose: np.ndarray, q: np.ndarray, dt: float) -> ObserverState:
-    """One call of Eq. (3): the next state from the measured pose, J q_dot and the pose increment."""
-    lam = np.array([p.lambda0, p.lambda1, p.lambda2])
-    z0, z1, z2 = observer_update(s.z0, s.z1, s.z2, pose, jqd, dpose, dt, lam, p.lipschitz, p.third_row_l, p.increments)
-    return ObserverState(z0, z1, z2, q.copy())
