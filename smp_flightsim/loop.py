@@ -53,9 +53,10 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
     return n
 
 
-def _pose_to_log(row: np.ndarray, start: int, pose: np.ndarray) -> None:
-    row[start : start + 3] = pose[0:3]
-    row[start + 3 : start + 6] = pose[3:6] * _DEG
+def _pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
+    """Write poses (..., 6) in SI into log cells (..., 6): metres as they are, radians in degrees."""
+    cells[..., 0:3] = pose[..., 0:3]
+    cells[..., 3:6] = pose[..., 3:6] * _DEG
 
 
 def simulate(
@@ -79,14 +80,16 @@ def simulate(
     plant.reset(initial)
     ref = sample(reference, t, neutral_pose(plant_params.mechanical))
     table = np.full((n, len(COLUMNS)), np.nan)
+    table[:, 0] = t
+    for start, values in ((INDEX["ref_x_m"], ref.pose), (INDEX[REF_RATE_COLUMNS[0]], ref.rate), (INDEX[REF_ACCEL_COLUMNS[0]], ref.accel)):
+        _pose_to_log(table[:, start : start + 6], values)
     b = plant.buffers
     pose, rate = np.empty(6), np.empty(6)
     flags = 0
     state: Any = None
-    i_ref, i_x, i_meas = INDEX["ref_x_m"], INDEX["x_m"], INDEX["meas_x_m"]
+    i_x, i_meas = INDEX["x_m"], INDEX["meas_x_m"]
     i_q, i_qd, i_u = INDEX["q1_m"], INDEX["q1dot_m_s"], INDEX["u1"]
     i_dkh, i_fl, i_dk, i_qa, i_sig = INDEX["dk_hat1"], INDEX["limit_flags"], INDEX["dk1"], INDEX["qa1_rad_s"], INDEX["sigma1"]
-    i_rr, i_ra = INDEX[REF_RATE_COLUMNS[0]], INDEX[REF_ACCEL_COLUMNS[0]]
     for k in range(n):
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
@@ -95,15 +98,11 @@ def simulate(
             state = controller.initial_state(meas, rk)
         cmd, state = controller.step(state, meas, rk, dt_c)
         u = np.asarray(cmd.u, dtype=np.float64)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
+        if u.shape != (6,) or not np.isfinite(u).all():
             raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
         row = table[k]
-        row[0] = t[k]
-        _pose_to_log(row, i_ref, rk.pose)
-        _pose_to_log(row, i_rr, rk.rate)
-        _pose_to_log(row, i_ra, rk.accel)
-        _pose_to_log(row, i_x, b.x)
-        _pose_to_log(row, i_meas, pose)
+        _pose_to_log(row[i_x : i_x + 6], b.x)
+        _pose_to_log(row[i_meas : i_meas + 6], pose)
         row[i_q : i_q + 6] = b.q
         row[i_qd : i_qd + 6] = b.qd
         row[i_u : i_u + 6] = u
@@ -114,7 +113,7 @@ def simulate(
         row[i_fl] = flags
         row[i_dk : i_dk + 6] = b.dk
         row[i_qa : i_qa + 6] = plant.motor_rates()
-        if not np.all(np.isfinite(b.x)):
+        if not np.isfinite(b.x).all():
             raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
         if log is not None:
             log.write(row)
