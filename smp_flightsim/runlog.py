@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from aircraft.csvtable import TableError, check_magnitudes, read_table
+from smp_flightsim.floatfmt import csv_rows
 
 FORMAT = "smp-flightsim-log"
 VERSION = 1
@@ -98,17 +99,13 @@ def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
 
 
 _FLAGS_INDEX = INDEX["limit_flags"]
-_OPTIONAL_INDEX = tuple(INDEX[c] for c in sorted(OPTIONAL_EMPTY))
+_BLANK_NAN = np.array([c in OPTIONAL_EMPTY for c in COLUMNS])
 
 
-def _format_row(row: np.ndarray) -> str:
-    # repr of a float is its shortest round-trip form: the reader gets the same double
-    cells = list(map(repr, row.tolist()))
-    cells[_FLAGS_INDEX] = str(int(row[_FLAGS_INDEX]))
-    for j in _OPTIONAL_INDEX:
-        if cells[j] == "nan":
-            cells[j] = ""
-    return ",".join(cells)
+def _format_rows(rows: np.ndarray) -> str:
+    """CSV lines of rows (n, len(COLUMNS)): every cell as repr (its shortest round-trip form, so
+    the reader gets the same double), limit_flags as an integer, NaN in the optional columns empty."""
+    return csv_rows(rows, _FLAGS_INDEX, _BLANK_NAN).tobytes().decode("ascii")
 
 
 class RunLogWriter:
@@ -132,21 +129,23 @@ class RunLogWriter:
         self._file = open(self.path, "w", newline="")
         self._file.write(",".join(COLUMNS) + "\n")
         self._file.flush()
-        self._pending: list[str] = []
+        self._pending = np.empty((FLUSH_ROWS, len(COLUMNS)))
+        self._n_pending = 0
         self.rows = 0
         _write_json_atomic(sidecar_path(self.path), self.meta)
 
     def write(self, row: np.ndarray) -> None:
         """Append one row (log units, in `COLUMNS` order)."""
-        self._pending.append(_format_row(row))
+        self._pending[self._n_pending] = row
+        self._n_pending += 1
         self.rows += 1
-        if len(self._pending) >= FLUSH_ROWS:
+        if self._n_pending == FLUSH_ROWS:
             self.flush()
 
     def flush(self) -> None:
-        if self._pending:
-            self._file.write("\n".join(self._pending) + "\n")
-            self._pending.clear()
+        if self._n_pending:
+            self._file.write(_format_rows(self._pending[: self._n_pending]))
+            self._n_pending = 0
         self._file.flush()
 
     def close(self, status: str = "complete", reason: str | None = None, summary: dict[str, Any] | None = None) -> None:
