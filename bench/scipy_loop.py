@@ -64,7 +64,7 @@ def scipy_user(rtol: float) -> tuple[np.ndarray, float]:
     pk, uk, work, ou, out = plant._pk, plant._uk, plant._work, np.zeros(6), np.empty((4, 6))
 
     def _rhs(t: float, s: np.ndarray, u: np.ndarray) -> np.ndarray:
-        plant_module._derivative(pk, uk, work, t, s[0:6], s[6:12], s[12:18], u, ou, out)
+        plant_module._derivative(pk, uk, work, t, s[0:6], s[6:12], s[12:18], u, ou, out, False)
         return out[0:3].flatten()  # x_dot, v_dot, q_dot
 
     s = np.concatenate([plant.buffers.x, plant.buffers.v, plant.buffers.q])

@@ -183,11 +183,14 @@ def _derivative(
     u: np.ndarray,
     ou: np.ndarray,
     out: np.ndarray,
+    parts_current: bool,
 ) -> None:
-    """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q) under u."""
+    """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q)
+    under u. `parts_current`: w.parts already hold J at this q and attitude."""
     xd, vd, qd, dk = out[0], out[1], out[2], out[3]
     parts = w.parts
-    jacobian_parts_into(pk.geo, q, x[4], x[5], parts, w.p0, w.jac)
+    if not parts_current:
+        jacobian_parts_into(pk.geo, q, x[4], x[5], parts, w.p0, w.jac)
     joint_rates_into(parts, v, qd)
     _saturate(pk, q, qd)
     unc_mod.kinematic_into(uk, t, x, qd, parts, ou, dk, w.rot)
@@ -251,7 +254,7 @@ def advance(
     hh, c = 0.5 * h, h / 6.0
     for s in range(n_steps):
         t = b.step[0] * h
-        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1)
+        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.parts hold J at its end
         if b.step[0] % sk.imu_div == 0:
             raw = w.raw
             raw[0], raw[1], raw[2] = x[3], x[4], x[5]
@@ -261,11 +264,11 @@ def advance(
                 b.imu[i] += sk.imu_alpha * (raw[i] - b.imu[i])
             imu_row += 1
         _stage(w, x, v, q, k1, hh)
-        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k2)
+        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k2, False)
         _stage(w, x, v, q, k2, hh)
-        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k3)
+        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k3, False)
         _stage(w, x, v, q, k3, h)
-        _derivative(pk, uk, w, t + h, xs, vs, qs, u, b.ou, k4)
+        _derivative(pk, uk, w, t + h, xs, vs, qs, u, b.ou, k4, False)
         for j, y in ((0, x), (1, v), (2, q)):
             for i in range(6):
                 y[i] += c * (k1[j, i] + 2.0 * k2[j, i] + 2.0 * k3[j, i] + k4[j, i])
@@ -297,7 +300,7 @@ def advance(
             b.enc_vel[i] += sk.enc_alpha * ((enc[i] - b.enc_prev[i]) / h - b.enc_vel[i])
             b.enc_prev[i] = enc[i]
         b.step[0] += 1
-    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, k1)
+    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, k1, n_steps > 0)
     for i in range(6):
         b.xd[i] = k1[0, i]
         b.dk[i] = k1[3, i]
