@@ -131,6 +131,7 @@ class RunLogWriter:
         self._file.flush()
         self._pending = np.empty((FLUSH_ROWS, len(COLUMNS)))
         self._n_pending = 0
+        _format_rows(self._pending[:0])  # load the compiled formatter now, not at the first flush inside a real-time loop
         self.rows = 0
         _write_json_atomic(sidecar_path(self.path), self.meta)
 

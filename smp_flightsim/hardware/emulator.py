@@ -150,7 +150,15 @@ class RigEmulator:
         self._fb_seq = 0
         self.watchdog_trips = 0
         self.ignored_while_disabled = 0
-        SimulatedPlant(pp).advance(np.zeros(6), 1)  # load the compiled code before the clock starts
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Load the compiled code of a step and a feedback packet before the clock starts."""
+        plant = SimulatedPlant(self.params.plant)
+        plant.advance(np.zeros(6), 1)
+        b = plant.buffers
+        pose_rates(jacobian_parts(self._geo, b.q, b.x[4], b.x[5]), np.zeros(6))
+        nominal_terms(self._inertia, b.x, b.v)
         self.feedback()
         self._fb_seq = 0
 

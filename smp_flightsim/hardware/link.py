@@ -321,15 +321,17 @@ def fly_hardware(
     _warm_up(controller, reference.at(0), config)
     n = reference.pose.shape[0]
     table = np.full((n, len(COLUMNS)), np.nan)
-    poll_stop, restore = _stop_requests()
-    try:
-        session = _Session(config, float(reference.pose[0, 5]), poll_stop)
-    except BaseException:
-        restore()
-        raise
     gc_was_on = gc.isenabled()
     gc.collect()
     gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
+    poll_stop, restore = _stop_requests()
+    try:
+        session = _Session(config, float(reference.pose[0, 5]), poll_stop)  # the clock starts here
+    except BaseException:
+        restore()
+        if gc_was_on:
+            gc.enable()
+        raise
     rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
     try:
         session.connect()
