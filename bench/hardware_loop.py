@@ -33,12 +33,17 @@ def measure(seconds: float = 60.0) -> dict[str, Any]:
         port = int(line.split("127.0.0.1:")[1].split()[0])
         with tempfile.TemporaryDirectory() as tmp:
             log = Path(tmp) / "hw.csv"
-            subprocess.run([sys.executable, str(ROOT / "launch.py"), "fly", "--plant", "hardware", "--hardware", f"127.0.0.1:{port}",
-                            "--duration", str(seconds), "--log", str(log)], check=True, capture_output=True, cwd=ROOT)  # fmt: skip
+            fly = subprocess.run([sys.executable, str(ROOT / "launch.py"), "fly", "--plant", "hardware", "--hardware", f"127.0.0.1:{port}",
+                                  "--duration", str(seconds), "--log", str(log)], capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+            if fly.returncode != 0:
+                emu.send_signal(signal.SIGTERM)
+                raise RuntimeError(f"the hardware flight failed (exit {fly.returncode}): {fly.stderr.strip()[-2000:]}\n"
+                                   f"{fly.stdout.strip()[-1500:]}\nemulator: {emu.communicate(timeout=10)[1].strip()}")  # fmt: skip
             summary = json.loads(log.with_suffix(".json").read_text())["summary"]
     finally:
-        emu.send_signal(signal.SIGTERM)
-        emu.communicate(timeout=10)
+        if emu.poll() is None:
+            emu.send_signal(signal.SIGTERM)
+            emu.communicate(timeout=10)
     return summary["loop"] | {"link": summary["link"], "stop": summary["stop"]}
 
 

@@ -169,7 +169,8 @@ def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], 
         print(render(summary))
     lp, st, ln = summary["loop"], summary["stop"], summary["link"]
     print(f"loop: {lp['periods']} periods, jitter p50 {lp['jitter_p50_ms']:.3f} ms, p99 {lp['jitter_p99_ms']:.3f} ms, "
-          f"max {lp['jitter_max_ms']:.3f} ms, {lp['missed_deadlines']} missed deadlines")  # fmt: skip
+          f"max {lp['jitter_max_ms']:.3f} ms, {lp['missed_deadlines']} missed deadlines"
+          f"{'' if lp['realtime_priority'] else ' (no real-time priority: run as root or with CAP_SYS_NICE for SCHED_FIFO)'}")  # fmt: skip
     dropped = {k: v for k, v in ln.items() if k not in ("received", "accepted", "sent", "lost", "feedback_dropped") and v}
     print(f"link: {ln.get('sent', 0)} commands sent, {ln.get('accepted', 0)} feedback packets accepted, {ln.get('lost', 0)} lost, "
           f"{ln['feedback_dropped']} dropped" + (f" ({', '.join(f'{k} {v}' for k, v in dropped.items())})" if dropped else ""))  # fmt: skip

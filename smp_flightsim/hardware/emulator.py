@@ -16,7 +16,10 @@ What it emulates (the paper's cRIO-9082 target with its velocity-controlled driv
 - Faults on both directions (`Faults`): loss, bit flips, latency and jitter; `die_after_s` stops
   it dead, as a crashed target or a pulled cable would.
 
-The physics steps at the plant rate on the monotonic clock (`run`); `step`, `apply` and
+The physics steps at the plant rate on the monotonic clock (`run`). A real target does not
+freeze; when this process is held up for more than 20 ms (scheduler, machine load) its physics
+clock pauses instead of racing through the lost time without the commands that arrived
+meanwhile (which would trip its own watchdog); such stalls are counted. `step`, `apply` and
 `feedback` are plain methods so tests can drive it without a clock.
 """
 
@@ -82,6 +85,9 @@ class EmulatorParams:
             raise ValueError("watchdog_s must be positive")
         if not self.servo_bandwidth_rad_s > 0:
             raise ValueError("servo_bandwidth_rad_s must be positive")
+
+
+_MAX_CATCH_UP_STEPS = 20
 
 
 class LossyChannel:
@@ -150,6 +156,8 @@ class RigEmulator:
         self._fb_seq = 0
         self.watchdog_trips = 0
         self.ignored_while_disabled = 0
+        self.stalls = 0  # times the process fell more than 20 ms behind the wall clock
+        self.stalled_ms = 0
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -246,7 +254,13 @@ class RigEmulator:
             for data, addr in self.inbound.due(now):
                 if (cmd := self.endpoint.accept(data, addr)) is not None:
                     self.apply(cmd)
-            for _ in range(now // self._dt_ns - self.steps):
+            behind = now // self._dt_ns - self.steps
+            if behind > _MAX_CATCH_UP_STEPS:  # the emulator itself was held up: pause its physics clock
+                t0 += (behind - 1) * self._dt_ns
+                self.stalls += 1
+                self.stalled_ms += (behind - 1) * self._dt_ns // 1_000_000
+                behind = 1
+            for _ in range(behind):
                 self.step()
                 if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:
                     self.outbound.push(self.feedback(), self.endpoint.peer, now)
@@ -272,6 +286,8 @@ class RigEmulator:
             "injected_corruptions": self.inbound.corrupted + self.outbound.corrupted,
             "watchdog_trips": self.watchdog_trips,
             "set_points_ignored_while_disabled": self.ignored_while_disabled,
+            "stalls": self.stalls,
+            "stalled_ms": self.stalled_ms,
         }
 
     def close(self) -> None:

@@ -16,7 +16,8 @@ layer (`safety`, the one place limits are enforced) and sends them. A run goes:
    `SafetyParams.watchdog_cycles` periods, a fault, e-stop or watchdog reported by the rig, a
    non-finite command, SIGINT (Ctrl-C) or SIGTERM; the run is then `aborted` with the reason.
 
-Timing: the loop sleeps to 0.3 ms before each deadline and spins the rest. Lateness (wake time
+Timing: the loop sleeps to 0.3 ms before each deadline and spins the rest, with the garbage
+collector off and, where the OS allows it (root or CAP_SYS_NICE), SCHED_FIFO priority. Lateness (wake time
 minus deadline) is recorded every period; a deadline is missed when a period starts a whole
 period late: the missed periods are skipped, the reference keeps pace with real time, and the
 controller is given the elapsed time as its step.
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import signal
 import threading
 import time
@@ -64,6 +66,7 @@ class HardwareConfig:
     start_tolerance_m: float = 0.005
     start_tolerance_rad: float = math.radians(0.5)
     bind_host: str | None = None  # None: 127.0.0.1 for a loopback rig, else every interface
+    realtime_priority: bool = True  # ask the OS for SCHED_FIFO while flying (needs root or CAP_SYS_NICE)
 
     def __post_init__(self) -> None:
         if not (self.control_rate_hz > 0 and math.isfinite(self.control_rate_hz)):
@@ -321,6 +324,7 @@ def fly_hardware(
     _warm_up(controller, reference.at(0), config)
     n = reference.pose.shape[0]
     table = np.full((n, len(COLUMNS)), np.nan)
+    realtime = _realtime_priority() if config.realtime_priority else None
     gc_was_on = gc.isenabled()
     gc.collect()
     gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
@@ -331,6 +335,8 @@ def fly_hardware(
         restore()
         if gc_was_on:
             gc.enable()
+        if realtime is not None:
+            os.sched_setscheduler(0, realtime[0], os.sched_param(realtime[1]))
         raise
     rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
     try:
@@ -358,21 +364,37 @@ def fly_hardware(
         try:
             session.controlled_stop(f"{type(exc).__name__}: {exc}", at_s)
         finally:
-            _close(session, restore, gc_was_on)
+            _close(session, restore, gc_was_on, realtime)
         raise
     try:
         stop = session.controlled_stop(reason, at_s)
     finally:
-        _close(session, restore, gc_was_on)
+        _close(session, restore, gc_was_on, realtime)
+    loop = session.stats.summary() | {"realtime_priority": realtime is not None}
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
-    return HardwareRun(table[:rows], stop, session.stats.summary(), link, approach_s)
+    return HardwareRun(table[:rows], stop, loop, link, approach_s)
 
 
-def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool) -> None:
+def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool, realtime: tuple[int, int] | None) -> None:
     session.endpoint.close()
     restore()
     if gc_was_on:
         gc.enable()
+    if realtime is not None:
+        os.sched_setscheduler(0, realtime[0], os.sched_param(realtime[1]))
+
+
+def _realtime_priority() -> tuple[int, int] | None:
+    """Switch this process to SCHED_FIFO (priority 50) if the OS allows; the previous (policy,
+    priority) to restore, or None when it stays as it was."""
+    if not hasattr(os, "sched_setscheduler"):
+        return None
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    except OSError:
+        return None
+    return before
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator | None]:
