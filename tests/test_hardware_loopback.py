@@ -90,6 +90,14 @@ def test_dutch_roll_through_the_emulator_tracks_like_the_simulation(tmp_path, ca
     assert "jitter p50" in out and "missed deadlines" in out
 
 
+def test_one_emulator_serves_one_flight_after_another(tmp_path):
+    with emulator() as emu:
+        first = fly_hardware(tmp_path, emu.port, 3.0, "first.csv")
+        second = fly_hardware(tmp_path, emu.port, 3.0, "second.csv")  # another port: the emulator takes it once the first is silent
+    assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete"
+    assert "commands_dropped_stranger" in emu.stderr  # the second was a stranger while the first still held the rig
+
+
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
     with emulator("--drop", "0.1", "--seed", "4") as emu:
         rc, path, meta = fly_hardware(tmp_path, emu.port, 8.0)

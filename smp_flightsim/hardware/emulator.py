@@ -11,7 +11,9 @@ What it emulates (the paper's cRIO-9082 target with its velocity-controlled driv
   follows the set-points (ignored until enabled); STOP ramps every drive to zero at its
   acceleration limit, then disables.
 - Its own watchdog: no valid command for `watchdog_s` (100 ms) -> the STOP ramp, WATCHDOG bit.
-- Feedback at `feedback_rate_hz` (250 Hz; the AHRS inside updates at 100 Hz) to the peer (the first host that sent a valid command): raw
+- Feedback at `feedback_rate_hz` (250 Hz; the AHRS inside updates at 100 Hz) to the peer: the
+  first host that sent a valid command, until it has been silent for 1 s with the drives
+  disabled (then the next run, from another port, takes over). Raw
   encoder counts, the AHRS's output with yaw wrapped to +/-pi, the physics time as time stamp.
 - Faults on both directions (`Faults`): loss, bit flips, latency and jitter; `die_after_s` stops
   it dead, as a crashed target or a pulled cable would.
@@ -37,6 +39,7 @@ import numpy as np
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.hardware.endpoint import Address, Endpoint
 from smp_flightsim.hardware.measurement import wrap_pi
+from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_command, encode_feedback
 from smp_flightsim.model.dynamics import inertia
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
@@ -88,6 +91,7 @@ class EmulatorParams:
 
 
 _MAX_CATCH_UP_STEPS = 20
+_PEER_SILENCE_NS = 1_000_000_000
 
 
 class LossyChannel:
@@ -239,6 +243,14 @@ class RigEmulator:
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
         """Step in real time until `should_stop()` or `die_after_s`; why it ended."""
+        restore = realtime_priority()
+        try:
+            return self._run(should_stop)
+        finally:
+            if restore is not None:
+                restore()
+
+    def _run(self, should_stop: Callable[[], bool]) -> str:
         die = self.params.faults.die_after_s
         gc.collect()
         gc.freeze()  # what exists now is never scanned again: collections stay short
@@ -260,6 +272,8 @@ class RigEmulator:
                 self.stalls += 1
                 self.stalled_ms += (behind - 1) * self._dt_ns // 1_000_000
                 behind = 1
+            if self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
+                self.endpoint.release_peer()
             for _ in range(behind):
                 self.step()
                 if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:

@@ -103,6 +103,11 @@ class Endpoint(Generic[P]):
         self.counts["accepted"] += 1
         return packet
 
+    def release_peer(self) -> None:
+        """Forget a learned peer: the next valid sender becomes the peer (its sequence starts anew)."""
+        self.peer = None
+        self._last_seq = None
+
     def poll(self) -> list[P]:
         """Every valid packet waiting, oldest first."""
         return [p for d, a in self.receive_raw() if (p := self.accept(d, a)) is not None]

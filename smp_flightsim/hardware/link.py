@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import gc
 import math
-import os
 import signal
 import threading
 import time
@@ -40,6 +39,7 @@ import numpy as np
 from smp_flightsim.control.interface import Controller, Measurement, ReferenceSample
 from smp_flightsim.hardware.endpoint import Address, Endpoint
 from smp_flightsim.hardware.measurement import FeedbackFilter
+from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_feedback, encode_command, motor_rates
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
@@ -324,7 +324,7 @@ def fly_hardware(
     _warm_up(controller, reference.at(0), config)
     n = reference.pose.shape[0]
     table = np.full((n, len(COLUMNS)), np.nan)
-    realtime = _realtime_priority() if config.realtime_priority else None
+    realtime = realtime_priority() if config.realtime_priority else None
     gc_was_on = gc.isenabled()
     gc.collect()
     gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
@@ -336,7 +336,7 @@ def fly_hardware(
         if gc_was_on:
             gc.enable()
         if realtime is not None:
-            os.sched_setscheduler(0, realtime[0], os.sched_param(realtime[1]))
+            realtime()
         raise
     rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
     try:
@@ -375,26 +375,13 @@ def fly_hardware(
     return HardwareRun(table[:rows], stop, loop, link, approach_s)
 
 
-def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool, realtime: tuple[int, int] | None) -> None:
+def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool, realtime: Callable[[], None] | None) -> None:
     session.endpoint.close()
     restore()
     if gc_was_on:
         gc.enable()
     if realtime is not None:
-        os.sched_setscheduler(0, realtime[0], os.sched_param(realtime[1]))
-
-
-def _realtime_priority() -> tuple[int, int] | None:
-    """Switch this process to SCHED_FIFO (priority 50) if the OS allows; the previous (policy,
-    priority) to restore, or None when it stays as it was."""
-    if not hasattr(os, "sched_setscheduler"):
-        return None
-    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
-    except OSError:
-        return None
-    return before
+        realtime()
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator | None]:
