@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.plant import InitialState, LimitFlag, PlantParams, SimulatedPlant, neutral_pose
+from smp_flightsim.model.plant import InitialState, LimitFlag, NormalRows, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import (
     CoulombFriction,
@@ -166,3 +166,17 @@ def test_coupling_error_adds_rotation_under_translation():
     rows = _coast(Uncertainty((CouplingError(fraction=0.1),)), 0.1, rate=(0.05, 0, 0, 0, 0, 0))
     dk = rows[0][2]
     assert dk[4] > 0.0 and abs(dk[3]) < 1e-12  # +X motion with too much coupling: extra pitch
+
+
+def test_noise_rows_are_the_generator_stream_in_order():
+    NormalRows.BLOCK_ROWS, block = 7, NormalRows.BLOCK_ROWS  # force refills that straddle requests
+    try:
+        rows, got = NormalRows(3), []
+        for n in (1, 20, 3, 5, 1, 23):
+            first = rows.take(n)
+            got.append(rows.rows[first : first + n].copy())
+    finally:
+        NormalRows.BLOCK_ROWS = block
+    rng = np.random.default_rng(3)
+    want = [rng.standard_normal((n, 6)) for n in (1, 20, 3, 5, 1, 23)]
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))

@@ -19,10 +19,11 @@ Conventions (NOTES.md section 1):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
 from smp_flightsim.model.params import MechanicalParams
 
@@ -34,6 +35,16 @@ _SQRT2 = np.sqrt(2.0)
 # tuple member were half of its time. Such a kernel may not allocate, copy slices or return an
 # array; the allocating functions beside them wrap them for callers outside the plant.
 inplace = njit(cache=True, _nrt=False)
+
+
+def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled entry point of the numba `kernel` for the types of `args` (compiled or loaded
+    from the cache if need be). Calling it skips numba's per-call typing of the arguments (about
+    10 us for the plant's tuples of arrays); every later call must pass arguments of exactly these
+    types (same array dtypes, dimensions and layouts), which nothing checks."""
+    sig = tuple(typeof(a) for a in args)
+    kernel.compile(sig)
+    return kernel.overloads[sig].entry_point
 
 
 class Geometry(NamedTuple):

@@ -35,6 +35,7 @@ from smp_flightsim.model.kinematics import (
     body_rates,
     body_rates_into,
     cockpit_position,
+    compiled_entry,
     geometry,
     inplace,
     jacobian_parts,
@@ -236,16 +237,17 @@ def advance(
     u: np.ndarray,
     h: float,
     n_steps: int,
-    ou_noise: np.ndarray,
-    imu_noise: np.ndarray,
+    noise: np.ndarray,
+    ou_row: int,
+    imu_row: int,
 ) -> int:
     """Integrate n_steps plant steps of h seconds with u held; returns the OR of the limit bits.
 
-    ou_noise (n_steps, 6) and imu_noise (>= IMU samples in the interval, 6) are standard normal
-    draws supplied by the caller's seeded generator.
+    noise (rows, 6) holds standard normal draws of the caller's seeded generator: the random slip
+    uses rows ou_row .. ou_row + n_steps - 1 (ou_row < 0: the slip has no random part), the AHRS
+    one row per sample from imu_row on.
     """
     mask_all = 0
-    imu_row = 0
     ou_a = np.exp(-h / uk.ou_tau_s)
     ou_b = np.sqrt(1.0 - ou_a * ou_a)
     x, v, q = b.x, b.v, b.q
@@ -260,7 +262,7 @@ def advance(
             raw[0], raw[1], raw[2] = x[3], x[4], x[5]
             body_rates_into(x[3], x[4], k1[0, 3:6], raw[3:6])
             for i in range(6):
-                raw[i] += b.imu_bias[i] + imu_noise[imu_row, i]
+                raw[i] += b.imu_bias[i] + noise[imu_row, i] * sk.imu_std[i]
                 b.imu[i] += sk.imu_alpha * (raw[i] - b.imu[i])
             imu_row += 1
         _stage(w, x, v, q, k1, hh)
@@ -290,9 +292,9 @@ def advance(
             if mask & (1 << i):
                 b.flag_count[i] += 1
         mask_all |= mask
-        if uk.ou_win[0] <= t < uk.ou_win[1]:
+        if ou_row >= 0 and uk.ou_win[0] <= t < uk.ou_win[1]:
             for i in range(6):
-                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * ou_noise[s, i]
+                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * noise[ou_row + s, i]
         enc = w.enc
         quantise_into(sk, q, enc)
         for i in range(6):
@@ -305,6 +307,30 @@ def advance(
         b.xd[i] = k1[0, i]
         b.dk[i] = k1[3, i]
     return mask_all
+
+
+class NormalRows:
+    """Standard normal draws of one seeded generator in rows of 6, drawn in large blocks and
+    handed out in the generator's order: the numbers are those of drawing each request on its own."""
+
+    BLOCK_ROWS = 4096
+
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.rows = np.empty((0, 6))
+        self._next = 0
+
+    def take(self, n: int) -> int:
+        """Reserve the next n rows; the index of the first in `rows` (valid until the next take)."""
+        if self._next + n > len(self.rows):
+            rest = self.rows[self._next :]
+            rows = np.empty((len(rest) + max(n, self.BLOCK_ROWS), 6))
+            rows[: len(rest)] = rest
+            self._rng.standard_normal(out=rows[len(rest) :])
+            self.rows, self._next = rows, 0
+        first = self._next
+        self._next += n
+        return first
 
 
 class SimulatedPlant:
@@ -331,17 +357,18 @@ class SimulatedPlant:
         self._uk = unc_mod.kernel(params.uncertainty)
         self._sk = sensor_kernel(params.sensors, mech, self.dt_s)
         self._work = new_work()
-        self._rng = np.random.default_rng(seed)
+        self._noise = NormalRows(seed)
         self._ou_on = bool(np.any(self._uk.ou_std != 0.0))
-        self._imu_std = params.sensors.imu_noise_std()
-        self._ou_noise = np.zeros((0, 6))
-        self._imu_noise = np.zeros((0, 6))
+        self._u = np.zeros(6)
         z = np.zeros
         self.buffers = PlantBuffers(
             np.zeros(1, dtype=np.int64), z(6), z(6), z(6), z(6), z(6), z(6), z(6),
             np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(6), z(6),
         )  # fmt: skip
         self.reset(InitialState())
+        self._advance = compiled_entry(
+            advance, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, 0
+        )
 
     def reset(self, initial: InitialState) -> None:
         """Place the rig at `initial`; ValueError if the pose is outside the workspace or the rate
@@ -373,21 +400,19 @@ class SimulatedPlant:
         b.enc_prev[:] = enc
         b.enc_pos[:] = enc
         b.enc_vel[:] = qd
-        b.imu_bias[:] = self._rng.standard_normal(6) * self.params.sensors.imu_bias_std()
+        first = self._noise.take(1)
+        b.imu_bias[:] = self._noise.rows[first] * self.params.sensors.imu_bias_std()
         b.imu[0:3] = pose[3:6]
         b.imu[3:6] = body_rates(pose[3], pose[4], rate[3:6])
         b.imu[:] += b.imu_bias
 
     def advance(self, u: np.ndarray, n_steps: int) -> int:
         """Integrate n_steps plant steps with the generalised force u (6,) held; the limit bits."""
-        if self._ou_noise.shape[0] != n_steps:
-            self._ou_noise = np.zeros((n_steps, 6))
-            self._imu_noise = np.zeros((n_steps // self._sk.imu_div + 1, 6))
-        if self._ou_on:
-            self._rng.standard_normal(out=self._ou_noise)
-        self._rng.standard_normal(out=self._imu_noise)
-        self._imu_noise *= self._imu_std
-        return advance(self._pk, self._uk, self._sk, self.buffers, self._work, u, self.dt_s, n_steps, self._ou_noise, self._imu_noise)
+        n_ou = n_steps if self._ou_on else 0
+        first = self._noise.take(n_ou + n_steps // self._sk.imu_div + 1)  # slip rows, then AHRS rows
+        ou_row = first if self._ou_on else -1
+        self._u[:] = u
+        return self._advance(self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, n_steps, self._noise.rows, ou_row, first + n_ou)
 
     @property
     def time_s(self) -> float:

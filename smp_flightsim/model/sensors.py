@@ -79,6 +79,7 @@ class SensorKernel(NamedTuple):
     enc_alpha: float  # low-pass coefficient at the plant rate (1 = no filter)
     imu_alpha: float  # low-pass coefficient at the IMU rate
     imu_div: int  # plant steps per IMU sample
+    imu_std: np.ndarray  # (6,) per-sample white-noise std of the AHRS, rad and rad/s
 
 
 def lowpass_alpha(cutoff_hz: float | None, dt_s: float) -> float:
@@ -97,7 +98,7 @@ def sensor_kernel(sp: SensorParams, mech: MechanicalParams, plant_dt_s: float) -
         n = float(sp.encoder_counts_per_rev)
         motor_rad_per_unit = mech.motor_rate_factors()  # motor rad per m or per wheel rad
         cpu = n * motor_rad_per_unit / (2.0 * math.pi)
-    return SensorKernel(cpu, lowpass_alpha(sp.lowpass_hz, plant_dt_s), lowpass_alpha(sp.lowpass_hz, 1.0 / sp.imu_rate_hz), div)
+    return SensorKernel(cpu, lowpass_alpha(sp.lowpass_hz, plant_dt_s), lowpass_alpha(sp.lowpass_hz, 1.0 / sp.imu_rate_hz), div, sp.imu_noise_std())
 
 
 @inplace
