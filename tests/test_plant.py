@@ -169,14 +169,10 @@ def test_coupling_error_adds_rotation_under_translation():
 
 
 def test_noise_rows_are_the_generator_stream_in_order():
-    NormalRows.BLOCK_ROWS, block = 7, NormalRows.BLOCK_ROWS  # force refills that straddle requests
-    try:
-        rows, got = NormalRows(3), []
-        for n in (1, 20, 3, 5, 1, 23):
-            first = rows.take(n)
-            got.append(rows.rows[first : first + n].copy())
-    finally:
-        NormalRows.BLOCK_ROWS = block
+    rows, got = NormalRows(3, block_rows=7), []  # refills that straddle requests
+    for n in (1, 20, 3, 5, 1, 23):
+        first = rows.take(n)
+        got.append(rows.rows[first : first + n].copy())
     rng = np.random.default_rng(3)
     want = [rng.standard_normal((n, 6)) for n in (1, 20, 3, 5, 1, 23)]
     assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))

@@ -313,10 +313,9 @@ class NormalRows:
     """Standard normal draws of one seeded generator in rows of 6, drawn in large blocks and
     handed out in the generator's order: the numbers are those of drawing each request on its own."""
 
-    BLOCK_ROWS = 4096
-
-    def __init__(self, seed: int) -> None:
+    def __init__(self, seed: int, block_rows: int = 4096) -> None:
         self._rng = np.random.default_rng(seed)
+        self._block = block_rows
         self.rows = np.empty((0, 6))
         self._next = 0
 
@@ -324,7 +323,7 @@ class NormalRows:
         """Reserve the next n rows; the index of the first in `rows` (valid until the next take)."""
         if self._next + n > len(self.rows):
             rest = self.rows[self._next :]
-            rows = np.empty((len(rest) + max(n, self.BLOCK_ROWS), 6))
+            rows = np.empty((len(rest) + max(n, self._block), 6))
             rows[: len(rest)] = rest
             self._rng.standard_normal(out=rows[len(rest) :])
             self.rows, self._next = rows, 0
