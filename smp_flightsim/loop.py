@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller, Measurement
@@ -53,10 +54,32 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
     return n
 
 
+@njit(cache=True)
 def _pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
     """Write poses (..., 6) in SI into log cells (..., 6): metres as they are, radians in degrees."""
     cells[..., 0:3] = pose[..., 0:3]
     cells[..., 3:6] = pose[..., 3:6] * _DEG
+
+
+@njit(cache=True)
+def _record(
+    row: np.ndarray, at: np.ndarray, x: np.ndarray, meas: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
+    flags: int, dk: np.ndarray, motor_factor: np.ndarray,
+) -> int:
+    """Write the plant's and the command's cells of one log row; `at` holds the first columns of
+    x, meas, q, qdot, u, limit_flags, dk and qa. Returns 1 (nothing written) if u is not finite,
+    2 if the plant state x is not finite, else 0."""
+    if not np.isfinite(u).all():
+        return 1
+    _pose_to_log(row[at[0] : at[0] + 6], x)
+    _pose_to_log(row[at[1] : at[1] + 6], meas)
+    row[at[2] : at[2] + 6] = q
+    row[at[3] : at[3] + 6] = qd
+    row[at[4] : at[4] + 6] = u
+    row[at[5]] = flags
+    row[at[6] : at[6] + 6] = dk
+    row[at[7] : at[7] + 6] = motor_factor * qd
+    return 0 if np.isfinite(x).all() else 2
 
 
 def simulate(
@@ -87,9 +110,9 @@ def simulate(
     pose, rate = np.empty(6), np.empty(6)
     flags = 0
     state: Any = None
-    i_x, i_meas = INDEX["x_m"], INDEX["meas_x_m"]
-    i_q, i_qd, i_u = INDEX["q1_m"], INDEX["q1dot_m_s"], INDEX["u1"]
-    i_dkh, i_fl, i_dk, i_qa, i_sig = INDEX["dk_hat1"], INDEX["limit_flags"], INDEX["dk1"], INDEX["qa1_rad_s"], INDEX["sigma1"]
+    at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s")])
+    i_dkh, i_sig = INDEX["dk_hat1"], INDEX["sigma1"]
+    motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
     for k in range(n):
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
@@ -98,23 +121,16 @@ def simulate(
             state = controller.initial_state(meas, rk)
         cmd, state = controller.step(state, meas, rk, dt_c)
         u = np.asarray(cmd.u, dtype=np.float64)
-        if u.shape != (6,) or not np.isfinite(u).all():
-            raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
         row = table[k]
-        _pose_to_log(row[i_x : i_x + 6], b.x)
-        _pose_to_log(row[i_meas : i_meas + 6], pose)
-        row[i_q : i_q + 6] = b.q
-        row[i_qd : i_qd + 6] = b.qd
-        row[i_u : i_u + 6] = u
+        bad = _record(row, at, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor) if u.shape == (6,) else 1
+        if bad == 1:
+            raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
+        if bad == 2:
+            raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
         if cmd.dk_hat is not None:
             row[i_dkh : i_dkh + 6] = cmd.dk_hat
         if cmd.sigma is not None:
             row[i_sig : i_sig + 6] = cmd.sigma
-        row[i_fl] = flags
-        row[i_dk : i_dk + 6] = b.dk
-        row[i_qa : i_qa + 6] = plant.motor_rates()
-        if not np.isfinite(b.x).all():
-            raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
         if log is not None:
             log.write(row)
         if on_row is not None:

@@ -422,10 +422,6 @@ class SimulatedPlant:
         b = self.buffers
         assemble_measurement(self._geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
 
-    def motor_rates(self) -> np.ndarray:
-        """Motor-side rates of Eq. (13) for the current joint rates, rad/s."""
-        return self._pk.motor_factor * self.buffers.qd
-
     def limit_counts(self) -> dict[str, int]:
         """Plant steps during which each limit acted, since reset."""
         return {f.name: int(self.buffers.flag_count[i]) for i, f in enumerate(LimitFlag)}  # type: ignore[misc]
