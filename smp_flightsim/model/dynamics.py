@@ -60,9 +60,9 @@ def mass_matrix_rate(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
 
 
 @inplace
-def coriolis_into(b: Inertia, x: np.ndarray, xd: np.ndarray, f: np.ndarray) -> None:
-    """f (6,) = f(x, x_dot), Eq. (2b)."""
-    st, ct = np.sin(x[4]), np.cos(x[4])
+def coriolis_into(b: Inertia, st: float, ct: float, xd: np.ndarray, f: np.ndarray) -> None:
+    """f (6,) = f(x, x_dot), Eq. (2b); st, ct are sin and cos of theta = x[4] (the plant's step
+    computes each once for all its terms)."""
     phd, thd, psd = xd[3], xd[4], xd[5]
     f[0:3] = 0.0
     f[3] = -b.axial * ct * thd * psd
@@ -74,20 +74,19 @@ def coriolis_into(b: Inertia, x: np.ndarray, xd: np.ndarray, f: np.ndarray) -> N
 def coriolis(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
     """f(x, x_dot) as a new array."""
     f = np.empty(6)
-    coriolis_into(b, x, xd, f)
+    coriolis_into(b, np.sin(x[4]), np.cos(x[4]), xd, f)
     return f
 
 
 @inplace
-def gravity_vector_into(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray, g: np.ndarray) -> None:
-    """g (6,) = gradient of the potential m g (Z + z-component of R(x) r_c), generalised forces (N, N m).
+def gravity_vector_into(b: Inertia, sp: float, cp: float, st: float, ct: float, com_offset_body: np.ndarray, g: np.ndarray) -> None:
+    """g (6,) = gradient of the potential m g (Z + z-component of R(x) r_c), generalised forces (N, N m);
+    sp, cp, st, ct are sin and cos of phi = x[3] and theta = x[4].
 
     r_c is the centre-of-mass offset from the sphere centre in body axes (m). With
     R = Rz Ry Rx, (R r_c)_z = -s_theta r_x + c_theta s_phi r_y + c_theta c_phi r_z.
     """
     mg = b.mass * b.gravity
-    sp, cp = np.sin(x[3]), np.cos(x[3])
-    st, ct = np.sin(x[4]), np.cos(x[4])
     rx, ry, rz = com_offset_body[0], com_offset_body[1], com_offset_body[2]
     g[:] = 0.0
     g[2] = mg
@@ -99,7 +98,7 @@ def gravity_vector_into(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray, 
 def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np.ndarray:
     """The gravity vector as a new array (see `gravity_vector_into`)."""
     g = np.empty(6)
-    gravity_vector_into(b, x, com_offset_body, g)
+    gravity_vector_into(b, np.sin(x[3]), np.cos(x[3]), np.sin(x[4]), np.cos(x[4]), com_offset_body, g)
     return g
 
 

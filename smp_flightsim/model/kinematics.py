@@ -176,11 +176,18 @@ def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
 
 
 @inplace
-def euler_rate_matrix_into(theta: float, psi: float, t: np.ndarray) -> None:
+def attitude_trig_into(x: np.ndarray, sc: np.ndarray) -> None:
+    """sc (2, 3) = sin and cos of the pose's attitude (phi, theta, psi) = x[3:6], computed once
+    for all the terms of a plant step that need them."""
+    for i in range(3):
+        sc[0, i] = np.sin(x[3 + i])
+        sc[1, i] = np.cos(x[3 + i])
+
+
+@inplace
+def euler_rate_matrix_into(st: float, ct: float, sp: float, cp: float, t: np.ndarray) -> None:
     """[T] of Eq. (1) into t (3, 3): space-frame angular velocity -> ZYX Euler rates (singular
-    at theta = +/-90 deg)."""
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
+    at theta = +/-90 deg); st, ct, sp, cp are sin and cos of theta and psi."""
     t[:, :] = 0.0
     t[0, 0] = cp / ct
     t[0, 1] = sp / ct
@@ -195,7 +202,7 @@ def euler_rate_matrix_into(theta: float, psi: float, t: np.ndarray) -> None:
 def euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
     """[T] as a new array (see `euler_rate_matrix_into`)."""
     t = np.empty((3, 3))
-    euler_rate_matrix_into(theta, psi, t)
+    euler_rate_matrix_into(np.sin(theta), np.cos(theta), np.sin(psi), np.cos(psi), t)
     return t
 
 
@@ -265,16 +272,17 @@ def new_jacobian_parts() -> JacobianParts:
 
 @inplace
 def jacobian_parts_into(
-    g: Geometry, q: np.ndarray, theta: float, psi: float, parts: JacobianParts, p0: np.ndarray, work: np.ndarray
+    g: Geometry, q: np.ndarray, sc: np.ndarray, parts: JacobianParts, p0: np.ndarray, work: np.ndarray
 ) -> None:
-    """All blocks of J(q) of Eq. (1) for stage positions q[0:3] and attitude (theta, psi), into
-    parts; p0 (3,) receives P0(q), work is (3, 3, 3) scratch."""
+    """All blocks of J(q) of Eq. (1) for stage positions q[0:3] and the attitude whose sines and
+    cosines are sc (see `attitude_trig_into`; phi's are not used), into parts; p0 (3,) receives
+    P0(q), work is (3, 3, 3) scratch."""
     cockpit_position_into(g, q, p0)
     position_jacobian_into(g, q, p0, parts.m, work)
     contact_directions_into(g, q, p0, parts.n)
     _wheel_matrix_into(g, parts.n, parts.wheel)
     _coupling_matrix_into(g, parts.n, parts.m, parts.coupling)
-    euler_rate_matrix_into(theta, psi, parts.t)
+    euler_rate_matrix_into(sc[0, 1], sc[1, 1], sc[0, 2], sc[1, 2], parts.t)
     _matmul3_into(parts.t, parts.coupling, parts.n_t)
     _matmul3_into(parts.t, parts.wheel, parts.n_r)
 
@@ -283,7 +291,8 @@ def jacobian_parts_into(
 def jacobian_parts(g: Geometry, q: np.ndarray, theta: float, psi: float) -> JacobianParts:
     """The blocks of J(q) as new arrays (see `jacobian_parts_into`)."""
     parts = new_jacobian_parts()
-    jacobian_parts_into(g, q, theta, psi, parts, np.empty(3), np.empty((3, 3, 3)))
+    sc = np.array([[0.0, np.sin(theta), np.sin(psi)], [1.0, np.cos(theta), np.cos(psi)]])
+    jacobian_parts_into(g, q, sc, parts, np.empty(3), np.empty((3, 3, 3)))
     return parts
 
 
@@ -357,11 +366,11 @@ def stage_positions(g: Geometry, p0: np.ndarray) -> np.ndarray:
 
 
 @inplace
-def rotation_matrix_into(phi: float, theta: float, psi: float, r: np.ndarray) -> None:
-    """r (3, 3) = Rz(psi) Ry(theta) Rx(phi): body-frame vectors to base-frame vectors."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
+def rotation_matrix_into(sc: np.ndarray, r: np.ndarray) -> None:
+    """r (3, 3) = Rz(psi) Ry(theta) Rx(phi): body-frame vectors to base-frame vectors; sc (2, 3)
+    holds the sines and cosines of (phi, theta, psi) (see `attitude_trig_into`)."""
+    sf, st, sp = sc[0, 0], sc[0, 1], sc[0, 2]
+    cf, ct, cp = sc[1, 0], sc[1, 1], sc[1, 2]
     r[0, 0] = cp * ct
     r[0, 1] = cp * st * sf - sp * cf
     r[0, 2] = cp * st * cf + sp * sf
@@ -377,7 +386,8 @@ def rotation_matrix_into(phi: float, theta: float, psi: float, r: np.ndarray) ->
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """R as a new array (see `rotation_matrix_into`)."""
     r = np.empty((3, 3))
-    rotation_matrix_into(phi, theta, psi, r)
+    sc = np.array([[np.sin(phi), np.sin(theta), np.sin(psi)], [np.cos(phi), np.cos(theta), np.cos(psi)]])
+    rotation_matrix_into(sc, r)
     return r
 
 

@@ -31,6 +31,7 @@ from smp_flightsim.model import uncertainty as unc_mod
 from smp_flightsim.model.dynamics import Inertia, coriolis_into, gravity_vector_into, inertia
 from smp_flightsim.model.kinematics import (
     Geometry,
+    attitude_trig_into,
     JacobianParts,
     body_rates,
     body_rates_into,
@@ -157,6 +158,7 @@ class PlantWork(NamedTuple):
     p0: np.ndarray  # (3,) P0(q)
     jac: np.ndarray  # (3, 3, 3) position-Jacobian scratch
     rot: np.ndarray  # (3, 3) R(x)
+    trig: np.ndarray  # (2, 3) sin, cos of the attitude of the state being evaluated
     inertia: np.ndarray  # (3, 3) rotational block of M_A
     stage: np.ndarray  # (3, 6) x, v, q at an RK4 stage
     k: np.ndarray  # (4, 4, 6) per RK4 stage: x_dot, v_dot, q_dot, Delta_K
@@ -169,7 +171,7 @@ def new_work() -> PlantWork:
     """Uninitialised scratch for one plant."""
     e = np.empty
     parts = JacobianParts(*e((7, 3, 3)))
-    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((2, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
 
 
 @inplace
@@ -187,27 +189,29 @@ def _derivative(
     parts_current: bool,
 ) -> None:
     """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q)
-    under u. `parts_current`: w.parts already hold J at this q and attitude."""
+    under u. `parts_current`: w.trig and w.parts already hold the attitude's sines and cosines and
+    J at this q and attitude."""
     xd, vd, qd, dk = out[0], out[1], out[2], out[3]
-    parts = w.parts
+    parts, sc = w.parts, w.trig
     if not parts_current:
-        jacobian_parts_into(pk.geo, q, x[4], x[5], parts, w.p0, w.jac)
+        attitude_trig_into(x, sc)
+        jacobian_parts_into(pk.geo, q, sc, parts, w.p0, w.jac)
     joint_rates_into(parts, v, qd)
     _saturate(pk, q, qd)
-    unc_mod.kinematic_into(uk, t, x, qd, parts, ou, dk, w.rot)
+    unc_mod.kinematic_into(uk, t, sc, qd, parts, ou, dk, w.rot)
     pose_rates_into(parts, qd, xd)
     for i in range(6):
         xd[i] += dk[i]
     b = unc_mod.true_inertia(uk, pk.nominal, t)
     rhs, grav, dd = w.forces[0], w.forces[1], w.forces[2]
-    coriolis_into(b, x, xd, rhs)
-    gravity_vector_into(b, x, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
+    st, ct = sc[0, 1], sc[1, 1]
+    coriolis_into(b, st, ct, xd, rhs)
+    gravity_vector_into(b, sc[0, 0], sc[1, 0], st, ct, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
     unc_mod.dynamic_into(uk, t, xd, dd)
     for i in range(6):
         rhs[i] = u[i] - rhs[i] - grav[i] - dd[i]
     for i in range(3):
         vd[i] = rhs[i] / b.mass
-    st, ct = np.sin(x[4]), np.cos(x[4])
     ir = w.inertia
     ir[:, :] = 0.0
     ir[0, 0] = b.axial
@@ -256,7 +260,7 @@ def advance(
     hh, c = 0.5 * h, h / 6.0
     for s in range(n_steps):
         t = b.step[0] * h
-        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.parts hold J at its end
+        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.trig and w.parts are at its end
         if b.step[0] % sk.imu_div == 0:
             raw = w.raw
             raw[0], raw[1], raw[2] = x[3], x[4], x[5]
@@ -282,7 +286,8 @@ def advance(
             elif q[i] > pk.stage_max:
                 q[i] = pk.stage_max
                 mask |= 1 << (6 + i)
-        jacobian_parts_into(pk.geo, q, x[4], x[5], w.parts, w.p0, w.jac)
+        attitude_trig_into(x, w.trig)
+        jacobian_parts_into(pk.geo, q, w.trig, w.parts, w.p0, w.jac)
         joint_rates_into(w.parts, v, b.qd)
         sat = _saturate(pk, q, b.qd)
         if sat != 0:

@@ -398,11 +398,12 @@ def _radius_excess(r: np.ndarray, n: np.ndarray, c2: float) -> float:
 
 @inplace
 def kinematic_into(
-    k: UncertaintyKernel, t: float, x: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray,
+    k: UncertaintyKernel, t: float, sc: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray,
     r: np.ndarray,
 ) -> None:
-    """dk (6,) = Delta_K at time t for pose x, joint rates qd and the random-slip state ou; r is
-    (3, 3) scratch."""
+    """dk (6,) = Delta_K at time t for the attitude whose sines and cosines are sc (see
+    `kinematics.attitude_trig_into`), joint rates qd and the random-slip state ou; r is (3, 3)
+    scratch."""
     dk[:] = 0.0
     if _on(k.k_step_win, t):
         for i in range(6):
@@ -418,7 +419,7 @@ def kinematic_into(
     if _on(k.slip_win, t):
         w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
     if k.flattening > 0.0 and _on(k.flat_win, t):
-        rotation_matrix_into(x[3], x[4], x[5], r)
+        rotation_matrix_into(sc, r)
         c2 = (1.0 - k.flattening) ** 2
         w0 += _radius_excess(r, parts.n[0], c2)
         w1 += _radius_excess(r, parts.n[1], c2)
