@@ -31,10 +31,12 @@ from smp_flightsim.model import uncertainty as unc_mod
 from smp_flightsim.model.dynamics import Inertia, coriolis_into, gravity_vector_into, inertia
 from smp_flightsim.model.kinematics import (
     Geometry,
+    attitude_trig_into,
     JacobianParts,
     body_rates,
     body_rates_into,
     cockpit_position,
+    compiled_entry,
     geometry,
     inplace,
     jacobian_parts,
@@ -156,6 +158,7 @@ class PlantWork(NamedTuple):
     p0: np.ndarray  # (3,) P0(q)
     jac: np.ndarray  # (3, 3, 3) position-Jacobian scratch
     rot: np.ndarray  # (3, 3) R(x)
+    trig: np.ndarray  # (2, 3) sin, cos of the attitude of the state being evaluated
     inertia: np.ndarray  # (3, 3) rotational block of M_A
     stage: np.ndarray  # (3, 6) x, v, q at an RK4 stage
     k: np.ndarray  # (4, 4, 6) per RK4 stage: x_dot, v_dot, q_dot, Delta_K
@@ -168,7 +171,7 @@ def new_work() -> PlantWork:
     """Uninitialised scratch for one plant."""
     e = np.empty
     parts = JacobianParts(*e((7, 3, 3)))
-    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((2, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
 
 
 @inplace
@@ -186,27 +189,29 @@ def _derivative(
     parts_current: bool,
 ) -> None:
     """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q)
-    under u. `parts_current`: w.parts already hold J at this q and attitude."""
+    under u. `parts_current`: w.trig and w.parts already hold the attitude's sines and cosines and
+    J at this q and attitude."""
     xd, vd, qd, dk = out[0], out[1], out[2], out[3]
-    parts = w.parts
+    parts, sc = w.parts, w.trig
     if not parts_current:
-        jacobian_parts_into(pk.geo, q, x[4], x[5], parts, w.p0, w.jac)
+        attitude_trig_into(x, sc)
+        jacobian_parts_into(pk.geo, q, sc, parts, w.p0, w.jac)
     joint_rates_into(parts, v, qd)
     _saturate(pk, q, qd)
-    unc_mod.kinematic_into(uk, t, x, qd, parts, ou, dk, w.rot)
+    unc_mod.kinematic_into(uk, t, sc, qd, parts, ou, dk, w.rot)
     pose_rates_into(parts, qd, xd)
     for i in range(6):
         xd[i] += dk[i]
     b = unc_mod.true_inertia(uk, pk.nominal, t)
     rhs, grav, dd = w.forces[0], w.forces[1], w.forces[2]
-    coriolis_into(b, x, xd, rhs)
-    gravity_vector_into(b, x, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
+    st, ct = sc[0, 1], sc[1, 1]
+    coriolis_into(b, st, ct, xd, rhs)
+    gravity_vector_into(b, sc[0, 0], sc[1, 0], st, ct, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
     unc_mod.dynamic_into(uk, t, xd, dd)
     for i in range(6):
         rhs[i] = u[i] - rhs[i] - grav[i] - dd[i]
     for i in range(3):
         vd[i] = rhs[i] / b.mass
-    st, ct = np.sin(x[4]), np.cos(x[4])
     ir = w.inertia
     ir[:, :] = 0.0
     ir[0, 0] = b.axial
@@ -236,16 +241,17 @@ def advance(
     u: np.ndarray,
     h: float,
     n_steps: int,
-    ou_noise: np.ndarray,
-    imu_noise: np.ndarray,
+    noise: np.ndarray,
+    ou_row: int,
+    imu_row: int,
 ) -> int:
     """Integrate n_steps plant steps of h seconds with u held; returns the OR of the limit bits.
 
-    ou_noise (n_steps, 6) and imu_noise (>= IMU samples in the interval, 6) are standard normal
-    draws supplied by the caller's seeded generator.
+    noise (rows, 6) holds standard normal draws of the caller's seeded generator: the random slip
+    uses rows ou_row .. ou_row + n_steps - 1 (ou_row < 0: the slip has no random part), the AHRS
+    one row per sample from imu_row on.
     """
     mask_all = 0
-    imu_row = 0
     ou_a = np.exp(-h / uk.ou_tau_s)
     ou_b = np.sqrt(1.0 - ou_a * ou_a)
     x, v, q = b.x, b.v, b.q
@@ -254,13 +260,13 @@ def advance(
     hh, c = 0.5 * h, h / 6.0
     for s in range(n_steps):
         t = b.step[0] * h
-        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.parts hold J at its end
+        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.trig and w.parts are at its end
         if b.step[0] % sk.imu_div == 0:
             raw = w.raw
             raw[0], raw[1], raw[2] = x[3], x[4], x[5]
             body_rates_into(x[3], x[4], k1[0, 3:6], raw[3:6])
             for i in range(6):
-                raw[i] += b.imu_bias[i] + imu_noise[imu_row, i]
+                raw[i] += b.imu_bias[i] + noise[imu_row, i] * sk.imu_std[i]
                 b.imu[i] += sk.imu_alpha * (raw[i] - b.imu[i])
             imu_row += 1
         _stage(w, x, v, q, k1, hh)
@@ -280,7 +286,8 @@ def advance(
             elif q[i] > pk.stage_max:
                 q[i] = pk.stage_max
                 mask |= 1 << (6 + i)
-        jacobian_parts_into(pk.geo, q, x[4], x[5], w.parts, w.p0, w.jac)
+        attitude_trig_into(x, w.trig)
+        jacobian_parts_into(pk.geo, q, w.trig, w.parts, w.p0, w.jac)
         joint_rates_into(w.parts, v, b.qd)
         sat = _saturate(pk, q, b.qd)
         if sat != 0:
@@ -290,9 +297,9 @@ def advance(
             if mask & (1 << i):
                 b.flag_count[i] += 1
         mask_all |= mask
-        if uk.ou_win[0] <= t < uk.ou_win[1]:
+        if ou_row >= 0 and uk.ou_win[0] <= t < uk.ou_win[1]:
             for i in range(6):
-                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * ou_noise[s, i]
+                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * noise[ou_row + s, i]
         enc = w.enc
         quantise_into(sk, q, enc)
         for i in range(6):
@@ -305,6 +312,29 @@ def advance(
         b.xd[i] = k1[0, i]
         b.dk[i] = k1[3, i]
     return mask_all
+
+
+class NormalRows:
+    """Standard normal draws of one seeded generator in rows of 6, drawn in large blocks and
+    handed out in the generator's order: the numbers are those of drawing each request on its own."""
+
+    def __init__(self, seed: int, block_rows: int = 4096) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._block = block_rows
+        self.rows = np.empty((0, 6))
+        self._next = 0
+
+    def take(self, n: int) -> int:
+        """Reserve the next n rows; the index of the first in `rows` (valid until the next take)."""
+        if self._next + n > len(self.rows):
+            rest = self.rows[self._next :]
+            rows = np.empty((len(rest) + max(n, self._block), 6))
+            rows[: len(rest)] = rest
+            self._rng.standard_normal(out=rows[len(rest) :])
+            self.rows, self._next = rows, 0
+        first = self._next
+        self._next += n
+        return first
 
 
 class SimulatedPlant:
@@ -331,17 +361,18 @@ class SimulatedPlant:
         self._uk = unc_mod.kernel(params.uncertainty)
         self._sk = sensor_kernel(params.sensors, mech, self.dt_s)
         self._work = new_work()
-        self._rng = np.random.default_rng(seed)
+        self._noise = NormalRows(seed)
         self._ou_on = bool(np.any(self._uk.ou_std != 0.0))
-        self._imu_std = params.sensors.imu_noise_std()
-        self._ou_noise = np.zeros((0, 6))
-        self._imu_noise = np.zeros((0, 6))
+        self._u = np.zeros(6)
         z = np.zeros
         self.buffers = PlantBuffers(
             np.zeros(1, dtype=np.int64), z(6), z(6), z(6), z(6), z(6), z(6), z(6),
             np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(6), z(6),
         )  # fmt: skip
         self.reset(InitialState())
+        self._advance = compiled_entry(
+            advance, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, 0
+        )
 
     def reset(self, initial: InitialState) -> None:
         """Place the rig at `initial`; ValueError if the pose is outside the workspace or the rate
@@ -373,21 +404,19 @@ class SimulatedPlant:
         b.enc_prev[:] = enc
         b.enc_pos[:] = enc
         b.enc_vel[:] = qd
-        b.imu_bias[:] = self._rng.standard_normal(6) * self.params.sensors.imu_bias_std()
+        first = self._noise.take(1)
+        b.imu_bias[:] = self._noise.rows[first] * self.params.sensors.imu_bias_std()
         b.imu[0:3] = pose[3:6]
         b.imu[3:6] = body_rates(pose[3], pose[4], rate[3:6])
         b.imu[:] += b.imu_bias
 
     def advance(self, u: np.ndarray, n_steps: int) -> int:
         """Integrate n_steps plant steps with the generalised force u (6,) held; the limit bits."""
-        if self._ou_noise.shape[0] != n_steps:
-            self._ou_noise = np.zeros((n_steps, 6))
-            self._imu_noise = np.zeros((n_steps // self._sk.imu_div + 1, 6))
-        if self._ou_on:
-            self._rng.standard_normal(out=self._ou_noise)
-        self._rng.standard_normal(out=self._imu_noise)
-        self._imu_noise *= self._imu_std
-        return advance(self._pk, self._uk, self._sk, self.buffers, self._work, u, self.dt_s, n_steps, self._ou_noise, self._imu_noise)
+        n_ou = n_steps if self._ou_on else 0
+        first = self._noise.take(n_ou + n_steps // self._sk.imu_div + 1)  # slip rows, then AHRS rows
+        ou_row = first if self._ou_on else -1
+        self._u[:] = u
+        return self._advance(self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, n_steps, self._noise.rows, ou_row, first + n_ou)
 
     @property
     def time_s(self) -> float:
@@ -397,10 +426,6 @@ class SimulatedPlant:
         """Fill pose and rate (6,) with the sensor-derived pose and rate the controller sees."""
         b = self.buffers
         assemble_measurement(self._geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
-
-    def motor_rates(self) -> np.ndarray:
-        """Motor-side rates of Eq. (13) for the current joint rates, rad/s."""
-        return self._pk.motor_factor * self.buffers.qd
 
     def limit_counts(self) -> dict[str, int]:
         """Plant steps during which each limit acted, since reset."""
