@@ -155,6 +155,9 @@ def main() -> int:
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
+    # first, on a quiet machine: right after the paper suite's parallel burst of runs and writes,
+    # this VM stalls whole processes for tens of milliseconds now and then
+    loop = None if args.quick else hardware_loop.measure(60.0)
     factor, fly_wall = fly_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)

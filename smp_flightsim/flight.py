@@ -23,6 +23,7 @@ from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
+from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
@@ -217,13 +218,17 @@ def fly_hardware_logged(
     if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
         raise ValueError("the hardware loop's control rate must be the flight's")
     with RunLogWriter(path, meta) as writer:
+        rows = LogThread(writer)  # disk writes off the real-time thread
 
         def row(r: np.ndarray) -> None:
-            writer.write(r)
+            rows.put(r)
             if on_row is not None:
                 on_row(r)
 
-        run = fly_hardware(controller, sample(ref, ref.time_s, neutral_pose(mech)), config, on_row=row)
+        try:
+            run = fly_hardware(controller, sample(ref, ref.time_s, neutral_pose(mech)), config, on_row=row)
+        finally:
+            rows.close()
         log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
         summary = (summarise(log) if log.rows else {}) | {
             "loop": run.loop,
