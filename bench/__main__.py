@@ -161,7 +161,6 @@ def main() -> int:
     factor, fly_wall = fly_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
-    loop = None if args.quick else hardware_loop.measure(60.0)
     res: dict[str, Any] = {
         "fly_realtime_factor": factor,
         "fly_wall_s": fly_wall,
