@@ -72,9 +72,18 @@ def assert_within_limits(log) -> None:
 
 
 def test_dutch_roll_through_the_emulator_tracks_like_the_simulation(tmp_path, capsys):
+    # A shared 2-core VM now and then stalls a whole process for tens of milliseconds (missed
+    # deadlines, reported as such); the tracking claim is about a run that kept its deadlines,
+    # so a flight with a missed deadline is flown again, twice at most.
+    attempts = []
     with emulator() as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0)
+        for k in range(3):
+            rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0, f"hw{k}.csv")
+            attempts.append(meta["summary"]["loop"]["missed_deadlines"])
+            if attempts[-1] == 0:
+                break
     out = capsys.readouterr().out
+    assert attempts[-1] == 0, f"every flight missed deadlines: {attempts}"
     assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware", out
     hw = read_run_log(path)
     assert hw.rows >= 990 and np.all(np.isnan(hw.data["dk1"]))  # the true Delta_K is unknown on a rig
