@@ -55,7 +55,7 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
 
 
 @njit(cache=True)
-def _pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
+def pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
     """Write poses (..., 6) in SI into log cells (..., 6): metres as they are, radians in degrees."""
     cells[..., 0:3] = pose[..., 0:3]
     cells[..., 3:6] = pose[..., 3:6] * _DEG
@@ -71,8 +71,8 @@ def _record(
     2 if the plant state x is not finite, else 0."""
     if not np.isfinite(u).all():
         return 1
-    _pose_to_log(row[at[0] : at[0] + 6], x)
-    _pose_to_log(row[at[1] : at[1] + 6], meas)
+    pose_to_log(row[at[0] : at[0] + 6], x)
+    pose_to_log(row[at[1] : at[1] + 6], meas)
     row[at[2] : at[2] + 6] = q
     row[at[3] : at[3] + 6] = qd
     row[at[4] : at[4] + 6] = u
@@ -105,7 +105,7 @@ def simulate(
     table = np.full((n, len(COLUMNS)), np.nan)
     table[:, 0] = t
     for start, values in ((INDEX["ref_x_m"], ref.pose), (INDEX[REF_RATE_COLUMNS[0]], ref.rate), (INDEX[REF_ACCEL_COLUMNS[0]], ref.accel)):
-        _pose_to_log(table[:, start : start + 6], values)
+        pose_to_log(table[:, start : start + 6], values)
     b = plant.buffers
     pose, rate = np.empty(6), np.empty(6)
     flags = 0

@@ -43,11 +43,11 @@ from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_feedback, encode_command, motor_rates
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
+from smp_flightsim.loop import pose_to_log
 from smp_flightsim.model.plant import LimitFlag
 from smp_flightsim.reference import SampledReference
 from smp_flightsim.runlog import INDEX, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, COLUMNS
 
-_DEG = 180.0 / math.pi
 _SPIN_NS = 300_000
 _STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
 
@@ -277,16 +277,9 @@ class _Session:
 
 
 def _log_row(row: np.ndarray, t: float, rk: ReferenceSample, meas: Measurement, u: np.ndarray, dk_hat: Any, sigma: Any, flags: int, qa: np.ndarray) -> None:
-    def pose(start: int, p: np.ndarray) -> None:
-        row[start : start + 3] = p[0:3]
-        row[start + 3 : start + 6] = p[3:6] * _DEG
-
     row[0] = t
-    pose(INDEX["ref_x_m"], rk.pose)
-    pose(INDEX[REF_RATE_COLUMNS[0]], rk.rate)
-    pose(INDEX[REF_ACCEL_COLUMNS[0]], rk.accel)
-    pose(INDEX["x_m"], meas.pose)
-    pose(INDEX["meas_x_m"], meas.pose)
+    for column, value in (("ref_x_m", rk.pose), (REF_RATE_COLUMNS[0], rk.rate), (REF_ACCEL_COLUMNS[0], rk.accel), ("x_m", meas.pose), ("meas_x_m", meas.pose)):
+        pose_to_log(row[INDEX[column] : INDEX[column] + 6], value)
     row[INDEX["q1_m"] : INDEX["q1_m"] + 6] = meas.q
     row[INDEX["q1dot_m_s"] : INDEX["q1dot_m_s"] + 6] = meas.qdot
     row[INDEX["u1"] : INDEX["u1"] + 6] = u
@@ -421,3 +414,4 @@ def _warm_up(controller: Controller[Any], ref: ReferenceSample, config: Hardware
     integrator = VelocityIntegrator(mech, meas.rate)
     rates = integrator.joint_rates(np.asarray(cmd.u, dtype=float), meas.pose, meas.q, 1.0 / config.control_rate_hz)
     integrator.project(np.nan_to_num(rates))
+    _log_row(np.full(len(COLUMNS), np.nan), 0.0, ref, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, 0, rates)
