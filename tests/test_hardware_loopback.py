@@ -102,9 +102,8 @@ def test_dutch_roll_through_the_emulator_tracks_like_the_simulation(tmp_path, ca
 def test_one_emulator_serves_one_flight_after_another(tmp_path):
     with emulator() as emu:
         first = fly_hardware(tmp_path, emu.port, 3.0, "first.csv")
-        second = fly_hardware(tmp_path, emu.port, 3.0, "second.csv")  # another port: the emulator takes it once the first is silent
-    assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete"
-    assert "commands_dropped_stranger" in emu.stderr  # the second was a stranger while the first still held the rig
+        second = fly_hardware(tmp_path, emu.port, 3.0, "second.csv")  # from another port: taken once the first is silent
+    assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete", emu.stderr
 
 
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):

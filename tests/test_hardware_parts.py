@@ -142,6 +142,9 @@ def test_endpoint_drops_strangers_corruption_and_stale_sequences():
     assert [g.sequence for g in got if g is not None] == [1, 5]
     assert ep.counts["stranger"] == 1 and ep.counts["checksum"] == 1 and ep.counts["sequence"] == 1 and ep.counts["size"] == 1
     assert ep.counts["lost"] == 3 and ep.dropped() == 4
+    ep.release_peer()  # a learned peer given up: the next valid sender, at any sequence, is taken
+    stranger.sendto(good[0], ep.address)
+    assert [g.sequence for g in _drain(ep, 1) if g is not None] == [1] and ep.peer == stranger.getsockname()
     for s in (rig, stranger):
         s.close()
     ep.close()

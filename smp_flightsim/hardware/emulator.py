@@ -255,6 +255,7 @@ class RigEmulator:
         gc.collect()
         gc.freeze()  # what exists now is never scanned again: collections stay short
         t0 = time.monotonic_ns()
+        paused_ns = 0  # physics time lost to stalls of this process (the link's clock keeps going)
         while True:
             now = time.monotonic_ns() - t0
             if die is not None and now >= die * 1e9:
@@ -266,9 +267,9 @@ class RigEmulator:
             for data, addr in self.inbound.due(now):
                 if (cmd := self.endpoint.accept(data, addr)) is not None:
                     self.apply(cmd)
-            behind = now // self._dt_ns - self.steps
+            behind = (now - paused_ns) // self._dt_ns - self.steps
             if behind > _MAX_CATCH_UP_STEPS:  # the emulator itself was held up: pause its physics clock
-                t0 += (behind - 1) * self._dt_ns
+                paused_ns += (behind - 1) * self._dt_ns
                 self.stalls += 1
                 self.stalled_ms += (behind - 1) * self._dt_ns // 1_000_000
                 behind = 1
@@ -280,7 +281,7 @@ class RigEmulator:
                     self.outbound.push(self.feedback(), self.endpoint.peer, now)
             for data, addr in self.outbound.due(now):
                 self.endpoint.send(data, addr)
-            wake = (self.steps + 1) * self._dt_ns
+            wake = (self.steps + 1) * self._dt_ns + paused_ns
             nxt = self.outbound.next_due_ns()
             if nxt is not None:
                 wake = min(wake, nxt)
