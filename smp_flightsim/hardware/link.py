@@ -25,6 +25,7 @@ controller is given the elapsed time as its step.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import signal
@@ -317,81 +318,60 @@ def fly_hardware(
     _warm_up(controller, reference.at(0), config)
     n = reference.pose.shape[0]
     table = np.full((n, len(COLUMNS)), np.nan)
-    realtime = realtime_priority() if config.realtime_priority else None
-    gc_was_on = gc.isenabled()
-    gc.collect()
-    gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
-    poll_stop, restore = _stop_requests()
-    try:
-        session = _Session(config, float(reference.pose[0, 5]), poll_stop)  # the clock starts here
-    except BaseException:
-        restore()
-        if gc_was_on:
-            gc.enable()
+    with contextlib.ExitStack() as cleanup:
+        realtime = realtime_priority() if config.realtime_priority else None
         if realtime is not None:
-            realtime()
-        raise
-    rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
-    try:
-        session.connect()
-        session.enable()
-        approach_s, state, integrator = _approach(session, controller, reference.at(0))
-        if state is None or integrator is None:
-            meas = session.filter.measure(0.0, session.status_flags)
-            state = controller.initial_state(meas, reference.at(0))
-            integrator = VelocityIntegrator(config.safety.mechanical, meas.rate)
-        k, periods, dt = 0, 1, session.dt
-        while k < n:
-            rk = reference.at(k)
-            meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
-            _log_row(table[rows], k * dt, rk, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, flags | meas.limit_flags, qa)
-            if on_row is not None:
-                on_row(table[rows])
-            rows += 1
-            at_s = k * dt
-            periods = session.wait_and_check()
-            k += periods
-    except (HardwareAbort, UnsafeCommand) as exc:
-        reason = str(exc)
-    except BaseException as exc:  # a bug, or an interrupt outside the handlers: still stop the rig first
+            cleanup.callback(realtime)
+        if gc.isenabled():
+            cleanup.callback(gc.enable)
+        gc.collect()
+        gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
+        poll_stop, restore = _stop_requests()
+        cleanup.callback(restore)
+        session = _Session(config, float(reference.pose[0, 5]), poll_stop)  # the clock starts here
+        cleanup.callback(session.endpoint.close)
+        rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
         try:
+            session.connect()
+            session.enable()
+            approach_s, state, integrator = _approach(session, controller, reference.at(0))
+            k, periods, dt = 0, 1, session.dt
+            while k < n:
+                rk = reference.at(k)
+                meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
+                _log_row(table[rows], k * dt, rk, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, flags | meas.limit_flags, qa)
+                if on_row is not None:
+                    on_row(table[rows])
+                rows += 1
+                at_s = k * dt
+                periods = session.wait_and_check()
+                k += periods
+        except (HardwareAbort, UnsafeCommand) as exc:
+            reason = str(exc)
+        except BaseException as exc:  # a bug, or an interrupt outside the handlers: still stop the rig first
             session.controlled_stop(f"{type(exc).__name__}: {exc}", at_s)
-        finally:
-            _close(session, restore, gc_was_on, realtime)
-        raise
-    try:
+            raise
         stop = session.controlled_stop(reason, at_s)
-    finally:
-        _close(session, restore, gc_was_on, realtime)
     loop = session.stats.summary() | {"realtime_priority": realtime is not None}
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
     return HardwareRun(table[:rows], stop, loop, link, approach_s)
 
 
-def _close(session: _Session, restore: Callable[[], None], gc_was_on: bool, realtime: Callable[[], None] | None) -> None:
-    session.endpoint.close()
-    restore()
-    if gc_was_on:
-        gc.enable()
-    if realtime is not None:
-        realtime()
-
-
-def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator | None]:
+def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:
     """Move slowly to the reference's first pose if the rig is not there, then hold it for 0.5 s.
-    Returns the time it took and the controller's state and the set-point integrator, which the
-    flight continues (bumpless: the controller's integrals have settled); (0, None, None) when
-    the rig already is at the start pose."""
+    Returns the time it took (0 when the rig already is at the start pose), the controller's
+    state and the set-point integrator, which the flight continues (bumpless: the controller's
+    integrals have settled)."""
     c = session.config
     meas = session.filter.measure(0.0, session.status_flags)
+    integrator = VelocityIntegrator(c.safety.mechanical, meas.rate)
     d = start.pose - meas.pose
     dist_m, dist_rad = float(np.linalg.norm(d[0:3])), float(np.max(np.abs(d[3:6])))
     if dist_m <= c.start_tolerance_m and dist_rad <= c.start_tolerance_rad:
-        return 0.0, None, None
+        return 0.0, controller.initial_state(meas, start), integrator
     duration = max(1.0, 1.875 * max(dist_m / c.approach_speed_m_s, dist_rad / c.approach_rate_rad_s))
     origin = meas.pose.copy()
     state = controller.initial_state(meas, minimum_jerk(origin, start.pose, duration, 0.0))
-    integrator = VelocityIntegrator(c.safety.mechanical, meas.rate)
     t, periods = 0.0, 1
     while t < duration + 0.5:
         _, _, state, _, _ = session.control_period(controller, state, integrator, minimum_jerk(origin, start.pose, duration, t), t, periods * session.dt)
