@@ -113,7 +113,7 @@ def stream(m: Maneuver, piece_steps: int = 120) -> Iterator[FlightTrajectory]:
         raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
     if piece_steps < 1:
         raise ValueError("piece_steps must be at least 1")
-    n = int(round(m.duration_s * m.rate_hz))
+    n = m.steps
     with _captured_stdout():
         jsbsim.FGJSBBase().debug_lvl = 0
         fdm = jsbsim.FGFDMExec(None)

@@ -69,19 +69,22 @@ class FlightEnd:
     wall_s: float
 
 
+PIECE_S = 0.5  # flight seconds per piece: the loop starts after the first
+
+
 def preparation_items(spec: FlightSpec) -> Iterator[ReferencePiece | FlightEnd]:
     """JSBSim and the washout, piece by piece: every `ReferencePiece`, then the `FlightEnd`."""
     start = time.perf_counter()
     m = spec.maneuver
     builder = ReferenceBuilder(spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
-    pieces: list[FlightTrajectory] = []
-    for piece in fly_jsbsim(m):
-        if pieces:
-            yield builder.add(pieces[-1])
-        pieces.append(piece)
-    if not pieces:
+    if m.steps < 1:
         raise ValueError("the flight is shorter than one JSBSim step")
-    yield builder.add(pieces[-1], last=True)
+    pieces: list[FlightTrajectory] = []
+    done = 0
+    for piece in fly_jsbsim(m, max(1, round(PIECE_S * m.rate_hz))):
+        pieces.append(piece)
+        done += len(piece.time_s)
+        yield builder.add(piece, last=done == m.steps)
     tr = FlightTrajectory.concatenate(pieces)
     try:
         mode, mode_error = fit_mode(tr, m.mode_name, m.mode_signal, m.mode_fit_from_s), None

@@ -81,8 +81,8 @@ def test_a_streamed_flight_is_the_prepared_flight(whole, fork, tmp_path):
 def test_a_flight_that_fails_on_the_way_leaves_an_aborted_log(monkeypatch, tmp_path):
     real = flight.fly_jsbsim
 
-    def diverging(m):
-        for k, piece in enumerate(real(m)):
+    def diverging(m, steps):
+        for k, piece in enumerate(real(m, steps)):
             if k == 3:
                 raise FlightError("the flight diverged (NaN or infinity) at t = 3.50 s")
             yield piece
