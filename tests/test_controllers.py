@@ -1,6 +1,7 @@
 """DOB-SMC, I-SMC and cascade PID: interface, forms, wind-up, determinism."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -94,6 +95,44 @@ def test_runs_are_deterministic():
     for col in ("u4", "roll_deg", "dk_hat4"):
         assert np.array_equal(a.data[col], b.data[col])
 
+
+@pytest.mark.parametrize("name", ["dob-smc", "dob-smc-printed", "i-smc-encoder", "pid"])
+def test_arrays_of_other_layouts_take_the_dispatcher_with_the_same_result(name):
+    """Compiled controller steps skip numba's typing only for C-contiguous float64 arrays; strided or
+    read-only inputs go through the dispatcher and must give the same bits."""
+
+    def strided(a: np.ndarray) -> np.ndarray:
+        out = np.zeros((6, 2))
+        out[:, 0] = a
+        return out[:, 0]
+
+    def readonly(a: np.ndarray) -> np.ndarray:
+        out = a.copy()
+        out.setflags(write=False)
+        return out
+
+    c = make_controller(name)
+    rng = np.random.default_rng(3)
+    m, r = _meas(), _ref()
+    noise = 1e-3 * rng.standard_normal((4, 6))
+    meas = Measurement(0.0, m.pose + noise[0], noise[1], m.q + 0.1 * noise[2], noise[3], 0)
+    ref = ReferenceSample(r.pose, 1e-2 * rng.standard_normal(6), 1e-2 * rng.standard_normal(6))
+    state = c.initial_state(meas, ref)
+    expected, _ = c.step(state, meas, ref, 0.02)
+    for f in (strided, readonly):
+        other = Measurement(0.0, f(meas.pose), f(meas.rate), f(meas.q), f(meas.qdot), 0)
+        cmd, _ = c.step(state, other, ReferenceSample(f(ref.pose), f(ref.rate), f(ref.accel)), 0.02)
+        assert cmd.u.tobytes() == expected.u.tobytes()
+
+
+
+@pytest.mark.parametrize("name", ["dob-smc", "i-smc-encoder", "pid"])
+def test_a_controller_that_has_stepped_still_pickles(name):
+    c = make_controller(name)
+    state = c.initial_state(_meas(), _ref())
+    cmd, _ = c.step(state, _meas(), _ref(), 0.02)
+    again, _ = pickle.loads(pickle.dumps(c)).step(state, _meas(), _ref(), 0.02)  # as `experiments.parallel_map` sends it
+    assert again.u.tobytes() == cmd.u.tobytes()
 
 def test_unknown_controller_and_form():
     with pytest.raises(ValueError, match="choose from"):

@@ -40,10 +40,10 @@ import numpy as np
 from numba import njit
 
 from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
-from smp_flightsim.control.model_terms import NominalModel, nominal_terms, spow
+from smp_flightsim.control.model_terms import NominalModel, nominal_terms
 from smp_flightsim.control.observer import ObserverParams, ObserverState, encoder_motion, initial_observer_state, observer_update
 from smp_flightsim.model.dynamics import Inertia
-from smp_flightsim.model.kinematics import Geometry
+from smp_flightsim.model.kinematics import BoundKernel, Geometry
 from smp_flightsim.model.params import DobSmcGains, MechanicalParams
 
 Form = Literal["consistent", "printed"]
@@ -85,10 +85,19 @@ class DobSmc(NominalModel):
         }
 
     @cached_property
-    def _per_axis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """c2, k1, p per axis, and the observer's lambda."""
+    def _kernel(self) -> BoundKernel:
+        """`_step` with this controller's model and gains bound (entry point for C-contiguous float64 arrays, float dt)."""
         g, o = self.gains, self.observer
-        return g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), np.array([o.lambda0, o.lambda1, o.lambda2])
+        lam = np.array([o.lambda0, o.lambda1, o.lambda2])
+        printed = self.form == "printed"
+        bound = (self._geometry, self._inertia, g.c1, g.c2.per_axis(), printed, lam, o.lipschitz, o.third_row_l, o.increments)
+        return BoundKernel(_step, bound, (np.zeros(6),) * 11 + (0.0,))
+
+    @cached_property
+    def _reaching(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """k1 and p per axis, and rho_D."""
+        g = self.gains
+        return g.k1.per_axis(), g.p.per_axis(), g.rho_d
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
         obs = initial_observer_state(meas.pose, meas.q)
@@ -100,15 +109,15 @@ class DobSmc(NominalModel):
         return DobSmcState(obs, integral)
 
     def step(self, state: DobSmcState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, DobSmcState]:
-        g, o, s = self.gains, self.observer, state.observer
-        c2, k1, p, lam = self._per_axis
-        u_model, sigma, e, z0, z1, z2 = _step(
-            self._geometry, self._inertia, s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel,
-            state.integral, g.c1, c2, self.form == "printed", lam, o.lipschitz, o.third_row_l, o.increments, dt_s,
-        )  # fmt: skip
-        # the reaching terms in numpy: its power differs from numba's in the last bit
-        u = u_model + k1 * spow(sigma, p) + g.rho_d * np.sign(sigma)
-        integral = state.integral if meas.limit_flags else state.integral + e * dt_s
+        s = state.observer
+        u_model, sigma, integrated, z0, z1, z2 = self._kernel(
+            (s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel, state.integral, dt_s)
+        )
+        # the reaching terms k1 <sigma>^p + rho_D sgn(sigma) in numpy: its power differs from numba's in the last bit
+        k1, p, rho_d = self._reaching
+        sgn = np.sign(sigma)
+        u = u_model + k1 * (sgn * np.abs(sigma) ** p) + rho_d * sgn
+        integral = state.integral if meas.limit_flags else integrated
         return Command(u, z1.copy(), sigma), DobSmcState(ObserverState(z0, z1, z2, meas.q.copy()), integral)
 
     def with_gains(self, **changes: Any) -> DobSmc:
@@ -118,12 +127,13 @@ class DobSmc(NominalModel):
 
 @njit(cache=True)
 def _step(
-    geo: Geometry, inertia: Inertia, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray,
-    q: np.ndarray, qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray,
-    c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool, increments: bool, dt: float,
+    geo: Geometry, inertia: Inertia, c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool,
+    increments: bool, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray,
+    qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray, dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One step up to the reaching terms: the observer (Eq. 3), sigma (Eq. 5) and the model part
-    of u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot sigma. Returns (that part of u, sigma, e, z0, z1, z2)."""
+    of u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot sigma. Returns (that part of u, sigma, the
+    integral advanced by e dt, z0, z1, z2)."""
     jqd, dpose = encoder_motion(geo, q_prev, q, qdot, pose[4], pose[5])
     z0, z1, z2 = observer_update(z0, z1, z2, pose, jqd, dpose, dt, lam, lip, third_row_l, increments)
     dk, dkd = z1, z2
@@ -134,4 +144,4 @@ def _step(
         sigma = sigma + dk
     acc = ref_accel + c1 * ed + c2 * e + (dkd if printed else -dkd)
     m, f, md, grav = nominal_terms(inertia, pose, jqd + dk)
-    return f + grav + m @ acc + 0.5 * (md @ sigma), sigma, e, z0, z1, z2
+    return f + grav + m @ acc + 0.5 * (md @ sigma), sigma, integral + e * dt, z0, z1, z2

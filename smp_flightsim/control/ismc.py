@@ -16,20 +16,18 @@ from typing import Any, Literal
 import numpy as np
 
 from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
-from smp_flightsim.control.model_terms import NominalModel, nominal_terms
-from smp_flightsim.control.observer import encoder_motion
-from smp_flightsim.model.kinematics import Geometry
+from smp_flightsim.control.model_terms import NominalModel
 from smp_flightsim.model.params import IsmcGains, MechanicalParams
 
 RateSource = Literal["sensors", "encoder"]
 
 
-def measured_rate(source: RateSource, meas: Measurement, geo: Geometry) -> np.ndarray:
+def measured_rate(source: RateSource, meas: Measurement, model: NominalModel) -> np.ndarray:
     """The pose rate a baseline controller uses: the sensors' (AHRS + encoders) or J(q) q_dot."""
     if source == "sensors":
         return meas.rate
     if source == "encoder":
-        jqd, _ = encoder_motion(geo, meas.q, meas.q, meas.qdot, meas.pose[4], meas.pose[5])
+        jqd, _ = model._encoder_motion((meas.q, meas.q, meas.qdot, meas.pose[4], meas.pose[5]))
         return jqd
     raise ValueError(f"rate source must be sensors or encoder, got {source!r}")
 
@@ -49,16 +47,16 @@ class Ismc(NominalModel):
         if not self.init_sigma_zero:
             return np.zeros(6)
         e = ref.pose - meas.pose
-        ed = ref.rate - measured_rate(self.rate_source, meas, self._geometry)
+        ed = ref.rate - measured_rate(self.rate_source, meas, self)
         return -(ed + self.gains.c1.per_axis() * e) / self.gains.c2.per_axis()
 
     def step(self, integral: np.ndarray, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, np.ndarray]:
         g = self.gains
         c1, c2 = g.c1.per_axis(), g.c2.per_axis()
-        rate = measured_rate(self.rate_source, meas, self._geometry)
+        rate = measured_rate(self.rate_source, meas, self)
         e = ref.pose - meas.pose
         ed = ref.rate - rate
         sigma = ed + c1 * e + c2 * integral
-        m, f, md, grav = nominal_terms(self._inertia, meas.pose, rate)
+        m, f, md, grav = self._nominal_terms((meas.pose, rate))
         u = f + grav + m @ (ref.accel + c1 * ed + c2 * e) + 0.5 * (md @ sigma) + g.rho_d * np.sign(sigma)
         return Command(u, None, sigma), (integral if meas.limit_flags else integral + e * dt_s)

@@ -12,8 +12,9 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
+from smp_flightsim.control.observer import encoder_motion
 from smp_flightsim.model.dynamics import Inertia, coriolis, gravity_vector, inertia, mass_matrix, mass_matrix_rate
-from smp_flightsim.model.kinematics import Geometry, geometry
+from smp_flightsim.model.kinematics import BoundKernel, Geometry, geometry
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -30,13 +31,19 @@ class NominalModel:
     def _inertia(self) -> Inertia:
         return inertia(self.mechanical)
 
+    @cached_property
+    def _nominal_terms(self) -> BoundKernel:
+        """`nominal_terms` of this model, called with (x, xd)."""
+        return BoundKernel(nominal_terms, (self._inertia,), (np.zeros(6), np.zeros(6)))
+
+    @cached_property
+    def _encoder_motion(self) -> BoundKernel:
+        """`observer.encoder_motion` of this model, called with (q_prev, q, qd, theta, psi)."""
+        return BoundKernel(encoder_motion, (self._geometry,), (np.zeros(6),) * 3 + (0.0, 0.0))
+
 
 @njit(cache=True)
 def nominal_terms(b: Inertia, x: np.ndarray, xd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(M_A, f, dM_A/dt, gravity) at pose x and rate xd with the nominal model."""
     return mass_matrix(b, x), coriolis(b, x, xd), mass_matrix_rate(b, x, xd), gravity_vector(b, x, np.zeros(3))
 
-
-def spow(a: np.ndarray, p: np.ndarray | float) -> np.ndarray:
-    """<a>^p = |a|^p sgn(a), elementwise (the paper's notation)."""
-    return np.sign(a) * np.abs(a) ** p

@@ -19,7 +19,7 @@ import numpy as np
 
 from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
 from smp_flightsim.control.ismc import RateSource, measured_rate
-from smp_flightsim.control.model_terms import NominalModel, nominal_terms
+from smp_flightsim.control.model_terms import NominalModel
 from smp_flightsim.model.params import MechanicalParams, PidGains
 
 Output = Literal["acceleration", "torque"]
@@ -47,7 +47,7 @@ class CascadePid(NominalModel):
         return {"name": self.name, "output": self.output, "rate_source": self.rate_source, "gains": asdict(self.gains)}
 
     def _w(self, meas: Measurement, ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray]:
-        rate = measured_rate(self.rate_source, meas, self._geometry)
+        rate = measured_rate(self.rate_source, meas, self)
         return self.gains.k1p.per_axis() * (ref.pose - meas.pose) - rate, rate
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> PidState:
@@ -57,7 +57,7 @@ class CascadePid(NominalModel):
         g = self.gains
         w, rate = self._w(meas, ref)
         a = g.k2p.per_axis() * w + g.k2i.per_axis() * state.integral + g.k2d.per_axis() * (w - state.w_prev) / dt_s
-        m, f, _, grav = nominal_terms(self._inertia, meas.pose, rate)
+        m, f, _, grav = self._nominal_terms((meas.pose, rate))
         u = (m @ a + f + grav) if self.output == "acceleration" else (a + grav)
         integral = state.integral if meas.limit_flags else state.integral + w * dt_s
         return Command(u), PidState(integral, w)

@@ -20,10 +20,12 @@ Conventions (NOTES.md section 1):
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, typeof
+from numba._dispatcher import compute_fingerprint
 
 from smp_flightsim.model.params import MechanicalParams
 
@@ -45,6 +47,29 @@ def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
     sig = tuple(typeof(a) for a in args)
     kernel.compile(sig)
     return kernel.overloads[sig].entry_point
+
+
+class BoundKernel:
+    """The numba `kernel` with its leading arguments `bound`, called as `bk(args)` with the rest
+    as one tuple. Calls whose `args` have the numba types of `example` go to the compiled entry
+    point (no per-call typing of `bound`, e.g. tuples of arrays: a few us); any others go through
+    the dispatcher as usual. The check is numba's own type fingerprint of `args` (~0.3 us)."""
+
+    def __init__(self, kernel: Any, bound: tuple[Any, ...], example: tuple[Any, ...]) -> None:
+        self._recipe = (kernel, bound, example)
+        self._fingerprint = compute_fingerprint(example)
+        self._entry = partial(compiled_entry(kernel, *bound, *example), *bound)
+        self._dispatch = partial(kernel, *bound)
+
+    def __reduce__(self) -> tuple[type[BoundKernel], tuple[Any, ...]]:
+        return BoundKernel, self._recipe  # the entry point itself does not pickle
+
+    def __call__(self, args: tuple[Any, ...]) -> Any:
+        try:
+            fits = compute_fingerprint(args) == self._fingerprint
+        except NotImplementedError:  # a value numba types the slow way
+            fits = False
+        return self._entry(*args) if fits else self._dispatch(*args)
 
 
 class Geometry(NamedTuple):
