@@ -16,7 +16,6 @@ import tempfile
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -61,60 +60,24 @@ _STATE = ("time", "phi", "theta", "psi", "phidot", "thetadot", "psidot", "p", "q
           "airspeed", "alpha", "beta")  # fmt: skip
 
 
-def check_finite(rec: np.ndarray, quat: np.ndarray, rate_hz: float, first_step: int = 0) -> None:
-    """FlightError at the first sample where JSBSim's state is NaN or infinite (a diverged flight);
-    `first_step` is the flight step of rec[0]."""
+def check_finite(rec: np.ndarray, quat: np.ndarray, rate_hz: float) -> None:
+    """FlightError at the first sample where JSBSim's state is NaN or infinite (a diverged flight)."""
     ok = np.all(np.isfinite(rec), axis=1) & np.all(np.isfinite(quat), axis=1)
     if not np.all(ok):
-        bad = first_step + int(np.argmin(ok))
+        bad = int(np.argmin(ok))
         raise FlightError(f"the flight diverged (NaN or infinity) at t = {(bad + 1) / rate_hz:.2f} s")
-
-
-class YawUnwrap:
-    """`np.unwrap` of the yaw, continued from piece to piece with the same result as over the
-    whole record: the running correction is carried, not re-summed."""
-
-    def __init__(self) -> None:
-        self._last: float | None = None  # the previous piece's last raw yaw
-        self._correction = 0.0  # the running sum of 2 pi corrections
-
-    def __call__(self, psi: np.ndarray) -> np.ndarray:
-        if not len(psi):
-            return psi.copy()
-        p = psi if self._last is None else np.concatenate([[self._last], psi])
-        dd = np.diff(p)
-        ddmod = np.mod(dd + math.pi, 2 * math.pi) - math.pi
-        np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
-        step = ddmod - dd
-        np.copyto(step, 0, where=np.abs(dd) < math.pi)
-        running = np.cumsum(np.concatenate([[self._correction], step]))
-        out = psi.copy()
-        if self._last is None:
-            out[1:] = psi[1:] + running[1:]
-        else:
-            out[:] = psi + running[1:]
-        self._last, self._correction = float(psi[-1]), float(running[-1])
-        return out
 
 
 def fly(m: Maneuver) -> FlightTrajectory:
     """Trim, excite and fly `m` in JSBSim; `FlightError` with a one-line reason on failure."""
-    return FlightTrajectory.concatenate(list(stream(m)))
-
-
-def stream(m: Maneuver, piece_steps: int = 120) -> Iterator[FlightTrajectory]:
-    """Trim `m` in JSBSim, then fly it and yield the trajectory in consecutive pieces of
-    `piece_steps` samples (the last may be shorter). Concatenated, the pieces are the whole flight
-    whatever `piece_steps` is. `FlightError` with a one-line reason on failure: before the first
-    piece for a bad aircraft or trim, when it happens for a diverged flight."""
     import jsbsim
 
     if m.aircraft not in known_aircraft():
         raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
-    if piece_steps < 1:
-        raise ValueError("piece_steps must be at least 1")
-    n = m.steps
-    with _captured_stdout():
+    n = int(round(m.duration_s * m.rate_hz))
+    rec = np.empty((n, len(_STATE)))
+    tl2b = np.empty((n, 3, 3))
+    with _captured_stdout() as captured, warnings.catch_warnings():
         jsbsim.FGJSBBase().debug_lvl = 0
         fdm = jsbsim.FGFDMExec(None)
         if not fdm.load_model(m.aircraft):
@@ -156,45 +119,25 @@ def stream(m: Maneuver, piece_steps: int = 120) -> Iterator[FlightTrajectory]:
             getters = [node(fdm, k).get_double_value for k in _STATE]
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
-    scale = np.array([CATALOG[k].to_si for k in _STATE])
-    prop = fdm.get_propagate()
-    meta = {
-        "maneuver": m.name,
-        "aircraft": m.aircraft,
-        "altitude_ft": m.altitude_m / 0.3048,
-        "airspeed_kcas": m.airspeed_cas_m_s / 0.514444,
-        "rate_hz": m.rate_hz,
-        "trim": m.trim,
-        "trim_controls": base,
-        "heading_deg": math.degrees(m.heading_rad),
-    }
-    unwrap = YawUnwrap()
-    for k0 in range(0, n, piece_steps):
-        k1 = min(n, k0 + piece_steps)
-        rec = np.empty((k1 - k0, len(_STATE)))
-        tl2b = np.empty((k1 - k0, 3, 3))
-        with _captured_stdout(), warnings.catch_warnings():
-            warnings.filterwarnings("ignore", category=PendingDeprecationWarning)  # jsbsim returns numpy.matrix
-            for k in range(k0, k1):
-                t = k / m.rate_hz
-                for control, base_value, inputs, to_si in controls:
-                    control.set_double_value((base_value + sum(i.value for i in inputs if i.start_s <= t < i.stop_s)) / to_si)
-                if not fdm.run():
-                    raise FlightError(f"JSBSim stopped at t = {t:.2f} s")
-                rec[k - k0] = [get() for get in getters]
-                tl2b[k - k0] = prop.get_Tl2b()
-        rec *= scale
-        quat = quaternions_from_matrices(np.transpose(tl2b, (0, 2, 1)))  # body -> NED
-        check_finite(rec, quat, m.rate_hz, k0)
-        yield _piece(rec, quat, t0, unwrap, meta)
-
-
-def _piece(rec: np.ndarray, quat: np.ndarray, t0: float, unwrap: YawUnwrap, meta: dict[str, Any]) -> FlightTrajectory:
-    """A piece of the trajectory from JSBSim's records in SI (`_STATE` columns)."""
+        scale = np.array([CATALOG[k].to_si for k in _STATE])
+        prop = fdm.get_propagate()
+        warnings.filterwarnings("ignore", category=PendingDeprecationWarning)  # jsbsim returns numpy.matrix
+        for k in range(n):
+            t = k / m.rate_hz
+            for control, base_value, inputs, to_si in controls:
+                control.set_double_value((base_value + sum(i.value for i in inputs if i.start_s <= t < i.stop_s)) / to_si)
+            if not fdm.run():
+                raise FlightError(f"JSBSim stopped at t = {t:.2f} s")
+            rec[k] = [get() for get in getters]
+            tl2b[k] = prop.get_Tl2b()
+    del captured
+    rec *= scale
+    quat = quaternions_from_matrices(np.transpose(tl2b, (0, 2, 1)))  # body -> NED
+    check_finite(rec, quat, m.rate_hz)
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731
     euler = stack("phi", "theta", "psi")
-    euler[:, 2] = unwrap(euler[:, 2])
+    euler[:, 2] = np.unwrap(euler[:, 2])
     return FlightTrajectory(
         time_s=col["time"] - t0,  # the first sample is one step after the start
         position_ned_m=np.column_stack([col["north"], col["east"], -col["up"]]),
@@ -209,5 +152,14 @@ def _piece(rec: np.ndarray, quat: np.ndarray, t0: float, unwrap: YawUnwrap, meta
         airspeed_m_s=col["airspeed"],
         alpha_rad=col["alpha"],
         beta_rad=col["beta"],
-        meta=meta,
+        meta={
+            "maneuver": m.name,
+            "aircraft": m.aircraft,
+            "altitude_ft": m.altitude_m / 0.3048,
+            "airspeed_kcas": m.airspeed_cas_m_s / 0.514444,
+            "rate_hz": m.rate_hz,
+            "trim": m.trim,
+            "trim_controls": base,
+            "heading_deg": math.degrees(m.heading_rad),
+        },
     )

@@ -61,11 +61,6 @@ class Maneuver:
     mode_fit_from_s: float
     source: str = "<builtin>"
 
-    @property
-    def steps(self) -> int:
-        """JSBSim steps in the flight."""
-        return int(round(self.duration_s * self.rate_hz))
-
     def with_overrides(self, aircraft: str | None = None, altitude_ft: float | None = None, airspeed_kcas: float | None = None, duration_s: float | None = None) -> Maneuver:
         """A copy with the command line's overrides (edge units), validated."""
         changes: dict[str, Any] = {}

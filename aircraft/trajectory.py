@@ -7,8 +7,7 @@ angles (roll, pitch, yaw; yaw unwrapped, continuous).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,18 +29,6 @@ class FlightTrajectory:
     alpha_rad: np.ndarray  # (n,)
     beta_rad: np.ndarray  # (n,)
     meta: dict[str, Any] = field(default_factory=dict)
-
-    @staticmethod
-    def concatenate(pieces: Sequence[FlightTrajectory]) -> FlightTrajectory:
-        """Consecutive pieces of one flight as one trajectory (the first piece's meta)."""
-        if not pieces:
-            raise ValueError("no trajectory pieces to join")
-        arrays = {f.name: np.concatenate([getattr(p, f.name) for p in pieces]) for f in fields(FlightTrajectory) if f.name != "meta"}
-        return FlightTrajectory(**arrays, meta=pieces[0].meta)
-
-    def rows(self, sl: slice) -> FlightTrajectory:
-        """The samples sl of this trajectory."""
-        return FlightTrajectory(**{f.name: getattr(self, f.name)[sl] for f in fields(FlightTrajectory) if f.name != "meta"}, meta=self.meta)
 
     @property
     def rate_hz(self) -> float:

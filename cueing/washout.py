@@ -90,11 +90,6 @@ class CueSeries:
     def __len__(self) -> int:
         return len(self.gravity_m_s2)
 
-    def sample(self, k: int) -> CueSample:
-        """Sample k."""
-        return CueSample(self.body_to_ned[k], self.specific_force_body_m_s2[k], float(self.gravity_m_s2[k]), self.euler_rad[k],
-                         self.euler_rates_rad_s[k], self.euler_accel_rad_s2[k])  # fmt: skip
-
 
 @dataclass(frozen=True)
 class PlatformSample:
@@ -174,7 +169,9 @@ def run_batch(washout: Washout, samples: CueSeries | Sequence[CueSample]) -> Was
     series = samples if isinstance(samples, CueSeries) else CueSeries.of(samples)
     if not len(series):
         raise ValueError("no samples to wash out")
-    return washout.run(washout.initial_state(series.sample(0)), series)
+    first = CueSample(series.body_to_ned[0], series.specific_force_body_m_s2[0], float(series.gravity_m_s2[0]), series.euler_rad[0],
+                      series.euler_rates_rad_s[0], series.euler_accel_rad_s2[0])  # fmt: skip
+    return washout.run(washout.initial_state(first), series)
 
 
 def washout_params_from_dict(d: dict[str, object], base: WashoutParams = WashoutParams()) -> WashoutParams:

@@ -1,39 +1,71 @@
 """Flying a maneuver end to end: JSBSim -> washout -> controller -> plant -> run log.
 
-JSBSim flies the maneuver in pieces of a second; each piece is washed out onto the control grid
-(`flight_reference`) and flown as soon as it is there. On a machine with two cores JSBSim and the
-washout run ahead in a forked process (`background.ahead`) while this one flies; the numbers are
-the same either way. The platform starts on the reference (pose and rate).
+The flight trajectory (JSBSim's rate) is resampled onto the control grid by linear interpolation
+(quaternions renormalised), washed out sample by sample, and the resulting x_d, x_d_dot, x_d_ddot
+drive the closed loop. The platform starts on the reference (pose and rate).
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from aircraft.jsbsim_source import stream as fly_jsbsim
+from aircraft.jsbsim_source import fly as fly_jsbsim
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
-from aircraft.trajectory import FlightTrajectory
-from cueing.washout import WashoutParams, WashoutResult
+from aircraft.trajectory import FlightTrajectory, quaternion_to_matrix
+from cueing.limits import TranslationLimits
+from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
 from smp_flightsim import __version__
-from smp_flightsim.background import ahead, can_fork
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
-from smp_flightsim.flight_reference import ReferenceBuilder, ReferencePiece, TabulatedReference, platform_limits
 from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
 from smp_flightsim.hardware.log_thread import LogThread
-from smp_flightsim.loop import ClosedLoop, SimConfig, control_times, run_metadata
+from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
+from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
+from smp_flightsim.model.workspace import inscribed_box
 from smp_flightsim.reference import sample
 from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
 from smp_flightsim.summary import summarise
+
+
+def platform_limits(mech: MechanicalParams = MechanicalParams(), table: MotionCapability = MotionCapability()) -> TranslationLimits:
+    """The washout's workspace: the box inscribed in the reachable workspace (not Table II's
+    unreachable Y), and Table II's velocity and acceleration limits."""
+    return TranslationLimits(inscribed_box(mech), table.max_velocity_m_s, table.max_acceleration_m_s2)
+
+
+@dataclass(frozen=True)
+class TabulatedReference:
+    """x_d on a time grid (translation about neutral), as the loop's `ReferenceTrajectory`."""
+
+    time_s: np.ndarray
+    pose: np.ndarray
+    rate: np.ndarray
+    accel: np.ndarray
+
+    def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if len(t_s) == len(self.time_s) and np.allclose(t_s, self.time_s, rtol=0, atol=1e-9):
+            return self.pose, self.rate, self.accel
+        cols = lambda a: np.column_stack([np.interp(t_s, self.time_s, a[:, i]) for i in range(6)])  # noqa: E731
+        return cols(self.pose), cols(self.rate), cols(self.accel)
+
+
+def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
+    """The trajectory resampled at t_s (linear interpolation; held before the first sample)."""
+    lin = lambda a: np.column_stack([np.interp(t_s, tr.time_s, a[:, i]) for i in range(a.shape[1])])  # noqa: E731
+    q = lin(tr.quaternion_wxyz)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    r = quaternion_to_matrix(q)
+    f, eu, er = lin(tr.specific_force_body_m_s2), lin(tr.euler_rad), lin(tr.euler_rates_rad_s)
+    ea = lin(tr.euler_accelerations())
+    g = np.interp(t_s, tr.time_s, tr.gravity_m_s2)
+    return CueSeries(r, f, g, eu, er, ea)
 
 
 @dataclass(frozen=True)
@@ -56,136 +88,29 @@ class FlightRun:
     log: RunLog
 
 
-Prepared = tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference]
+def reference_from_trajectory(
+    tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0, plant_rate_hz: float = 1000.0
+) -> tuple[WashoutResult, TabulatedReference]:
+    """Wash out a flight trajectory onto the control grid: the platform reference."""
+    dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
+    t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
+    res = run_batch(Washout(params, platform_limits(), dt), cue_series(tr, t))
+    return res, TabulatedReference(t, res.pose, res.rate, res.accel)
 
 
-@dataclass(frozen=True)
-class FlightEnd:
-    """The last item of a flight's preparation: the mode fit over the whole trajectory, and the
-    wall time JSBSim and the washout took."""
-
-    mode: ModeFit | None
-    mode_error: str | None
-    wall_s: float
-
-
-PIECE_S = 0.5  # flight seconds per piece: the loop starts after the first
-
-
-def preparation_items(spec: FlightSpec) -> Iterator[ReferencePiece | FlightEnd]:
-    """JSBSim and the washout, piece by piece: every `ReferencePiece`, then the `FlightEnd`."""
-    start = time.perf_counter()
+def prepare(spec: FlightSpec) -> tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference]:
+    """JSBSim and the washout: the trajectory, its mode fit and the platform reference."""
     m = spec.maneuver
-    builder = ReferenceBuilder(spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
-    if m.steps < 1:
-        raise ValueError("the flight is shorter than one JSBSim step")
-    pieces: list[FlightTrajectory] = []
-    done = 0
-    for piece in fly_jsbsim(m, max(1, round(PIECE_S * m.rate_hz))):
-        pieces.append(piece)
-        done += len(piece.time_s)
-        yield builder.add(piece, last=done == m.steps)
-    tr = FlightTrajectory.concatenate(pieces)
+    tr = fly_jsbsim(m)
     try:
         mode, mode_error = fit_mode(tr, m.mode_name, m.mode_signal, m.mode_fit_from_s), None
     except (ValueError, RuntimeError) as exc:
         mode, mode_error = None, str(exc)
-    yield FlightEnd(mode, mode_error, time.perf_counter() - start)
+    res, ref = reference_from_trajectory(tr, spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
+    return tr, mode, mode_error, res, ref
 
 
-class Preparation:
-    """A flight's JSBSim run and washout as they come (ahead in a forked process where it can be),
-    or an already prepared flight as one piece. A context manager: leaving it stops the process.
-    `first` is the first piece (a bad aircraft or trim raises there, before anything else), `pieces()`
-    all of them in order (a flight that diverges later raises there), then `prepared` is the whole."""
-
-    def __init__(self, spec: FlightSpec, prepared: Prepared | None = None, fork: bool | None = None) -> None:
-        self.spec = spec
-        self.forked = prepared is None and (can_fork() if fork is None else fork)
-        self._items: Iterator[ReferencePiece | FlightEnd] | None = None
-        self._context: Any = None
-        self._received: list[ReferencePiece] = []
-        self._end: FlightEnd | None = None
-        self._prepared = prepared
-        if prepared is not None:
-            tr, mode, mode_error, res, ref = prepared
-            t = control_times(spec.maneuver.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
-            self._received = [ReferencePiece(0, t, *ref.offsets(t), res.final_state, tr)]
-            self._end = FlightEnd(mode, mode_error, 0.0)
-
-    def __enter__(self) -> Preparation:
-        if self._end is None:
-            self._context = ahead(lambda: preparation_items(self.spec), self.forked)
-            self._items = self._context.__enter__()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        if self._context is not None:
-            self._context.__exit__(*exc)
-            self._context = None
-
-    def _receive(self) -> bool:
-        """Take the next item; False when there are no more."""
-        if self._end is not None:
-            return False
-        if self._items is None:
-            raise RuntimeError("use Preparation as a context manager")
-        item = next(self._items)
-        if isinstance(item, FlightEnd):
-            self._end = item
-            return False
-        self._received.append(item)
-        return True
-
-    @property
-    def first(self) -> ReferencePiece:
-        if not self._received:
-            self._receive()
-        return self._received[0]
-
-    @property
-    def flight_meta(self) -> dict[str, Any]:
-        """JSBSim's description of the flight (known after the trim)."""
-        return self.first.trajectory.meta
-
-    def pieces(self) -> Iterator[ReferencePiece]:
-        k = 0
-        while k < len(self._received) or self._receive():
-            yield self._received[k]
-            k += 1
-
-    @property
-    def end(self) -> FlightEnd:
-        for _ in self.pieces():
-            pass
-        assert self._end is not None
-        return self._end
-
-    @property
-    def prepared(self) -> Prepared:
-        """The whole: trajectory, mode fit (or why it failed), washout result and platform reference."""
-        if self._prepared is None:
-            end = self.end
-            p = self._received
-            cat = lambda name: np.concatenate([getattr(x, name) for x in p])  # noqa: E731
-            pose, rate, accel = cat("pose"), cat("rate"), cat("accel")
-            self._prepared = (
-                FlightTrajectory.concatenate([x.trajectory for x in p]),
-                end.mode,
-                end.mode_error,
-                WashoutResult(pose, rate, accel, p[-1].washout_state),
-                TabulatedReference(cat("time_s"), pose, rate, accel),
-            )
-        return self._prepared
-
-
-def prepare(spec: FlightSpec) -> Prepared:
-    """JSBSim and the washout, whole: the trajectory, its mode fit and the platform reference."""
-    with Preparation(spec, fork=False) as p:
-        return p.prepared
-
-
-def initial_state(ref: TabulatedReference | ReferencePiece, plant: PlantParams) -> InitialState:
+def initial_state(ref: TabulatedReference, plant: PlantParams) -> InitialState:
     """The platform starts on the reference; ValueError when the platform cannot (the flight
     starts faster than the drives or outside the workspace)."""
     start = ref.pose[0].copy()
@@ -198,40 +123,18 @@ def initial_state(ref: TabulatedReference | ReferencePiece, plant: PlantParams) 
     return initial
 
 
-def flight_metadata(spec: FlightSpec, flight: dict[str, Any], mode: ModeFit | None) -> dict[str, Any]:
-    """The sidecar fields that describe a flight: the maneuver, JSBSim's `flight` meta, the washout, the mode."""
+def flight_metadata(spec: FlightSpec, tr: FlightTrajectory, mode: ModeFit | None) -> dict[str, Any]:
     m = spec.maneuver
     return {
         "scenario": None,
         "maneuver": m.name,
         "maneuver_source": m.source,
         "aircraft": m.aircraft,
-        "flight": flight,
+        "flight": tr.meta,
         "washout": {"scale": list(spec.washout.scale), "omega_n_rad_s": spec.washout.omega_n_rad_s, "zeta": spec.washout.zeta,
                     "omega_b_rad_s": spec.washout.omega_b_rad_s, "limits": {"position_m": list(platform_limits().position_m)}},
-        "mode": _mode_meta(mode),
+        "mode": None if mode is None else {"name": mode.name, "signal": mode.signal, "period_s": mode.period_s, "damping_ratio": mode.damping_ratio},
     }  # fmt: skip
-
-
-def _mode_meta(mode: ModeFit | None) -> dict[str, Any] | None:
-    return None if mode is None else {"name": mode.name, "signal": mode.signal, "period_s": mode.period_s, "damping_ratio": mode.damping_ratio}
-
-
-def _plant(spec: FlightSpec) -> PlantParams:
-    return PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
-
-
-def _fly(source: Preparation, controller: Controller[Any], initial: InitialState | None, log: RunLogWriter | None, on_row: Any) -> FlightRun:
-    """Fly each piece of `source` as it comes; the platform starts on the reference unless `initial`."""
-    spec = source.spec
-    plant = _plant(spec)
-    loop = ClosedLoop(controller, plant, SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed),
-                      initial or initial_state(source.first, plant), log, on_row)  # fmt: skip
-    for piece in source.pieces():
-        loop.run(sample(TabulatedReference(piece.time_s, piece.pose, piece.rate, piece.accel), piece.time_s, loop.neutral))
-    run_log = loop.finish()
-    tr, mode, mode_error, res, ref = source.prepared
-    return FlightRun(tr, mode, mode_error, res, ref, run_log)
 
 
 def fly(
@@ -239,15 +142,15 @@ def fly(
     controller: Controller[Any],
     log: RunLogWriter | None = None,
     on_row: Any = None,
-    prepared: Prepared | Preparation | None = None,
+    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
     initial: InitialState | None = None,
 ) -> FlightRun:
-    """Fly `spec` with `controller` on the simulated plant (from `initial`, by default on the
-    reference), JSBSim running alongside unless `prepared` is given."""
-    if isinstance(prepared, Preparation):
-        return _fly(prepared, controller, initial, log, on_row)
-    with Preparation(spec, prepared) as source:
-        return _fly(source, controller, initial, log, on_row)
+    """Fly `spec` with `controller` on the simulated plant (from `initial`, by default on the reference)."""
+    tr, mode, mode_error, res, ref = prepared or prepare(spec)
+    plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
+    config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
+    run_log = simulate(controller, ref, plant, config, initial or initial_state(ref, plant), log=log, on_row=on_row)
+    return FlightRun(tr, mode, mode_error, res, ref, run_log)
 
 
 def _fly_one(job: tuple[FlightSpec, Controller[Any], Any]) -> RunLog:
@@ -267,29 +170,21 @@ def fly_logged(
     controller: Controller[Any],
     path: Path,
     on_row: Any = None,
-    prepared: Prepared | Preparation | None = None,
+    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
     initial: InitialState | None = None,
 ) -> tuple[FlightRun, dict[str, Any]]:
     """Fly and write the run log at `path` with the flight's metadata and summary (what `launch.py
-    fly` and the viewer's Fly button do). ValueError or ManeuverError (before anything is written)
-    when the flight cannot be flown or the platform cannot start on its reference; ManeuverError
-    (with the log marked aborted) when JSBSim's flight diverges on the way; OSError when the log
-    cannot be written. `initial` is the one `initial_state` already gave, if the caller checked it."""
-    if isinstance(prepared, Preparation):
-        return _fly_logged(prepared, controller, path, on_row, initial)
-    with Preparation(spec, prepared) as source:
-        return _fly_logged(source, controller, path, on_row, initial)
-
-
-def _fly_logged(source: Preparation, controller: Controller[Any], path: Path, on_row: Any, initial: InitialState | None) -> tuple[FlightRun, dict[str, Any]]:
-    spec = source.spec
-    plant = _plant(spec)
-    initial = initial or initial_state(source.first, plant)
+    fly` and the viewer's Fly button do). ValueError (before anything is written) when the platform
+    cannot start on the reference; OSError when the log cannot be written. `initial` is the one
+    `initial_state` already gave, if the caller checked it."""
+    prepared = prepared or prepare(spec)
+    tr, mode, _, _, ref = prepared
+    plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
+    initial = initial or initial_state(ref, plant)
     config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
-    meta = run_metadata(controller, plant, config) | flight_metadata(spec, source.flight_meta, None)
+    meta = run_metadata(controller, plant, config) | flight_metadata(spec, tr, mode)
     with RunLogWriter(path, meta) as writer:
-        result = _fly(source, controller, initial, writer, on_row)
-        writer.meta["mode"] = _mode_meta(result.mode)  # known once the whole flight is in
+        result = fly(spec, controller, log=writer, on_row=on_row, prepared=prepared, initial=initial)
         summary = summarise(result.log) | {
             "limit_counts": result.log.meta["limit_counts"],
             "washout_velocity_exceeded_samples": result.washout.final_state.exceed_velocity,
@@ -305,7 +200,7 @@ def fly_hardware_logged(
     config: HardwareConfig,
     path: Path,
     on_row: Any = None,
-    prepared: Prepared | None = None,
+    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
 ) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
     """Fly `spec` on the rig over the link and write the run log at `path` (marked aborted, with
     the reason, when the run stopped early). OSError when the log cannot be written."""
@@ -319,7 +214,7 @@ def fly_hardware_logged(
                      "watchdog_cycles": config.safety.watchdog_cycles},
         "control_rate_hz": spec.control_rate_hz,
         "duration_s": spec.maneuver.duration_s,
-    } | flight_metadata(spec, tr.meta, mode)  # fmt: skip
+    } | flight_metadata(spec, tr, mode)  # fmt: skip
     if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
         raise ValueError("the hardware loop's control rate must be the flight's")
     with RunLogWriter(path, meta) as writer:

@@ -19,7 +19,7 @@ from numba import njit
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller, Measurement
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
-from smp_flightsim.reference import ReferenceTrajectory, SampledReference, sample
+from smp_flightsim.reference import ReferenceTrajectory, sample
 from smp_flightsim.runlog import COLUMNS, INDEX, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, RunLog, RunLogWriter
 
 _DEG = 180.0 / math.pi
@@ -54,12 +54,6 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
     return n
 
 
-def control_times(duration_s: float, control_rate_hz: float, plant_rate_hz: float) -> np.ndarray:
-    """The control steps' times (s) of a run of `duration_s`: whole plant steps apart, from 0."""
-    dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
-    return np.arange(int(math.floor(duration_s / dt + 1e-9))) * dt
-
-
 @njit(cache=True)
 def pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
     """Write poses (..., 6) in SI into log cells (..., 6): metres as they are, radians in degrees."""
@@ -88,85 +82,6 @@ def _record(
     return 0 if np.isfinite(x).all() else 2
 
 
-class ClosedLoop:
-    """The closed loop, run segment by segment as its reference arrives (`simulate` runs it in
-    one). Each `run` continues the previous one: the plant, the controller state and the held
-    command carry over, so the segments of a run give the numbers of the run in one piece."""
-
-    def __init__(
-        self,
-        controller: Controller[Any],
-        plant_params: PlantParams,
-        config: SimConfig,
-        initial: InitialState = InitialState(),
-        log: RunLogWriter | None = None,
-        on_row: Callable[[np.ndarray], None] | None = None,
-    ) -> None:
-        self.controller, self.plant_params, self.config, self.log, self.on_row = controller, plant_params, config, log, on_row
-        self.n_sub = substeps(plant_params.plant_rate_hz, config.control_rate_hz)
-        self.dt_s = self.n_sub / plant_params.plant_rate_hz
-        self.time_s = control_times(config.duration_s, config.control_rate_hz, plant_params.plant_rate_hz)
-        self.plant = SimulatedPlant(plant_params, seed=config.seed)
-        self.plant.reset(initial)
-        self.table = np.full((len(self.time_s), len(COLUMNS)), np.nan)
-        self.table[:, 0] = self.time_s
-        self.steps_done = 0
-        self._flags = 0
-        self._state: Any = None
-
-    @property
-    def neutral(self) -> np.ndarray:
-        """The neutral pose that reference translations are given about."""
-        return neutral_pose(self.plant_params.mechanical)
-
-    def run(self, ref: SampledReference) -> None:
-        """The next len(ref.pose) control steps on these reference samples (absolute, base frame)."""
-        k0, k1 = self.steps_done, self.steps_done + len(ref.pose)
-        if k1 > len(self.time_s):
-            raise ValueError(f"the reference runs past the run's {len(self.time_s)} control steps")
-        table, t, controller, plant, log, on_row = self.table, self.time_s, self.controller, self.plant, self.log, self.on_row
-        for start, values in ((INDEX["ref_x_m"], ref.pose), (INDEX[REF_RATE_COLUMNS[0]], ref.rate), (INDEX[REF_ACCEL_COLUMNS[0]], ref.accel)):
-            pose_to_log(table[k0:k1, start : start + 6], values)
-        b = plant.buffers
-        pose, rate = np.empty(6), np.empty(6)
-        flags, state, dt_c, n_sub = self._flags, self._state, self.dt_s, self.n_sub
-        at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s")])
-        i_dkh, i_sig = INDEX["dk_hat1"], INDEX["sigma1"]
-        motor_factor = self.plant_params.mechanical.motor_rate_factors()  # Eq. (13)
-        for k in range(k0, k1):
-            plant.measure(pose, rate)
-            meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
-            rk = ref.at(k - k0)
-            if k == 0:
-                state = controller.initial_state(meas, rk)
-            cmd, state = controller.step(state, meas, rk, dt_c)
-            u = np.asarray(cmd.u, dtype=np.float64)
-            row = table[k]
-            bad = _record(row, at, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor) if u.shape == (6,) else 1
-            if bad == 1:
-                raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
-            if bad == 2:
-                raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
-            if cmd.dk_hat is not None:
-                row[i_dkh : i_dkh + 6] = cmd.dk_hat
-            if cmd.sigma is not None:
-                row[i_sig : i_sig + 6] = cmd.sigma
-            if log is not None:
-                log.write(row)
-            if on_row is not None:
-                on_row(row)
-            flags = plant.advance(u, n_sub)
-        self._flags, self._state, self.steps_done = flags, state, k1
-
-    def finish(self) -> RunLog:
-        """The run's log (in memory; also written to `log` if given); ValueError before the last step."""
-        if self.steps_done != len(self.time_s):
-            raise ValueError(f"the run stopped after {self.steps_done} of {len(self.time_s)} control steps")
-        meta = run_metadata(self.controller, self.plant_params, self.config)
-        meta["limit_counts"] = self.plant.limit_counts()
-        return RunLog(self.log.path if self.log else None, meta, {c: self.table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
-
-
 def simulate(
     controller: Controller[Any],
     reference: ReferenceTrajectory,
@@ -180,9 +95,50 @@ def simulate(
 
     `on_row` receives each finished row (log units), e.g. for progress or a live view.
     """
-    loop = ClosedLoop(controller, plant_params, config, initial, log, on_row)
-    loop.run(sample(reference, loop.time_s, loop.neutral))
-    return loop.finish()
+    n_sub = substeps(plant_params.plant_rate_hz, config.control_rate_hz)
+    dt_c = n_sub / plant_params.plant_rate_hz
+    n = int(math.floor(config.duration_s / dt_c + 1e-9))
+    t = np.arange(n) * dt_c
+    plant = SimulatedPlant(plant_params, seed=config.seed)
+    plant.reset(initial)
+    ref = sample(reference, t, neutral_pose(plant_params.mechanical))
+    table = np.full((n, len(COLUMNS)), np.nan)
+    table[:, 0] = t
+    for start, values in ((INDEX["ref_x_m"], ref.pose), (INDEX[REF_RATE_COLUMNS[0]], ref.rate), (INDEX[REF_ACCEL_COLUMNS[0]], ref.accel)):
+        pose_to_log(table[:, start : start + 6], values)
+    b = plant.buffers
+    pose, rate = np.empty(6), np.empty(6)
+    flags = 0
+    state: Any = None
+    at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s")])
+    i_dkh, i_sig = INDEX["dk_hat1"], INDEX["sigma1"]
+    motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
+    for k in range(n):
+        plant.measure(pose, rate)
+        meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
+        rk = ref.at(k)
+        if k == 0:
+            state = controller.initial_state(meas, rk)
+        cmd, state = controller.step(state, meas, rk, dt_c)
+        u = np.asarray(cmd.u, dtype=np.float64)
+        row = table[k]
+        bad = _record(row, at, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor) if u.shape == (6,) else 1
+        if bad == 1:
+            raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
+        if bad == 2:
+            raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
+        if cmd.dk_hat is not None:
+            row[i_dkh : i_dkh + 6] = cmd.dk_hat
+        if cmd.sigma is not None:
+            row[i_sig : i_sig + 6] = cmd.sigma
+        if log is not None:
+            log.write(row)
+        if on_row is not None:
+            on_row(row)
+        flags = plant.advance(u, n_sub)
+    meta = run_metadata(controller, plant_params, config)
+    meta["limit_counts"] = plant.limit_counts()
+    return RunLog(log.path if log else None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
 
 
 def run_metadata(controller: Controller[Any], plant_params: PlantParams, config: SimConfig) -> dict[str, Any]:

@@ -15,11 +15,10 @@ from cueing.washout import WashoutParams, washout_params_from_dict
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, Preparation, fly_hardware_logged, fly_logged, initial_state
-from smp_flightsim.loop import control_times
+from smp_flightsim.flight import FlightSpec, fly_hardware_logged, fly_logged, initial_state, prepare
 from smp_flightsim.hardware.endpoint import parse_address
 from smp_flightsim.hardware.link import HardwareConfig
-from smp_flightsim.model.plant import InitialState, PlantParams
+from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
 from smp_flightsim.summary import render
@@ -110,25 +109,20 @@ def run(args: FlyArgs) -> int:
         spec = FlightSpec(maneuver, _washout(args), preset(args.uncertainty), seed=args.seed)
     except (ManeuverError, ValueError) as exc:
         raise UserError(str(exc)) from None
-    plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
-    path = args.log or default_log_path(args.runs_dir, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
     start = time.perf_counter()
-    with Preparation(spec) as source:  # JSBSim starts now, in a second process where it can
-        try:
-            initial = initial_state(source.first, plant)
-            prepared = None if hardware is None else source.prepared  # the rig flies a reference known in full
-        except ManeuverError as exc:
-            raise UserError(str(exc)) from None
-        except ValueError as exc:
-            raise UserError(f"{maneuver.source}: {exc}") from None
-        if prepared is None:
-            return _run_sim(args, spec, controller, source, initial, path, start)
-    return _run_hardware(args, spec, controller, hardware, prepared, path)
-
-
-def _run_sim(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], source: Preparation, initial: InitialState, path: Path, start: float) -> int:
-    maneuver = spec.maneuver
-    progress = _Progress(len(control_times(maneuver.duration_s, spec.control_rate_hz, spec.plant_rate_hz)), f"flying {maneuver.name}")
+    try:
+        prepared = prepare(spec)
+        initial = initial_state(prepared[4], PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz))
+    except ManeuverError as exc:
+        raise UserError(str(exc)) from None
+    except ValueError as exc:
+        raise UserError(f"{maneuver.source}: {exc}") from None
+    jsbsim_s = time.perf_counter() - start
+    mode, mode_error = prepared[1], prepared[2]
+    path = args.log or default_log_path(args.runs_dir, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
+    if hardware is not None:
+        return _run_hardware(args, spec, controller, hardware, prepared, path)
+    progress = _Progress(len(prepared[4].time_s), f"flying {maneuver.name}")
     viewer = live = None
     if args.view:
         from smp_flightsim.viewer.live import LiveView
@@ -138,9 +132,7 @@ def _run_sim(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], sourc
         live.begin(f"{maneuver.name} ({maneuver.aircraft}, {controller.name})")
     on_row = (lambda row: (progress(row), live.row(row))) if live else progress  # type: ignore[union-attr]
     try:
-        result, summary = fly_logged(spec, controller, path, on_row=on_row, prepared=source, initial=initial)
-    except ManeuverError as exc:
-        raise UserError(f"{exc} (the log {path} is marked aborted)") from None
+        result, summary = fly_logged(spec, controller, path, on_row=on_row, prepared=prepared, initial=initial)
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
     finally:
@@ -148,16 +140,15 @@ def _run_sim(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], sourc
     wall = time.perf_counter() - start
     print(f"{maneuver.name}: {maneuver.aircraft} at {maneuver.altitude_m / 0.3048:.0f} ft, {maneuver.airspeed_cas_m_s / 0.514444:.0f} KCAS, "
           f"{maneuver.duration_s:g} s; {controller.name} on the simulated plant, uncertainty '{args.uncertainty}'")  # fmt: skip
-    if result.mode is not None:
-        print(f"measured {result.mode.name} mode ({result.mode.signal}): period {result.mode.period_s:.2f} s, damping ratio {result.mode.damping_ratio:.3f}")
+    if mode is not None:
+        print(f"measured {mode.name} mode ({mode.signal}): period {mode.period_s:.2f} s, damping ratio {mode.damping_ratio:.3f}")
     else:
-        print(f"mode fit: {result.mode_error}")
+        print(f"mode fit: {mode_error}")
     print(render(summary))
     ws = result.washout.final_state
     if ws.exceed_velocity or ws.exceed_acceleration:
         print(f"washout: reference above Table II's velocity in {ws.exceed_velocity} and acceleration in {ws.exceed_acceleration} samples")
-    where = "alongside, in a second process" if source.forked else "in this process"
-    print(f"wall time {wall:.2f} s ({maneuver.duration_s / wall:.0f}x real time; JSBSim and washout {source.end.wall_s:.2f} s, {where}); log {path}")
+    print(f"wall time {wall:.2f} s (JSBSim and washout {jsbsim_s:.2f} s; {maneuver.duration_s / wall:.0f}x real time); log {path}")
     if live is not None and viewer is not None:
         viewer.load_log(path)
         print(f"the run is in the viewer at {viewer.url}; Ctrl-C to stop", flush=True)

@@ -22,8 +22,7 @@ from cueing.washout import WashoutParams
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.summary import render, summarise
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.flight import initial_state
-from smp_flightsim.flight_reference import TabulatedReference, reference_from_trajectory
+from smp_flightsim.flight import TabulatedReference, initial_state, reference_from_trajectory
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose

@@ -25,9 +25,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, typeof
-from numba._dispatcher import compute_fingerprint
 
 from smp_flightsim.model.params import MechanicalParams
+
+try:  # numba's dispatcher's own type check; private, so without it every call takes the dispatcher
+    from numba._dispatcher import compute_fingerprint
+except ImportError:  # pragma: no cover - only on a numba that moved it
+    compute_fingerprint = None
 
 _SQRT2 = np.sqrt(2.0)
 
@@ -57,7 +61,7 @@ class BoundKernel:
 
     def __init__(self, kernel: Any, bound: tuple[Any, ...], example: tuple[Any, ...]) -> None:
         self._recipe = (kernel, bound, example)
-        self._fingerprint = compute_fingerprint(example)
+        self._fingerprint = compute_fingerprint(example) if compute_fingerprint else None
         self._entry = partial(compiled_entry(kernel, *bound, *example), *bound)
         self._dispatch = partial(kernel, *bound)
 
@@ -66,7 +70,7 @@ class BoundKernel:
 
     def __call__(self, args: tuple[Any, ...]) -> Any:
         try:
-            fits = compute_fingerprint(args) == self._fingerprint
+            fits = self._fingerprint is not None and compute_fingerprint(args) == self._fingerprint
         except NotImplementedError:  # a value numba types the slow way
             fits = False
         return self._entry(*args) if fits else self._dispatch(*args)
