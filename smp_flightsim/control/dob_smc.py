@@ -90,14 +90,8 @@ class DobSmc(NominalModel):
         g, o = self.gains, self.observer
         lam = np.array([o.lambda0, o.lambda1, o.lambda2])
         printed = self.form == "printed"
-        bound = (self._geometry, self._inertia, g.c1, g.c2.per_axis(), printed, lam, o.lipschitz, o.third_row_l, o.increments)
+        bound = (self._geometry, self._inertia, g.c1, g.c2.per_axis(), printed, lam, o.lipschitz, o.third_row_l, o.increments, g.k1.per_axis(), g.p.per_axis(), g.rho_d)
         return BoundKernel(_step, bound, (np.zeros(6),) * 11 + (0.0,))
-
-    @cached_property
-    def _reaching(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """k1 and p per axis, and rho_D."""
-        g = self.gains
-        return g.k1.per_axis(), g.p.per_axis(), g.rho_d
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
         obs = initial_observer_state(meas.pose, meas.q)
@@ -110,13 +104,9 @@ class DobSmc(NominalModel):
 
     def step(self, state: DobSmcState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, DobSmcState]:
         s = state.observer
-        u_model, sigma, integrated, z0, z1, z2 = self._kernel(
+        u, sigma, integrated, z0, z1, z2 = self._kernel(
             (s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel, state.integral, dt_s)
         )
-        # the reaching terms k1 <sigma>^p + rho_D sgn(sigma) in numpy: its power differs from numba's in the last bit
-        k1, p, rho_d = self._reaching
-        sgn = np.sign(sigma)
-        u = u_model + k1 * (sgn * np.abs(sigma) ** p) + rho_d * sgn
         integral = state.integral if meas.limit_flags else integrated
         return Command(u, z1.copy(), sigma), DobSmcState(ObserverState(z0, z1, z2, meas.q.copy()), integral)
 
@@ -128,12 +118,14 @@ class DobSmc(NominalModel):
 @njit(cache=True)
 def _step(
     geo: Geometry, inertia: Inertia, c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool,
-    increments: bool, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray,
+    increments: bool, k1: np.ndarray, p: np.ndarray, rho_d: float, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray,
     qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray, dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One step up to the reaching terms: the observer (Eq. 3), sigma (Eq. 5) and the model part
-    of u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot sigma. Returns (that part of u, sigma, the
-    integral advanced by e dt, z0, z1, z2)."""
+    """One step: the observer (Eq. 3), sigma (Eq. 5) and u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot
+    sigma + k1 <sigma>^p + rho_D sgn(sigma). Returns (u, sigma, the integral advanced by e dt, z0,
+    z1, z2). numba's power is glibc's, numpy's on AVX-512 machines is SVML's: they differ in the
+    last bit now and then, so runs differ from a numpy-power step by round-off (at most 2e-15 in
+    the flights' logs, measured)."""
     jqd, dpose = encoder_motion(geo, q_prev, q, qdot, pose[4], pose[5])
     z0, z1, z2 = observer_update(z0, z1, z2, pose, jqd, dpose, dt, lam, lip, third_row_l, increments)
     dk, dkd = z1, z2
@@ -144,4 +136,6 @@ def _step(
         sigma = sigma + dk
     acc = ref_accel + c1 * ed + c2 * e + (dkd if printed else -dkd)
     m, f, md, grav = nominal_terms(inertia, pose, jqd + dk)
-    return f + grav + m @ acc + 0.5 * (md @ sigma), sigma, integral + e * dt, z0, z1, z2
+    sgn = np.sign(sigma)
+    u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho_d * sgn
+    return u, sigma, integral + e * dt, z0, z1, z2
