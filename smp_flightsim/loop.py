@@ -18,6 +18,7 @@ from numba import njit
 
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller, Measurement
+from smp_flightsim.model.kinematics import BoundKernel
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.reference import ReferenceTrajectory, sample
 from smp_flightsim.runlog import COLUMNS, INDEX, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, RunLog, RunLogWriter
@@ -63,7 +64,7 @@ def pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
 
 @njit(cache=True)
 def _record(
-    row: np.ndarray, at: np.ndarray, x: np.ndarray, meas: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
+    at: np.ndarray, row: np.ndarray, x: np.ndarray, meas: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
     flags: int, dk: np.ndarray, motor_factor: np.ndarray,
 ) -> int:
     """Write the plant's and the command's cells of one log row; `at` holds the first columns of
@@ -113,6 +114,7 @@ def simulate(
     at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s")])
     i_dkh, i_sig = INDEX["dk_hat1"], INDEX["sigma1"]
     motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
+    record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, np.zeros(6), 0, b.dk, motor_factor))
     for k in range(n):
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
@@ -122,7 +124,7 @@ def simulate(
         cmd, state = controller.step(state, meas, rk, dt_c)
         u = np.asarray(cmd.u, dtype=np.float64)
         row = table[k]
-        bad = _record(row, at, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor) if u.shape == (6,) else 1
+        bad = record((row, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor)) if u.shape == (6,) else 1
         if bad == 1:
             raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
         if bad == 2:

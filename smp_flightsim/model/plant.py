@@ -30,6 +30,7 @@ import numpy as np
 from smp_flightsim.model import uncertainty as unc_mod
 from smp_flightsim.model.dynamics import Inertia, coriolis_into, gravity_vector_into, inertia
 from smp_flightsim.model.kinematics import (
+    BoundKernel,
     Geometry,
     attitude_trig_into,
     JacobianParts,
@@ -373,6 +374,8 @@ class SimulatedPlant:
         self._advance = compiled_entry(
             advance, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, 0
         )
+        b = self.buffers
+        self._measure = BoundKernel(assemble_measurement, (self._geo, b.enc_pos, b.enc_vel, b.imu), (np.zeros(6), np.zeros(6)))
 
     def reset(self, initial: InitialState) -> None:
         """Place the rig at `initial`; ValueError if the pose is outside the workspace or the rate
@@ -424,8 +427,7 @@ class SimulatedPlant:
 
     def measure(self, pose: np.ndarray, rate: np.ndarray) -> None:
         """Fill pose and rate (6,) with the sensor-derived pose and rate the controller sees."""
-        b = self.buffers
-        assemble_measurement(self._geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
+        self._measure((pose, rate))
 
     def limit_counts(self) -> dict[str, int]:
         """Plant steps during which each limit acted, since reset."""
