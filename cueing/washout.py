@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numba import njit
 
 from cueing.filters import DiscreteFilter, translation_filter
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
@@ -100,6 +101,23 @@ class PlatformSample:
     accel: np.ndarray
 
 
+@njit(cache=True)
+def _filter_states(x0: np.ndarray, acc: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n + 1, 3, order) the filter state of each axis before each of the n samples acc (n, 3):
+    x_k+1 = A x_k + B u_k."""
+    n, order = len(acc), len(b)
+    x = np.empty((n + 1, 3, order))
+    x[0] = x0
+    for k in range(n):
+        for i in range(3):
+            for j in range(order):
+                v = acc[k, i] * b[j]
+                for m in range(order):
+                    v += a[j, m] * x[k, i, m]
+                x[k + 1, i, j] = v
+    return x
+
+
 @dataclass(frozen=True)
 class WashoutState:
     filter_state: np.ndarray  # (3, order)
@@ -145,10 +163,7 @@ class Washout:
         """The platform reference for the samples s from `state`, and the state after them."""
         lim, f = self.limits, self.filt
         acc_in = self._filter_input(s, state.yaw0_rad)
-        x = np.empty((len(s) + 1, 3, f.order))  # filter state before each sample
-        x[0] = state.filter_state
-        for k in range(len(s)):
-            x[k + 1] = x[k] @ f.a.T + acc_in[k][:, None] * f.b
+        x = _filter_states(state.filter_state, acc_in, f.a, f.b)
         y = x[:-1] @ f.c.T + acc_in[:, :, None] * f.d  # (n, 3 axes, [pos, vel, acc])
         pos, vel, acc = soft_limit(y[:, :, 0], y[:, :, 1], y[:, :, 2], np.asarray(lim.position_m))
         pose = np.hstack([pos, _FLIP * (s.euler_rad - np.array([0.0, 0.0, state.yaw0_rad]))])
