@@ -8,18 +8,20 @@ to the process's stdout from C++; they are captured here so that a command's out
 
 from __future__ import annotations
 
+import array
 import contextlib
 import math
 import os
 import sys
 import tempfile
 import warnings
-from collections.abc import Iterator
+from bisect import bisect_left
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from aircraft.maneuver import TRIM_MODES, Maneuver, ManeuverError
+from aircraft.maneuver import TRIM_MODES, ControlInput, Maneuver, ManeuverError
 from aircraft.properties import CATALOG, node, read, write
 from aircraft.trajectory import FlightTrajectory, quaternions_from_matrices
 
@@ -68,6 +70,19 @@ def check_finite(rec: np.ndarray, quat: np.ndarray, rate_hz: float) -> None:
         raise FlightError(f"the flight diverged (NaN or infinity) at t = {(bad + 1) / rate_hz:.2f} s")
 
 
+def _commands(base: float, inputs: Sequence[ControlInput], to_si: float, n: int, rate_hz: float) -> list[float]:
+    """A control's JSBSim command at each step k (t = k / rate_hz): (base + the values of the inputs
+    held at t) / to_si. The inputs held only change where t crosses a start or stop, so the command
+    is evaluated once per stretch between crossings."""
+    times = [k / rate_hz for k in range(n)]
+    edges = sorted({0, n, *(bisect_left(times, s) for i in inputs for s in (i.start_s, i.stop_s))})
+    out: list[float] = []
+    for a, b in zip(edges, edges[1:]):
+        t = times[a]
+        out += [(base + sum(i.value for i in inputs if i.start_s <= t < i.stop_s)) / to_si] * (b - a)
+    return out
+
+
 def fly(m: Maneuver) -> FlightTrajectory:
     """Trim, excite and fly `m` in JSBSim; `FlightError` with a one-line reason on failure."""
     import jsbsim
@@ -75,7 +90,6 @@ def fly(m: Maneuver) -> FlightTrajectory:
     if m.aircraft not in known_aircraft():
         raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
     n = int(round(m.duration_s * m.rate_hz))
-    rec = np.empty((n, len(_STATE)))
     tl2b = np.empty((n, 3, 3))
     with _captured_stdout() as captured, warnings.catch_warnings():
         jsbsim.FGJSBBase().debug_lvl = 0
@@ -111,7 +125,8 @@ def fly(m: Maneuver) -> FlightTrajectory:
         used = sorted({i.control for i in m.inputs})
         try:
             base = {c: read(fdm, c) for c in used}
-            controls = [(node(fdm, c), base[c], [i for i in m.inputs if i.control == c], CATALOG[c].to_si) for c in used]
+            inputs = {c: [i for i in m.inputs if i.control == c] for c in used}
+            controls = [(node(fdm, c).set_double_value, _commands(base[c], inputs[c], CATALOG[c].to_si, n, m.rate_hz)) for c in used]
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} has no control property {exc.args[0]}") from None
         t0 = read(fdm, "time")
@@ -120,18 +135,18 @@ def fly(m: Maneuver) -> FlightTrajectory:
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
         scale = np.array([CATALOG[k].to_si for k in _STATE])
-        prop = fdm.get_propagate()
+        values = array.array("d")  # the state, row after row
+        add_row, run, get_tl2b = values.fromlist, fdm.run, fdm.get_propagate().get_Tl2b
         warnings.filterwarnings("ignore", category=PendingDeprecationWarning)  # jsbsim returns numpy.matrix
         for k in range(n):
-            t = k / m.rate_hz
-            for control, base_value, inputs, to_si in controls:
-                control.set_double_value((base_value + sum(i.value for i in inputs if i.start_s <= t < i.stop_s)) / to_si)
-            if not fdm.run():
-                raise FlightError(f"JSBSim stopped at t = {t:.2f} s")
-            rec[k] = [get() for get in getters]
-            tl2b[k] = prop.get_Tl2b()
+            for set_value, command in controls:
+                set_value(command[k])
+            if not run():
+                raise FlightError(f"JSBSim stopped at t = {k / m.rate_hz:.2f} s")
+            add_row([get() for get in getters])
+            tl2b[k] = get_tl2b()
     del captured
-    rec *= scale
+    rec = np.frombuffer(values).reshape(n, len(_STATE)) * scale
     quat = quaternions_from_matrices(np.transpose(tl2b, (0, 2, 1)))  # body -> NED
     check_finite(rec, quat, m.rate_hz)
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}

@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from aircraft.jsbsim_source import FlightError, check_finite, fly, known_aircraft
-from aircraft.maneuver import ManeuverError, builtin_maneuvers, load_maneuver, resolve
+from aircraft.jsbsim_source import FlightError, _commands, check_finite, fly, known_aircraft
+from aircraft.maneuver import ControlInput, ManeuverError, builtin_maneuvers, load_maneuver, resolve
 from aircraft.modes import fit_mode
 from aircraft.properties import CATALOG
 from smp_flightsim.model.kinematics import rotation_matrix
@@ -29,6 +29,14 @@ def test_catalog_converts_imperial_to_si():
     assert CATALOG["north"].to_si == pytest.approx(0.3048)
     assert CATALOG["ic_calibrated_airspeed"].to_si == pytest.approx(0.514444)
     assert all(p.path.count("/") >= 1 for p in CATALOG.values())
+
+
+def test_commands_equal_the_per_step_sum():
+    inputs = [ControlInput("rudder", 0.0, 0.25, 0.1), ControlInput("rudder", 0.1, 1.0 / 3.0, -0.3), ControlInput("rudder", 0.5, 0.5, 1.0)]
+    n, rate = 100, 120.0
+    want = [(0.02 + sum(i.value for i in inputs if i.start_s <= k / rate < i.stop_s)) / 0.3048 for k in range(n)]
+    assert _commands(0.02, inputs, 0.3048, n, rate) == want
+    assert _commands(0.02, [], 1.0, 3, rate) == [0.02] * 3
 
 
 def test_builtins_and_aircraft_list():
