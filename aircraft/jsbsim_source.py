@@ -14,7 +14,6 @@ import math
 import os
 import sys
 import tempfile
-import warnings
 from bisect import bisect_left
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -23,7 +22,7 @@ import numpy as np
 
 from aircraft.maneuver import TRIM_MODES, ControlInput, Maneuver, ManeuverError
 from aircraft.properties import CATALOG, node, read, write
-from aircraft.trajectory import FlightTrajectory, quaternions_from_matrices
+from aircraft.trajectory import FlightTrajectory, euler_to_matrix, quaternions_from_matrices
 
 
 class FlightError(ManeuverError):
@@ -90,8 +89,7 @@ def fly(m: Maneuver) -> FlightTrajectory:
     if m.aircraft not in known_aircraft():
         raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
     n = int(round(m.duration_s * m.rate_hz))
-    tl2b = np.empty((n, 3, 3))
-    with _captured_stdout() as captured, warnings.catch_warnings():
+    with _captured_stdout() as captured:
         jsbsim.FGJSBBase().debug_lvl = 0
         fdm = jsbsim.FGFDMExec(None)
         if not fdm.load_model(m.aircraft):
@@ -136,22 +134,23 @@ def fly(m: Maneuver) -> FlightTrajectory:
             raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
         scale = np.array([CATALOG[k].to_si for k in _STATE])
         values = array.array("d")  # the state, row after row
-        add_row, run, get_tl2b = values.fromlist, fdm.run, fdm.get_propagate().get_Tl2b
-        warnings.filterwarnings("ignore", category=PendingDeprecationWarning)  # jsbsim returns numpy.matrix
+        add_row, run = values.fromlist, fdm.run
         for k in range(n):
             for set_value, command in controls:
                 set_value(command[k])
             if not run():
                 raise FlightError(f"JSBSim stopped at t = {k / m.rate_hz:.2f} s")
             add_row([get() for get in getters])
-            tl2b[k] = get_tl2b()
     del captured
     rec = np.frombuffer(values).reshape(n, len(_STATE)) * scale
-    quat = quaternions_from_matrices(np.transpose(tl2b, (0, 2, 1)))  # body -> NED
-    check_finite(rec, quat, m.rate_hz)
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731
     euler = stack("phi", "theta", "psi")
+    # body -> NED from JSBSim's Euler angles, not from get_Tl2b (a numpy.matrix per step, a third of the wall time); they
+    # agree to ~1e-11 rad, except within a few mrad of +/-90 deg pitch where JSBSim's theta = asin(-Tl2b[0, 2]) (of a
+    # matrix orthonormal to ~1e-10) is ill-conditioned: up to ~2e-5 rad there
+    quat = quaternions_from_matrices(euler_to_matrix(euler))
+    check_finite(rec, quat, m.rate_hz)
     euler[:, 2] = np.unwrap(euler[:, 2])
     return FlightTrajectory(
         time_s=col["time"] - t0,  # the first sample is one step after the start
