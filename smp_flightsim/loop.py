@@ -65,11 +65,11 @@ def pose_to_log(cells: np.ndarray, pose: np.ndarray) -> None:
 @njit(cache=True)
 def _record(
     at: np.ndarray, row: np.ndarray, x: np.ndarray, meas: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray,
-    flags: int, dk: np.ndarray, motor_factor: np.ndarray,
+    flags: int, dk: np.ndarray, motor_factor: np.ndarray, dk_hat: np.ndarray, sigma: np.ndarray,
 ) -> int:
     """Write the plant's and the command's cells of one log row; `at` holds the first columns of
-    x, meas, q, qdot, u, limit_flags, dk and qa. Returns 1 (nothing written) if u is not finite,
-    2 if the plant state x is not finite, else 0."""
+    x, meas, q, qdot, u, limit_flags, dk, qa, dk_hat and sigma. Returns 1 (nothing written) if u
+    is not finite, 2 if the plant state x is not finite, else 0."""
     if not np.isfinite(u).all():
         return 1
     pose_to_log(row[at[0] : at[0] + 6], x)
@@ -80,6 +80,8 @@ def _record(
     row[at[5]] = flags
     row[at[6] : at[6] + 6] = dk
     row[at[7] : at[7] + 6] = motor_factor * qd
+    row[at[8] : at[8] + 6] = dk_hat
+    row[at[9] : at[9] + 6] = sigma
     return 0 if np.isfinite(x).all() else 2
 
 
@@ -111,10 +113,10 @@ def simulate(
     pose, rate = np.empty(6), np.empty(6)
     flags = 0
     state: Any = None
-    at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s")])
-    i_dkh, i_sig = INDEX["dk_hat1"], INDEX["sigma1"]
+    at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s", "dk_hat1", "sigma1")])
     motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
-    record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, np.zeros(6), 0, b.dk, motor_factor))
+    record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, np.zeros(6), 0, b.dk, motor_factor, pose, pose))
+    empty = np.full(6, np.nan)  # the cells of what a controller does not report
     for k in range(n):
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
@@ -124,15 +126,13 @@ def simulate(
         cmd, state = controller.step(state, meas, rk, dt_c)
         u = np.asarray(cmd.u, dtype=np.float64)
         row = table[k]
-        bad = record((row, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor)) if u.shape == (6,) else 1
+        dk_hat = empty if cmd.dk_hat is None else np.asarray(cmd.dk_hat, dtype=np.float64)
+        sigma = empty if cmd.sigma is None else np.asarray(cmd.sigma, dtype=np.float64)
+        bad = record((row, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor, dk_hat, sigma)) if u.shape == (6,) else 1
         if bad == 1:
             raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
         if bad == 2:
             raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
-        if cmd.dk_hat is not None:
-            row[i_dkh : i_dkh + 6] = cmd.dk_hat
-        if cmd.sigma is not None:
-            row[i_sig : i_sig + 6] = cmd.sigma
         if log is not None:
             log.write(row)
         if on_row is not None:
