@@ -17,10 +17,13 @@ import numpy as np
 from numba import njit
 
 from smp_flightsim import __version__
+from smp_flightsim.control.dob_smc import DobSmc, DobSmcState, step_kernel
 from smp_flightsim.control.interface import Controller, Measurement
+from smp_flightsim.control.observer import ObserverState
 from smp_flightsim.model.kinematics import BoundKernel
-from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
-from smp_flightsim.reference import ReferenceTrajectory, sample
+from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, advance_reserved, neutral_pose
+from smp_flightsim.model.sensors import assemble_measurement
+from smp_flightsim.reference import ReferenceTrajectory, SampledReference, sample
 from smp_flightsim.runlog import COLUMNS, INDEX, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, RunLog, RunLogWriter
 
 _DEG = 180.0 / math.pi
@@ -85,6 +88,38 @@ def _record(
     return 0 if np.isfinite(x).all() else 2
 
 
+SEGMENT_STEPS = 50  # control steps per call of the compiled loop (the log's flush size)
+
+
+@njit(cache=True)
+def _dob_smc_segment(
+    k0: int, k1: int, table: np.ndarray, at: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray,
+    dt_c: float, prm: Any, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, integral: np.ndarray,
+    pk: Any, uk: Any, sk: Any, b: Any, w: Any, ou_on: bool, u_buf: np.ndarray, h: float, n_sub: int, noise: np.ndarray,
+    first: int, rows_per: int, flags: int, motor_factor: np.ndarray, pose: np.ndarray, rate: np.ndarray,
+) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Control steps k0 .. k1 - 1 of `simulate` with DOB-SMC, compiled: the same kernels in the
+    same order as the Python loop (sensors, `step_kernel`, the row writer, `advance_reserved`).
+    Returns (the step it stopped at, 0 or the row writer's error code there, the limit bits, and
+    the controller state z0, z1, z2, q_prev, integral)."""
+    for k in range(k0, k1):
+        assemble_measurement(pk.geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
+        q, qdot = b.enc_pos.copy(), b.enc_vel.copy()
+        u, sigma, integrated, z0, z1, z2 = step_kernel(
+            prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[8], prm[9], prm[10], prm[11],
+            z0, z1, z2, q_prev, pose, q, qdot, ref_pose[k], ref_rate[k], ref_accel[k], integral, dt_c,
+        )  # fmt: skip
+        if flags == 0:
+            integral = integrated
+        q_prev = q
+        bad = _record(at, table[k], b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor, z1, sigma)
+        if bad != 0:
+            return k, bad, flags, z0, z1, z2, q_prev, integral
+        u_buf[:] = u
+        flags = advance_reserved(pk, uk, sk, b, w, u_buf, h, n_sub, noise, first + (k - k0) * rows_per, ou_on)
+    return k1, 0, flags, z0, z1, z2, q_prev, integral
+
+
 def simulate(
     controller: Controller[Any],
     reference: ReferenceTrajectory,
@@ -117,7 +152,12 @@ def simulate(
     motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
     record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, np.zeros(6), 0, b.dk, motor_factor, pose, pose))
     empty = np.full(6, np.nan)  # the cells of what a controller does not report
-    for k in range(n):
+    k = 0
+    while k < n:
+        if k > 0 and type(controller) is DobSmc:  # the default controller: the compiled loop, same numbers
+            k, flags, state = _run_dob_smc(controller, state, plant, table, at, ref, k, min(n, k + SEGMENT_STEPS), dt_c, n_sub, flags,
+                                           motor_factor, pose, rate, t, log, on_row)  # fmt: skip
+            continue
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
         rk = ref.at(k)
@@ -129,18 +169,49 @@ def simulate(
         dk_hat = empty if cmd.dk_hat is None else np.asarray(cmd.dk_hat, dtype=np.float64)
         sigma = empty if cmd.sigma is None else np.asarray(cmd.sigma, dtype=np.float64)
         bad = record((row, b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor, dk_hat, sigma)) if u.shape == (6,) else 1
-        if bad == 1:
-            raise FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t[k]:.3f} s")
-        if bad == 2:
-            raise FloatingPointError(f"the plant state diverged at t = {t[k]:.3f} s")
+        if bad:
+            raise _failure(bad, controller, float(t[k]))
         if log is not None:
             log.write(row)
         if on_row is not None:
             on_row(row)
         flags = plant.advance(u, n_sub)
+        k += 1
     meta = run_metadata(controller, plant_params, config)
     meta["limit_counts"] = plant.limit_counts()
     return RunLog(log.path if log else None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
+
+
+def _failure(code: int, controller: Controller[Any], t_s: float) -> FloatingPointError:
+    """The error for the row writer's code 1 (non-finite command) or 2 (diverged plant)."""
+    if code == 1:
+        return FloatingPointError(f"controller {controller.name} returned a non-finite command at t = {t_s:.3f} s")
+    return FloatingPointError(f"the plant state diverged at t = {t_s:.3f} s")
+
+
+def _run_dob_smc(
+    controller: DobSmc, state: DobSmcState, plant: SimulatedPlant, table: np.ndarray, at: np.ndarray, ref: SampledReference,
+    k0: int, k1: int, dt_c: float, n_sub: int, flags: int, motor_factor: np.ndarray, pose: np.ndarray, rate: np.ndarray,
+    t: np.ndarray, log: RunLogWriter | None, on_row: Callable[[np.ndarray], None] | None,
+) -> tuple[int, int, DobSmcState]:
+    """Steps k0 .. k1 - 1 with DOB-SMC in one compiled call, then their rows to the log and `on_row`;
+    (the next step, the limit bits, the controller state)."""
+    pk, uk, sk, b, w, u_buf, ou_on = plant.kernel_args
+    noise, first = plant.reserve(k1 - k0, n_sub)
+    o = state.observer
+    k, bad, flags, z0, z1, z2, q_prev, integral = _dob_smc_segment(
+        k0, k1, table, at, ref.pose, ref.rate, ref.accel, dt_c, controller.step_params, o.z0, o.z1, o.z2, o.q_prev, state.integral,
+        pk, uk, sk, b, w, ou_on, u_buf, plant.dt_s, n_sub, noise, first, plant.rows_per_advance(n_sub), flags, motor_factor,
+        pose, rate,
+    )  # fmt: skip
+    for row in table[k0:k]:
+        if log is not None:
+            log.write(row)
+        if on_row is not None:
+            on_row(row)
+    if bad:
+        raise _failure(bad, controller, float(t[k]))
+    return k, flags, DobSmcState(ObserverState(z0, z1, z2, q_prev), integral)
 
 
 def run_metadata(controller: Controller[Any], plant_params: PlantParams, config: SimConfig) -> dict[str, Any]:

@@ -85,13 +85,17 @@ class DobSmc(NominalModel):
         }
 
     @cached_property
-    def _kernel(self) -> BoundKernel:
-        """`_step` with this controller's model and gains bound (entry point for C-contiguous float64 arrays, float dt)."""
+    def step_params(self) -> tuple[Any, ...]:
+        """The leading arguments of `step_kernel` for this controller: its model and gains."""
         g, o = self.gains, self.observer
         lam = np.array([o.lambda0, o.lambda1, o.lambda2])
-        printed = self.form == "printed"
-        bound = (self._geometry, self._inertia, g.c1, g.c2.per_axis(), printed, lam, o.lipschitz, o.third_row_l, o.increments, g.k1.per_axis(), g.p.per_axis(), g.rho_d)
-        return BoundKernel(_step, bound, (np.zeros(6),) * 11 + (0.0,))
+        return (self._geometry, self._inertia, g.c1, g.c2.per_axis(), self.form == "printed", lam, o.lipschitz, o.third_row_l,
+                o.increments, g.k1.per_axis(), g.p.per_axis(), g.rho_d)  # fmt: skip
+
+    @cached_property
+    def _kernel(self) -> BoundKernel:
+        """`step_kernel` with `step_params` bound (entry point for C-contiguous float64 arrays, float dt)."""
+        return BoundKernel(step_kernel, self.step_params, (np.zeros(6),) * 11 + (0.0,))
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
         obs = initial_observer_state(meas.pose, meas.q)
@@ -116,7 +120,7 @@ class DobSmc(NominalModel):
 
 
 @njit(cache=True)
-def _step(
+def step_kernel(
     geo: Geometry, inertia: Inertia, c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool,
     increments: bool, k1: np.ndarray, p: np.ndarray, rho_d: float, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray,
     qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray, dt: float,

@@ -315,6 +315,17 @@ def advance(
     return mask_all
 
 
+@inplace
+def advance_reserved(
+    pk: PlantKernel, uk: UncertaintyKernel, sk: SensorKernel, b: PlantBuffers, w: PlantWork, u: np.ndarray, h: float,
+    n_steps: int, noise: np.ndarray, first: int, ou_on: bool,
+) -> int:
+    """`advance` drawing its noise from the rows reserved from `first` for it (`rows_per_advance`):
+    the random slip's n_steps rows first (when ou_on), then the AHRS rows."""
+    n_ou = n_steps if ou_on else 0
+    return advance(pk, uk, sk, b, w, u, h, n_steps, noise, first if ou_on else -1, first + n_ou)
+
+
 class NormalRows:
     """Standard normal draws of one seeded generator in rows of 6, drawn in large blocks and
     handed out in the generator's order: the numbers are those of drawing each request on its own."""
@@ -372,7 +383,7 @@ class SimulatedPlant:
         )  # fmt: skip
         self.reset(InitialState())
         self._advance = compiled_entry(
-            advance, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, 0
+            advance_reserved, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, False
         )
         b = self.buffers
         self._measure = BoundKernel(assemble_measurement, (self._geo, b.enc_pos, b.enc_vel, b.imu), (np.zeros(6), np.zeros(6)))
@@ -415,11 +426,26 @@ class SimulatedPlant:
 
     def advance(self, u: np.ndarray, n_steps: int) -> int:
         """Integrate n_steps plant steps with the generalised force u (6,) held; the limit bits."""
-        n_ou = n_steps if self._ou_on else 0
-        first = self._noise.take(n_ou + n_steps // self._sk.imu_div + 1)  # slip rows, then AHRS rows
-        ou_row = first if self._ou_on else -1
+        first = self._noise.take(self.rows_per_advance(n_steps))
         self._u[:] = u
-        return self._advance(self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, n_steps, self._noise.rows, ou_row, first + n_ou)
+        return self._advance(self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, n_steps, self._noise.rows, first, self._ou_on)
+
+    def rows_per_advance(self, n_steps: int) -> int:
+        """Noise rows one `advance` of n_steps takes: the random slip's, then the AHRS's (at most)."""
+        return (n_steps if self._ou_on else 0) + n_steps // self._sk.imu_div + 1
+
+    def reserve(self, n_advances: int, n_steps: int) -> tuple[np.ndarray, int]:
+        """For a compiled loop that calls `advance_reserved` itself: the noise of n_advances
+        advances of n_steps each, taken as `advance` would take them one after the other; (rows,
+        first), advance j drawing from first + j rows_per_advance(n_steps)."""
+        first = self._noise.take(n_advances * self.rows_per_advance(n_steps))
+        return self._noise.rows, first
+
+    @property
+    def kernel_args(self) -> tuple[PlantKernel, UncertaintyKernel, SensorKernel, PlantBuffers, PlantWork, np.ndarray, bool]:
+        """The compiled step's fixed arguments: kernels, state, scratch, the held force's buffer, and
+        whether the slip is random."""
+        return self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self._ou_on
 
     @property
     def time_s(self) -> float:
