@@ -4,6 +4,11 @@ JSBSim's data (aircraft, engines, systems) come from the pip wheel (`jsbsim.get_
 Runs are deterministic. JSBSim's start-up banner and its messages about its own output files go
 to the process's stdout from C++; they are captured here so that a command's output stays clean
 (and quoted in the error when loading fails).
+
+The attitude quaternion is built from JSBSim's Euler angles, not from `get_Tl2b` (which returns
+a new `numpy.matrix` every step, a third of the adapter's time). The two agree to about 1e-11 rad
+(JSBSim's Tl2b is orthonormal only to about 5e-10), except within a few mrad of +/-90 deg pitch,
+where JSBSim's theta, an arcsine of that matrix, is ill-conditioned: up to about 2e-5 rad there.
 """
 
 from __future__ import annotations
@@ -146,10 +151,7 @@ def fly(m: Maneuver) -> FlightTrajectory:
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731
     euler = stack("phi", "theta", "psi")
-    # body -> NED from JSBSim's Euler angles, not from get_Tl2b (a numpy.matrix per step, a third of the wall time); they
-    # agree to ~1e-11 rad, except within a few mrad of +/-90 deg pitch where JSBSim's theta = asin(-Tl2b[0, 2]) (of a
-    # matrix orthonormal to ~1e-10) is ill-conditioned: up to ~2e-5 rad there
-    quat = quaternions_from_matrices(euler_to_matrix(euler))
+    quat = quaternions_from_matrices(euler_to_matrix(euler))  # body -> NED (module docstring)
     check_finite(rec, quat, m.rate_hz)
     euler[:, 2] = np.unwrap(euler[:, 2])
     return FlightTrajectory(

@@ -4,6 +4,11 @@ The plant runs at `PlantParams.plant_rate_hz` (default 1 kHz); the controller at
 `SimConfig.control_rate_hz` (default 50 Hz, the rig's cRIO rate) with its command held between
 calls (zero-order hold). The plant rate must be a whole multiple of the control rate. Time is
 the step count times the step: nothing here reads a clock, so a run replays bit-exactly.
+
+Every controller runs in the Python loop of `simulate` except DOB-SMC itself (the default), whose
+steps after the first run compiled, `SEGMENT_STEPS` at a time: the same kernels (sensors,
+`step_kernel`, the row writer, the plant's step) in the same order, so the numbers are the same
+(the tests compare both loops bit for bit).
 """
 
 from __future__ import annotations
