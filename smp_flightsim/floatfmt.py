@@ -35,6 +35,8 @@ def _tables() -> tuple[np.ndarray, np.ndarray]:
 
 
 _POW5_INV_SPLIT, _POW5_SPLIT = _tables()
+_DIGIT_PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode("ascii"), dtype=np.uint8).copy()  # "00" .. "99"
+_POW10 = np.array([10**i for i in range(20)], dtype=np.uint64)
 
 
 @njit(cache=True)
@@ -165,17 +167,23 @@ def shortest(bits: np.uint64) -> tuple[np.uint64, int]:
 
 @njit(cache=True)
 def _put_uint(out: np.ndarray, pos: int, v: np.uint64, n: int) -> None:
-    """The n decimal digits of v at out[pos:pos + n]."""
-    for i in range(n - 1, -1, -1):
-        out[pos + i] = 48 + int(v % np.uint64(10))
-        v //= np.uint64(10)
+    """The n decimal digits of v at out[pos:pos + n] (zero-padded), two at a time."""
+    i = pos + n
+    hundred = np.uint64(100)
+    while i - pos >= 2:
+        r = 2 * int(v % hundred)
+        v //= hundred
+        i -= 2
+        out[i] = _DIGIT_PAIRS[r]
+        out[i + 1] = _DIGIT_PAIRS[r + 1]
+    if i > pos:
+        out[pos] = 48 + int(v % np.uint64(10))
 
 
 @njit(cache=True)
 def _n_digits(v: np.uint64) -> int:
     n = 1
-    while v >= np.uint64(10):
-        v //= np.uint64(10)
+    while n < 20 and v >= _POW10[n]:
         n += 1
     return n
 
@@ -184,14 +192,6 @@ def _n_digits(v: np.uint64) -> int:
 def _put3(out: np.ndarray, pos: int, a: int, b: int, c: int) -> int:
     out[pos], out[pos + 1], out[pos + 2] = a, b, c
     return pos + 3
-
-
-@njit(cache=True)
-def _pow10(k: int) -> np.uint64:
-    p = np.uint64(1)
-    for _ in range(k):
-        p *= np.uint64(10)
-    return p
 
 
 @njit(cache=True)
@@ -229,10 +229,10 @@ def put_repr(out: np.ndarray, pos: int, x: float, bits: np.uint64) -> int:
             out[pos] = 46
             out[pos + 1] = 48
             return pos + 2
-        _put_uint(out, pos, digits // _pow10(n - decpt), decpt)
+        _put_uint(out, pos, digits // _POW10[n - decpt], decpt)
         pos += decpt
         out[pos] = 46
-        _put_uint(out, pos + 1, digits % _pow10(n - decpt), n - decpt)
+        _put_uint(out, pos + 1, digits % _POW10[n - decpt], n - decpt)
         return pos + 1 + n - decpt
     _put_uint(out, pos, digits, n)
     if n > 1:  # d.ddd: move the first digit in front of a point
