@@ -4,7 +4,11 @@ Acceleration in, platform position out: the classical high-pass (Reid & Nahon)
     HP(s) = s^2 / (s^2 + 2 zeta w s + w^2) * s / (s + w_b)        (the first-order stage optional)
 followed by double integration, so position P(s) = HP(s) / s^2. The state-space form also gives
 velocity s P and acceleration s^2 P exactly, so the three outputs are consistent derivatives of
-one another. Discretised by zero-order hold on the input (`cont2discrete(..., method="zoh")`).
+one another. Discretised by zero-order hold on the input.
+
+The state-space form and the discretisation are `scipy.signal.tf2ss` and
+`cont2discrete(..., method="zoh")` written out (the same operations, so the same numbers, tested):
+importing scipy.signal costs about 0.7 s, most of a cold `launch.py fly`'s start.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+from scipy.linalg import expm
 
 
 @dataclass(frozen=True)
@@ -38,12 +42,30 @@ def translation_filter(omega_n_rad_s: float, zeta: float, omega_b_rad_s: float |
     if omega_b_rad_s is not None:
         den = np.polymul(den, [1.0, omega_b_rad_s])
         num = np.array([1.0, 0.0])
-    a, b, c, d = signal.tf2ss(num, den)
-    b = b[:, 0]
-    c = c[0]
+    a, b, c = controllable_form(num, den)
     c3 = np.vstack([c, c @ a, c @ a @ a])
     d3 = np.array([0.0, c @ b, c @ a @ b])
     if abs(d3[1]) > 1e-12:
         raise AssertionError("position filter must have relative degree >= 2")
-    ad, bd, cd, dd, _ = signal.cont2discrete((a, b[:, None], c3, d3[:, None]), dt_s, method="zoh")
-    return DiscreteFilter(ad, bd[:, 0], cd, dd[:, 0])
+    ad, bd = zero_order_hold(a, b, dt_s)
+    return DiscreteFilter(ad, bd, c3, d3)
+
+
+def controllable_form(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A, B, C of a strictly proper num(s) / den(s) with den[0] = 1, as `scipy.signal.tf2ss` builds
+    them (controllable canonical form: the first row of A is -den[1:])."""
+    k = len(den)
+    if den[0] != 1.0 or len(num) >= k:
+        raise ValueError("controllable_form needs a monic denominator of higher degree than the numerator")
+    num = np.concatenate([np.zeros(k - len(num)), num])
+    a = np.vstack([-den[1:], np.eye(k - 2, k - 1)])
+    return a, np.eye(k - 1, 1)[:, 0], num[1:] - num[0] * den[1:]
+
+
+def zero_order_hold(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """A_d, B_d of x' = A x + B u held over dt_s: expm(dt [[A, B], [0, 0]]), as
+    `scipy.signal.cont2discrete(..., method="zoh")` computes them."""
+    n = len(a)
+    em = np.vstack([np.hstack([a, b[:, None]]), np.zeros((1, n + 1))])
+    ms = expm(dt_s * em)[:n, :]
+    return ms[:, :n], ms[:, n]

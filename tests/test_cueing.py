@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cueing.filters import translation_filter
+from cueing.filters import controllable_form, translation_filter, zero_order_hold
 from cueing.limits import TranslationLimits, soft_limit
 from cueing.washout import CueSample, Washout, WashoutParams, run_batch, washout_params_from_dict
 from smp_flightsim.model.kinematics import rotation_matrix
@@ -100,3 +100,21 @@ def test_params_from_file_dict():
         washout_params_from_dict({"gain": 1})
     with pytest.raises(ValueError):
         WashoutParams(omega_n_rad_s=-1.0)
+
+
+@pytest.mark.parametrize("omega_n, zeta, omega_b, dt", [(2.5, 1.0, 0.5, 0.02), (1.0, 0.7, None, 0.02), (3.0, 0.5, 0.2, 0.001)])
+def test_filter_design_is_scipy_signals(omega_n, zeta, omega_b, dt):
+    from scipy import signal
+
+    den = np.array([1.0, 2 * zeta * omega_n, omega_n**2])
+    num = np.array([1.0])
+    if omega_b is not None:
+        den, num = np.polymul(den, [1.0, omega_b]), np.array([1.0, 0.0])
+    a, b, c, _ = signal.tf2ss(num, den)
+    mine = controllable_form(num, den)
+    assert all(np.array_equal(x, y) for x, y in zip(mine, (a, b[:, 0], c[0])))
+    ad, bd, *_ = signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt, method="zoh")
+    ad2, bd2 = zero_order_hold(*mine[:2], dt)
+    assert np.array_equal(ad, ad2) and np.array_equal(bd[:, 0], bd2)
+    f = translation_filter(omega_n, zeta, omega_b, dt)
+    assert np.array_equal(f.a, ad2) and np.array_equal(f.b, bd2)
