@@ -129,7 +129,9 @@ def fly(m: Maneuver) -> FlightTrajectory:
         try:
             base = {c: read(fdm, c) for c in used}
             inputs = {c: [i for i in m.inputs if i.control == c] for c in used}
-            controls = [(node(fdm, c).set_double_value, _commands(base[c], inputs[c], CATALOG[c].to_si, n, m.rate_hz)) for c in used]
+            controls = [
+                (node(fdm, c).set_double_value, _commands(base[c], inputs[c], CATALOG[c].to_si, n, m.rate_hz)) for c in used
+            ]
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} has no control property {exc.args[0]}") from None
         t0 = read(fdm, "time")

@@ -8,7 +8,8 @@ the step count times the step: nothing here reads a clock, so a run replays bit-
 Every controller runs in the Python loop of `simulate` except DOB-SMC itself (the default), whose
 steps after the first run compiled, `SEGMENT_STEPS` at a time: the same kernels (sensors,
 `step_kernel`, the row writer, the plant's step) in the same order, so the numbers are the same
-(the tests compare both loops bit for bit).
+(the tests compare both loops bit for bit). That loop calls `step_kernel`, not `DobSmc.step`: a
+subclass (or a patched `step`) takes the Python loop.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def _record(
     return 0 if np.isfinite(x).all() else 2
 
 
-SEGMENT_STEPS = 50  # control steps per call of the compiled loop (the log's flush size)
+SEGMENT_STEPS = 50  # control steps per call of the compiled loop
 
 
 @njit(cache=True)
@@ -110,12 +111,9 @@ def _dob_smc_segment(
     for k in range(k0, k1):
         assemble_measurement(pk.geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
         q, qdot = b.enc_pos.copy(), b.enc_vel.copy()
-        u, sigma, integrated, z0, z1, z2 = step_kernel(
-            prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[8], prm[9], prm[10], prm[11],
-            z0, z1, z2, q_prev, pose, q, qdot, ref_pose[k], ref_rate[k], ref_accel[k], integral, dt_c,
-        )  # fmt: skip
-        if flags == 0:
-            integral = integrated
+        u, sigma, integral, z0, z1, z2 = step_kernel(
+            *prm, z0, z1, z2, q_prev, pose, q, qdot, ref_pose[k], ref_rate[k], ref_accel[k], integral, flags != 0, dt_c
+        )
         q_prev = q
         bad = _record(at, table[k], b.x, pose, b.q, b.qd, u, flags, b.dk, motor_factor, z1, sigma)
         if bad != 0:
@@ -136,7 +134,8 @@ def simulate(
 ) -> RunLog:
     """Run the closed loop and return its log (in memory; also written to `log` if given).
 
-    `on_row` receives each finished row (log units), e.g. for progress or a live view.
+    `on_row` receives each finished row (log units), e.g. for progress or a live view; with
+    DOB-SMC, in bursts of `SEGMENT_STEPS` rows after the compiled loop has flown them.
     """
     n_sub = substeps(plant_params.plant_rate_hz, config.control_rate_hz)
     dt_c = n_sub / plant_params.plant_rate_hz
@@ -153,15 +152,17 @@ def simulate(
     pose, rate = np.empty(6), np.empty(6)
     flags = 0
     state: Any = None
-    at = np.array([INDEX[c] for c in ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s", "dk_hat1", "sigma1")])
+    firsts = ("x_m", "meas_x_m", "q1_m", "q1dot_m_s", "u1", "limit_flags", "dk1", "qa1_rad_s", "dk_hat1", "sigma1")
+    at = np.array([INDEX[c] for c in firsts])
     motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
-    record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, np.zeros(6), 0, b.dk, motor_factor, pose, pose))
+    z6 = np.zeros(6)
+    record = BoundKernel(_record, (at,), (np.zeros(len(COLUMNS)), b.x, pose, b.q, b.qd, z6, 0, b.dk, motor_factor, z6, z6))
     empty = np.full(6, np.nan)  # the cells of what a controller does not report
     k = 0
     while k < n:
         if k > 0 and type(controller) is DobSmc:  # the default controller: the compiled loop, same numbers
-            k, flags, state = _run_dob_smc(controller, state, plant, table, at, ref, k, min(n, k + SEGMENT_STEPS), dt_c, n_sub, flags,
-                                           motor_factor, pose, rate, t, log, on_row)  # fmt: skip
+            k1 = min(n, k + SEGMENT_STEPS)
+            k, flags, state = _run_dob_smc(controller, state, plant, table, at, ref, k, k1, dt_c, n_sub, flags, motor_factor, pose, rate, t, log, on_row)
             continue
         plant.measure(pose, rate)
         meas = Measurement(float(t[k]), pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), flags)
@@ -205,9 +206,9 @@ def _run_dob_smc(
     noise, first = plant.reserve(k1 - k0, n_sub)
     o = state.observer
     k, bad, flags, z0, z1, z2, q_prev, integral = _dob_smc_segment(
-        k0, k1, table, at, ref.pose, ref.rate, ref.accel, dt_c, controller.step_params, o.z0, o.z1, o.z2, o.q_prev, state.integral,
-        pk, uk, sk, b, w, ou_on, u_buf, plant.dt_s, n_sub, noise, first, plant.rows_per_advance(n_sub), flags, motor_factor,
-        pose, rate,
+        k0, k1, table, at, ref.pose, ref.rate, ref.accel, dt_c, controller.step_params, o.z0, o.z1, o.z2, o.q_prev,
+        state.integral, pk, uk, sk, b, w, ou_on, u_buf, plant.dt_s, n_sub, noise, first, plant.rows_per_advance(n_sub), flags,
+        motor_factor, pose, rate,
     )  # fmt: skip
     for row in table[k0:k]:
         if log is not None:

@@ -2,9 +2,12 @@
 
 import math
 import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from numba.core.errors import TypingError
 
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.interface import Measurement, ReferenceSample
@@ -123,7 +126,13 @@ def test_arrays_of_other_layouts_take_the_dispatcher_with_the_same_result(name):
         other = Measurement(0.0, f(meas.pose), f(meas.rate), f(meas.q), f(meas.qdot), 0)
         cmd, _ = c.step(state, other, ReferenceSample(f(ref.pose), f(ref.rate), f(ref.accel)), 0.02)
         assert cmd.u.tobytes() == expected.u.tobytes()
-
+    big = lambda a: a.astype(">f8")  # noqa: E731  (numba's type fingerprint misses byte order)
+    swapped = Measurement(0.0, big(meas.pose), big(meas.rate), big(meas.q), big(meas.qdot), 0)
+    try:  # numba's dispatcher refuses big-endian arrays; the compiled entry point would read garbage
+        cmd, _ = c.step(state, swapped, ref, 0.02)
+    except TypingError:
+        return
+    assert cmd.u.tobytes() == expected.u.tobytes()
 
 
 @pytest.mark.parametrize("name", ["dob-smc", "i-smc-encoder", "pid"])
@@ -133,6 +142,20 @@ def test_a_controller_that_has_stepped_still_pickles(name):
     cmd, _ = c.step(state, _meas(), _ref(), 0.02)
     again, _ = pickle.loads(pickle.dumps(c)).step(state, _meas(), _ref(), 0.02)  # as `experiments.parallel_map` sends it
     assert again.u.tobytes() == cmd.u.tobytes()
+
+
+def test_a_stepped_controller_unpickles_elsewhere_onto_the_modules_kernels():
+    """Its compiled kernels travel by module and name, so another process uses its own (cached)
+    ones instead of compiling copies of pickled functions."""
+    c = make_controller("dob-smc")
+    c.step(c.initial_state(_meas(), _ref()), _meas(), _ref(), 0.02)
+    code = (
+        "import pickle, sys; from smp_flightsim.control import dob_smc; c = pickle.loads(sys.stdin.buffer.read()); "
+        "print(c._kernel._dispatch.func is dob_smc.step_kernel)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(c), capture_output=True, timeout=300)
+    assert out.stdout.decode().strip() == "True", out.stderr.decode()[-2000:]
+
 
 def test_unknown_controller_and_form():
     with pytest.raises(ValueError, match="choose from"):

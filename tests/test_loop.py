@@ -3,6 +3,7 @@
 import math
 import subprocess
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from smp_flightsim.control.computed_torque import ComputedTorquePD
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.loop import SimConfig, simulate, substeps
 from smp_flightsim.metrics import tracking_errors
-from smp_flightsim.model.plant import PlantParams
+from smp_flightsim.model.plant import InitialState, PlantParams
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.reference import Hold, Sinusoid
 from smp_flightsim.runlog import RunLogWriter, read_run_log
@@ -84,33 +85,67 @@ class _PythonDobSmc(DobSmc):
     """DOB-SMC through the generic Python loop (the compiled loop serves DobSmc itself only)."""
 
 
-@pytest.mark.parametrize("scenario, control_hz", [("step-roll", 50.0), ("robust-kinematic", 50.0), ("circle", 100.0)])
-def test_compiled_dob_smc_loop_is_the_python_loop(scenario, control_hz, tmp_path):
+def _both_loops(controller: DobSmc, reference, plant: PlantParams, config: SimConfig, initial=InitialState()):
+    """(compiled, Python) runs of the same DOB-SMC, each with the rows its on_row saw."""
+    out = []
+    for c in (controller, _PythonDobSmc(**{f.name: getattr(controller, f.name) for f in fields(DobSmc)})):
+        rows: list[np.ndarray] = []
+        try:
+            log = simulate(c, reference, plant, config, initial, on_row=lambda r: rows.append(r.copy()))
+        except FloatingPointError as exc:
+            log = exc
+        out.append((log, rows))
+    return out
+
+
+def _assert_same(fast, slow) -> None:
+    (a, rows_a), (b, rows_b) = fast, slow
+    assert np.array_equal(np.array(rows_a), np.array(rows_b), equal_nan=True)
+    if isinstance(b, FloatingPointError):
+        assert isinstance(a, FloatingPointError) and str(a) == str(b)
+        return
+    for name, column in b.data.items():
+        assert np.array_equal(column, a.data[name], equal_nan=True), name
+    assert a.meta["limit_counts"] == b.meta["limit_counts"]
+
+
+@pytest.mark.parametrize(
+    "scenario, controller, plant_hz, control_hz, seconds",
+    [
+        ("step-roll", DobSmc(), 1000.0, 50.0, 6.0),
+        ("robust-kinematic", DobSmc(), 1000.0, 50.0, 6.0),  # random slip: the noise rows reserved in blocks
+        ("circle", DobSmc.printed(), 1000.0, 100.0, 4.0),
+        ("sine-roll", DobSmc(init_sigma_zero=False), 500.0, 125.0, 3.0),
+        ("step-roll", DobSmc(), 1000.0, 50.0, 0.5),  # shorter than one compiled block
+        ("step-roll", DobSmc(), 1000.0, 50.0, 0.02),  # one step: no compiled block at all
+    ],
+)
+def test_compiled_dob_smc_loop_is_the_python_loop(scenario, controller, plant_hz, control_hz, seconds):
     s = builtin_scenarios()[scenario]
-    plant, config = PlantParams(uncertainty=s.uncertainty), SimConfig(min(s.duration_s, 6.0), control_hz, seed=3)
-    rows = []
+    plant = PlantParams(uncertainty=s.uncertainty, plant_rate_hz=plant_hz)
+    _assert_same(*_both_loops(controller, s.reference, plant, SimConfig(seconds, control_hz, seed=3), s.initial))
+
+
+def test_the_compiled_loop_writes_the_log_rows_it_flies(tmp_path):
+    s = builtin_scenarios()["sine-roll"]
     with RunLogWriter(tmp_path / "c.csv", {}) as writer:
-        fast = simulate(DobSmc(), s.reference, plant, config, s.initial, log=writer, on_row=lambda r: rows.append(r.copy()))
-    slow = simulate(_PythonDobSmc(), s.reference, plant, config, s.initial)
-    for name, column in slow.data.items():
-        assert np.array_equal(column, fast.data[name], equal_nan=True), name
-    assert fast.meta["limit_counts"] == slow.meta["limit_counts"]
-    assert np.array_equal(np.array(rows), np.column_stack(list(fast.data.values())), equal_nan=True)
+        log = simulate(DobSmc(), s.reference, PlantParams(), SimConfig(3.0), s.initial, log=writer)
     back = read_run_log(tmp_path / "c.csv")
-    assert back.rows == fast.rows and np.array_equal(back.data["u4"], fast.data["u4"])
+    assert back.rows == log.rows == 150
+    for name in ("u4", "roll_deg", "sigma1", "dk_hat6", "limit_flags"):
+        assert np.array_equal(back.data[name], log.data[name]), name
 
 
 def test_limit_hits_take_the_same_path_in_the_compiled_loop():
     step = Hold((0, 0, 0, math.radians(60), 0, 0))  # a big step saturates the drives
-    fast = simulate(DobSmc(), step, PlantParams(), SimConfig(2.0))
-    slow = simulate(_PythonDobSmc(), step, PlantParams(), SimConfig(2.0))
-    assert any(fast.meta["limit_counts"].values()) and np.any(fast.data["limit_flags"] > 0)
-    for name, column in slow.data.items():
-        assert np.array_equal(column, fast.data[name], equal_nan=True), name
+    fast, slow = _both_loops(DobSmc(), step, PlantParams(), SimConfig(2.0))
+    assert any(fast[0].meta["limit_counts"].values()) and np.any(fast[0].data["limit_flags"] > 0)
+    _assert_same(fast, slow)
 
 
-def test_a_non_finite_command_in_the_compiled_loop_is_an_error_with_its_time():
+def test_a_non_finite_command_in_the_compiled_loop_is_the_python_loops_error():
     wild = DobSmc().with_gains(rho_d=1e308)  # u overflows once sigma leaves 0 (it starts there)
-    with pytest.raises(FloatingPointError, match=r"dob-smc returned a non-finite command at t = ") as info:
-        simulate(wild, Sinusoid(amplitude=(0, 0, 0, 0.3, 0.3, 0.3), frequency_hz=0.5), PlantParams(), SimConfig(2.0))
-    assert float(str(info.value).rsplit("= ", 1)[1].split()[0]) > 0  # a step of the compiled loop
+    fast, slow = _both_loops(wild, Sinusoid(amplitude=(0, 0, 0, 0.3, 0.3, 0.3), frequency_hz=0.5), PlantParams(), SimConfig(2.0))
+    assert isinstance(fast[0], FloatingPointError) and "dob-smc returned a non-finite command at t = 0.0" in str(fast[0])
+    assert len(fast[1]) >= 1  # the rows before it reached on_row, as in the Python loop
+    _assert_same(fast, slow)

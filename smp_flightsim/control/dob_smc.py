@@ -94,8 +94,8 @@ class DobSmc(NominalModel):
 
     @cached_property
     def _kernel(self) -> BoundKernel:
-        """`step_kernel` with `step_params` bound (entry point for C-contiguous float64 arrays, float dt)."""
-        return BoundKernel(step_kernel, self.step_params, (np.zeros(6),) * 11 + (0.0,))
+        """`step_kernel` with `step_params` bound (entry point for C-contiguous float64 arrays, bool, float dt)."""
+        return BoundKernel(step_kernel, self.step_params, (np.zeros(6),) * 11 + (False, 0.0))
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
         obs = initial_observer_state(meas.pose, meas.q)
@@ -108,10 +108,10 @@ class DobSmc(NominalModel):
 
     def step(self, state: DobSmcState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, DobSmcState]:
         s = state.observer
-        u, sigma, integrated, z0, z1, z2 = self._kernel(
-            (s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel, state.integral, dt_s)
+        limited = meas.limit_flags != 0
+        u, sigma, integral, z0, z1, z2 = self._kernel(
+            (s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel, state.integral, limited, dt_s)
         )
-        integral = state.integral if meas.limit_flags else integrated
         return Command(u, z1.copy(), sigma), DobSmcState(ObserverState(z0, z1, z2, meas.q.copy()), integral)
 
     def with_gains(self, **changes: Any) -> DobSmc:
@@ -122,14 +122,15 @@ class DobSmc(NominalModel):
 @njit(cache=True)
 def step_kernel(
     geo: Geometry, inertia: Inertia, c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool,
-    increments: bool, k1: np.ndarray, p: np.ndarray, rho_d: float, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray,
-    qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray, integral: np.ndarray, dt: float,
+    increments: bool, k1: np.ndarray, p: np.ndarray, rho_d: float, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray,
+    q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray, qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray,
+    ref_accel: np.ndarray, integral: np.ndarray, limited: bool, dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One step: the observer (Eq. 3), sigma (Eq. 5) and u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot
-    sigma + k1 <sigma>^p + rho_D sgn(sigma). Returns (u, sigma, the integral advanced by e dt, z0,
-    z1, z2). numba's power is glibc's, numpy's on AVX-512 machines is SVML's: they differ in the
-    last bit now and then, so runs differ from a numpy-power step by round-off (at most 2e-15 in
-    the flights' logs, measured)."""
+    sigma + k1 <sigma>^p + rho_D sgn(sigma). Returns (u, sigma, the next integral of e: advanced by
+    e dt, or held while a drive limit acted (`limited`), z0, z1, z2). numba's power is glibc's,
+    numpy's on AVX-512 machines is SVML's: they differ in the last bit now and then, so runs differ
+    from a numpy-power step by round-off (at most 2e-15 in the flights' logs, measured)."""
     jqd, dpose = encoder_motion(geo, q_prev, q, qdot, pose[4], pose[5])
     z0, z1, z2 = observer_update(z0, z1, z2, pose, jqd, dpose, dt, lam, lip, third_row_l, increments)
     dk, dkd = z1, z2
@@ -142,4 +143,4 @@ def step_kernel(
     m, f, md, grav = nominal_terms(inertia, pose, jqd + dk)
     sgn = np.sign(sigma)
     u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho_d * sgn
-    return u, sigma, integral + e * dt, z0, z1, z2
+    return u, sigma, integral if limited else integral + e * dt, z0, z1, z2

@@ -19,6 +19,7 @@ Conventions (NOTES.md section 1):
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from functools import partial
 from typing import Any, NamedTuple
@@ -57,23 +58,34 @@ class BoundKernel:
     """The numba `kernel` with its leading arguments `bound`, called as `bk(args)` with the rest
     as one tuple. Calls whose `args` have the numba types of `example` go to the compiled entry
     point (no per-call typing of `bound`, e.g. tuples of arrays: a few us); any others go through
-    the dispatcher as usual. The check is numba's own type fingerprint of `args` (~0.3 us)."""
+    the dispatcher as usual. The check is numba's own type fingerprint of `args` (~0.3 us), which
+    does not see byte order or ndarray subclasses, so the arrays must also be plain ndarrays of the
+    example's (native) dtypes. Pickles by the kernel's module and name (a numba dispatcher pickled by
+    value would compile again, uncached, wherever it is loaded)."""
 
     def __init__(self, kernel: Any, bound: tuple[Any, ...], example: tuple[Any, ...]) -> None:
-        self._recipe = (kernel, bound, example)
+        self._recipe = (kernel.py_func.__module__, kernel.py_func.__qualname__, bound, example)
         self._fingerprint = compute_fingerprint(example) if compute_fingerprint else None
+        self._arrays = tuple((i, a.dtype) for i, a in enumerate(example) if isinstance(a, np.ndarray))
         self._entry = partial(compiled_entry(kernel, *bound, *example), *bound)
         self._dispatch = partial(kernel, *bound)
 
-    def __reduce__(self) -> tuple[type[BoundKernel], tuple[Any, ...]]:
-        return BoundKernel, self._recipe  # the entry point itself does not pickle
+    def __reduce__(self) -> tuple[Callable[..., BoundKernel], tuple[Any, ...]]:
+        return _bound_kernel, self._recipe
 
     def __call__(self, args: tuple[Any, ...]) -> Any:
         try:
             fits = self._fingerprint is not None and compute_fingerprint(args) == self._fingerprint
         except NotImplementedError:  # a value numba types the slow way
             fits = False
+        if fits:
+            fits = all(type(args[i]) is np.ndarray and args[i].dtype is dtype for i, dtype in self._arrays)
         return self._entry(*args) if fits else self._dispatch(*args)
+
+
+def _bound_kernel(module: str, name: str, bound: tuple[Any, ...], example: tuple[Any, ...]) -> BoundKernel:
+    """A `BoundKernel` again, its kernel looked up by module and name (unpickling)."""
+    return BoundKernel(getattr(importlib.import_module(module), name), bound, example)
 
 
 class Geometry(NamedTuple):

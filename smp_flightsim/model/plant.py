@@ -382,9 +382,8 @@ class SimulatedPlant:
             np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(6), z(6),
         )  # fmt: skip
         self.reset(InitialState())
-        self._advance = compiled_entry(
-            advance_reserved, self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, 0, self._noise.rows, 0, False
-        )
+        self._fixed = (self._pk, self._uk, self._sk, self.buffers, self._work, self._u)  # advance's leading arguments
+        self._advance = compiled_entry(advance_reserved, *self._fixed, self.dt_s, 0, self._noise.rows, 0, False)
         b = self.buffers
         self._measure = BoundKernel(assemble_measurement, (self._geo, b.enc_pos, b.enc_vel, b.imu), (np.zeros(6), np.zeros(6)))
 
@@ -428,7 +427,7 @@ class SimulatedPlant:
         """Integrate n_steps plant steps with the generalised force u (6,) held; the limit bits."""
         first = self._noise.take(self.rows_per_advance(n_steps))
         self._u[:] = u
-        return self._advance(self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self.dt_s, n_steps, self._noise.rows, first, self._ou_on)
+        return self._advance(*self._fixed, self.dt_s, n_steps, self._noise.rows, first, self._ou_on)
 
     def rows_per_advance(self, n_steps: int) -> int:
         """Noise rows one `advance` of n_steps takes: the random slip's, then the AHRS's (at most)."""
@@ -445,7 +444,7 @@ class SimulatedPlant:
     def kernel_args(self) -> tuple[PlantKernel, UncertaintyKernel, SensorKernel, PlantBuffers, PlantWork, np.ndarray, bool]:
         """The compiled step's fixed arguments: kernels, state, scratch, the held force's buffer, and
         whether the slip is random."""
-        return self._pk, self._uk, self._sk, self.buffers, self._work, self._u, self._ou_on
+        return (*self._fixed, self._ou_on)
 
     @property
     def time_s(self) -> float:
