@@ -79,7 +79,11 @@ class BoundKernel:
         except NotImplementedError:  # a value numba types the slow way
             fits = False
         if fits:
-            fits = all(type(args[i]) is np.ndarray and args[i].dtype is dtype for i, dtype in self._arrays)
+            for i, dtype in self._arrays:
+                a = args[i]
+                if type(a) is not np.ndarray or a.dtype is not dtype:
+                    fits = False
+                    break
         return self._entry(*args) if fits else self._dispatch(*args)
 
 
