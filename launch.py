@@ -13,7 +13,8 @@ def _parser() -> argparse.ArgumentParser:
     from smp_flightsim.commands.simulate import SimulateArgs
     from smp_flightsim.control.registry import FACTORIES
     from smp_flightsim.model.uncertainty import PRESETS
-    from smp_flightsim.scenario import builtin_scenarios
+    from smp_flightsim.scenario import builtin_scenario_names
+    from aircraft.maneuver import builtin_maneuvers
 
     p = argparse.ArgumentParser(prog="smp-flightsim", description="Motion cueing and tracking control for a spherical motion platform.")
     p.add_argument("--version", action="version", version=f"smp-flightsim {__version__}")
@@ -21,7 +22,7 @@ def _parser() -> argparse.ArgumentParser:
 
     d = SimulateArgs()
     s = sub.add_parser("simulate", help="fly one of the paper's scenarios (or a scenario file) on the simulated plant and log it")
-    s.add_argument("--scenario", default=d.scenario, metavar="NAME|FILE", help=f"{', '.join(builtin_scenarios())} or a .toml file (default {d.scenario})")
+    s.add_argument("--scenario", default=d.scenario, metavar="NAME|FILE", help=f"{', '.join(builtin_scenario_names())} or a .toml file (default {d.scenario})")
     s.add_argument("--controller", choices=sorted(FACTORIES), default=d.controller)
     s.add_argument("--uncertainty", choices=sorted(PRESETS), default=None, help="uncertainty preset (default: the scenario's, rig)")
     s.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds (default: the scenario's)")
@@ -31,9 +32,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--log", type=Path, default=None, metavar="PATH", help="run log CSV (default runs/<scenario>-<controller>-<time>.csv)")
 
     sub.add_parser("workspace", help="print the reachable workspace computed from the kinematics beside Table II")
+    sub.add_parser("maneuvers", help="list the built-in maneuvers: name, aircraft, start, duration, what it flies")
 
     f = sub.add_parser("fly", help="fly a JSBSim maneuver through the washout and a controller on the simulated plant (the main job)")
-    f.add_argument("--maneuver", default="phugoid", metavar="NAME|FILE", help="phugoid, dutch-roll or a maneuver .toml (default phugoid)")
+    f.add_argument("--maneuver", default="phugoid", metavar="NAME|FILE",
+                   help=f"{', '.join(builtin_maneuvers())} (`launch.py maneuvers` describes them) or a maneuver .toml (default phugoid)")  # fmt: skip
     f.add_argument("--aircraft", default=None, metavar="NAME", help="any aircraft shipped with JSBSim (default: the maneuver's, c172x)")
     f.add_argument("--altitude", type=float, default=None, metavar="FT", help="initial altitude, ft (default: the maneuver's)")
     f.add_argument("--airspeed", type=float, default=None, metavar="KT", help="initial calibrated airspeed, kt (default: the maneuver's)")
@@ -69,6 +72,7 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="extra latency, uniform in [0, MS]")
     e.add_argument("--corrupt", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams with one bit flipped")
     e.add_argument("--die-after", type=float, default=None, metavar="S", help="stop dead after S seconds (a crashed target)")
+    e.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="protocol version to speak (default 2; 1: an old rig whose AHRS reports Euler angles)")
 
     v = sub.add_parser("view", help="the browser viewer: 3D cockpit, playback, plots, logs, and flying from the browser")
     v.add_argument("log", type=Path, nargs="?", default=None, metavar="LOG", help="a run log to open")
@@ -79,8 +83,9 @@ def _parser() -> argparse.ArgumentParser:
     rp = sub.add_parser(
         "replay",
         help="recompute a run log's metrics (--refly: fly its reference again), or fly a JSBSim / simple flight CSV",
-        description="PATH is a run log (CSV with its JSON sidecar), a JSBSim CSV (<output type=\"CSV\">) or a simple flight CSV "
-        "(time_s, roll_deg, pitch_deg, yaw_deg, optional p_deg_s q_deg_s r_deg_s, fx_m_s2 fy_m_s2 fz_m_s2 or north_m east_m down_m).",
+        description="PATH is a run log (CSV with its JSON sidecar), a JSBSim CSV (<output type=\"CSV\">; its Q(1..4)_{LOCAL} quaternion "
+        "when present, else Phi, Theta, Psi) or a simple flight CSV (time_s and qw, qx, qy, qz or roll_deg, pitch_deg, yaw_deg; optional "
+        "p_deg_s q_deg_s r_deg_s, fx_m_s2 fy_m_s2 fz_m_s2 or north_m east_m down_m). Flights through the vertical and inverted replay.",
     )
     rp.add_argument("path", type=Path, metavar="PATH")
     rp.add_argument("--controller", choices=sorted(FACTORIES), default=None, help="controller for a flight log or --refly")
@@ -97,10 +102,11 @@ def _parser() -> argparse.ArgumentParser:
     pp = sub.add_parser(
         "paper",
         help="run the paper's experiments with every controller: Tables IV-V, robustness, effort, lag, T1, figures",
-        description="Runs every scenario of the paper with pid, i-smc, i-smc-encoder, dob-smc and dob-smc-printed on the "
-        "simulated plant under the rig preset. JSON shape: {table_iv: {step|sine: {ctrl: {roll|pitch|yaw: {rmse_deg, emax_deg}}}}, "
+        description="Runs every scenario of the paper on the simulated plant under the rig preset with both families of controllers: "
+        "on SO(3) (pid, i-smc, i-smc-encoder, dob-smc) and the paper's forms on ZYX Euler angles (pid-euler, i-smc-euler, "
+        "i-smc-encoder-euler, dob-smc-euler, dob-smc-printed). JSON shape: {table_iv: {step|sine: {ctrl: {roll|pitch|yaw: {rmse_deg, emax_deg}}}}, "
         "table_v: {position: {ctrl: {x|y|z: {rmse_m, emax_m}}}, coupled_rotation: {...}}, robustness: {scenario: {ctrl: {roll: ...}}}, "
-        "effort, lag_s, convergence_s, limit_steps, t1, ordering}.",
+        "effort, lag_s, convergence_s, limit_steps, t1, ordering: {so3|euler: {scenario: {axis: {rmse, emax}}}}}.",
     )
     pp.add_argument("--out", type=Path, default=Path("runs/paper"), metavar="DIR", help="figures and logs (default runs/paper)")
     pp.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the results as JSON")
@@ -114,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--baseline", type=Path, default=None, metavar="FILE", help="baseline JSON (default: the committed one)")
     r.add_argument("--update-baseline", action="store_true", help="rewrite the baseline with the values measured now")
     r.add_argument("--tolerance", type=float, default=0.10, metavar="FRAC", help="allowed relative increase (default 0.10)")
-    r.add_argument("--scenarios", default=None, metavar="A,B", help="only these scenarios or flights (comma-separated; flights: phugoid, dutch-roll)")
+    r.add_argument("--scenarios", default=None, metavar="A,B", help="only these scenarios or flights (comma-separated; flights: phugoid, dutch-roll, loop)")
     r.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     return p
 
@@ -178,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             return emulate.run(
                 emulate.EmulateArgs(
                     args.port, args.host, args.uncertainty, args.seed, args.feedback_rate,
-                    args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after,
+                    args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after, args.protocol,
                 )  # fmt: skip
             )
         if args.command == "replay":
@@ -209,6 +215,10 @@ def main(argv: list[str] | None = None) -> int:
             from smp_flightsim.commands import workspace
 
             return workspace.run()
+        if args.command == "maneuvers":
+            from smp_flightsim.commands import maneuvers
+
+            return maneuvers.run()
     except (UserError, ScenarioError) as exc:
         return report(exc)
     except KeyboardInterrupt:

@@ -1,18 +1,27 @@
 """Flight logs from outside: JSBSim's own CSV output and a simple flight CSV, as `FlightTrajectory`.
 
 **JSBSim CSV** (`<output type="CSV">`): a header such as `Time,P (deg/s),...,Phi (deg),Theta (deg),
-Psi (deg),...`, units read from the parentheses (deg, rad, deg/s, rad/s, deg/s^2, rad/s^2, ft,
-ft/s, ft/s^2, m, m/s, m/s^2). Used: `Time`; `Phi`, `Theta`, `Psi` (required); `P`, `Q`, `R` and
-`P dot`, `Q dot`, `R dot` (else differentiated); the specific force at the pilot from properties
-ending in `accelerations/a-pilot-{x,y,z}-ft_sec2` (or captioned `a-pilot-x (ft/s^2)`...), else
+Psi (deg),Q(1)_{LOCAL},...`, units read from the parentheses (deg, rad, deg/s, rad/s, deg/s^2,
+rad/s^2, ft, ft/s, ft/s^2, m, m/s, m/s^2). Used: `Time`; the attitude from JSBSim's quaternion
+`Q(1)_{LOCAL}` .. `Q(4)_{LOCAL}` (w, x, y, z, body -> local NED; `<position> ON` writes it) when
+present, else from `Phi`, `Theta`, `Psi`; `P`, `Q`, `R` and `P dot`, `Q dot`, `R dot` (else from
+the attitude); the specific force at the pilot from properties ending in
+`accelerations/a-pilot-{x,y,z}-ft_sec2` (or captioned `a-pilot-x (ft/s^2)`...), else
 `accelerations/n-pilot-{x,y,z}-norm` (in g); without either, the log drives rotation only.
 `accelerations/gravity-ft_sec2` is used when present, else 9.80665 m/s^2. Any rate.
 
-**Simple flight CSV**: `time_s, roll_deg, pitch_deg, yaw_deg` (required; ZYX Euler angles of the
-aircraft in NED / forward-right-down, yaw wrapped or not), optional `p_deg_s, q_deg_s, r_deg_s`
-(body rates), `fx_m_s2, fy_m_s2, fz_m_s2` (specific force at the pilot, body axes, gravity
-included: level flight reads (0, 0, -9.81)), or instead `north_m, east_m, down_m` (position,
-differentiated twice into the inertial acceleration). Other columns are ignored.
+**Simple flight CSV**: `time_s` and the aircraft's attitude (NED / forward-right-down): the unit
+quaternion `qw, qx, qy, qz` (body -> NED), or the ZYX Euler angles `roll_deg, pitch_deg, yaw_deg`
+(wrapped or not); optional `p_deg_s, q_deg_s, r_deg_s` (body rates), `fx_m_s2, fy_m_s2, fz_m_s2`
+(specific force at the pilot, body axes, gravity included: level flight reads (0, 0, -9.81)), or
+instead `north_m, east_m, down_m` (position, differentiated twice into the inertial
+acceleration). Other columns are ignored.
+
+Either way the attitude becomes sign-continuous quaternions: Euler angles are turned into
+rotations sample by sample (JSBSim's yaw forced to 0 at +/-90 deg pitch still gives the right
+rotation there), never interpolated or differentiated. Missing body rates come from the rotation
+itself (scipy's `RotationSpline`, whose rates are body rates), missing rate derivatives from the
+body rates. Flights through the vertical and through inverted replay.
 """
 
 from __future__ import annotations
@@ -24,13 +33,9 @@ import numpy as np
 
 from aircraft.csvtable import Table, TableError, check_magnitudes, read_table
 from aircraft.properties import DEG, FT
-from aircraft.trajectory import (
-    FlightTrajectory,
-    body_rates_to_euler_rates,
-    euler_rates_to_body_rates,
-    euler_to_matrix,
-    quaternions_from_matrices,
-)
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from aircraft.trajectory import FlightTrajectory, continuous
 
 STANDARD_GRAVITY = 9.80665
 FORMATS = ("jsbsim-csv", "flight-csv")
@@ -38,9 +43,12 @@ _UNIT = {
     "deg": DEG, "rad": 1.0, "deg/s": DEG, "rad/s": 1.0, "deg/s^2": DEG, "rad/s^2": 1.0,
     "ft": FT, "ft/s": FT, "ft/s^2": FT, "m": 1.0, "m/s": 1.0, "m/s^2": 1.0, "s": 1.0, "sec": 1.0,
 }  # fmt: skip
-_SIMPLE_REQUIRED = ("time_s", "roll_deg", "pitch_deg", "yaw_deg")
+_SIMPLE_EULER = ("roll_deg", "pitch_deg", "yaw_deg")
+_SIMPLE_QUAT = ("qw", "qx", "qy", "qz")
+_JSBSIM_QUAT = tuple(f"Q({i})_{{LOCAL}}" for i in range(1, 5))
 _SIMPLE_LIMITS = {"time_s": 1e7, "roll_deg": 1e5, "pitch_deg": 1e5, "yaw_deg": 1e5, "p_deg_s": 1e4, "q_deg_s": 1e4, "r_deg_s": 1e4,
-                  "fx_m_s2": 1e3, "fy_m_s2": 1e3, "fz_m_s2": 1e3, "north_m": 1e8, "east_m": 1e8, "down_m": 1e8}  # fmt: skip
+                  "fx_m_s2": 1e3, "fy_m_s2": 1e3, "fz_m_s2": 1e3, "north_m": 1e8, "east_m": 1e8, "down_m": 1e8,
+                  "qw": 1.001, "qx": 1.001, "qy": 1.001, "qz": 1.001}  # fmt: skip
 
 
 def detect(path: str | Path) -> str | None:
@@ -51,9 +59,9 @@ def detect(path: str | Path) -> str | None:
     except OSError:
         return None
     names = [h.strip() for h in first.strip().split(",")]
-    if names and names[0] == "Time" and any(re.match(r"Phi \(", n) for n in names):
+    if names and names[0] == "Time" and (any(re.match(r"Phi \(", n) for n in names) or _JSBSIM_QUAT[0] in names):
         return "jsbsim-csv"
-    if all(c in names for c in _SIMPLE_REQUIRED):
+    if "time_s" in names and (all(c in names for c in _SIMPLE_EULER) or all(c in names for c in _SIMPLE_QUAT)):
         return "flight-csv"
     return None
 
@@ -81,27 +89,34 @@ def _property_column(table: Table, suffix: str) -> np.ndarray | None:
     return None
 
 
-def _finish(path: Path, t: np.ndarray, euler: np.ndarray, pqr: np.ndarray | None, pqr_dot: np.ndarray | None,
+def _attitude(path: Path, quat: np.ndarray | None, euler: np.ndarray | None, notes: list[str]) -> np.ndarray:
+    """Sign-continuous unit quaternions (n, 4) from the log's quaternion columns (checked for unit
+    norm) or else its ZYX Euler angles (n, 3, rad)."""
+    if quat is not None:
+        norm = np.linalg.norm(quat, axis=1)
+        bad = np.nonzero(np.abs(norm - 1.0) > 1e-3)[0]
+        if bad.size:
+            raise TableError(path, f"the attitude quaternion has norm {norm[bad[0]]:.4g}, not 1", int(bad[0]) + 2)
+        return continuous(quat / norm[:, None])
+    assert euler is not None
+    notes.append("attitude from the Euler angles (turned into rotations, made continuous)")
+    return continuous(Rotation.from_euler("ZYX", euler[:, ::-1]).as_quat(scalar_first=True))
+
+
+def _finish(path: Path, t: np.ndarray, quat: np.ndarray, pqr: np.ndarray | None, pqr_dot: np.ndarray | None,
             f_body: np.ndarray | None, pos_ned: np.ndarray | None, gravity: np.ndarray, fmt: str, notes: list[str]) -> FlightTrajectory:  # fmt: skip
     if len(t) < 3:
         raise TableError(path, f"only {len(t)} rows: at least 3 are needed to replay", len(t) + 1)
     dt = np.diff(t)
     if np.median(dt) > 1.0:
         raise TableError(path, f"sample interval {np.median(dt):.3g} s is too coarse to replay (at most 1 s)", 3)
-    euler = euler.copy()
-    euler[:, 2] = np.unwrap(euler[:, 2])
-    if np.any(np.abs(euler[:, 1]) >= np.pi / 2 - 1e-6):
-        k = int(np.argmax(np.abs(euler[:, 1]) >= np.pi / 2 - 1e-6))
-        raise TableError(path, "pitch reaches +/-90 deg, where ZYX Euler angles break", k + 2)
+    rot = Rotation.from_quat(quat, scalar_first=True)
     if pqr is None:
-        rates = np.gradient(euler, t, axis=0)
-        pqr = euler_rates_to_body_rates(euler, rates)
-        notes.append("no body rates in the log: differentiated the Euler angles")
-    else:
-        rates = body_rates_to_euler_rates(euler, pqr)
+        pqr = RotationSpline(t, rot)(t, 1)
+        notes.append("no body rates in the log: from the attitude (rotation spline)")
     if pqr_dot is None:
         pqr_dot = np.gradient(pqr, t, axis=0)
-    r = euler_to_matrix(euler)
+    r = rot.as_matrix()
     g_ned = np.column_stack([np.zeros_like(t), np.zeros_like(t), gravity])
     if f_body is None and pos_ned is not None:
         a_ned = np.gradient(np.gradient(pos_ned, t, axis=0), t, axis=0)
@@ -110,15 +125,12 @@ def _finish(path: Path, t: np.ndarray, euler: np.ndarray, pqr: np.ndarray | None
     elif f_body is None:
         f_body = np.einsum("nji,nj->ni", r, -g_ned)  # no translation cue: inertial acceleration zero
         notes.append("no accelerations in the log: rotation only")
-    quat = quaternions_from_matrices(r)
     nan = np.full(len(t), np.nan)
     return FlightTrajectory(
         time_s=t - t[0],
         position_ned_m=pos_ned - pos_ned[0] if pos_ned is not None else np.zeros((len(t), 3)),
         velocity_ned_m_s=np.gradient(pos_ned, t, axis=0) if pos_ned is not None else np.zeros((len(t), 3)),
         quaternion_wxyz=quat,
-        euler_rad=euler,
-        euler_rates_rad_s=rates,
         body_rates_rad_s=pqr,
         body_accel_rad_s2=pqr_dot,
         specific_force_body_m_s2=f_body,
@@ -135,13 +147,16 @@ def read_jsbsim_csv(path: str | Path) -> FlightTrajectory:
     path = Path(path)
     table = read_table(path, time_column="Time")
     notes = list(table.notes)
-    euler_cols = [_jsbsim_column(table, path, n) for n in ("Phi", "Theta", "Psi")]
-    if any(c is None for c in euler_cols):
-        raise TableError(path, "a JSBSim CSV needs the Phi, Theta and Psi columns (enable <position> in the output)", 1)
-    euler = np.column_stack(euler_cols)  # type: ignore[arg-type]
-    if np.max(np.abs(euler)) > 1e5 * DEG:
-        k = int(np.argmax(np.max(np.abs(euler), axis=1) > 1e5 * DEG))
-        raise TableError(path, "attitude beyond any plausible value", k + 2)
+    quat = np.column_stack([table.column(c) for c in _JSBSIM_QUAT]) if all(c in table.header for c in _JSBSIM_QUAT) else None
+    euler = None
+    if quat is None:
+        euler_cols = [_jsbsim_column(table, path, n) for n in ("Phi", "Theta", "Psi")]
+        if any(c is None for c in euler_cols):
+            raise TableError(path, "a JSBSim CSV needs the attitude: Q(1..4)_{LOCAL} or Phi, Theta, Psi (enable <position> in the output)", 1)
+        euler = np.column_stack(euler_cols)  # type: ignore[arg-type]
+        if np.max(np.abs(euler)) > 1e5 * DEG:
+            k = int(np.argmax(np.max(np.abs(euler), axis=1) > 1e5 * DEG))
+            raise TableError(path, "attitude beyond any plausible value", k + 2)
     rate_cols = [_jsbsim_column(table, path, n) for n in ("P", "Q", "R")]
     pqr = np.column_stack(rate_cols) if all(c is not None for c in rate_cols) else None  # type: ignore[arg-type]
     dot_cols = [_jsbsim_column(table, path, n) for n in ("P dot", "Q dot", "R dot")]
@@ -159,23 +174,26 @@ def read_jsbsim_csv(path: str | Path) -> FlightTrajectory:
         raise TableError(path, "specific force beyond any plausible value (1000 m/s^2)", k + 2)
     g_col = _property_column(table, "accelerations/gravity-ft_sec2")
     gravity = g_col * FT if g_col is not None else np.full(len(table.values), STANDARD_GRAVITY)
-    return _finish(path, table.column("Time"), euler, pqr, pqr_dot, f_body, None, gravity, "jsbsim-csv", notes)
+    return _finish(path, table.column("Time"), _attitude(path, quat, euler, notes), pqr, pqr_dot, f_body, None, gravity, "jsbsim-csv", notes)
 
 
 def read_flight_csv(path: str | Path) -> FlightTrajectory:
     """A simple flight CSV (columns in the module docstring); `TableError` naming file and line."""
     path = Path(path)
-    table = read_table(path, time_column="time_s", required=_SIMPLE_REQUIRED)
+    table = read_table(path, time_column="time_s")
+    has = lambda *names: all(n in table.header for n in names)  # noqa: E731
+    if not (has(*_SIMPLE_QUAT) or has(*_SIMPLE_EULER)):
+        raise TableError(path, "missing the attitude: columns qw, qx, qy, qz or roll_deg, pitch_deg, yaw_deg", 1)
     check_magnitudes(table, _SIMPLE_LIMITS, path)
     notes = list(table.notes)
     col = table.column
-    has = lambda *names: all(n in table.header for n in names)  # noqa: E731
-    euler = np.column_stack([col("roll_deg"), col("pitch_deg"), col("yaw_deg")]) * DEG
+    quat = np.column_stack([col(c) for c in _SIMPLE_QUAT]) if has(*_SIMPLE_QUAT) else None
+    euler = None if quat is not None else np.column_stack([col("roll_deg"), col("pitch_deg"), col("yaw_deg")]) * DEG
     pqr = np.column_stack([col("p_deg_s"), col("q_deg_s"), col("r_deg_s")]) * DEG if has("p_deg_s", "q_deg_s", "r_deg_s") else None
     f_body = np.column_stack([col("fx_m_s2"), col("fy_m_s2"), col("fz_m_s2")]) if has("fx_m_s2", "fy_m_s2", "fz_m_s2") else None
     pos = np.column_stack([col("north_m"), col("east_m"), col("down_m")]) if has("north_m", "east_m", "down_m") else None
     gravity = np.full(len(table.values), STANDARD_GRAVITY)
-    return _finish(path, col("time_s"), euler, pqr, None, f_body, pos, gravity, "flight-csv", notes)
+    return _finish(path, col("time_s"), _attitude(path, quat, euler, notes), pqr, None, f_body, pos, gravity, "flight-csv", notes)
 
 
 def read_flight_log(path: str | Path, fmt: str) -> FlightTrajectory:

@@ -5,10 +5,12 @@ Runs are deterministic. JSBSim's start-up banner and its messages about its own 
 to the process's stdout from C++; they are captured here so that a command's output stays clean
 (and quoted in the error when loading fails).
 
-The attitude quaternion is built from JSBSim's Euler angles, not from `get_Tl2b` (which returns
-a new `numpy.matrix` every step, a third of the adapter's time). The two agree to about 1e-11 rad
-(JSBSim's Tl2b is orthonormal only to about 5e-10), except within a few mrad of +/-90 deg pitch,
-where JSBSim's theta, an arcsine of that matrix, is ill-conditioned: up to about 2e-5 rad there.
+The attitude is JSBSim's own direction-cosine matrix (`get_propagate().get_Tl2b()`, NED -> body,
+the matrix of its attitude quaternion), turned into a quaternion; the body rates p, q, r and their
+derivatives are JSBSim's properties. Its Euler angles are never used: at +/-90 deg pitch JSBSim
+forces yaw to 0 and its theta, an arcsine, is ill-conditioned there. `get_Tl2b` returns a new
+`numpy.matrix` every step, about 4.5 us (measured here: a 60 s flight at 120 Hz spends about 35 ms
+in it), the price of a singularity-free attitude. No property carries the quaternion.
 """
 
 from __future__ import annotations
@@ -19,15 +21,17 @@ import math
 import os
 import sys
 import tempfile
+import warnings
 from bisect import bisect_left
 from collections.abc import Iterator, Sequence
+from typing import Any
 from pathlib import Path
 
 import numpy as np
 
 from aircraft.maneuver import TRIM_MODES, ControlInput, Maneuver, ManeuverError
 from aircraft.properties import CATALOG, node, read, write
-from aircraft.trajectory import FlightTrajectory, euler_to_matrix, quaternions_from_matrices
+from aircraft.trajectory import FlightTrajectory, quaternions_from_matrices
 
 
 class FlightError(ManeuverError):
@@ -61,14 +65,13 @@ def _captured_stdout() -> Iterator[list[str]]:
             out.append(tmp.read().decode("utf-8", "replace"))
 
 
-_STATE = ("time", "phi", "theta", "psi", "phidot", "thetadot", "psidot", "p", "q", "r", "pdot", "qdot", "rdot",
-          "f_pilot_x", "f_pilot_y", "f_pilot_z", "gravity", "north", "east", "up", "v_north", "v_east", "v_down",
-          "airspeed", "alpha", "beta")  # fmt: skip
+_STATE = ("time", "p", "q", "r", "pdot", "qdot", "rdot", "f_pilot_x", "f_pilot_y", "f_pilot_z", "gravity", "north", "east", "up",
+          "v_north", "v_east", "v_down", "airspeed", "alpha", "beta")  # fmt: skip
 
 
-def check_finite(rec: np.ndarray, quat: np.ndarray, rate_hz: float) -> None:
+def check_finite(rec: np.ndarray, attitude: np.ndarray, rate_hz: float) -> None:
     """FlightError at the first sample where JSBSim's state is NaN or infinite (a diverged flight)."""
-    ok = np.all(np.isfinite(rec), axis=1) & np.all(np.isfinite(quat), axis=1)
+    ok = np.all(np.isfinite(rec), axis=1) & np.all(np.isfinite(attitude), axis=1)
     if not np.all(ok):
         bad = int(np.argmin(ok))
         raise FlightError(f"the flight diverged (NaN or infinity) at t = {(bad + 1) / rate_hz:.2f} s")
@@ -94,7 +97,7 @@ def fly(m: Maneuver) -> FlightTrajectory:
     if m.aircraft not in known_aircraft():
         raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
     n = int(round(m.duration_s * m.rate_hz))
-    with _captured_stdout() as captured:
+    with _captured_stdout() as captured, warnings.catch_warnings():
         jsbsim.FGJSBBase().debug_lvl = 0
         fdm = jsbsim.FGFDMExec(None)
         if not fdm.load_model(m.aircraft):
@@ -141,28 +144,28 @@ def fly(m: Maneuver) -> FlightTrajectory:
             raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
         scale = np.array([CATALOG[k].to_si for k in _STATE])
         values = array.array("d")  # the state, row after row
-        add_row, run = values.fromlist, fdm.run
+        tl2b: list[Any] = []  # JSBSim's NED -> body matrices
+        add_row, add_tl2b, get_tl2b, run = values.fromlist, tl2b.append, fdm.get_propagate().get_Tl2b, fdm.run
+        warnings.simplefilter("ignore", PendingDeprecationWarning)  # get_Tl2b returns numpy.matrix, which numpy deprecates
         for k in range(n):
             for set_value, command in controls:
                 set_value(command[k])
             if not run():
                 raise FlightError(f"JSBSim stopped at t = {k / m.rate_hz:.2f} s")
             add_row([get() for get in getters])
+            add_tl2b(get_tl2b())
     del captured
     rec = np.frombuffer(values).reshape(n, len(_STATE)) * scale
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731
-    euler = stack("phi", "theta", "psi")
-    quat = quaternions_from_matrices(euler_to_matrix(euler))  # body -> NED (module docstring)
-    check_finite(rec, quat, m.rate_hz)
-    euler[:, 2] = np.unwrap(euler[:, 2])
+    body_to_ned = np.transpose(np.asarray(tl2b, dtype=np.float64).reshape(n, 3, 3), (0, 2, 1))
+    check_finite(rec, body_to_ned.reshape(n, 9), m.rate_hz)
+    quat = quaternions_from_matrices(body_to_ned)
     return FlightTrajectory(
         time_s=col["time"] - t0,  # the first sample is one step after the start
         position_ned_m=np.column_stack([col["north"], col["east"], -col["up"]]),
         velocity_ned_m_s=stack("v_north", "v_east", "v_down"),
         quaternion_wxyz=quat,
-        euler_rad=euler,
-        euler_rates_rad_s=stack("phidot", "thetadot", "psidot"),
         body_rates_rad_s=stack("p", "q", "r"),
         body_accel_rad_s2=stack("pdot", "qdot", "rdot"),
         specific_force_body_m_s2=stack("f_pilot_x", "f_pilot_y", "f_pilot_z"),

@@ -24,12 +24,7 @@ class Prop:
 CATALOG: dict[str, Prop] = {
     # state, read each step
     "time": Prop("simulation/sim-time-sec", "s", 1.0),
-    "phi": Prop("attitude/phi-rad", "rad", 1.0),
-    "theta": Prop("attitude/theta-rad", "rad", 1.0),
-    "psi": Prop("attitude/psi-rad", "rad", 1.0),
-    "phidot": Prop("velocities/phidot-rad_sec", "rad/s", 1.0),
-    "thetadot": Prop("velocities/thetadot-rad_sec", "rad/s", 1.0),
-    "psidot": Prop("velocities/psidot-rad_sec", "rad/s", 1.0),
+    "theta": Prop("attitude/theta-rad", "rad", 1.0),  # only to restart a trimmed state (the perturbation), never as attitude
     "p": Prop("velocities/p-rad_sec", "rad/s", 1.0),
     "q": Prop("velocities/q-rad_sec", "rad/s", 1.0),
     "r": Prop("velocities/r-rad_sec", "rad/s", 1.0),

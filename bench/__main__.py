@@ -96,7 +96,14 @@ def controller_step(calls: int) -> tuple[float, float]:
     pose = neutral_pose(c.mechanical)
     q = np.array([0.515] * 3 + [0.0] * 3)
     rng = np.random.default_rng(0)
-    metas = [Measurement(0.02 * k, pose + 1e-3 * rng.standard_normal(6), 1e-3 * rng.standard_normal(6), q + 1e-4 * rng.standard_normal(6), 1e-3 * rng.standard_normal(6), 0) for k in range(calls)]
+    def jiggled() -> np.ndarray:
+        p = pose.copy()
+        p[0:3] += 1e-3 * rng.standard_normal(3)
+        p[3:7] += 1e-3 * rng.standard_normal(4)
+        p[3:7] /= np.linalg.norm(p[3:7])
+        return p
+
+    metas = [Measurement(0.02 * k, jiggled(), 1e-3 * rng.standard_normal(6), q + 1e-4 * rng.standard_normal(6), 1e-3 * rng.standard_normal(6), 0) for k in range(calls)]
     ref = ReferenceSample(pose, np.zeros(6), np.zeros(6))
     state = c.initial_state(metas[0], ref)
     c.step(state, metas[0], ref, 0.02)

@@ -3,7 +3,7 @@
 Starts `launch.py emulate-hardware --port 0` and `launch.py fly --plant hardware` (phugoid,
 DOB-SMC, S seconds, default 60) in their own processes on loopback, and prints the loop's
 timing from the run log's sidecar: lateness of each 50 Hz period after its deadline (p50, p99,
-max) and missed deadlines.
+max) and missed deadlines, with the link's counts, the stop and the protocol version spoken.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def measure(seconds: float = 60.0) -> dict[str, Any]:
     """The loop summary (`periods`, `jitter_p50_ms`, `jitter_p99_ms`, `jitter_max_ms`,
-    `missed_deadlines`) and the link counts of one hardware flight against the emulator."""
+    `missed_deadlines`), the link counts, the stop and the protocol version of one hardware flight
+    against the emulator."""
     emu = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "emulate-hardware", "--port", "0"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)  # fmt: skip
     try:
@@ -44,7 +45,7 @@ def measure(seconds: float = 60.0) -> dict[str, Any]:
         if emu.poll() is None:
             emu.send_signal(signal.SIGTERM)
             emu.communicate(timeout=10)
-    return summary["loop"] | {"link": summary["link"], "stop": summary["stop"]}
+    return summary["loop"] | {"link": summary["link"], "stop": summary["stop"], "protocol_version": summary["protocol_version"]}
 
 
 def main() -> int:

@@ -1,14 +1,18 @@
-"""The washout stage: aircraft motion -> platform reference x_d with its first two derivatives.
+"""The washout stage: aircraft motion -> the platform reference (pose, twist, twist rate).
 
-Frames. Input: the aircraft's attitude and specific force in its own conventions (NED world,
-forward-right-down body). Output: the platform's base frame, X forward (along the aircraft's
-initial heading), Y left, Z up, with the cockpit's body frame forward-left-up; that is the aircraft
-frames turned by 180 deg about the forward axis. So the output attitude is
-(roll, pitch, yaw) = (phi, -theta, -(psi - psi_0)): right wing down is positive roll, nose up is
-negative pitch, nose right is negative yaw. Translation is about the platform's neutral point.
+Frames. Input: the aircraft's attitude (body -> NED rotation) and specific force in its own
+conventions (NED world, forward-right-down body). Output: the platform's base frame, X forward
+(along the aircraft's initial heading), Y left, Z up, with the cockpit's body frame
+forward-left-up; that is the aircraft frames turned by 180 deg about the forward axis, F =
+diag(1, -1, -1). Translation is about the platform's neutral point.
 
-Rotation passes one to one, unscaled (the SMP turns without limit); yaw is unwrapped and, with
-`heading_offset`, starts at 0.
+Rotation passes one to one, unscaled (the SMP turns without limit), as a rotation: the platform's
+attitude is R_d = F Rz(psi_0)^T R_ac F (R_ac body -> NED, psi_0 the initial heading, with
+`heading_offset`), a unit quaternion; its body rate and acceleration are the aircraft's turned by
+F: omega_d = (p, -q, -r), omega_d_dot = (p_dot, -q_dot, -r_dot). Nothing is unwrapped and nothing is
+singular: a loop or a roll through 180 deg passes as the aircraft flies it. (In ZYX Euler angles
+R_d is (roll, pitch, yaw) = (phi, -theta, -(psi - psi_0)): right wing down is positive roll, nose
+up negative pitch, nose right negative yaw.)
 
 Translation uses the aircraft's inertial acceleration a = R f + g (specific force at the pilot
 rotated to NED plus gravity), not the specific force: the cockpit's attitude already follows the
@@ -34,7 +38,9 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numba import njit
 
-from cueing.filters import DiscreteFilter, translation_filter
+from aircraft.trajectory import quaternions_from_matrices
+
+from cueing.filters import DiscreteFilter, translation_filter, velocity_gain
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
 
 _FLIP = np.array([1.0, -1.0, -1.0])  # NED / FRD -> X forward, Y left, Z up
@@ -67,9 +73,8 @@ class CueSample:
     body_to_ned: np.ndarray  # (3, 3)
     specific_force_body_m_s2: np.ndarray  # (3,)
     gravity_m_s2: float
-    euler_rad: np.ndarray  # (3,) roll, pitch, yaw (yaw continuous)
-    euler_rates_rad_s: np.ndarray  # (3,)
-    euler_accel_rad_s2: np.ndarray  # (3,)
+    body_rates_rad_s: np.ndarray  # (3,) p, q, r
+    body_accel_rad_s2: np.ndarray  # (3,) p_dot, q_dot, r_dot
 
 
 @dataclass(frozen=True)
@@ -79,9 +84,8 @@ class CueSeries:
     body_to_ned: np.ndarray  # (n, 3, 3)
     specific_force_body_m_s2: np.ndarray  # (n, 3)
     gravity_m_s2: np.ndarray  # (n,)
-    euler_rad: np.ndarray  # (n, 3)
-    euler_rates_rad_s: np.ndarray  # (n, 3)
-    euler_accel_rad_s2: np.ndarray  # (n, 3)
+    body_rates_rad_s: np.ndarray  # (n, 3)
+    body_accel_rad_s2: np.ndarray  # (n, 3)
 
     @staticmethod
     def of(samples: Sequence[CueSample]) -> CueSeries:
@@ -94,11 +98,12 @@ class CueSeries:
 
 @dataclass(frozen=True)
 class PlatformSample:
-    """x_d, x_d_dot, x_d_ddot in the base frame (translation about neutral, m; attitude, rad)."""
+    """The platform reference in the base frame: pose [P0 offset from neutral (m), quaternion
+    (w, x, y, z), body -> base], twist [P0_dot (m/s), omega (rad/s, body)] and its derivative."""
 
-    pose: np.ndarray  # (6,)
-    rate: np.ndarray
-    accel: np.ndarray
+    pose: np.ndarray  # (7,)
+    rate: np.ndarray  # (6,)
+    accel: np.ndarray  # (6,)
 
 
 @njit(cache=True)
@@ -124,14 +129,34 @@ class WashoutState:
     yaw0_rad: float
     exceed_velocity: int = 0  # samples whose output velocity exceeded the limits
     exceed_acceleration: int = 0
+    last_quat: np.ndarray | None = None  # the last output attitude (outputs stay sign-continuous)
 
 
 @dataclass(frozen=True)
 class WashoutResult:
-    pose: np.ndarray  # (n, 6)
-    rate: np.ndarray
-    accel: np.ndarray
+    pose: np.ndarray  # (n, 7)
+    rate: np.ndarray  # (n, 6)
+    accel: np.ndarray  # (n, 6)
     final_state: WashoutState
+
+
+def heading_rad(body_to_ned: np.ndarray) -> float:
+    """The heading (ZYX yaw, rad) of an aircraft attitude (3, 3); at +/-90 deg pitch, where yaw and
+    roll are one angle, the heading the belly (nose up) or the back (nose down) faces."""
+    r = body_to_ned
+    if abs(r[2, 0]) < 1.0 - 1e-9:
+        return math.atan2(r[1, 0], r[0, 0])
+    ahead = r[:, 2] if r[2, 0] < 0 else -r[:, 2]
+    return math.atan2(ahead[1], ahead[0])
+
+
+def platform_attitude(body_to_ned: np.ndarray, yaw0_rad: float) -> np.ndarray:
+    """(n, 4) the platform's attitude quaternions R_d = F Rz(psi_0)^T R_ac F of the aircraft's
+    (n, 3, 3), sign-continuous (module docstring)."""
+    c, s = math.cos(yaw0_rad), math.sin(yaw0_rad)
+    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz(psi_0)^T
+    r = _FLIP[:, None] * (turn @ body_to_ned) * _FLIP[None, :]
+    return quaternions_from_matrices(r)
 
 
 @dataclass(frozen=True)
@@ -142,12 +167,18 @@ class Washout:
     limits: TranslationLimits
     dt_s: float
     filt: DiscreteFilter = field(init=False)
+    input_limit: np.ndarray = field(init=False)  # (3,) m/s^2, the soft clip of the filter's input
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "filt", translation_filter(self.params.omega_n_rad_s, self.params.zeta, self.params.omega_b_rad_s, self.dt_s))
+        f = translation_filter(self.params.omega_n_rad_s, self.params.zeta, self.params.omega_b_rad_s, self.dt_s)
+        object.__setattr__(self, "filt", f)
+        slowest = min(self.params.omega_n_rad_s * min(self.params.zeta, 1.0), self.params.omega_b_rad_s or math.inf)
+        gain = velocity_gain(f, int(math.ceil(40.0 / slowest / self.dt_s)))  # 40 time constants of the slowest pole
+        limit = np.minimum(np.asarray(self.limits.acceleration_m_s2), np.asarray(self.limits.velocity_m_s) / gain)
+        object.__setattr__(self, "input_limit", limit)
 
     def initial_state(self, first: CueSample) -> WashoutState:
-        yaw0 = float(first.euler_rad[2]) if self.params.heading_offset else 0.0
+        yaw0 = heading_rad(first.body_to_ned) if self.params.heading_offset else 0.0
         return WashoutState(np.zeros((3, self.filt.order)), yaw0)
 
     def _filter_input(self, s: CueSeries, yaw0: float) -> np.ndarray:
@@ -157,7 +188,7 @@ class Washout:
         a_ned = (s.body_to_ned @ s.specific_force_body_m_s2[:, :, None])[:, :, 0] + gravity
         c, sn = math.cos(yaw0), math.sin(yaw0)
         a_heading = np.column_stack([c * a_ned[:, 0] + sn * a_ned[:, 1], -sn * a_ned[:, 0] + c * a_ned[:, 1], a_ned[:, 2]])
-        return soft_clip(np.asarray(self.params.scale) * (_FLIP * a_heading), np.asarray(self.limits.acceleration_m_s2))
+        return soft_clip(np.asarray(self.params.scale) * (_FLIP * a_heading), self.input_limit)
 
     def run(self, state: WashoutState, s: CueSeries) -> WashoutResult:
         """The platform reference for the samples s from `state`, and the state after them."""
@@ -166,12 +197,15 @@ class Washout:
         x = _filter_states(state.filter_state, acc_in, f.a, f.b)
         y = x[:-1] @ f.c.T + acc_in[:, :, None] * f.d  # (n, 3 axes, [pos, vel, acc])
         pos, vel, acc = soft_limit(y[:, :, 0], y[:, :, 1], y[:, :, 2], np.asarray(lim.position_m))
-        pose = np.hstack([pos, _FLIP * (s.euler_rad - np.array([0.0, 0.0, state.yaw0_rad]))])
-        rate = np.hstack([vel, _FLIP * s.euler_rates_rad_s])
-        accel = np.hstack([acc, _FLIP * s.euler_accel_rad_s2])
+        quat = platform_attitude(s.body_to_ned, state.yaw0_rad)
+        if state.last_quat is not None and float(quat[0] @ state.last_quat) < 0.0:
+            quat = -quat
+        pose = np.hstack([pos, quat])
+        rate = np.hstack([vel, _FLIP * s.body_rates_rad_s])
+        accel = np.hstack([acc, _FLIP * s.body_accel_rad_s2])
         ev = state.exceed_velocity + int(np.count_nonzero(np.any(np.abs(vel) > np.asarray(lim.velocity_m_s), axis=1)))
         ea = state.exceed_acceleration + int(np.count_nonzero(np.any(np.abs(acc) > np.asarray(lim.acceleration_m_s2), axis=1)))
-        return WashoutResult(pose, rate, accel, WashoutState(x[-1], state.yaw0_rad, ev, ea))
+        return WashoutResult(pose, rate, accel, WashoutState(x[-1], state.yaw0_rad, ev, ea, quat[-1].copy()))
 
     def step(self, state: WashoutState, s: CueSample) -> tuple[PlatformSample, WashoutState]:
         """One sample (streaming): the platform reference and the next state."""
@@ -184,8 +218,8 @@ def run_batch(washout: Washout, samples: CueSeries | Sequence[CueSample]) -> Was
     series = samples if isinstance(samples, CueSeries) else CueSeries.of(samples)
     if not len(series):
         raise ValueError("no samples to wash out")
-    first = CueSample(series.body_to_ned[0], series.specific_force_body_m_s2[0], float(series.gravity_m_s2[0]), series.euler_rad[0],
-                      series.euler_rates_rad_s[0], series.euler_accel_rad_s2[0])  # fmt: skip
+    first = CueSample(series.body_to_ned[0], series.specific_force_body_m_s2[0], float(series.gravity_m_s2[0]), series.body_rates_rad_s[0],
+                      series.body_accel_rad_s2[0])  # fmt: skip
     return washout.run(washout.initial_state(first), series)
 
 

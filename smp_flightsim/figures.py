@@ -1,4 +1,8 @@
-"""PNG figures analogous to the paper's Figs. 5-10, drawn from a suite run (matplotlib, Agg)."""
+"""PNG figures analogous to the paper's Figs. 5-10, drawn from a suite run (matplotlib, Agg).
+
+They show the SO(3) controllers and `dob-smc-printed` (the paper's DOB-SMC as printed); the other
+Euler forms are in the tables. Rotation errors are the attitude error about the body axes.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from smp_flightsim.control.registry import SO3_PAPER_CONTROLLERS  # noqa: E402
+from smp_flightsim.metrics import ALL_AXES, axis_errors  # noqa: E402
 from smp_flightsim.paper_report import Results, controller_order  # noqa: E402
 
 _ROT = ("roll", "pitch", "yaw")
@@ -22,13 +28,15 @@ def _save(fig: plt.Figure, title: str, path: Path) -> None:
     plt.close(fig)
 
 
+_SHOWN = frozenset(SO3_PAPER_CONTROLLERS + ("dob-smc-printed", "dob-smc-no-init"))
+
+
 def _controllers(results: Results, scenario: str) -> list[str]:
-    return sorted({c for s, c in results if s == scenario}, key=controller_order)
+    return sorted({c for s, c in results if s == scenario and c in _SHOWN}, key=controller_order)
 
 
 def _err(log, axis: str) -> np.ndarray:  # type: ignore[no-untyped-def]
-    unit = "m" if axis in ("x", "y", "z") else "deg"
-    return log.data[f"ref_{axis}_{unit}"] - log.data[f"{axis}_{unit}"]
+    return axis_errors(log)[:, ALL_AXES.index(axis)]
 
 
 def _tracking_and_error(results: Results, scenario: str, axes: tuple[str, ...], path: Path, title: str) -> None:
@@ -41,7 +49,7 @@ def _tracking_and_error(results: Results, scenario: str, axes: tuple[str, ...], 
         t = log.data["time_s"]
         for a in axes:
             unit = "m" if a in ("x", "y", "z") else "deg"
-            ax[0, j].plot(t, log.data[f"ref_{a}_{unit}"], "--", lw=1, label=f"{a} ref")
+            ax[0, j].plot(t, log.data[f"ref_{a}_{unit}"], "--", lw=1, label=f"{a} ref (ZYX)")
             ax[0, j].plot(t, log.data[f"{a}_{unit}"], lw=1, label=a)
             ax[1, j].plot(t, _err(log, a), lw=1, label=a)
         ax[0, j].set_title(c)

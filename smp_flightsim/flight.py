@@ -1,8 +1,10 @@
 """Flying a maneuver end to end: JSBSim -> washout -> controller -> plant -> run log.
 
-The flight trajectory (JSBSim's rate) is resampled onto the control grid by linear interpolation
-(quaternions renormalised), washed out sample by sample, and the resulting x_d, x_d_dot, x_d_ddot
-drive the closed loop. The platform starts on the reference (pose and rate).
+The flight trajectory (JSBSim's rate) is resampled onto the control grid (the attitude by
+spherical linear interpolation between samples, scipy's `Slerp`; the body rates, their
+derivatives and the specific force linearly), washed out sample by sample, and the resulting
+reference pose, twist and twist rate drive the closed loop. The platform starts on the reference
+(pose and rate).
 """
 
 from __future__ import annotations
@@ -12,37 +14,65 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from aircraft.jsbsim_source import fly as fly_jsbsim
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
-from aircraft.trajectory import FlightTrajectory, quaternion_to_matrix
+from aircraft.trajectory import FlightTrajectory, continuous
 from cueing.limits import TranslationLimits
 from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
+from smp_flightsim.control.registry import EULER_FORMS
 from smp_flightsim.experiments import parallel_map
-from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
-from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
+from smp_flightsim.model.attitude import euler_series
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.model.workspace import inscribed_box
-from smp_flightsim.reference import sample
-from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
+from smp_flightsim.runlog import RunLog, RunLogWriter
 from smp_flightsim.summary import summarise
+
+
+TRANSLATION_SHARE = (0.3, 0.3, 0.5)  # of Table II's X, Y, Z velocity given to the washout (`platform_limits`)
 
 
 def platform_limits(mech: MechanicalParams = MechanicalParams(), table: MotionCapability = MotionCapability()) -> TranslationLimits:
     """The washout's workspace: the box inscribed in the reachable workspace (not Table II's
-    unreachable Y), and Table II's velocity and acceleration limits."""
-    return TranslationLimits(inscribed_box(mech), table.max_velocity_m_s, table.max_acceleration_m_s2)
+    unreachable Y), Table II's acceleration limits, and a share of its velocity limits.
+
+    Moving the stages rolls the sphere over its wheels (the coupling C of Eq. 1b: 1.33 rad/s of
+    pitch per m/s of X at mid-travel, NOTES.md 1), so holding the attitude while translating takes
+    wheel rate: at Table II's 0.5 m/s of X, all of the wheels' 600 deg/s. The washout gets
+    `TRANSLATION_SHARE` of it: 30 % of the X and Y velocity (about 11 deg/s of the wheels' roughly
+    32-37 deg/s of roll and pitch, the rest left for the rotation the aircraft asks for), and half
+    of Z's (Z couples into no rotation, but Table II's 0.57 m/s holds only at the stages' far end;
+    at mid-travel they give 0.30 m/s). Measured with DOB-SMC on the rig preset, seeds 0-5, attitude
+    e_Max with Table II's full velocities / these shares: loop 0.42-0.77 / 0.36-0.50 deg, slow
+    roll 5.1-5.5 / 0.42-0.53 deg (the wheels saturate when the Y translation adds to the roll)."""
+    v = tuple(s * v for s, v in zip(TRANSLATION_SHARE, table.max_velocity_m_s))
+    return TranslationLimits(inscribed_box(mech), v, table.max_acceleration_m_s2)  # type: ignore[arg-type]
+
+
+def _lin(t_s: np.ndarray, t: np.ndarray, a: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t_s, t, a[:, i]) for i in range(a.shape[1])])
+
+
+def slerp(t_s: np.ndarray, t: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Unit quaternions (n, 4) at t_s between the samples quat (m, 4) at t (held outside them),
+    sign-continuous."""
+    clamped = np.clip(t_s, t[0], t[-1])
+    if len(t) == 1:
+        return np.tile(quat[0], (len(t_s), 1))
+    return continuous(Slerp(t, Rotation.from_quat(quat, scalar_first=True))(clamped).as_quat(scalar_first=True))
 
 
 @dataclass(frozen=True)
 class TabulatedReference:
-    """x_d on a time grid (translation about neutral), as the loop's `ReferenceTrajectory`."""
+    """The reference on a time grid (pose (n, 7) with translation about neutral, twist and its
+    derivative (n, 6)), as the loop's `ReferenceTrajectory`; other grids interpolate (`slerp`)."""
 
     time_s: np.ndarray
     pose: np.ndarray
@@ -52,20 +82,16 @@ class TabulatedReference:
     def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if len(t_s) == len(self.time_s) and np.allclose(t_s, self.time_s, rtol=0, atol=1e-9):
             return self.pose, self.rate, self.accel
-        cols = lambda a: np.column_stack([np.interp(t_s, self.time_s, a[:, i]) for i in range(6)])  # noqa: E731
-        return cols(self.pose), cols(self.rate), cols(self.accel)
+        pose = np.hstack([_lin(t_s, self.time_s, self.pose[:, 0:3]), slerp(t_s, self.time_s, self.pose[:, 3:7])])
+        return pose, _lin(t_s, self.time_s, self.rate), _lin(t_s, self.time_s, self.accel)
 
 
 def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
-    """The trajectory resampled at t_s (linear interpolation; held before the first sample)."""
-    lin = lambda a: np.column_stack([np.interp(t_s, tr.time_s, a[:, i]) for i in range(a.shape[1])])  # noqa: E731
-    q = lin(tr.quaternion_wxyz)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    r = quaternion_to_matrix(q)
-    f, eu, er = lin(tr.specific_force_body_m_s2), lin(tr.euler_rad), lin(tr.euler_rates_rad_s)
-    ea = lin(tr.euler_accelerations())
+    """The trajectory resampled at t_s (attitude by `slerp`, the rest linearly; held outside it)."""
+    r = Rotation.from_quat(slerp(t_s, tr.time_s, tr.quaternion_wxyz), scalar_first=True).as_matrix()
     g = np.interp(t_s, tr.time_s, tr.gravity_m_s2)
-    return CueSeries(r, f, g, eu, er, ea)
+    return CueSeries(r, _lin(t_s, tr.time_s, tr.specific_force_body_m_s2), g, _lin(t_s, tr.time_s, tr.body_rates_rad_s),
+                     _lin(t_s, tr.time_s, tr.body_accel_rad_s2))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -110,11 +136,29 @@ def prepare(spec: FlightSpec) -> tuple[FlightTrajectory, ModeFit | None, str | N
     return tr, mode, mode_error, res, ref
 
 
+EULER_MARGIN_DEG = 5.0  # an Euler-form controller is warned off (refused on the rig) this close to pitch +/-90 deg
+
+
+def euler_singularity(controller: Controller[Any], ref: TabulatedReference) -> str | None:
+    """Why `controller` cannot fly `ref`, when it is one of the paper's Euler-angle forms and the
+    reference's ZYX pitch comes within `EULER_MARGIN_DEG` of +/-90 deg; None otherwise."""
+    if controller.name not in EULER_FORMS:
+        return None
+    pitch = np.degrees(euler_series(np.ascontiguousarray(ref.pose[:, 3:7]), np.zeros(3))[:, 1])
+    k = int(np.argmax(np.abs(pitch)))
+    margin = 90.0 - abs(float(pitch[k]))
+    if margin >= EULER_MARGIN_DEG:
+        return None
+    return (f"{controller.name} is one of the paper's forms on ZYX Euler angles, which are singular at pitch +/-90 deg, and this "
+            f"reference comes within {margin:.1f} deg of it (t = {ref.time_s[k]:.1f} s): it cannot track there (the SO(3) controllers can: dob-smc)")  # fmt: skip
+
+
 def initial_state(ref: TabulatedReference, plant: PlantParams) -> InitialState:
     """The platform starts on the reference; ValueError when the platform cannot (the flight
     starts faster than the drives or outside the workspace)."""
     start = ref.pose[0].copy()
     start[0:3] += neutral_pose(plant.mechanical)[0:3]
+    start[3:7] /= np.linalg.norm(start[3:7])
     initial = InitialState(tuple(start), tuple(ref.rate[0]))
     try:
         SimulatedPlant(plant).reset(initial)
@@ -159,8 +203,9 @@ def _fly_one(job: tuple[FlightSpec, Controller[Any], Any]) -> RunLog:
 
 
 def fly_many(specs: list[FlightSpec], controllers: list[Controller[Any]], jobs: int = 2) -> dict[tuple[str, str], RunLog]:
-    """Every flight with every controller (JSBSim once per flight), in `jobs` processes."""
-    work = [(spec, c, prepared) for spec in specs for prepared in [prepare(spec)] for c in controllers]
+    """Every flight with every controller (JSBSim once per flight), in `jobs` processes; an
+    Euler-form controller is left out of a flight through the vertical (`euler_singularity`)."""
+    work = [(spec, c, prepared) for spec in specs for prepared in [prepare(spec)] for c in controllers if not euler_singularity(c, prepared[4])]
     logs = parallel_map(_fly_one, work, jobs)
     return {(spec.maneuver.name, c.name): log for (spec, c, _), log in zip(work, logs)}
 
@@ -192,49 +237,3 @@ def fly_logged(
         }
         writer.close("complete", summary=summary)
     return result, summary
-
-
-def fly_hardware_logged(
-    spec: FlightSpec,
-    controller: Controller[Any],
-    config: HardwareConfig,
-    path: Path,
-    on_row: Any = None,
-    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
-) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
-    """Fly `spec` on the rig over the link and write the run log at `path` (marked aborted, with
-    the reason, when the run stopped early). OSError when the log cannot be written."""
-    tr, mode, _, _, ref = prepared or prepare(spec)
-    mech = config.safety.mechanical
-    meta = {
-        "software_version": __version__,
-        "controller": controller.describe(),
-        "plant": "hardware",
-        "hardware": {"rig": config.rig_text, "soft_stage_limits_m": [config.safety.soft_min_m, config.safety.soft_max_m],
-                     "watchdog_cycles": config.safety.watchdog_cycles},
-        "control_rate_hz": spec.control_rate_hz,
-        "duration_s": spec.maneuver.duration_s,
-    } | flight_metadata(spec, tr, mode)  # fmt: skip
-    if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
-        raise ValueError("the hardware loop's control rate must be the flight's")
-    with RunLogWriter(path, meta) as writer:
-        rows = LogThread(writer)  # disk writes off the real-time thread
-
-        def row(r: np.ndarray) -> None:
-            rows.put(r)
-            if on_row is not None:
-                on_row(r)
-
-        try:
-            run = fly_hardware(controller, sample(ref, ref.time_s, neutral_pose(mech)), config, on_row=row)
-        finally:
-            rows.close()
-        log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
-        summary = (summarise(log) if log.rows else {}) | {
-            "loop": run.loop,
-            "link": run.link,
-            "stop": run.stop.as_dict(),
-            "approach_s": run.approach_s,
-        }
-        writer.close("aborted" if run.stop.reason else "complete", reason=run.stop.reason, summary=summary)
-    return run, log, summary

@@ -1,4 +1,11 @@
-"""Tracking metrics over a run log's columns (log units: m and deg)."""
+"""Tracking metrics over a run log's columns (log units: m and deg).
+
+The errors are ref - platform: per position axis in the base frame; per rotation axis the
+components of the attitude error's rotation vector log(R^T R_ref) in the platform's body axes
+(`err_roll_deg` ...: roll about body x, pitch about body y, yaw about body z); and `attitude`,
+the geodesic angle between the two attitudes (`att_err_deg`), whose maximum is the run's
+orientation e_Max. Both come from the quaternions; Euler angles play no part.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +16,18 @@ import numpy as np
 from smp_flightsim.runlog import RunLog
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+ALL_AXES = AXES + ("attitude",)
 _UNITS = ("m", "m", "m", "deg", "deg", "deg")
 POSE_COLUMNS = tuple(f"{a}_{u}" for a, u in zip(AXES, _UNITS))
 REF_COLUMNS = tuple(f"ref_{c}" for c in POSE_COLUMNS)
+
+
+def axis_errors(log: RunLog) -> np.ndarray:
+    """(rows, 7) ref - platform per axis of `ALL_AXES` (m, deg; the attitude's is the angle)."""
+    d = log.data
+    pos = np.column_stack([d[f"ref_{a}_m"] - d[f"{a}_m"] for a in ("x", "y", "z")])
+    rot = np.column_stack([d[c] for c in ("err_roll_deg", "err_pitch_deg", "err_yaw_deg", "att_err_deg")])
+    return np.hstack([pos, rot])
 
 
 @dataclass(frozen=True)
@@ -23,13 +39,13 @@ class AxisError:
 
 
 def tracking_errors(log: RunLog, t_from_s: float = 0.0, t_to_s: float = float("inf")) -> dict[str, AxisError]:
-    """Per-axis RMSE and e_Max of ref - true pose over t_from_s <= t <= t_to_s."""
+    """RMSE and e_Max of ref - true pose over t_from_s <= t <= t_to_s, per axis of `ALL_AXES`."""
     t = log.data["time_s"]
     sel = (t >= t_from_s) & (t <= t_to_s)
     if not np.any(sel):
         raise ValueError(f"no rows between {t_from_s} s and {t_to_s} s")
-    e = log.array(REF_COLUMNS)[sel] - log.array(POSE_COLUMNS)[sel]
-    return {a: AxisError(float(np.sqrt(np.mean(e[:, i] ** 2))), float(np.max(np.abs(e[:, i])))) for i, a in enumerate(AXES)}
+    e = axis_errors(log)[sel]
+    return {a: AxisError(float(np.sqrt(np.mean(e[:, i] ** 2))), float(np.max(np.abs(e[:, i])))) for i, a in enumerate(ALL_AXES)}
 
 
 
@@ -57,8 +73,7 @@ def control_effort(log: RunLog, t_split_s: float, weight_n: float) -> Effort:
 
 def convergence_time(log: RunLog, axis: str, band: float) -> float | None:
     """First time after which |ref - pose| on `axis` stays within `band` (m or deg); None if never."""
-    i = AXES.index(axis)
-    e = np.abs(log.data[REF_COLUMNS[i]] - log.data[POSE_COLUMNS[i]])
+    e = np.abs(axis_errors(log)[:, ALL_AXES.index(axis)])
     outside = np.nonzero(e > band)[0]
     t = log.data["time_s"]
     if outside.size == 0:

@@ -158,7 +158,8 @@ def render(rep: dict[str, Any]) -> str:
     return "\n\n".join(parts)
 
 
-CONTROLLER_ORDER = ("pid", "i-smc", "i-smc-encoder", "dob-smc", "dob-smc-printed", "dob-smc-no-init")
+CONTROLLER_ORDER = ("pid", "i-smc", "i-smc-encoder", "dob-smc", "dob-smc-no-init", "pid-euler", "i-smc-euler", "i-smc-encoder-euler",
+                    "dob-smc-euler", "dob-smc-printed")  # fmt: skip
 
 
 def controller_order(name: str) -> tuple[int, str]:

@@ -1,7 +1,11 @@
-"""Analytic reference trajectories x_d(t) with exact first and second derivatives.
+"""Reference trajectories: the desired pose, twist and twist rate on the control grid.
 
-Translation is given about the neutral point (the cockpit centre with all stages at
-mid-travel), attitude absolutely: `sample` adds the neutral position. SI units, radians.
+A reference gives, on a time grid, the pose [P0 offset from the neutral point (m), quaternion
+(absolute, body -> base)], the twist [P0_dot (m/s), omega_d (rad/s, desired body axes)] and its
+derivative [P0_ddot, omega_d_dot]; `sample` adds the neutral position and checks it. The analytic
+references of the paper's scenarios (`Hold`, `Sinusoid`) are written, as the paper writes them, on
+[X, Y, Z, roll, pitch, yaw] with exact derivatives, and turned into that form at this edge
+(`from_euler`).
 """
 
 from __future__ import annotations
@@ -12,35 +16,46 @@ from typing import Protocol
 
 import numpy as np
 
+from aircraft.trajectory import continuous
 from smp_flightsim.control.interface import ReferenceSample
+from smp_flightsim.model import attitude as att
 
 Vec6 = tuple[float, float, float, float, float, float]
 ZERO6: Vec6 = (0.0,) * 6
 
 
 class ReferenceTrajectory(Protocol):
-    """Anything that yields x_d, x_d_dot, x_d_ddot (offsets from neutral) on a time grid."""
+    """Anything that yields the pose (n, 7), twist (n, 6) and its derivative (n, 6) on a time grid
+    (translation as offsets from neutral)."""
 
     def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(pose, rate, accel), each (len(t_s), 6)."""
         ...
+
+
+def from_euler(pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference form of a trajectory on [X, Y, Z, roll, pitch, yaw] (n, 6) with its first two
+    derivatives (SI): quaternions (sign-continuous), body rates E eta_dot, E eta_ddot + E_dot eta_dot."""
+    pose, rate, accel = (np.ascontiguousarray(a, dtype=np.float64) for a in (pose, rate, accel))
+    quat = att.quaternions_from_euler(np.ascontiguousarray(pose[:, 3:6]))
+    w, wd = att.body_rates_series(np.ascontiguousarray(pose[:, 3:6]), np.ascontiguousarray(rate[:, 3:6]), np.ascontiguousarray(accel[:, 3:6]))
+    return np.hstack([pose[:, 0:3], quat]), np.hstack([rate[:, 0:3], w]), np.hstack([accel[:, 0:3], wd])
 
 
 @dataclass(frozen=True)
 class Hold:
-    """A constant pose from t = 0 (a step when the rig starts elsewhere)."""
+    """A constant pose [X, Y, Z, roll, pitch, yaw] (m, rad) from t = 0 (a step when the rig starts elsewhere)."""
 
     pose: Vec6 = ZERO6
 
     def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = len(t_s)
         z = np.zeros((n, 6))
-        return np.tile(np.asarray(self.pose, dtype=np.float64), (n, 1)), z, z.copy()
+        return from_euler(np.tile(np.asarray(self.pose, dtype=np.float64), (n, 1)), z, z)
 
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """x_d = offset + amplitude sin(2 pi f t + phase), per axis."""
+    """[X, Y, Z, roll, pitch, yaw] = offset + amplitude sin(2 pi f t + phase), per axis (m, rad)."""
 
     amplitude: Vec6
     frequency_hz: float
@@ -56,14 +71,14 @@ class Sinusoid:
         a = np.asarray(self.amplitude, dtype=np.float64)
         arg = w * t_s[:, None] + np.asarray(self.phase_rad, dtype=np.float64)
         pose = np.asarray(self.offset, dtype=np.float64) + a * np.sin(arg)
-        return pose, a * w * np.cos(arg), -a * w * w * np.sin(arg)
+        return from_euler(pose, a * w * np.cos(arg), -a * w * w * np.sin(arg))
 
 
 @dataclass(frozen=True)
 class SampledReference:
-    """x_d and its derivatives on the control grid, absolute (base frame)."""
+    """The reference on the control grid, absolute (base frame): pose (n, 7), rate and accel (n, 6)."""
 
-    pose: np.ndarray  # (n, 6)
+    pose: np.ndarray
     rate: np.ndarray
     accel: np.ndarray
 
@@ -72,10 +87,14 @@ class SampledReference:
 
 
 def sample(reference: ReferenceTrajectory, t_s: np.ndarray, neutral: np.ndarray) -> SampledReference:
-    """Evaluate `reference` on t_s and shift its translation to the neutral point."""
+    """Evaluate `reference` on t_s and shift its translation to the neutral point; ValueError for a
+    non-finite reference or one whose quaternions are not unit."""
     pose, rate, accel = reference.offsets(t_s)
-    pose = pose.copy()
+    pose = np.array(pose, dtype=np.float64)
     pose[:, 0:3] += neutral[0:3]
     if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(rate)) and np.all(np.isfinite(accel))):
         raise ValueError("reference trajectory is not finite")
-    return SampledReference(pose, rate, accel)
+    if pose.shape[1] != 7 or np.any(np.abs(np.linalg.norm(pose[:, 3:7], axis=1) - 1.0) > 1e-9):
+        raise ValueError("reference attitude must be unit quaternions")
+    pose[:, 3:7] = continuous(pose[:, 3:7])
+    return SampledReference(pose, np.ascontiguousarray(rate, dtype=np.float64), np.ascontiguousarray(accel, dtype=np.float64))

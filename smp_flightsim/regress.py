@@ -3,9 +3,9 @@ scenario or flight x controller x axis with a baseline.
 
 Baseline file (JSON): {"format": "smp-flightsim-regress-baseline", "version": 1,
 "emax": {scenario: {controller: {axis: value}}}} with values in m (x, y, z) and deg (roll, pitch,
-yaw), e_Max over each scenario's metric window. A value regresses when
-now > baseline (1 + tolerance) + floor, with floors of 0.01 deg and 0.1 mm so that noise-level
-errors on uncommanded axes do not flap.
+yaw: the attitude error about the body axes; attitude: the geodesic angle), e_Max over each
+scenario's metric window. A value regresses when now > baseline (1 + tolerance) + floor, with
+floors of 0.01 deg and 0.1 mm so that noise-level errors on uncommanded axes do not flap.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from smp_flightsim.metrics import AXES
+from smp_flightsim.metrics import ALL_AXES
 
 FORMAT = "smp-flightsim-regress-baseline"
 VERSION = 1
-FLOOR = {"x": 1e-4, "y": 1e-4, "z": 1e-4, "roll": 0.01, "pitch": 0.01, "yaw": 0.01}
+FLOOR = {"x": 1e-4, "y": 1e-4, "z": 1e-4, "roll": 0.01, "pitch": 0.01, "yaw": 0.01, "attitude": 0.01}
 Table = dict[str, dict[str, dict[str, float]]]
 
 
@@ -64,14 +64,14 @@ def load_baseline(path: Path) -> Table:
             if not isinstance(axes, dict):
                 raise BaselineError(f"{path}: emax.{scen}.{ctrl} must map axes to numbers")
             for axis, v in axes.items():
-                if axis not in AXES or not isinstance(v, (int, float)) or isinstance(v, bool) or not v >= 0:
+                if axis not in ALL_AXES or not isinstance(v, (int, float)) or isinstance(v, bool) or not v >= 0:
                     raise BaselineError(f"{path}: emax.{scen}.{ctrl}.{axis} must be a known axis with a number >= 0")
     return table
 
 
 def save_baseline(path: Path, table: Table) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "units": "m for x y z, deg for roll pitch yaw", "emax": table}
+    doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "units": "m for x y z, deg for roll pitch yaw attitude", "emax": table}
     path.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
 
 

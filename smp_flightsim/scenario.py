@@ -8,7 +8,8 @@ translation is about the neutral point):
     uncertainty = "rig"           start_on_reference = false    (optional)
     [reference]   kind = "hold", pose_m_deg = [...]
                   or kind = "sinusoid", amplitude_m_deg, frequency_hz, phase_deg, offset_m_deg
-    [initial]     pose_m_deg = [...], rate_m_deg_s = [...]          (optional, default rest at neutral)
+    [initial]     pose_m_deg = [...], rate_m_deg_s = [...]          (optional, default rest at neutral;
+                  the attitude as ZYX Euler angles, its rate as Euler rates)
     [[uncertainty_add]]      kind = "KinematicStep", start_s = 10.0, value = [...]   (SI fields)
     [[uncertainty_replace]]  kind = "CoulombFriction", torque = [...]                (SI fields)
 
@@ -121,21 +122,24 @@ def scenario_from_dict(d: dict[str, Any], mech: MechanicalParams = MechanicalPar
     for item in d.get("uncertainty_replace", []):
         unc = unc.replacing(component_from_dict(item))
     reference = _reference(d["reference"])
+    neutral = neutral_pose(mech)
     if d.get("start_on_reference", False):
         pose, rate, _ = reference.offsets(np.zeros(1))
-        initial_pose, initial_rate = tuple(pose[0]), tuple(rate[0])
+        start = pose[0].copy()
+        start[0:3] += neutral[0:3]
+        initial = InitialState(tuple(float(v) for v in start), tuple(float(v) for v in rate[0]))
     else:
         init = d.get("initial", {})
         _check_keys(init, {"pose_m_deg", "rate_m_deg_s"}, "[initial]")
-        initial_pose = _si(init.get("pose_m_deg", [0] * 6), "initial.pose_m_deg")
-        initial_rate = _si(init.get("rate_m_deg_s", [0] * 6), "initial.rate_m_deg_s")
-    absolute = np.asarray(initial_pose) + np.r_[neutral_pose(mech)[0:3], 0, 0, 0]
+        pose6 = np.asarray(_si(init.get("pose_m_deg", [0] * 6), "initial.pose_m_deg"))
+        pose6[0:3] += neutral[0:3]
+        initial = InitialState.from_euler(tuple(float(v) for v in pose6), _si(init.get("rate_m_deg_s", [0] * 6), "initial.rate_m_deg_s"))
     return Scenario(
         name=str(d["name"]),
         description=str(d.get("description", "")),
         duration_s=float(duration),
         reference=reference,
-        initial=InitialState(tuple(float(v) for v in absolute), tuple(float(v) for v in initial_rate)),
+        initial=initial,
         uncertainty=unc,
         metric_from_s=metric_from,
         commanded_axes=axes,
@@ -160,12 +164,24 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: {exc}") from None
 
 
+_ORDER = ("step-roll", "sine-roll", "circle", "robust-kinematic", "robust-dynamic", "friction", "inertia", "inertia-minus")
+
+
+def _builtin_files() -> list[Path]:
+    folder = resources.files("smp_flightsim.scenarios")
+    return sorted(Path(str(folder / p.name)) for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_scenario_names() -> list[str]:
+    """The built-in scenarios' names in the order of the paper, without building them (for help texts)."""
+    names = [str(tomllib.loads(p.read_text()).get("name", p.stem)) for p in _builtin_files()]
+    return [n for n in _ORDER if n in names] + [n for n in names if n not in _ORDER]
+
+
 def builtin_scenarios() -> dict[str, Scenario]:
     """The paper's experiments, by name, in the order of the paper."""
-    order = ["step-roll", "sine-roll", "circle", "robust-kinematic", "robust-dynamic", "friction", "inertia", "inertia-minus"]
-    folder = resources.files("smp_flightsim.scenarios")
-    found = {s.name: s for s in (load_scenario(Path(str(folder / f))) for f in (p.name for p in folder.iterdir()) if f.endswith(".toml"))}
-    return {n: found[n] for n in order if n in found} | {n: s for n, s in found.items() if n not in order}
+    found = {s.name: s for s in (load_scenario(p) for p in _builtin_files())}
+    return {n: found[n] for n in _ORDER if n in found} | {n: s for n, s in found.items() if n not in _ORDER}
 
 
 def suite(names: list[str] | None = None) -> list[Scenario]:

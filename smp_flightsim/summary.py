@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.metrics import AXES, control_effort, tracking_errors
+from smp_flightsim.metrics import ALL_AXES, control_effort, tracking_errors
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag, describe_flags
 from smp_flightsim.runlog import RunLog
@@ -32,10 +32,11 @@ def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = Mecha
 
 
 def render(summary: dict[str, Any]) -> str:
-    lines = [f"errors over t >= {summary['metric_from_s']:g} s", "axis   RMSE        e_Max"]
-    for a in AXES:
+    lines = [f"errors over t >= {summary['metric_from_s']:g} s (roll, pitch, yaw: the attitude error about the body axes; attitude: its angle)",
+             "axis     RMSE        e_Max"]  # fmt: skip
+    for a in ALL_AXES:
         unit = "m" if a in ("x", "y", "z") else "deg"
-        lines.append(f"{a:<6} {summary['rmse'][a]:<11.4g} {summary['emax'][a]:<11.4g} {unit}")
+        lines.append(f"{a:<8} {summary['rmse'][a]:<11.4g} {summary['emax'][a]:<11.4g} {unit}")
     lines.append(
         f"effort: rotational {summary['effort_rotational_Nm2s']:.4g} (N m)^2 s, "
         f"translational {summary['effort_translational_N2s']:.4g} N^2 s (without the weight)"

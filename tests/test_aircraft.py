@@ -10,7 +10,8 @@ from aircraft.jsbsim_source import FlightError, _commands, check_finite, fly, kn
 from aircraft.maneuver import ControlInput, ManeuverError, builtin_maneuvers, load_maneuver, resolve
 from aircraft.modes import fit_mode
 from aircraft.properties import CATALOG
-from smp_flightsim.model.kinematics import rotation_matrix
+from aircraft.trajectory import continuous, quaternions_from_matrices
+from scipy.spatial.transform import Rotation
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,7 @@ def test_commands_equal_the_per_step_sum():
 
 
 def test_builtins_and_aircraft_list():
-    assert set(builtin_maneuvers()) == {"phugoid", "dutch-roll"}
+    assert set(builtin_maneuvers()) == {"phugoid", "dutch-roll", "loop", "split-s", "slow-roll"}
     assert {"c172x", "737", "f16"} <= set(known_aircraft())
 
 
@@ -65,12 +66,32 @@ def test_trajectory_is_si_and_consistent(phugoid):
     f = tr.specific_force_body_m_s2
     assert -11.5 < np.mean(f[:, 2]) < -8.5  # about -g in m/s^2, not ft/s^2
     assert np.ptp(tr.airspeed_m_s) > 2.0  # the 10 ft/s perturbation oscillates
-    for k in (0, len(tr.time_s) // 2, -1):
-        phi, theta, psi = tr.euler_rad[k]
-        np.testing.assert_allclose(tr.body_to_ned()[k], rotation_matrix(phi, theta, psi), atol=1e-6)
-    # Euler accelerations are the derivative of the Euler rates
-    fd = np.gradient(tr.euler_rates_rad_s[:, 1], tr.time_s)
-    np.testing.assert_allclose(tr.euler_accelerations()[100:-100, 1], fd[100:-100], atol=2e-3)
+    _assert_attitude_and_rates_agree(tr)
+    # the body rates' derivatives are JSBSim's own
+    fd = np.gradient(tr.body_rates_rad_s[:, 1], tr.time_s)
+    np.testing.assert_allclose(tr.body_accel_rad_s2[100:-100, 1], fd[100:-100], atol=2e-3)
+
+
+def _assert_attitude_and_rates_agree(tr) -> None:
+    """The attitude (JSBSim's direction-cosine matrix) turns by the body rates (JSBSim's p, q, r):
+    log(q_k* q_k+1) / dt is their mean over the step; and it is sign-continuous."""
+    q = tr.quaternion_wxyz
+    assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) > 0.99)
+    r = Rotation.from_quat(q, scalar_first=True)
+    step = (r[:-1].inv() * r[1:]).as_rotvec() / np.diff(tr.time_s)[:, None]
+    mean = 0.5 * (tr.body_rates_rad_s[1:] + tr.body_rates_rad_s[:-1])
+    np.testing.assert_allclose(step[10:], mean[10:], atol=2e-3 + 0.02 * np.max(np.abs(mean)))
+
+
+def test_a_loop_through_the_vertical_keeps_its_attitude():
+    """The f16 loop passes pitch +/-90 deg: the attitude stays a continuous rotation (JSBSim's own
+    Euler angles force yaw to 0 there, but they are not used), consistent with the body rates."""
+    tr = fly(resolve("loop"))
+    pitch = np.degrees(tr.euler_rad[:, 1])
+    assert pitch.max() > 85 and pitch.min() < -85
+    up = Rotation.from_quat(tr.quaternion_wxyz, scalar_first=True).apply([0.0, 0.0, -1.0])  # the aircraft's body up, in NED
+    assert up[:, 2].max() > 0.95  # upside down at the top of the loop (body up points down)
+    _assert_attitude_and_rates_agree(tr)
 
 
 def test_jsbsim_is_quiet_and_writes_nothing(tmp_path, capfd, monkeypatch):
@@ -140,13 +161,10 @@ def test_mode_fit_on_a_too_short_flight_is_a_message(dutch_roll):
         fit_mode(tr, m.mode_name, m.mode_signal, 100.0)
 
 
-def test_quaternions_from_matrices_cover_every_branch():
-    from aircraft.trajectory import euler_to_matrix, quaternion_to_matrix, quaternions_from_matrices
-
-    rng = np.random.default_rng(3)
-    euler = rng.uniform(-math.pi, math.pi, (500, 3))
-    euler[:, 1] *= 0.49
-    r = euler_to_matrix(euler)
-    q = quaternions_from_matrices(r)
-    np.testing.assert_allclose(quaternion_to_matrix(q), r, atol=1e-12)
-    assert np.all(q[:, 0] >= 0) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
+def test_quaternions_from_matrices_are_continuous():
+    r = Rotation.from_rotvec(np.outer(np.linspace(0, 6 * math.pi, 500), [0.3, -0.5, 0.8]))  # three turns: w changes sign
+    q = quaternions_from_matrices(r.as_matrix())
+    assert Rotation.from_quat(q, scalar_first=True).approx_equal(r, atol=1e-12).all()
+    assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) > 0) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    flipped = q * np.where(np.arange(500) % 3 == 1, -1.0, 1.0)[:, None]
+    np.testing.assert_array_equal(continuous(flipped), q)

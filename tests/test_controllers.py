@@ -1,26 +1,26 @@
-"""DOB-SMC, I-SMC and cascade PID: interface, forms, wind-up, determinism."""
+"""DOB-SMC, I-SMC and cascade PID on SO(3) and in the paper's Euler forms: interface, forms,
+wind-up, determinism, the short way round."""
 
 import math
 import pickle
-import subprocess
-import sys
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from numba.core.errors import TypingError
+from scipy.spatial.transform import Rotation
 
-from smp_flightsim.control.dob_smc import DobSmc
+from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler
 from smp_flightsim.control.interface import Measurement, ReferenceSample
-from smp_flightsim.control.ismc import Ismc
-from smp_flightsim.control.pid import CascadePid
+from smp_flightsim.control.ismc import Ismc, IsmcEuler
+from smp_flightsim.control.pid import CascadePid, CascadePidEuler
 from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.experiments import RunSpec, run_scenario
 from smp_flightsim.loop import SimConfig, simulate
 from smp_flightsim.metrics import tracking_errors
-from smp_flightsim.model.plant import PlantParams, neutral_pose
+from smp_flightsim.model.plant import InitialState, PlantParams, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.reference import Sinusoid
+from smp_flightsim.reference import Hold, Sinusoid
 from smp_flightsim.scenario import builtin_scenarios
 
 SCENARIOS = builtin_scenarios()
@@ -29,7 +29,7 @@ SINE = Sinusoid(amplitude=(0, 0, 0, math.radians(30), 0, 0), frequency_hz=0.05)
 
 def _meas(flags: int = 0) -> Measurement:
     pose = neutral_pose(PlantParams().mechanical)
-    pose[3] = 0.1
+    pose[3:7] = Rotation.from_euler("x", 0.1).as_quat(scalar_first=True)
     return Measurement(0.0, pose, np.zeros(6), np.array([0.515] * 3 + [0.0] * 3), np.zeros(6), flags)
 
 
@@ -50,30 +50,35 @@ def test_every_controller_holds_the_weight_at_rest(name):
     assert np.all(np.isfinite(cmd.u))
 
 
-@pytest.mark.parametrize("controller", [DobSmc(), Ismc(), CascadePid()])
-def test_integral_frozen_while_drives_saturate(controller):
+@pytest.mark.parametrize(
+    ("controller", "integral"),
+    [(DobSmc(), slice(25, 31)), (Ismc(), slice(0, 6)), (CascadePid(), slice(0, 6)), (DobSmcEuler(), slice(30, 36)), (IsmcEuler(), slice(6, 12)),
+     (CascadePidEuler(), slice(6, 12))],  # fmt: skip
+)
+def test_integral_frozen_while_drives_saturate(controller, integral):
     state = controller.initial_state(_meas(), _ref())
     _, free = controller.step(state, _meas(0), _ref(), 0.02)
     _, held = controller.step(state, _meas(1), _ref(), 0.02)
-    integral = lambda s: s if isinstance(s, np.ndarray) else s.integral  # noqa: E731
-    assert np.array_equal(integral(held), integral(state))
-    assert not np.array_equal(integral(free), integral(state))
+    assert np.array_equal(held.values[integral], state.values[integral])
+    assert not np.array_equal(free.values[integral], state.values[integral])
 
 
 def test_sigma_starts_at_zero_when_initialised():
     log = run_scenario(RunSpec(SCENARIOS["step-roll"], DobSmc()))
-    assert np.allclose([log.data[f"sigma{i}"][0] for i in range(1, 7)], 0.0, atol=1e-12)
+    # zero but for round-off of the attitude estimate's renormalisation, raised by the observer's 2/3 and 1/2 powers
+    assert np.allclose([log.data[f"sigma{i}"][0] for i in range(1, 7)], 0.0, atol=1e-6)
     log = run_scenario(RunSpec(SCENARIOS["step-roll"], DobSmc(init_sigma_zero=False)))
     assert log.data["sigma4"][0] == pytest.approx(3.2 * math.radians(60), rel=1e-3)  # c1 e0, e0 seen through the AHRS
 
 
-def test_consistent_form_rejects_time_varying_slip_better_than_printed():
+def test_consistent_forms_reject_time_varying_slip_better_than_printed():
     plant = PlantParams(uncertainty=preset("time-varying-slip"), sensors=SensorParams.ideal())
     errs = {}
-    for c in (DobSmc(), DobSmc.printed()):
+    for c in (DobSmc(), DobSmcEuler(), DobSmcEuler.printed()):
         errs[c.name] = tracking_errors(simulate(c, SINE, plant, SimConfig(30.0)), t_from_s=10.0)["roll"]
-    assert errs["dob-smc"].rmse < 0.3 * errs["dob-smc-printed"].rmse
-    assert errs["dob-smc"].emax < 0.3 * errs["dob-smc-printed"].emax
+    for name in ("dob-smc", "dob-smc-euler"):
+        assert errs[name].rmse < 0.3 * errs["dob-smc-printed"].rmse
+        assert errs[name].emax < 0.3 * errs["dob-smc-printed"].emax
 
 
 def test_observer_estimates_the_injected_slip():
@@ -99,13 +104,13 @@ def test_runs_are_deterministic():
         assert np.array_equal(a.data[col], b.data[col])
 
 
-@pytest.mark.parametrize("name", ["dob-smc", "dob-smc-printed", "i-smc-encoder", "pid"])
-def test_arrays_of_other_layouts_take_the_dispatcher_with_the_same_result(name):
-    """Compiled controller steps skip numba's typing only for C-contiguous float64 arrays; strided or
-    read-only inputs go through the dispatcher and must give the same bits."""
+@pytest.mark.parametrize("name", ["dob-smc", "dob-smc-printed", "i-smc-encoder", "pid", "pid-euler"])
+def test_arrays_of_other_layouts_give_the_same_command(name):
+    """The compiled step takes C-contiguous native float64; strided, read-only and big-endian
+    inputs are converted at its edge and give the same bits."""
 
     def strided(a: np.ndarray) -> np.ndarray:
-        out = np.zeros((6, 2))
+        out = np.zeros((len(a), 2))
         out[:, 0] = a
         return out[:, 0]
 
@@ -118,24 +123,19 @@ def test_arrays_of_other_layouts_take_the_dispatcher_with_the_same_result(name):
     rng = np.random.default_rng(3)
     m, r = _meas(), _ref()
     noise = 1e-3 * rng.standard_normal((4, 6))
-    meas = Measurement(0.0, m.pose + noise[0], noise[1], m.q + 0.1 * noise[2], noise[3], 0)
+    pose = m.pose.copy()
+    pose[0:3] += noise[0, 0:3]
+    meas = Measurement(0.0, pose, noise[1], m.q + 0.1 * noise[2], noise[3], 0)
     ref = ReferenceSample(r.pose, 1e-2 * rng.standard_normal(6), 1e-2 * rng.standard_normal(6))
     state = c.initial_state(meas, ref)
     expected, _ = c.step(state, meas, ref, 0.02)
-    for f in (strided, readonly):
+    for f in (strided, readonly, lambda a: a.astype(">f8")):
         other = Measurement(0.0, f(meas.pose), f(meas.rate), f(meas.q), f(meas.qdot), 0)
         cmd, _ = c.step(state, other, ReferenceSample(f(ref.pose), f(ref.rate), f(ref.accel)), 0.02)
         assert cmd.u.tobytes() == expected.u.tobytes()
-    big = lambda a: a.astype(">f8")  # noqa: E731  (numba's type fingerprint misses byte order)
-    swapped = Measurement(0.0, big(meas.pose), big(meas.rate), big(meas.q), big(meas.qdot), 0)
-    try:  # numba's dispatcher refuses big-endian arrays; the compiled entry point would read garbage
-        cmd, _ = c.step(state, swapped, ref, 0.02)
-    except TypingError:
-        return
-    assert cmd.u.tobytes() == expected.u.tobytes()
 
 
-@pytest.mark.parametrize("name", ["dob-smc", "i-smc-encoder", "pid"])
+@pytest.mark.parametrize("name", ["dob-smc", "i-smc-encoder", "pid", "dob-smc-printed"])
 def test_a_controller_that_has_stepped_still_pickles(name):
     c = make_controller(name)
     state = c.initial_state(_meas(), _ref())
@@ -144,21 +144,42 @@ def test_a_controller_that_has_stepped_still_pickles(name):
     assert again.u.tobytes() == cmd.u.tobytes()
 
 
-def test_a_stepped_controller_unpickles_elsewhere_onto_the_modules_kernels():
-    """Its compiled kernels travel by module and name, so another process uses its own (cached)
-    ones instead of compiling copies of pickled functions."""
-    c = make_controller("dob-smc")
-    c.step(c.initial_state(_meas(), _ref()), _meas(), _ref(), 0.02)
-    code = (
-        "import pickle, sys; from smp_flightsim.control import dob_smc; c = pickle.loads(sys.stdin.buffer.read()); "
-        "print(c._kernel._dispatch.func is dob_smc.step_kernel)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(c), capture_output=True, timeout=300)
-    assert out.stdout.decode().strip() == "True", out.stderr.decode()[-2000:]
+@dataclass(frozen=True)
+class SteadyRoll:
+    """Roll at a constant rate about the body x axis, without end (a reference Euler angles cannot wrap)."""
+
+    rate_rad_s: float
+
+    def offsets(self, t_s: np.ndarray):  # type: ignore[no-untyped-def]
+        n = len(t_s)
+        quat = Rotation.from_rotvec(np.outer(self.rate_rad_s * t_s, [1.0, 0.0, 0.0])).as_quat(scalar_first=True)
+        rate = np.zeros((n, 6))
+        rate[:, 3] = self.rate_rad_s
+        return np.hstack([np.zeros((n, 3)), quat]), rate, np.zeros((n, 6))
+
+
+@pytest.mark.parametrize("name", ["dob-smc", "i-smc", "pid", "computed-torque-pd"])
+def test_so3_controllers_roll_on_without_limit(name):
+    """Three whole turns at 20 deg/s: the attitude error stays small all the way round."""
+    log = simulate(make_controller(name), SteadyRoll(math.radians(20.0)), PlantParams(uncertainty=preset("rig")), SimConfig(54.0),
+                   InitialState(rate=(0.0, 0.0, 0.0, math.radians(20.0), 0.0, 0.0)))  # fmt: skip
+    e = tracking_errors(log, t_from_s=2.0)["attitude"]
+    assert e.emax < (40.0 if name == "pid" else 1.0)  # the PID of Eq. (14) lags a ramp by design (about 1.3 s)
+    assert np.ptp(np.unwrap(np.radians(log.data["roll_deg"]))) > math.radians(1000)
+
+
+@pytest.mark.parametrize(("target_deg", "turn_deg"), [(170.0, 170.0), (-170.0, -170.0), (190.0, -170.0), (350.0, -10.0)])
+def test_the_short_way_round(target_deg, turn_deg):
+    """A roll step goes the short way: to 170 deg positively, to 190 deg (= -170) negatively, and to
+    350 deg (= -10) by 10 deg, not 350: no unwinding."""
+    log = simulate(DobSmc(), Hold((0, 0, 0, math.radians(target_deg), 0, 0)), PlantParams(uncertainty=preset("rig")), SimConfig(8.0))
+    roll = np.degrees(np.unwrap(np.radians(log.data["roll_deg"])))
+    assert roll[-1] == pytest.approx(turn_deg, abs=6.0)  # most of the way there (a 170 deg step saturates the wheels for 5 s)
+    assert np.all(roll * np.sign(turn_deg) > -1.0)  # never the other way
 
 
 def test_unknown_controller_and_form():
     with pytest.raises(ValueError, match="choose from"):
         make_controller("lqr")
     with pytest.raises(ValueError, match="form"):
-        DobSmc(form="other")  # type: ignore[arg-type]
+        DobSmcEuler(form="other")  # type: ignore[arg-type]

@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from cueing.filters import controllable_form, translation_filter, zero_order_hold
+from scipy.spatial.transform import Rotation
+
+from cueing.filters import controllable_form, translation_filter, velocity_gain, zero_order_hold
 from cueing.limits import TranslationLimits, soft_limit
-from cueing.washout import CueSample, Washout, WashoutParams, run_batch, washout_params_from_dict
-from smp_flightsim.model.kinematics import rotation_matrix
+from cueing.washout import CueSample, Washout, WashoutParams, heading_rad, run_batch, washout_params_from_dict
 
 DT = 0.02
 LIMITS = TranslationLimits((0.1, 0.1, 0.04), (0.5, 0.58, 0.57), (4.9, 5.7, 2.5))
@@ -16,10 +17,15 @@ G = 9.80665
 
 
 def level(t: float, accel_ned=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0)) -> CueSample:
-    """A sample whose inertial acceleration is accel_ned: specific force f = R^T (a - g)."""
-    r = rotation_matrix(*euler)
+    """A sample at ZYX attitude `euler` (roll, pitch, yaw) with body rates `rates` whose inertial
+    acceleration is accel_ned: specific force f = R^T (a - g)."""
+    r = Rotation.from_euler("ZYX", euler[::-1]).as_matrix()
     f = r.T @ (np.asarray(accel_ned) - np.array([0.0, 0.0, G]))
-    return CueSample(r, f, G, np.asarray(euler, dtype=float), np.asarray(rates, dtype=float), np.zeros(3))
+    return CueSample(r, f, G, np.asarray(rates, dtype=float), np.zeros(3))
+
+
+def _euler(quat: np.ndarray) -> np.ndarray:
+    return Rotation.from_quat(quat, scalar_first=True).as_euler("ZYX")[:, ::-1]
 
 
 def test_filter_outputs_are_consistent_derivatives():
@@ -57,13 +63,53 @@ def test_level_flight_gives_no_false_heave():
 
 def test_rotation_passes_one_to_one_with_heading_offset():
     w = Washout(WashoutParams(), LIMITS, DT)
-    samples = [level(k * DT, euler=(0.2, 0.1, 2.0 + 0.01 * k), rates=(0, 0, 0.5)) for k in range(50)]
+    samples = [level(k * DT, euler=(0.2, 0.1, 2.0 + 0.01 * k), rates=(0.1, 0.2, 0.5)) for k in range(50)]
     res = run_batch(w, samples)
-    assert res.pose[0, 5] == pytest.approx(0.0)
-    np.testing.assert_allclose(res.pose[:, 3], 0.2)
-    np.testing.assert_allclose(res.pose[:, 4], -0.1)  # nose up is negative pitch in the base frame (Z up)
-    assert res.pose[-1, 5] == pytest.approx(-0.49)
-    np.testing.assert_allclose(res.rate[:, 5], -0.5)
+    e = _euler(res.pose[:, 3:7])
+    assert e[0, 2] == pytest.approx(0.0)
+    np.testing.assert_allclose(e[:, 0], 0.2)
+    np.testing.assert_allclose(e[:, 1], -0.1)  # nose up is negative pitch in the base frame (Z up)
+    assert e[-1, 2] == pytest.approx(-0.49)
+    np.testing.assert_allclose(res.rate[:, 3:6], np.tile([0.1, -0.2, -0.5], (50, 1)))  # body rates turned by F = diag(1, -1, -1)
+
+
+def test_rotation_through_the_vertical_and_inverted_is_the_aircrafts():
+    """A loop (pitch through +/-90 deg and over the top) and a roll through 180 deg: the platform's
+    attitude is F R_ac F exactly at every sample, sign-continuous, with no flips anywhere."""
+    w = Washout(WashoutParams(), LIMITS, DT)
+    n = 1000
+    loop = Rotation.from_euler("ZY", [0.7, 0.0]) * Rotation.from_rotvec(np.outer(np.linspace(0, 2 * math.pi, n), [0.0, 1.0, 0.0]))
+    roll = Rotation.from_rotvec(np.outer(np.linspace(0, 2 * math.pi, n), [1.0, 0.0, 0.0]))
+    for r in (loop, roll):
+        samples = [CueSample(m, m.T @ np.array([0.0, 0.0, -G]), G, np.zeros(3), np.zeros(3)) for m in r.as_matrix()]
+        res = run_batch(w, samples)
+        flip = np.diag([1.0, -1.0, -1.0])
+        turn = Rotation.from_euler("z", -heading_rad(r.as_matrix()[0])).as_matrix()
+        want = Rotation.from_matrix(flip @ turn @ r.as_matrix() @ flip)
+        assert Rotation.from_quat(res.pose[:, 3:7], scalar_first=True).approx_equal(want, atol=1e-12).all()
+        assert np.all(np.einsum("ij,ij->i", res.pose[1:, 3:7], res.pose[:-1, 3:7]) > 0.999)  # neighbours a small rotation apart
+
+
+@pytest.mark.parametrize(
+    ("pitch", "expected"), [(0.3, 1.1), (math.pi / 2, 1.1 - 0.4), (-math.pi / 2, 1.1 + 0.4)]  # at +/-90 deg: where the belly / back faces
+)
+def test_heading(pitch, expected):
+    assert heading_rad(Rotation.from_euler("ZYX", [1.1, pitch, 0.4]).as_matrix()) == pytest.approx(expected, abs=1e-9)
+
+
+def test_the_velocity_limit_holds_for_the_worst_input():
+    """The input clip is the velocity limit over the filter's l1 gain: a bang-bang input at the
+    clip, switching where it drives the velocity hardest, stays within the velocity limit."""
+    limits = TranslationLimits((10.0, 10.0, 10.0), (0.2, 0.3, 0.5), (4.9, 5.7, 2.5))
+    w = Washout(WashoutParams(scale=(1, 1, 1)), limits, DT)
+    gain = velocity_gain(w.filt, 8000)
+    np.testing.assert_allclose(w.input_limit, np.minimum([4.9, 5.7, 2.5], np.array([0.2, 0.3, 0.5]) / gain))
+    h = np.array([(w.filt.c[1] @ np.linalg.matrix_power(w.filt.a, k) @ w.filt.b) for k in range(3000)])
+    worst = -np.sign(h[::-1])  # the input that maximises the velocity at the last sample
+    samples = [level(k * DT, accel_ned=(100.0 * worst[k], -100.0 * worst[k], -100.0 * worst[k])) for k in range(3000)]
+    res = run_batch(w, samples)
+    assert np.all(np.abs(res.rate[:, 0:3]) <= np.array([0.2, 0.3, 0.5]) + 1e-9)
+    assert np.max(np.abs(res.rate[:, 0])) > 0.19  # and the bound is nearly reached
 
 
 def test_position_limit_is_smooth_and_respected():
@@ -85,12 +131,12 @@ def test_soft_limit_derivatives():
 
 def test_streaming_equals_batch():
     w = Washout(WashoutParams(), LIMITS, DT)
-    samples = [level(k * DT, accel_ned=(0.5 * math.sin(0.3 * k * DT), 0.2, 0.1), euler=(0.01 * k, 0.0, 0.3)) for k in range(300)]
+    samples = [level(k * DT, accel_ned=(0.5 * math.sin(0.3 * k * DT), 0.2, 0.1), euler=(0.02 * k, 0.3 - 0.01 * k, 0.3)) for k in range(300)]
     batch = run_batch(w, samples)
     state = w.initial_state(samples[0])
     for k, s in enumerate(samples):
         out, state = w.step(state, s)
-        assert np.array_equal(out.pose, batch.pose[k]) and np.array_equal(out.accel, batch.accel[k])
+        assert np.allclose(out.pose, batch.pose[k], rtol=0, atol=1e-15) and np.array_equal(out.accel, batch.accel[k])
 
 
 def test_params_from_file_dict():

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from smp_flightsim.floatfmt import csv_rows
+from smp_flightsim.runlog.floatfmt import csv_rows
 
 SPECIAL = [0.0, -0.0, 1.0, 0.1, 0.3, 1e16, 1e15, 9999999999999998.0, 1.5e16, 1e-4, 1e-5, 123456.0, 5e-324,
            2.2250738585072014e-308, 1.7976931348623157e308, np.nan, np.inf, -np.inf, 1e22, 1e23, 2.0**63, 1 / 3, 9.5,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
 from smp_flightsim.control.registry import make_controller
@@ -31,7 +32,7 @@ def test_dob_smc_meets_the_papers_flight_results(prepared_flights):
     spec, prep = prepared_flights["phugoid"]
     log = fly(spec, make_controller("dob-smc"), prepared=prep).log
     e = tracking_errors(log)
-    assert max(e[a].emax for a in ("roll", "pitch", "yaw")) <= 1.3
+    assert max(e[a].emax for a in ("roll", "pitch", "yaw", "attitude")) <= 1.3
     spec, prep = prepared_flights["dutch-roll"]
     log = fly(spec, make_controller("dob-smc"), prepared=prep).log
     first, after = tracking_errors(log, 0.0, 50.0), tracking_errors(log, 50.0)
@@ -76,7 +77,7 @@ def test_fly_command_writes_a_log_and_a_summary(tmp_path):
         (("--aircraft", "nope"), "unknown aircraft 'nope'"),
         (("--altitude", "25000", "--duration", "5"), "does not trim"),
         (("--maneuver", "missing.toml"), "cannot read"),
-        (("--maneuver", "loop"), "unknown maneuver"),
+        (("--maneuver", "barrel-roll"), "unknown maneuver"),
         (("--washout-scale", "1,x,1"), "--washout-scale"),
         (("--airspeed", "5000"), "--airspeed"),
     ],
@@ -93,3 +94,44 @@ def test_bad_maneuver_file_names_its_line(tmp_path):
     p.write_text('name = "m"\naircraft = "c172x"\nrate_hz = 5000\n[initial]\n[mode]\nsignal = "beta"\n')
     r = _cli("fly", "--maneuver", str(p), cwd=tmp_path)
     assert r.returncode == 2 and f"{p}:3: rate_hz" in r.stderr
+
+
+def _pitch_deg(quat: np.ndarray) -> np.ndarray:
+    return Rotation.from_quat(quat, scalar_first=True).as_euler("ZYX", degrees=True)[:, 1]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{}, {"aircraft": "A4", "altitude_ft": 5000.0, "airspeed_kcas": 300.0}, {"altitude_ft": 15000.0}, {"airspeed_kcas": 350.0}],
+)
+def test_loops_through_the_vertical_track_within_a_degree(overrides):
+    """The built-in loop (f16, 10000 ft, 400 KCAS) and loops on another aircraft and at other
+    heights and speeds within the rig's rates: the reference's pitch passes +/-90 deg and the
+    default controller keeps the attitude within 1 deg of it on the rig preset; the reference and the
+    platform's attitude are continuous all the way (consecutive samples a small rotation apart)."""
+    spec = FlightSpec(resolve("loop").with_overrides(**overrides))
+    run = fly(spec, make_controller("dob-smc"))
+    pitch = _pitch_deg(run.reference.pose[:, 3:7])
+    assert pitch.max() > 89.0 and pitch.min() < -89.0
+    e = tracking_errors(run.log)["attitude"]
+    assert e.emax <= 1.0, e
+    for cols in (["ref_qw", "ref_qx", "ref_qy", "ref_qz"], ["qw", "qx", "qy", "qz"], ["meas_qw", "meas_qx", "meas_qy", "meas_qz"]):
+        q = run.log.array(cols)
+        steps = np.degrees(2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", q[1:], q[:-1])), 0, 1)))
+        assert steps.max() < 1.0, cols  # at most 50 deg/s between 20 ms samples: no flips anywhere
+
+
+@pytest.mark.parametrize("maneuver", ["split-s", "slow-roll"])
+def test_split_s_and_slow_roll_through_inverted(maneuver):
+    run = fly(FlightSpec(resolve(maneuver)), make_controller("dob-smc"))
+    up = Rotation.from_quat(run.reference.pose[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
+    assert up[:, 2].min() < -0.95  # the cockpit is upside down at some point
+    assert tracking_errors(run.log)["attitude"].emax <= 1.0
+
+
+def test_an_euler_form_is_warned_off_the_vertical(tmp_path):
+    log = tmp_path / "euler.csv"
+    r = _cli("fly", "--maneuver", "loop", "--controller", "dob-smc-euler", "--duration", "12", "--log", str(log))
+    assert r.returncode == 0 and "warning: dob-smc-euler is one of the paper's forms on ZYX Euler angles" in r.stderr
+    assert read_run_log(log).meta["status"] == "complete"
+

@@ -1,5 +1,8 @@
 """The hardware path end to end on loopback: `fly --plant hardware` against `emulate-hardware`
-running in its own process, in real time (about 50 s of wall time for the whole file)."""
+running in its own process, in real time. These assert liveness and safety only (the flight
+completes within the limits, the controlled stop is confirmed, losses are counted, signals, a
+dead or missing rig); tracking accuracy is asserted in lock-step (`test_hardware_lockstep.py`),
+where the machine's load cannot change it. About a minute of wall time for the whole file."""
 
 from __future__ import annotations
 
@@ -17,14 +20,11 @@ import numpy as np
 import pytest
 
 import launch
-from aircraft.maneuver import resolve
-from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly_logged
 from smp_flightsim.hardware.safety import SafetyParams
 from smp_flightsim.runlog import read_run_log
 
 ROOT = Path(__file__).resolve().parents[1]
-POSE = ("x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg")
+POSE = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "xdot_m_s", "p_deg_s")
 
 
 @dataclass
@@ -37,8 +37,8 @@ class Emulator:
 @contextmanager
 def emulator(*args: str) -> Iterator[Emulator]:
     """`launch.py emulate-hardware --port 0 ARGS` in a subprocess, stopped (SIGTERM) on exit."""
-    proc = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "emulate-hardware", "--port", "0", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)  # fmt: skip
+    cmd = [str(ROOT / "launch.py"), "emulate-hardware", "--port", "0", *args]
+    proc = subprocess.Popen([sys.executable, *cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert proc.stdout is not None
     line = proc.stdout.readline()
     emu = Emulator(int(line.split("127.0.0.1:")[1].split()[0]) if "listening on 127.0.0.1:" in line else 0, proc)
@@ -58,57 +58,55 @@ def fly_hardware(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv"
     return rc, log, json.loads(log.with_suffix(".json").read_text())
 
 
-def emax_measured(log) -> dict[str, float]:
-    """e_Max per axis of the measured pose (what a rig can measure; on the rig log it is x)."""
-    return {a: float(np.max(np.abs(log.data[f"meas_{a}"] - log.data[f"ref_{a}"]))) for a in POSE}
-
-
 def assert_within_limits(log) -> None:
     s = SafetyParams()
     q = log.array(["q1_m", "q2_m", "q3_m"])
     assert np.all(q >= s.soft_min_m - 1e-3) and np.all(q <= s.soft_max_m + 1e-3)
-    qa = log.array([f"qa{i}_rad_s" for i in range(1, 7)])
+    qa = log.array([f"qa{i}_rad_s" for i in range(1, 7)])  # the motor set-points sent
     assert np.all(np.abs(qa) <= s.mechanical.motor_rate_factors() * s.rate_limits() * (1 + 1e-6))
 
 
-def test_dutch_roll_through_the_emulator_tracks_like_the_simulation(tmp_path, capsys):
-    # A shared 2-core VM now and then stalls a whole process for tens of milliseconds (missed
-    # deadlines, reported as such); the tracking claim is about a run that kept its deadlines,
-    # so a flight with a missed deadline is flown again, twice at most.
-    attempts = []
+def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
+    # A shared 2-core VM now and then stalls a whole process for tens of milliseconds; a stall
+    # longer than the feedback watchdog's 60 ms rightly stops the flight. Such a flight must still
+    # have stopped safely, and is flown again (twice at most); the claim is that an unstalled
+    # flight completes.
     with emulator() as emu:
         for k in range(3):
-            rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0, f"hw{k}.csv")
-            attempts.append(meta["summary"]["loop"]["missed_deadlines"])
-            if attempts[-1] == 0:
+            rc, path, meta = fly_hardware(tmp_path, emu.port, 8.0, f"hw{k}.csv")
+            loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
+            assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or "feedback lost" in str(stop["reason"]))
+            if "feedback lost" not in str(stop["reason"]):
                 break
     out = capsys.readouterr().out
-    assert attempts[-1] == 0, f"every flight missed deadlines: {attempts}"
-    assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware", out
+    assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 2, out
     hw = read_run_log(path)
-    assert hw.rows >= 990 and np.all(np.isnan(hw.data["dk1"]))  # the true Delta_K is unknown on a rig
+    assert 400 - loop["missed_deadlines"] - 1 <= hw.rows <= 400 and np.all(np.isnan(hw.data["dk1"]))  # Delta_K is unknown on a rig
     np.testing.assert_array_equal(hw.array(list(POSE)), hw.array([f"meas_{a}" for a in POSE]))
     assert_within_limits(hw)
-    sim = fly_logged(FlightSpec(resolve("dutch-roll").with_overrides(duration_s=20.0)), make_controller("dob-smc"), tmp_path / "sim.csv")[0].log
-    e_hw, e_sim = emax_measured(hw), emax_measured(sim)
-    for axes in (POSE[3:], POSE[:3]):  # the run's e_Max (largest orientation e_Max, as `runs` lists it), and position's
-        worst_hw, worst_sim = max(e_hw[a] for a in axes), max(e_sim[a] for a in axes)
-        assert worst_hw <= 1.5 * worst_sim, (e_hw, e_sim, meta["summary"]["loop"])
-    loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
-    assert loop["periods"] >= 990 and stop["reason"] is None and stop["confirmed_by_rig"]
+    assert loop["periods"] >= 400 and stop["reason"] is None and stop["confirmed_by_rig"]
     assert "jitter p50" in out and "missed deadlines" in out
+    assert f"drive_enables {k + 1}," in emu.stderr and "protocol 2," in emu.stderr  # one per flight
+
+
+def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
+    with emulator("--protocol", "1") as emu:
+        rc, path, meta = fly_hardware(tmp_path, emu.port, 2.0)
+    assert rc == 0 and meta["status"] == "complete" and meta["summary"]["protocol_version"] == 1, emu.stderr
+    assert "protocol 1," in emu.stderr and "commands_dropped_version" in emu.stderr  # the first STOP went out in version 2
+    assert_within_limits(read_run_log(path))
 
 
 def test_one_emulator_serves_one_flight_after_another(tmp_path):
     with emulator() as emu:
-        first = fly_hardware(tmp_path, emu.port, 3.0, "first.csv")
-        second = fly_hardware(tmp_path, emu.port, 3.0, "second.csv")  # from another port: taken once the first is silent
+        first = fly_hardware(tmp_path, emu.port, 2.0, "first.csv")
+        second = fly_hardware(tmp_path, emu.port, 2.0, "second.csv")  # from another port: taken once the first is silent
     assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete", emu.stderr
 
 
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
     with emulator("--drop", "0.1", "--seed", "4") as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 8.0)
+        rc, path, meta = fly_hardware(tmp_path, emu.port, 5.0)
     link = meta["summary"]["link"]
     assert rc == 0 and meta["status"] == "complete", capsys.readouterr()
     assert link["lost"] > 0.05 * link["accepted"]  # about 10 % of the feedback never arrived
@@ -136,7 +134,7 @@ def test_a_dead_emulator_brings_a_controlled_stop_and_an_aborted_log(tmp_path, c
 def test_sigterm_and_ctrl_c_stop_the_rig_and_mark_the_log(tmp_path, sig):
     log = tmp_path / "term.csv"
     with emulator() as emu:
-        fly = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", "dutch-roll", "--plant", "hardware",
+        fly = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", "dutch-roll", "--duration", "10", "--plant", "hardware",
                                 "--hardware", f"127.0.0.1:{emu.port}", "--log", str(log)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
         deadline = time.monotonic() + 60
         while not log.exists() or log.read_text().count("\n") < 50:  # flying for a second
@@ -159,6 +157,7 @@ def test_no_rig_is_a_clear_abort(tmp_path, capsys):
     rc, path, meta = fly_hardware(tmp_path, port, 5.0)
     s.close()
     assert rc == 1 and meta["status"] == "aborted" and "no healthy feedback" in meta["reason"] and meta["rows"] == 0
+    assert "protocol versions 2 and 1 tried" in meta["reason"]
     assert "no healthy feedback from 127.0.0.1" in capsys.readouterr().err
 
 

@@ -1,5 +1,6 @@
 """The hardware link's parts without a clock: safety layer, force -> velocity, sensor stage,
-endpoint filtering and the emulated target's modes and watchdog."""
+endpoint filtering (over UDP and in memory), the approach on SO(3), the v1 refusal, and the
+emulated target's modes, versions and watchdog."""
 
 import math
 import socket
@@ -7,18 +8,23 @@ import time
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from smp_flightsim.control.model_terms import nominal_terms
+from smp_flightsim.control.so3 import inverse_dynamics
 from smp_flightsim.hardware import protocol as p
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, LossyChannel, RigEmulator
 from smp_flightsim.hardware.endpoint import Endpoint, parse_address
+from smp_flightsim.hardware.link import V1_VERTICAL_MARGIN_RAD, Approach, HardwareConfig, v1_refusal
+from smp_flightsim.hardware.lockstep import LockstepClock, socket_pair
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model.dynamics import inertia
 from smp_flightsim.model.kinematics import geometry, jacobian, stage_positions
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag, PlantParams, neutral_pose
+from smp_flightsim.reference import SampledReference, from_euler
 
 MECH = MechanicalParams()
 DT = 0.02
@@ -73,39 +79,93 @@ def test_non_finite_set_points_never_pass_and_the_watchdog_counts():
     assert [w.cycle(False) for _ in range(3)] == [False, False, True]
 
 
+def _pose(euler_zyx: tuple[float, float, float], offset: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """The neutral pose moved by offset (m), at ZYX Euler angles (roll, pitch, yaw; rad)."""
+    pose = neutral_pose(MECH)
+    pose[0:3] += offset
+    pose[3:7] = Rotation.from_euler("ZYX", euler_zyx[::-1]).as_quat(scalar_first=True)
+    return pose
+
+
 def test_force_becomes_the_velocity_the_model_predicts():
-    """u = M_A a + f + g integrates to v + a dt, mapped by J^-1 (Eq. 1)."""
-    pose = neutral_pose(MECH) + [0.01, -0.02, 0.0, 0.1, -0.05, 0.3]
+    """u = inverse_dynamics(a) integrates to v + a dt, mapped by J(q, R)^-1 (Eq. 1 in body form)."""
+    pose = _pose((0.1, -0.05, 0.3), (0.01, -0.02, 0.0))
     q = np.zeros(6)
     q[0:3] = stage_positions(geometry(MECH), pose[0:3])
     v0 = np.array([0.01, 0.0, -0.02, 0.05, 0.1, -0.2])
     a = np.array([0.3, -0.1, 0.2, 1.0, -0.5, 0.25])
-    m_a, f, _, g = nominal_terms(inertia(MECH), pose, v0)
+    u = np.empty(6)
+    inverse_dynamics(inertia(MECH), a, v0[3:6], u)
     integ = VelocityIntegrator(MECH, v0)
-    qd = integ.joint_rates(m_a @ a + f + g, pose, q, DT)
+    qd = integ.joint_rates(u, pose, q, DT)
     np.testing.assert_allclose(integ.v_cmd, v0 + a * DT, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(jacobian(geometry(MECH), q, pose[4], pose[5]) @ qd, v0 + a * DT, atol=1e-12)
+    np.testing.assert_allclose(jacobian(geometry(MECH), q, pose[3:7]) @ qd, v0 + a * DT, atol=1e-12)
     integ.project(qd * 0.5)
     np.testing.assert_allclose(integ.v_cmd, 0.5 * (v0 + a * DT), atol=1e-12)
 
 
-def _feedback(seq: int, t_ns: int, q: np.ndarray, yaw: float) -> p.Feedback:
+def _feedback(seq: int, t_ns: int, q: np.ndarray, quat=(1.0, 0.0, 0.0, 0.0), version: int = 2) -> p.Feedback:
     counts = tuple(int(c) for c in p.counts_from_joints(q))
-    return p.Feedback(seq, 0, p.DriveStatus.ENABLED, t_ns, counts, (0.0, 0.0, yaw), (0.0, 0.0, 0.0))  # type: ignore[arg-type]
+    return p.Feedback(seq, 0, p.DriveStatus.ENABLED, t_ns, counts, tuple(quat), (0.0, 0.1, 0.0), version)  # type: ignore[arg-type]
 
 
-def test_sensor_stage_unwraps_yaw_and_differentiates_counts():
-    f = FeedbackFilter(yaw_near_rad=2 * math.pi + 3.0)  # the reference starts a revolution on
+def test_sensor_stage_normalises_keeps_the_quaternion_sign_and_differentiates_counts():
+    f = FeedbackFilter()
     q = np.array([MID] * 3 + [0.0] * 3)
-    f.update(_feedback(1, 0, q, 3.0))
-    assert f.imu[2] == pytest.approx(2 * math.pi + 3.0)
-    for k in range(1, 200):  # stage 1 at 10 mm/s, yaw through +pi
+    quats = []
+    for k in range(200):  # stage 1 at 10 mm/s; pitching at 0.1 rad/s, the sign of every other packet flipped
         q[0] = MID + 0.01 * k * 0.01
-        f.update(_feedback(k + 1, k * 10_000_000, q, float((3.0 + 0.01 * k + math.pi) % (2 * math.pi) - math.pi)))
-    assert f.imu[2] == pytest.approx(2 * math.pi + 3.0 + 1.99, abs=1e-9)
+        quat = Rotation.from_rotvec([0.0, 0.1 * k * 0.01, 0.0]).as_quat(scalar_first=True) * (1.0005 if k % 3 else 0.9995)
+        f.update(_feedback(k + 1, k * 10_000_000, q, quat * (-1) ** k))
+        quats.append(f.imu[0:4].copy())
+    quats = np.array(quats)
+    np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1.0, atol=1e-15)
+    assert np.all(np.einsum("ij,ij->i", quats[1:], quats[:-1]) > 0.99)  # one side all along
     assert f.qd[0] == pytest.approx(0.01, rel=1e-3)
     m = f.measure(2.0, 0)
-    assert m.pose[5] == pytest.approx(f.imu[2]) and np.all(np.isfinite(m.rate))
+    assert m.pose.shape == (7,) and m.rate.shape == (6,) and np.all(np.isfinite(m.rate))
+    np.testing.assert_array_equal(m.pose[3:7], quats[-1])
+    assert m.rate[4] == pytest.approx(0.1) and att.geodesic(m.pose[3:7], np.array([math.cos(0.0995), 0, math.sin(0.0995), 0])) < 1e-9
+
+
+def test_approach_follows_the_geodesic_with_consistent_rates():
+    cfg = HardwareConfig(("127.0.0.1", 1))
+    origin, target = _pose((0.3, -0.4, 2.5), (0.02, 0.0, -0.01)), _pose((-0.2, 0.5, -2.9))
+    target[3:7] *= -1  # the other sign of the same attitude: the move must end exactly on it
+    move = Approach.plan(origin, target, cfg)
+    assert move is not None
+    angle = att.geodesic(origin[3:7], target[3:7])
+    assert np.linalg.norm(move.rotation) == pytest.approx(angle) and angle < math.pi
+    assert move.duration_s == pytest.approx(1.875 * max(np.linalg.norm(target[0:3] - origin[0:3]) / cfg.approach_speed_m_s, angle / cfg.approach_rate_rad_s))
+    assert att.geodesic(move.at(0.0).pose[3:7], origin[3:7]) < 1e-12
+    np.testing.assert_allclose(move.at(move.duration_s).pose, target, atol=1e-12)
+    h = 1e-5
+    for t in np.linspace(0.1, move.duration_s - 0.1, 7):
+        a, b, c = move.at(t - h), move.at(t), move.at(t + h)
+        rel, w = np.empty(4), np.empty(3)
+        att.conj_mul_into(a.pose[3:7], c.pose[3:7], rel)
+        att.log_into(rel, w)
+        np.testing.assert_allclose(w / (2 * h), b.rate[3:6], rtol=1e-6, atol=1e-9)  # the body rate of the attitude's path
+        np.testing.assert_allclose((c.pose[0:3] - a.pose[0:3]) / (2 * h), b.rate[0:3], rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose((c.rate - a.rate) / (2 * h), b.accel, rtol=1e-5, atol=1e-7)
+    assert Approach.plan(origin, origin + [0.004, 0, 0, 0, 0, 0, 0], cfg) is None  # within 5 mm / 0.5 deg: no move
+
+
+def test_v1_rigs_are_refused_flights_near_the_vertical():
+    t = np.arange(200) * DT
+    euler = np.zeros((200, 6))
+    euler[:, 4] = np.radians(86.0) * np.sin(0.5 * math.pi * t / t[-1])  # up to 86 deg pitch
+    pose, rate, accel = from_euler(euler, np.zeros((200, 6)), np.zeros((200, 6)))
+    pose[:, 0:3] += neutral_pose(MECH)[0:3]
+    why = v1_refusal(SampledReference(pose, rate, accel), None, DT)
+    assert why is not None and "protocol version 1" in why and "pitch 86.0 deg at t = 3.98 s" in why and "\n" not in why
+    assert math.degrees(V1_VERTICAL_MARGIN_RAD) == pytest.approx(5.0)
+    low = pose.copy()
+    low[:, 3:7] = from_euler(euler * 84.0 / 86.0, np.zeros((200, 6)), np.zeros((200, 6)))[0][:, 3:7]
+    assert v1_refusal(SampledReference(low, rate, accel), None, DT) is None
+    # the approach counts too: from lying on the back (pitch -90) to level
+    move = Approach.plan(_pose((0.0, -math.pi / 2, 0.0)), low[0], HardwareConfig(("127.0.0.1", 1)))
+    assert "approach" in (v1_refusal(SampledReference(low, rate, accel), move, DT) or "")
 
 
 def _sock() -> socket.socket:
@@ -129,7 +189,7 @@ def test_endpoint_drops_strangers_corruption_and_stale_sequences():
     rig, stranger = _sock(), _sock()
     ep: Endpoint[p.Feedback] = Endpoint(("127.0.0.1", 0), p.decode_feedback, peer=rig.getsockname())
     q = np.array([MID] * 3 + [0.0] * 3)
-    good = [p.encode_feedback(_feedback(s, s, q, 0.0)) for s in (1, 2, 5)]
+    good = [p.encode_feedback(_feedback(s, s, q)) for s in (1, 2, 5)]
     bad_crc = bytearray(good[1])
     bad_crc[30] ^= 0x10
     rig.sendto(good[0], ep.address)
@@ -148,6 +208,25 @@ def test_endpoint_drops_strangers_corruption_and_stale_sequences():
     for s in (rig, stranger):
         s.close()
     ep.close()
+
+
+def test_the_in_memory_transport_stands_in_for_udp():
+    a, b = socket_pair()
+    ep: Endpoint[p.Feedback] = Endpoint(("127.0.0.1", 0), p.decode_feedback, peer=b.getsockname(), transport=a)
+    q = np.array([MID] * 3 + [0.0] * 3)
+    assert ep.address == ("memory", 1) and ep.receive_raw() == []
+    for s in (1, 2, 2, 4):
+        b.sendto(p.encode_feedback(_feedback(s, s, q)), ep.address)
+    b.sendto(b"junk", ("memory", 9))  # nobody there: lost, as on UDP
+    assert [f.sequence for f in ep.poll()] == [1, 2, 4] and ep.counts["sequence"] == 1 and ep.counts["lost"] == 1
+    ep.send(b"to the rig")
+    assert b.recvfrom(2048) == (b"to the rig", ("memory", 1))
+    with pytest.raises(BlockingIOError):
+        b.recvfrom(2048)
+    ep.close()
+    b.sendto(b"after close", ("memory", 1))  # lost
+    with pytest.raises(BlockingIOError):
+        a.recvfrom(2048)
 
 
 def test_addresses_are_checked():
@@ -177,12 +256,47 @@ def test_emulated_target_modes_and_its_watchdog():
     assert emu.watchdog_trips == 1 and emu.status() & p.DriveStatus.WATCHDOG and not emu.enabled
     assert np.all(np.abs(emu.plant.buffers.qd) < 1e-3)
     fb = p.decode_feedback(emu.feedback())
-    assert fb.last_command_sequence == 3 and -math.pi <= fb.euler_rad[2] < math.pi
+    assert fb.last_command_sequence == 3 and fb.version == 2
+    np.testing.assert_allclose(fb.quaternion, emu.plant.buffers.imu[0:4], atol=1e-7)
     emu.apply(_command(4, p.Mode.HOLD))
-    assert emu.enabled and not emu.status() & p.DriveStatus.WATCHDOG
+    assert emu.enabled and not emu.status() & p.DriveStatus.WATCHDOG and emu.enables == 2
     emu.apply(_command(5, p.Mode.STOP))
     emu.step()
     assert not emu.enabled
+    emu.close()
+
+
+def test_an_emulated_rig_speaks_one_protocol_version():
+    a, b = socket_pair()
+    old = RigEmulator(EmulatorParams(protocol=1), b.getsockname(), transport=b)
+    a.sendto(p.encode_command(_command(1, p.Mode.HOLD)), b.getsockname())  # version 2: not understood
+    a.sendto(p.encode_command(p.Command(1, 0, p.Mode.HOLD, (0.0,) * 6, version=1)), b.getsockname())
+    assert old.run_until(4_000_000)
+    assert old.endpoint.counts["version"] == 1 and old.enabled and old.stats()["drive_enables"] == 1
+    fb = [p.decode_feedback(a.recvfrom(2048)[0]) for _ in range(1)]
+    assert fb[0].version == 1 and fb[0].time_ns == 4_000_000
+    assert att.geodesic(np.array(fb[0].quaternion), old.plant.buffers.imu[0:4]) < 1e-6  # through the Euler angles of an old AHRS
+    with pytest.raises(ValueError, match="--protocol must be one of 1, 2"):
+        EmulatorParams(protocol=3)
+    old.close()
+
+
+def test_the_lockstep_clock_runs_the_emulator_one_period_per_wait():
+    a, b = socket_pair()
+    emu = RigEmulator(EmulatorParams(), b.getsockname(), transport=b)
+    clock = LockstepClock(emu, 20_000_000)
+    a.sendto(p.encode_command(_command(1, p.Mode.HOLD)), b.getsockname())
+    assert clock.wait() == 1 and clock.now_ns() == 20_000_000 == emu.time_ns and emu.enabled
+    got = []
+    while True:
+        try:
+            got.append(p.decode_feedback(a.recvfrom(2048)[0]))
+        except BlockingIOError:
+            break
+    assert [f.time_ns for f in got] == [4_000_000 * k for k in range(1, 6)]  # 250 Hz, the last at the deadline
+    assert clock.stats.summary()["periods"] == 1 and clock.stats.missed_deadlines == 0
+    with pytest.raises(ValueError, match="whole number of plant steps"):
+        LockstepClock(emu, 20_500_000)
     emu.close()
 
 

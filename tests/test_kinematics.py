@@ -3,8 +3,10 @@
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 import pytest
 
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model import kinematics as k
 from smp_flightsim.model.params import MechanicalParams
 
@@ -54,8 +56,8 @@ def test_inverse_kinematics_unreachable_is_nan():
 
 
 def _max_rate_deg_s(q_stage: float, axis: int) -> float:
-    parts = k.jacobian_parts(G, np.array([q_stage] * 3 + [0.0] * 3), 0.0, 0.0)
-    wr = np.linalg.solve(parts.n_r, np.eye(3)[axis])
+    parts = k.jacobian_parts(G, np.array([q_stage] * 3 + [0.0] * 3))
+    wr = np.linalg.solve(parts.wheel, np.eye(3)[axis])
     return math.degrees(MECH.wheel_rate_max_rad_s / np.abs(wr).max())
 
 
@@ -64,24 +66,28 @@ def test_table_ii_angular_rates(q_stage, axis, table_ii):
     assert _max_rate_deg_s(q_stage, axis) == pytest.approx(table_ii, abs=0.05)
 
 
-def test_euler_rate_matrix_inverts_the_space_frame_angular_velocity():
-    eta = np.array([0.3, -0.4, 2.0])
-    eta_dot = np.array([0.2, -0.1, 0.5])
-    h = 1e-6
-    r_plus = k.rotation_matrix(*(eta + h * eta_dot))
-    r_minus = k.rotation_matrix(*(eta - h * eta_dot))
-    skew = (r_plus - r_minus) / (2 * h) @ k.rotation_matrix(*eta).T
-    omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
-    np.testing.assert_allclose(k.euler_rate_matrix(eta[1], eta[2]) @ omega, eta_dot, atol=1e-8)
-    body = k.rotation_matrix(*eta).T @ omega
-    np.testing.assert_allclose(k.body_rates(eta[0], eta[1], eta_dot), body, atol=1e-8)
-    np.testing.assert_allclose(k.euler_rates_from_body(eta[0], eta[1], body), eta_dot, atol=1e-8)
+def test_the_papers_euler_rate_matrix_is_e_inverse_r_transpose():
+    """Eq. (1)'s [T] (base-frame angular velocity -> ZYX Euler rates) is E^-1 R^T: the body-form
+    Jacobian turned into Euler rates is the paper's J, away from +/-90 deg pitch."""
+    rng = np.random.default_rng(4)
+    q = np.array([0.4, 0.6, 0.5, 0.1, 0.2, 0.3])
+    qd = np.array([0.1, -0.2, 0.05, 1.0, -2.0, 0.5])
+    parts = k.jacobian_parts(G, q)
+    for _ in range(20):
+        phi, theta, psi = rng.uniform(-3, 3), rng.uniform(-1.4, 1.4), rng.uniform(-3, 3)
+        st, ct, sp, cp = math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi)
+        t = np.array([[cp / ct, sp / ct, 0.0], [-sp, cp, 0.0], [st * cp / ct, st * sp / ct, 1.0]])  # the paper's [T]
+        quat = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat(scalar_first=True)
+        body = k.pose_rates(parts, quat, qd)[3:6]
+        euler_rates = np.empty(3)
+        att.euler_rates_from_body_into(phi, theta, body, euler_rates)
+        np.testing.assert_allclose(euler_rates, t @ (parts.coupling @ qd[0:3] + parts.wheel @ qd[3:6]), atol=1e-12)
 
 
 def test_coupling_at_symmetric_stages():
     """1 m/s of X at q = 0.515 rolls the cockpit at +1.33 rad/s about Y (NOTES.md 1); Z motion none."""
     q = np.array([0.515] * 3 + [0.0] * 3)
-    parts = k.jacobian_parts(G, q, 0.0, 0.0)
+    parts = k.jacobian_parts(G, q)
     per_x = parts.coupling @ np.linalg.solve(parts.m, np.array([1.0, 0.0, 0.0]))
     assert per_x[1] == pytest.approx(1.3306, abs=1e-3)
     assert abs(per_x[0]) < 1e-12 and abs(per_x[2]) < 1e-12
@@ -89,10 +95,14 @@ def test_coupling_at_symmetric_stages():
     np.testing.assert_allclose(per_z, 0.0, atol=1e-12)
 
 
-def test_jacobian_inverse_round_trip():
+@pytest.mark.parametrize("euler_zyx", [(1.0, 0.2, 0.3), (0.4, math.pi / 2, -2.0), (3.0, -math.pi / 2, 2.9), (-1.0, 0.3, math.pi)])
+def test_jacobian_inverse_round_trip_at_any_attitude(euler_zyx):
     q = np.array([0.4, 0.6, 0.5, 0.1, 0.2, 0.3])
-    parts = k.jacobian_parts(G, q, 0.2, 1.0)
+    quat = Rotation.from_euler("ZYX", euler_zyx).as_quat(scalar_first=True)  # including pitch +/-90 deg
+    parts = k.jacobian_parts(G, q)
     qd = np.array([0.1, -0.2, 0.05, 1.0, -2.0, 0.5])
-    v = k.pose_rates(parts, qd)
-    np.testing.assert_allclose(k.jacobian(G, q, 0.2, 1.0) @ qd, v, atol=1e-14)
-    np.testing.assert_allclose(k.joint_rates(parts, v), qd, atol=1e-12)
+    v = k.pose_rates(parts, quat, qd)
+    np.testing.assert_allclose(k.jacobian(G, q, quat) @ qd, v, atol=1e-14)
+    np.testing.assert_allclose(k.joint_rates(parts, quat, v), qd, atol=1e-12)
+    r = Rotation.from_quat(quat, scalar_first=True)
+    np.testing.assert_allclose(r.apply(v[3:6]), parts.coupling @ qd[0:3] + parts.wheel @ qd[3:6], atol=1e-14)  # base-frame rate

@@ -6,17 +6,21 @@ import numpy as np
 import pytest
 
 from smp_flightsim.metrics import convergence_time, finite_time_bound, lag_s, reaching_time, tracking_errors
-from smp_flightsim.runlog import COLUMNS, RunLog
+from smp_flightsim.runlog import RunLog
+from smp_flightsim.runlog.columns import V1_COLUMNS
+from smp_flightsim.runlog.rows import upgrade_v1
 
 
 def synthetic(t: np.ndarray, ref_roll: np.ndarray, roll: np.ndarray, sigma=None) -> RunLog:
-    data = {c: np.zeros_like(t) for c in COLUMNS}
+    """A log whose attitudes are rolls (given in degrees, as a version-1 log holds them), with the
+    quaternion and error columns derived as the reader derives them."""
+    data = {c: np.zeros_like(t) for c in V1_COLUMNS}
     data["time_s"] = t
     data["ref_roll_deg"] = ref_roll
     data["roll_deg"] = roll
     if sigma is not None:
         data["sigma4"] = sigma
-    return RunLog(None, {}, data)  # type: ignore[arg-type]
+    return RunLog(None, {}, upgrade_v1(data))  # type: ignore[arg-type]
 
 
 def test_rmse_emax_and_window():
@@ -24,6 +28,7 @@ def test_rmse_emax_and_window():
     log = synthetic(t, np.ones_like(t), np.where(t < 5, 0.0, 0.9))
     e = tracking_errors(log, t_from_s=5.0)["roll"]
     assert e.rmse == pytest.approx(0.1) and e.emax == pytest.approx(0.1)
+    assert tracking_errors(log, t_from_s=5.0)["attitude"].emax == pytest.approx(0.1)
     assert tracking_errors(log)["roll"].emax == pytest.approx(1.0)
 
 

@@ -25,12 +25,13 @@ def test_paper_writes_tables_figures_and_json(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "Table IV" in r.stdout and "0.65/1.54" in r.stdout  # the paper's sine DOB-SMC figures beside ours
     rep = json.loads((tmp_path / "p.json").read_text())
-    for ctrl in ("pid", "i-smc", "dob-smc", "dob-smc-printed"):
+    for ctrl in ("pid", "i-smc", "dob-smc", "pid-euler", "i-smc-euler", "dob-smc-euler", "dob-smc-printed"):
         cell = rep["table_iv"]["sine"][ctrl]["roll"]
         assert set(cell) == {"rmse_deg", "emax_deg"} and cell["rmse_deg"] < cell["emax_deg"]
     assert rep["robustness"]["friction"]["dob-smc"]["roll"]["emax_deg"] > 0
+    assert set(rep["ordering"]) == {"so3", "euler"} and "sine-roll" in rep["ordering"]["euler"]
     assert (out / "fig5.png").stat().st_size > 10_000 and (out / "fig7.png").exists()
-    assert len(list((out / "logs").glob("*.csv"))) == 10
+    assert len(list((out / "logs").glob("*.csv"))) == 18  # 2 scenarios x 9 controllers (both families)
 
 
 def test_regress_passes_against_the_committed_baseline():

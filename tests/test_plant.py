@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from smp_flightsim.model.attitude import geodesic
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, LimitFlag, NormalRows, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
@@ -107,7 +108,11 @@ def test_unknown_preset_names_choices():
 def test_initial_pose_outside_workspace_rejected():
     plant = SimulatedPlant(PlantParams(), seed=0)
     with pytest.raises(ValueError, match="outside the workspace"):
-        plant.reset(InitialState(pose=(0.0, 0.43, neutral_pose(MECH)[2], 0, 0, 0)))
+        plant.reset(InitialState(pose=(0.0, 0.43, neutral_pose(MECH)[2], 1, 0, 0, 0)))
+    with pytest.raises(ValueError, match="unit norm"):
+        plant.reset(InitialState(pose=(*neutral_pose(MECH)[0:3], 1, 0.2, 0, 0)))
+    with pytest.raises(ValueError, match="seven finite numbers"):
+        plant.reset(InitialState(pose=(*neutral_pose(MECH)[0:3], 0, 0, 0)))
 
 
 def test_encoder_quantisation_and_ideal_measurement():
@@ -121,10 +126,11 @@ def test_encoder_quantisation_and_ideal_measurement():
     err = np.abs(b.enc_pos - b.q)
     assert np.all(err[:3] <= stage_count / 2 + 1e-15) and np.all(err[3:] <= wheel_count / 2 + 1e-15)
     assert np.any(err > 0)
-    pose, rate = np.empty(6), np.empty(6)
+    pose, rate = np.empty(7), np.empty(6)
     plant.measure(pose, rate)
     np.testing.assert_allclose(pose[:3], b.x[:3], atol=1e-5)
-    np.testing.assert_allclose(pose[3:], b.x[3:], atol=0.02)  # the AHRS holds its last 100 Hz sample
+    assert geodesic(pose[3:7], b.x[3:7]) < 0.02 * 0.05  # the AHRS holds its last 100 Hz sample (0.1 rad/s for up to 10 ms)
+    np.testing.assert_allclose(rate[3:6], b.xd[3:6], atol=1e-12)  # a constant body rate
 
 
 def test_noise_is_seeded():
@@ -132,7 +138,7 @@ def test_noise_is_seeded():
         p = SimulatedPlant(PlantParams(uncertainty=preset("rig")), seed=seed)
         for _ in range(20):
             p.advance(HOLD_Z, 20)
-        pose, rate = np.empty(6), np.empty(6)
+        pose, rate = np.empty(7), np.empty(6)
         p.measure(pose, rate)
         return pose, p.buffers.x.copy()
 

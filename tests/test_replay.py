@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -89,9 +90,65 @@ def test_replay_simple_flight_csv(tmp_path):
     out = tmp_path / "o.csv"
     r = _cli("replay", str(p), "--controller", "i-smc", "--log", str(out))
     assert r.returncode == 0, r.stderr
-    assert "rotation only" in r.stdout and "differentiated the Euler angles" in r.stdout
+    assert "rotation only" in r.stdout and "body rates in the log: from the attitude" in r.stdout
     log = read_run_log(out)
-    assert np.ptp(log.data["ref_yaw_deg"]) == pytest.approx(5 * 19.95, rel=0.02)  # unwrapped through 360
+    assert np.ptp(log.data["ref_yaw_deg"]) == pytest.approx(5 * 19.95, rel=0.02)  # continuous through 360
+    np.testing.assert_allclose(log.data["ref_r_deg_s"][40:-40], -5.0 * np.cos(np.radians(log.data["ref_pitch_deg"][40:-40])) * np.cos(np.radians(log.data["ref_roll_deg"][40:-40])), atol=0.4)
+
+
+LOOP_SCRIPT = """
+import jsbsim, os, sys
+jsbsim.FGJSBBase().debug_lvl = 0
+fdm = jsbsim.FGFDMExec(None)
+fdm.load_model("f16")
+fdm.set_output_filename(0, os.devnull)
+assert fdm.set_output_directive(sys.argv[1])
+fdm.set_dt(1 / 120)
+fdm["ic/h-sl-ft"] = 10000; fdm["ic/vc-kts"] = 400; fdm["propulsion/set-running"] = -1
+fdm.run_ic(); fdm["simulation/do_simple_trim"] = 1
+base, throttle = fdm["fcs/elevator-cmd-norm"], fdm["fcs/throttle-cmd-norm"]
+while fdm["simulation/sim-time-sec"] < 32:
+    t = fdm["simulation/sim-time-sec"]
+    pull = sum(0.125 for k in range(8) if 1.0 + 0.4 * k <= t < 27.6 - 0.25 * k)  # the built-in loop's inputs
+    fdm["fcs/elevator-cmd-norm"] = base - pull
+    fdm["fcs/throttle-cmd-norm"] = throttle + (0.55 if 1.0 <= t < 25.85 else 0.0)
+    fdm.run()
+"""
+
+
+@pytest.mark.parametrize("attitude", ["quaternion", "euler"])
+def test_replay_a_jsbsim_csv_of_a_loop_through_the_vertical(tmp_path, attitude):
+    """JSBSim writes an f16 loop (pitch through +/-90 deg) as CSV; replay flies it end to end, from
+    JSBSim's quaternion columns or, without them, from its Euler angles."""
+    csv = tmp_path / "loop.csv"
+    (tmp_path / "out.xml").write_text(OUTPUT_XML.format(csv=csv).replace('rate="40"', 'rate="60"'))
+    subprocess.run([sys.executable, "-c", LOOP_SCRIPT, str(tmp_path / "out.xml")], cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    if attitude == "euler":
+        lines = csv.read_text().splitlines()
+        keep = [j for j, h in enumerate(lines[0].split(",")) if not h.startswith("Q(")]
+        csv.write_text("\n".join(",".join(c for j, c in enumerate(ln.split(",")) if j in keep) for ln in lines) + "\n")
+    out = tmp_path / "replayed.csv"
+    r = _cli("replay", str(csv), "--log", str(out))
+    assert r.returncode == 0, r.stderr
+    assert ("attitude from the Euler angles" in r.stdout) == (attitude == "euler")
+    log = read_run_log(out)
+    assert log.data["ref_pitch_deg"].max() > 89 and log.data["ref_pitch_deg"].min() < -89
+    assert log.data["att_err_deg"].max() < 1.0
+
+
+def test_replay_a_flight_csv_with_quaternions_through_inverted(tmp_path):
+    t = np.arange(0, 30, 0.02)
+    rot = Rotation.from_rotvec(np.outer(np.radians(15.0) * t, [1.0, 0.0, 0.0]))  # a roll at 15 deg/s: more than a turn
+    q = rot.as_quat(scalar_first=True)
+    p = tmp_path / "q.csv"
+    p.write_text("time_s,qw,qx,qy,qz,p_deg_s,q_deg_s,r_deg_s\n" + "".join(f"{a:.2f},{w:.17g},{x:.17g},{y:.17g},{z:.17g},15.0,0,0\n" for a, (w, x, y, z) in zip(t, q)))
+    out = tmp_path / "o.csv"
+    r = _cli("replay", str(p), "--log", str(out))
+    assert r.returncode == 0, r.stderr
+    log = read_run_log(out)
+    np.testing.assert_allclose(log.data["ref_p_deg_s"], 15.0)
+    assert np.ptp(np.unwrap(np.radians(log.data["ref_roll_deg"]))) > math.radians(400)
+    assert log.data["att_err_deg"].max() < 1.0
 
 
 def test_replay_of_a_run_log_prints_what_fly_printed(tmp_path):
@@ -172,6 +229,8 @@ def _replay_in_process(path: Path, out: Path, capsys) -> tuple[int, str]:
         (GOOD_SIMPLE.replace("-9.81", "-9.81e9", 1).encode(), "beyond any plausible value"),
         (b"\x00\x01\x02\xff\xfe garbage", "binary"),
         (GOOD_SIMPLE.replace(",-9.81\n", "\n", 1).encode(), "cells, expected 7"),
+        (b"time_s,qw,qx,qy,qz\n0,1,0,0,0\n0.1,0.5,0,0,0\n0.2,1,0,0,0\n", ":3: the attitude quaternion has norm 0.5"),
+        (b"time_s,roll_deg\n0,1\n", "unrecognised format"),
     ],
 )
 def test_bad_flight_files(tmp_path, capsys, content, message):

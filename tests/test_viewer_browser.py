@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smp_flightsim.runlog import read_run_log
+from smp_flightsim.runlog import INDEX, read_run_log
 from smp_flightsim.viewer.server import Viewer, fly_to_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,10 +66,26 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
     assert scene.std() > 10.0, f"the 3D view looks blank (pixel std {scene.std():.1f})"
 
 
-def test_fly_dutch_roll_from_the_browser(page, viewer):
+def _choose_maneuver(page, viewer, name):
     page.get_by_role("combobox").first.click()
-    page.get_by_role("option", name="dutch-roll").click()
-    _wait(lambda: viewer.maneuver.value == "dutch-roll", 10, "the maneuver choice to reach the server")
+    page.get_by_role("option", name=name, exact=True).click()
+    _wait(lambda: viewer.fly_status.content.startswith(f"**{name}**"), 10, f"the choice of {name} to reach the server")
+
+
+def test_maneuver_list_has_the_builtins_and_picks_their_aircraft(page, viewer):
+    page.get_by_role("combobox").first.click()
+    for name in ("phugoid", "dutch-roll", "loop", "split-s", "slow-roll"):
+        page.get_by_role("option", name=name, exact=True).wait_for(timeout=10000)
+    page.keyboard.press("Escape")
+    _choose_maneuver(page, viewer, "loop")
+    assert viewer.aircraft.value == "f16"
+    page.get_by_text("f16 inside loop").wait_for(timeout=10000)  # its description
+    _choose_maneuver(page, viewer, "phugoid")
+    assert viewer.aircraft.value == "c172x"
+
+
+def test_fly_dutch_roll_from_the_browser(page, viewer):
+    _choose_maneuver(page, viewer, "dutch-roll")
     page.get_by_role("button", name="Fly").click()
     page.get_by_text("done:").wait_for(timeout=120000)
     assert viewer.log_path is not None and viewer.log_path.exists()
@@ -91,12 +107,31 @@ def test_time_slider_moves_the_cockpit(page, viewer):
     before = np.array(viewer._cockpit.wxyz, dtype=float)
     slider = page.get_by_role("slider")
     slider.focus()
-    for _ in range(40):  # 40 steps of 0.02 s... then jump further
+    for _ in range(3):  # three steps of 0.02 s (each key press costs the software renderer about 0.5 s)
         slider.press("ArrowRight")
+    _wait(lambda: viewer.frame > 0, 20, "the arrow keys to move the playback on the server")
     slider.press("End")
     _wait(lambda: viewer.frame > 100, 20, "the slider to move the playback on the server")
     after = np.array(viewer._cockpit.wxyz, dtype=float)
     assert not np.allclose(before, after, atol=1e-6)
+
+
+def test_attitude_error_readout_shows(page, viewer):
+    if viewer.log_path is None:
+        viewer.load_log(viewer.runs_dir / next(p.name for p in viewer.runs_dir.glob("*.csv")))
+    pause = page.get_by_role("button", name="Pause")
+    if pause.count():
+        pause.click()
+        _wait(lambda: not viewer._playing, 10, "the pause to reach the server")
+    k = viewer._rows // 2
+    viewer.set_frame(k)
+    now, emax = viewer._table[k, INDEX["att_err_deg"]], viewer._emax[k, 0]
+    assert emax == pytest.approx(np.abs(viewer._table[: k + 1, INDEX["att_err_deg"]]).max())
+    row = page.get_by_role("row").filter(has_text="attitude").filter(has_text=f"{emax:.3f} deg")
+    row.wait_for(timeout=10000)
+    assert f"{now:.3f} deg" in row.inner_text()
+    page.get_by_text("Attitude error (deg)").first.wait_for(state="attached", timeout=10000)  # the plot of it
+    page.get_by_text("derived ZYX Euler").first.wait_for(state="attached", timeout=10000)
 
 
 def test_a_bad_log_is_reported_not_fatal(viewer, tmp_path, page):

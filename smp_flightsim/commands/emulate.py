@@ -8,6 +8,7 @@ import threading
 from dataclasses import dataclass
 
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
@@ -25,6 +26,7 @@ class EmulateArgs:
     jitter_ms: float = 0.0
     corrupt: float = 0.0
     die_after_s: float | None = None
+    protocol: int = 2  # the protocol version the emulated target speaks (1: an old rig, Euler-angle AHRS)
 
 
 def run(args: EmulateArgs) -> int:
@@ -32,16 +34,18 @@ def run(args: EmulateArgs) -> int:
         raise UserError(f"--port must be 0..65535 (0: any free port), got {args.port}")
     try:
         faults = Faults(args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after_s)
-        params = EmulatorParams(PlantParams(uncertainty=preset(args.uncertainty)), args.feedback_rate_hz, faults=faults, seed=args.seed)
+        params = EmulatorParams(PlantParams(uncertainty=preset(args.uncertainty)), args.feedback_rate_hz, faults=faults, seed=args.seed,
+                                protocol=args.protocol)  # fmt: skip
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    ensure_compiled()
     try:
         emulator = RigEmulator(params, (args.host, args.port))
     except OSError as exc:
         raise UserError(str(exc.strerror or exc)) from None
     host, port = emulator.endpoint.address
     print(f"emulator listening on {host}:{port} (plant {params.plant.plant_rate_hz:g} Hz, feedback {params.feedback_rate_hz:g} Hz, "
-          f"uncertainty '{args.uncertainty}', watchdog {params.watchdog_s * 1e3:.0f} ms); Ctrl-C to stop", flush=True)  # fmt: skip
+          f"uncertainty '{args.uncertainty}', watchdog {params.watchdog_s * 1e3:.0f} ms, protocol version {params.protocol}); Ctrl-C to stop", flush=True)  # fmt: skip
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:

@@ -15,13 +15,12 @@ from cueing.washout import WashoutParams, washout_params_from_dict
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly_hardware_logged, fly_logged, initial_state, prepare
-from smp_flightsim.hardware.endpoint import parse_address
-from smp_flightsim.hardware.link import HardwareConfig
+from smp_flightsim.flight import FlightSpec, euler_singularity, fly_logged, initial_state, prepare
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
 from smp_flightsim.summary import render
+from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)
@@ -86,7 +85,8 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _hardware_config(args: FlyArgs) -> HardwareConfig | None:
+def _hardware_config(args: FlyArgs) -> Any:
+    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant)."""
     if args.plant == "sim":
         if args.hardware is not None:
             raise UserError("--hardware HOST:PORT needs --plant hardware")
@@ -95,6 +95,9 @@ def _hardware_config(args: FlyArgs) -> HardwareConfig | None:
         raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
     if args.view:
         raise UserError("--view is not available with --plant hardware (the viewer would share the real-time loop's process); open the log with `launch.py view` afterwards")
+    from smp_flightsim.hardware.endpoint import parse_address
+    from smp_flightsim.hardware.link import HardwareConfig
+
     try:
         return HardwareConfig(parse_address(args.hardware))
     except ValueError as exc:
@@ -109,6 +112,7 @@ def run(args: FlyArgs) -> int:
         spec = FlightSpec(maneuver, _washout(args), preset(args.uncertainty), seed=args.seed)
     except (ManeuverError, ValueError) as exc:
         raise UserError(str(exc)) from None
+    ensure_compiled()
     start = time.perf_counter()
     try:
         prepared = prepare(spec)
@@ -119,6 +123,11 @@ def run(args: FlyArgs) -> int:
         raise UserError(f"{maneuver.source}: {exc}") from None
     jsbsim_s = time.perf_counter() - start
     mode, mode_error = prepared[1], prepared[2]
+    singular = euler_singularity(controller, prepared[4])
+    if singular and hardware is not None:
+        raise UserError(f"refused: {singular}; on the rig that would turn the cockpit over")
+    if singular:
+        print(f"warning: {singular}", file=sys.stderr)
     path = args.log or default_log_path(args.runs_dir, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
     if hardware is not None:
         return _run_hardware(args, spec, controller, hardware, prepared, path)
@@ -156,8 +165,10 @@ def run(args: FlyArgs) -> int:
     return 0
 
 
-def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: HardwareConfig, prepared: Any, path: Path) -> int:
+def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: Any, prepared: Any, path: Path) -> int:
     """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early."""
+    from smp_flightsim.hardware.run import fly_hardware_logged
+
     m = spec.maneuver
     print(f"{m.name}: {m.aircraft}, {m.duration_s:g} s; {controller.name} on the rig at {config.rig_text} "
           f"(control {config.control_rate_hz:g} Hz); Ctrl-C stops it safely", flush=True)  # fmt: skip

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_pairs
@@ -28,12 +29,14 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot create {out_dir}: {exc.strerror}") from None
+    ensure_compiled()
     results = run_pairs(pairs, jobs, log_dir=out_dir / "logs")
     rep = report(results)
-    rep["ordering"] = ordering(results)
+    rep["ordering"] = {"so3": ordering(results), "euler": ordering(results, "dob-smc-euler", "i-smc-euler", "pid-euler")}
     print(render(rep))
-    print()
-    print(render_ordering(rep["ordering"]))
+    for family, names in (("so3", "dob-smc < i-smc < pid"), ("euler", "dob-smc-euler < i-smc-euler < pid-euler")):
+        print()
+        print(render_ordering(rep["ordering"][family], names))
     figures = write_figures(results, out_dir)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -44,8 +47,8 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
     return 0
 
 
-def render_ordering(order: dict[str, dict[str, dict[str, bool]]]) -> str:
-    lines = ["Expected ordering DOB-SMC < I-SMC < PID (RMSE and e_Max) on the commanded axes:"]
+def render_ordering(order: dict[str, dict[str, dict[str, bool]]], names: str) -> str:
+    lines = [f"Expected ordering {names} (RMSE and e_Max) on the commanded axes:"]
     for scen, axes in order.items():
         for axis, ok in axes.items():
             verdict = "holds" if ok["rmse"] and ok["emax"] else "FAILS (" + ", ".join(k for k in ("rmse", "emax") if not ok[k]) + ")"

@@ -8,12 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_suite
 from aircraft.maneuver import resolve
 from smp_flightsim.flight import FlightSpec, fly_many
-from smp_flightsim.metrics import AXES, tracking_errors
+from smp_flightsim.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.regress import BaselineError, Table, compare, load_baseline, render, save_baseline
 from smp_flightsim.scenario import Scenario, suite
 
@@ -22,14 +23,14 @@ def default_baseline() -> Path:
     return Path(str(resources.files("smp_flightsim.baselines") / "regress.json"))
 
 
-FLIGHTS = ("phugoid", "dutch-roll")
+FLIGHTS = ("phugoid", "dutch-roll", "loop")
 
 
 def measure(scenarios: list[Scenario], flights: list[str], controllers: list[Controller[Any]], jobs: int) -> Table:
     """e_Max per axis: scenarios over their metric windows, flights over the whole flight."""
     table: Table = {}
     for (scen, ctrl), (score, _) in run_suite(scenarios, controllers, jobs).items():
-        table.setdefault(scen, {})[ctrl] = {a: score.errors[a].emax for a in AXES}
+        table.setdefault(scen, {})[ctrl] = {a: score.errors[a].emax for a in ALL_AXES}
     specs = [FlightSpec(resolve(f)) for f in flights]
     for (name, ctrl), log in fly_many(specs, controllers, jobs).items():
         table.setdefault(name, {})[ctrl] = {a: e.emax for a, e in tracking_errors(log).items()}
@@ -57,6 +58,7 @@ def run(
         except BaselineError as exc:
             if not update:
                 raise UserError(str(exc)) from None
+    ensure_compiled()
     names = scenario_names
     flights = list(FLIGHTS) if names is None else [n for n in names if n in FLIGHTS]
     scenarios = suite(None if names is None else [n for n in names if n not in FLIGHTS])

@@ -21,14 +21,16 @@ from aircraft.flightlog import FORMATS, detect, read_flight_log
 from cueing.washout import WashoutParams
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.summary import render, summarise
+from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.flight import TabulatedReference, initial_state, reference_from_trajectory
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.runlog import default_log_path, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, RunLog, RunLogError, RunLogWriter, read_run_log, sidecar_path
-from smp_flightsim.metrics import AXES, POSE_COLUMNS, REF_COLUMNS
+from smp_flightsim.runlog import default_log_path, RunLog, RunLogError, RunLogWriter, read_run_log, sidecar_path
+from smp_flightsim.runlog.columns import QUAT, REF_ACCEL_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
+from smp_flightsim.metrics import ALL_AXES
 
 RUN_LOG = "runlog"
 _LOG_TO_SI = np.array([1.0, 1.0, 1.0, math.pi / 180, math.pi / 180, math.pi / 180])  # log's m, deg -> m, rad
@@ -98,16 +100,17 @@ def _reference_from_log(log: RunLog, neutral: np.ndarray) -> TabulatedReference:
     missing = [c for c in REF_RATE_COLUMNS + REF_ACCEL_COLUMNS if c not in log.data]
     if missing:
         raise UserError(f"{log.path}: the log has no reference derivatives ({missing[0]}, ...): it cannot be re-flown")
-    pose = log.array(REF_COLUMNS) * _LOG_TO_SI
-    pose[:, 0:3] -= neutral[0:3]
+    pose = np.hstack([log.array(["ref_x_m", "ref_y_m", "ref_z_m"]) - neutral[0:3], log.array(REF_QUAT)])
+    pose[:, 3:7] /= np.linalg.norm(pose[:, 3:7], axis=1, keepdims=True)
     return TabulatedReference(log.data["time_s"] - log.data["time_s"][0], pose, log.array(REF_RATE_COLUMNS) * _LOG_TO_SI, log.array(REF_ACCEL_COLUMNS) * _LOG_TO_SI)
 
 
 def _initial_from_log(log: RunLog, plant: PlantParams) -> InitialState:
-    pose = log.array(POSE_COLUMNS)[0] * _LOG_TO_SI
+    pose = np.r_[log.array(["x_m", "y_m", "z_m"])[0], log.array(QUAT)[0]]
+    pose[3:7] /= np.linalg.norm(pose[3:7])
     q = log.array(["q1_m", "q2_m", "q3_m", "q4_rad", "q5_rad", "q6_rad"])[0]
     qd = log.array(["q1dot_m_s", "q2dot_m_s", "q3dot_m_s", "q4dot_rad_s", "q5dot_rad_s", "q6dot_rad_s"])[0]
-    rate = pose_rates(jacobian_parts(geometry(plant.mechanical), q, pose[4], pose[5]), qd)
+    rate = pose_rates(jacobian_parts(geometry(plant.mechanical), np.ascontiguousarray(q)), pose[3:7], np.ascontiguousarray(qd))
     initial = InitialState(tuple(float(v) for v in pose), tuple(float(v) for v in rate))
     try:
         SimulatedPlant(plant).reset(initial)
@@ -148,6 +151,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     except (ValueError, TypeError) as exc:
         raise UserError(f"{sidecar_path(args.path)}: cannot re-fly: {exc}") from None
     controller = _controller(args.controller, ctrl_name if ctrl_name in FACTORIES else "dob-smc")
+    ensure_compiled()
     ref = _reference_from_log(log, neutral_pose(plant.mechanical))
     initial = _initial_from_log(log, plant)
     out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
@@ -158,12 +162,12 @@ def replay_run_log(args: ReplayArgs) -> Path:
         writer.close("complete", summary=again | {"limit_counts": new.meta["limit_counts"]})
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
     print(f"errors over t >= {t_from:g} s: RMSE / e_Max")
-    print(f"{'axis':<6} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
-    for a in AXES:
+    print(f"{'axis':<8} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
+    for a in ALL_AXES:
         unit = "m" if a in ("x", "y", "z") else "deg"
         o = f"{original['rmse'][a]:.4g} / {original['emax'][a]:.4g}"
         n = f"{again['rmse'][a]:.4g} / {again['emax'][a]:.4g}"
-        print(f"{a:<6} {o:<26} {n:<26} {unit}")
+        print(f"{a:<8} {o:<26} {n:<26} {unit}")
     return out
 
 
@@ -184,6 +188,7 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     if duration < 0.1:
         raise UserError(f"{args.path}: the log covers {duration:.3f} s, too short to replay")
     params = WashoutParams()
+    ensure_compiled()
     res, ref = reference_from_trajectory(tr, params, duration)
     try:
         initial = initial_state(ref, plant)

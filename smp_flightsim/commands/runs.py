@@ -20,7 +20,7 @@ def _row(csv: Path) -> tuple[str, ...]:
     except (OSError, ValueError) as exc:
         return (csv.stem, "-", "-", "-", "-", f"bad sidecar ({type(exc).__name__})")
     emax = (meta.get("summary") or {}).get("emax") or {}
-    rot = [emax[a] for a in ("roll", "pitch", "yaw") if isinstance(emax.get(a), (int, float))]
+    rot = [emax[a] for a in (("attitude",) if "attitude" in emax else ("roll", "pitch", "yaw")) if isinstance(emax.get(a), (int, float))]
     status = str(meta.get("status", "?"))
     if status == "running":
         status = "running or killed"
@@ -49,5 +49,5 @@ def run(folder: Path) -> int:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
         if k == 0:
             print("  ".join("-" * w for w in widths))
-    print(f"{len(logs)} run(s) in {folder}; e_Max is the largest orientation e_Max of the run's summary")
+    print(f"{len(logs)} run(s) in {folder}; e_Max is the run's largest attitude error (geodesic angle; older logs: the largest per-axis e_Max)")
     return 0

@@ -14,6 +14,7 @@ from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.summary import render, summarise
+from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import RunLogWriter, default_log_path
@@ -60,6 +61,7 @@ def run(args: SimulateArgs) -> int:
         SimConfig.check_rates(plant.plant_rate_hz, config.control_rate_hz)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    ensure_compiled()
     path = args.log or default_log_path(args.runs_dir, f"{scen.name}-{controller.name}")
     meta = {"scenario": scen.name, "maneuver": None, "aircraft": None} | run_metadata(controller, plant, config)
     start = time.perf_counter()

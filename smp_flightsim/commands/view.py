@@ -17,6 +17,9 @@ def run(log: Path | None, host: str, port: int, runs_dir: Path) -> int:
         except RunLogError as exc:
             raise UserError(str(exc)) from None
     from smp_flightsim.viewer.live import serve_until_interrupted, start_viewer
+    from smp_flightsim.warmup import ensure_compiled
+
+    ensure_compiled()  # the viewer's Fly button flies the main job
 
     viewer = start_viewer(host, port, runs_dir)
     if log is not None:

@@ -1,49 +1,59 @@
-"""A computed-torque PD controller on the nominal model: the simple reference controller.
+"""A computed-torque PD controller on SO(3) and the nominal model: the simple reference controller.
 
-u = M_A(x)(x_d_ddot + K_d e_dot + K_p e) + f(x, x_dot) + gravity(x), with e = x_d - x, using the
-measured pose and rate and the nominal (Table I) mass properties. With a perfect model this
-places every axis at s^2 + K_d s + K_p; it has no integral action and no robustness term, which
-is what the paper's controllers add.
+u = inverse dynamics of (a_ff + K_d e_dot + K_p e), with e, e_dot and a_ff of `so3` from the
+measured pose and twist and the nominal (Table I) mass properties. With a perfect model this places
+every axis of the error at s^2 + K_d s + K_p; it has no integral action and no robustness term,
+which is what the paper's controllers add. State: the hysteresis memory h (1).
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
+from numba import njit
 
-from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
-from smp_flightsim.control.model_terms import NominalModel
-from smp_flightsim.model.dynamics import coriolis, gravity_vector, mass_matrix
+from smp_flightsim.control import so3
+from smp_flightsim.control.interface import KernelController
+from smp_flightsim.model.dynamics import Inertia
+from smp_flightsim.model.kinematics import Geometry
 from smp_flightsim.model.params import MechanicalParams
 
-_NO_OFFSET = np.zeros(3)
+KIND = 3
 
 
 @dataclass(frozen=True)
-class ComputedTorquePD(NominalModel):
+class ComputedTorquePD(KernelController):
     """Critically damped computed-torque PD with natural frequency `bandwidth_rad_s` on every axis."""
 
     bandwidth_rad_s: float = 4.0
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "computed-torque-pd"
+    kind: ClassVar[int] = KIND
+    state_size: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
         if not self.bandwidth_rad_s > 0:
             raise ValueError("bandwidth_rad_s must be positive")
 
+    def kernel_params(self) -> np.ndarray:
+        return np.array([self.bandwidth_rad_s, so3.HYSTERESIS])
+
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "bandwidth_rad_s": self.bandwidth_rad_s, "model": asdict(self.mechanical)}
+        return {"name": self.name, "form": "so3", "bandwidth_rad_s": self.bandwidth_rad_s, "model": asdict(self.mechanical)}
 
-    def initial_state(self, meas: Measurement, ref: ReferenceSample) -> None:
-        return None
 
-    def step(self, state: None, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, None]:
-        w = self.bandwidth_rad_s
-        b = self._inertia
-        e = ref.pose - meas.pose
-        ed = ref.rate - meas.rate
-        acc = ref.accel + 2.0 * w * ed + w * w * e
-        u = mass_matrix(b, meas.pose) @ acc + coriolis(b, meas.pose, meas.rate) + gravity_vector(b, meas.pose, _NO_OFFSET)
-        return Command(u), None
+@njit(cache=True)
+def step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+         qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    w = prm[0]
+    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+    st[0] = so3.tracking_errors(pose, rate, rpose, rrate, racc, st[0], prm[1], e, ed, a_ff)
+    so3.inverse_dynamics(b, a_ff + 2.0 * w * ed + w * w * e, rate[3:6], out[0:6])
+
+
+@njit(cache=True)
+def init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+         qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    st[0] = so3.initial_memory(pose, rpose)

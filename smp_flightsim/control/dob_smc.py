@@ -1,146 +1,228 @@
 """Sliding-mode control based on the disturbance observer (DOB-SMC), Eqs. (5)-(6).
 
-With e = x_d - x (measured pose), the estimated error rate e_dot_hat = x_d_dot - J(q) q_dot -
-Delta_K_hat (Eq. 6a) and the observer of Eq. (3):
+**On SO(3)** (`dob-smc`, the default). With e, e_dot, a_ff of `so3` (attitude error e_R = log(R^T
+R_d), body frame), the encoder-implied twist J q_dot and the observer of Eq. (3) on SO(3)
+(`observer.observer_so3_update`, Delta_K_hat the body-frame slip):
 
-**consistent** form (default; NOTES.md 1):
-    sigma = e_dot_hat + c1 e + c2 int(e)
-    u = f + g + M_A (x_d_ddot + c1 e_dot_hat + c2 e - Delta_K_hat_dot) + 1/2 M_A_dot sigma
-        + k1 <sigma>^p + rho_D sgn(sigma)
-Differentiating sigma along x_ddot = v_dot + Delta_K_dot makes sigma_dot = -M_A^-1 (1/2 M_A_dot
-sigma + k1 <sigma>^p + rho_D sgn(sigma) - Delta_D) + (Delta_K_hat_dot - Delta_K_dot), which is
-Eq. (8) with the observer error in place of c1 e1.
+    e_dot_hat = [v_d, R^T R_d omega_d] - J q_dot - Delta_K_hat          (Eq. 6a, consistent form)
+    sigma     = e_dot_hat + c1 e + c2 int(e)                             (Eq. 5)
+    u         = inverse_dynamics(a_ff + c1 e_dot_hat + c2 e - Delta_K_hat_dot, omega_hat)
+                + k1 <sigma>^p + rho_D sgn(sigma)                        (Eq. 6, omega_hat = J q_dot + Delta_K_hat)
 
-**printed** form: sigma as Eq. (5) (+Delta_K_hat, which cancels the estimate inside
-e_dot_hat) and tau_A as Eq. (6a) (+Delta_K_hat_dot), so time-varying slip is rejected only
-through the integral.
+a_ff's omega x R^T R_d omega_d uses omega_hat. In body axes M is constant, so Eq. (6)'s
+1/2 M_A_dot sigma vanishes and the sigma dynamics are Eq. (8)'s with I in place of M_A. The
+error is the rotation vector (log map) rather than vee(R_d^T R - R^T R_d)/2 = sin(theta) n,
+because the latter vanishes again at 180 deg (the controller would stop pushing an upside-down
+cockpit) and saturates the gain beyond 90 deg; the log map grows with the angle and, with the
+hysteresis of `attitude.error_hysteresis_into`, takes the short way round without chattering.
 
-Default: the consistent form with the corrected observer (`ObserverParams()`), because it is the
-form for which Theorem 1's argument holds and the only one that rejects slip which changes or
-steps. Measured under the rig preset (the paper's scenarios, roll RMSE/e_Max in deg, both forms
-with the corrected observer, development runs of 2026-12-13): robust-kinematic 0.38/2.30 consistent vs 0.80/3.84 printed; with a
-5 deg/s sinusoidal slip and ideal sensors 0.07/0.12 vs 0.44/0.70 for `dob-smc-printed`
-(tests/test_controllers.py).
-The printed form is steadier under sensor noise (step-roll 0.05/0.15 vs 0.10/0.29), since its
-sigma does not contain the noisy estimate. `dob-smc-printed` is Eqs. (3), (5), (6) exactly as
-printed, with Table III's observer.
+**The paper's Euler form** (`dob-smc-euler`: consistent form, corrected observer; `dob-smc-printed`:
+Eqs. 3, 5, 6 as printed) on x = [X, Y, Z, roll, pitch, yaw] through `euler_form`. With
+e = x_d - x and e_dot_hat = x_d_dot - J q_dot - Delta_K_hat:
+  consistent: sigma = e_dot_hat + c1 e + c2 int(e),
+              u = f + g + M_A (x_d_ddot + c1 e_dot_hat + c2 e - Delta_K_hat_dot) + 1/2 M_A_dot sigma
+                  + k1 <sigma>^p + rho_D sgn(sigma);
+  printed:    sigma as Eq. (5) (+Delta_K_hat, which cancels the estimate inside e_dot_hat) and
+              tau_A as Eq. (6a) (+Delta_K_hat_dot), so time-varying slip is rejected only through
+              the integral.
+The consistent form is the one for which Theorem 1's argument holds and the only one that rejects
+slip which changes or steps (NOTES.md 1). The printed form is steadier under sensor noise, since
+its sigma does not contain the noisy estimate.
 
-g is the nominal weight (see `model_terms`). The integral is frozen while any drive saturates
-(conditional integration, no wind-up). With `init_sigma_zero` the integral starts so that
-sigma(0) = 0, which removes the slow reaching phase of Table III's gains.
+The SO(3) form keeps Table III's gains but for rho_D, which Theorem 1 needs above |Delta_D|
+through every attitude it flies (`params.RHO_D_ALL_ATTITUDES`: 5 N m against Table III's 3).
+g is the nominal weight. The integral is frozen while any drive saturates (conditional
+integration, no wind-up). With `init_sigma_zero` the integral starts so that sigma(0) = 0, which
+removes the slow reaching phase of Table III's gains. numba's power is glibc's, numpy's on AVX-512
+machines SVML's: they differ in the last bit now and then.
+
+State layouts (flat float64): SO(3): z0 (7: P0_hat, q_hat), z1 (6), z2 (6), q_prev (6),
+int(e) (6), h (1). Euler: previous measured and reference angles (3 + 3, for continuity), z0 (6),
+z1 (6), z2 (6), q_prev (6), int(e) (6).
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from functools import cached_property
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numba import njit
 
-from smp_flightsim.control.interface import Command, Measurement, ReferenceSample
-from smp_flightsim.control.model_terms import NominalModel, nominal_terms
-from smp_flightsim.control.observer import ObserverParams, ObserverState, encoder_motion, initial_observer_state, observer_update
+from smp_flightsim.control import euler_form as ef
+from smp_flightsim.control import so3
+from smp_flightsim.control.interface import KernelController
+from smp_flightsim.control.model_terms import nominal_terms
+from smp_flightsim.control.observer import ObserverParams, encoder_motion, observer_so3_update, observer_update
 from smp_flightsim.model.dynamics import Inertia
-from smp_flightsim.model.kinematics import BoundKernel, Geometry
-from smp_flightsim.model.params import DobSmcGains, MechanicalParams
+from smp_flightsim.model.kinematics import Geometry
+from smp_flightsim.model.params import RHO_D_ALL_ATTITUDES, DobSmcGains, MechanicalParams
 
 Form = Literal["consistent", "printed"]
+KIND_SO3 = 0
+KIND_EULER = 10
+
+
+def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero: bool) -> np.ndarray:
+    return np.concatenate([[g.c1], g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), [g.rho_d], o.as_array(), [flag, float(init_sigma_zero)]])
 
 
 @dataclass(frozen=True)
-class DobSmcState:
-    observer: ObserverState
-    integral: np.ndarray  # int(e) dt, (6,)
+class DobSmc(KernelController):
+    """DOB-SMC on SO(3) with Table III gains (position / orientation) but rho_D sized for every
+    attitude (`params.RHO_D_ALL_ATTITUDES`), and the corrected observer."""
 
-
-@dataclass(frozen=True)
-class DobSmc(NominalModel):
-    """DOB-SMC with Table III gains (position / orientation)."""
-
-    gains: DobSmcGains = field(default_factory=DobSmcGains)
+    gains: DobSmcGains = field(default_factory=lambda: DobSmcGains(rho_d=RHO_D_ALL_ATTITUDES))
     observer: ObserverParams = field(default_factory=ObserverParams)
-    form: Form = "consistent"
     init_sigma_zero: bool = True
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "dob-smc"
+    kind: ClassVar[int] = KIND_SO3
+    state_size: ClassVar[int] = 32
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
 
-    def __post_init__(self) -> None:
-        if self.form not in ("consistent", "printed"):
-            raise ValueError(f"DOB-SMC form must be consistent or printed, got {self.form!r}")
-
-    @staticmethod
-    def printed(**kw: Any) -> DobSmc:
-        """Eqs. (3), (5), (6) as printed (observer without L in its third row, lambda = 3, 1, 1)."""
-        return DobSmc(observer=ObserverParams.printed(), form="printed", name="dob-smc-printed", **kw)
+    def kernel_params(self) -> np.ndarray:
+        return _gain_array(self.gains, self.observer, so3.HYSTERESIS, self.init_sigma_zero)
 
     def describe(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "form": self.form,
-            "init_sigma_zero": self.init_sigma_zero,
-            "gains": asdict(self.gains),
-            "observer": asdict(self.observer),
-        }
-
-    @cached_property
-    def step_params(self) -> tuple[Any, ...]:
-        """The leading arguments of `step_kernel` for this controller: its model and gains."""
-        g, o = self.gains, self.observer
-        lam = np.array([o.lambda0, o.lambda1, o.lambda2])
-        return (self._geometry, self._inertia, g.c1, g.c2.per_axis(), self.form == "printed", lam, o.lipschitz, o.third_row_l,
-                o.increments, g.k1.per_axis(), g.p.per_axis(), g.rho_d)  # fmt: skip
-
-    @cached_property
-    def _kernel(self) -> BoundKernel:
-        """`step_kernel` with `step_params` bound (entry point for C-contiguous float64 arrays, bool, float dt)."""
-        return BoundKernel(step_kernel, self.step_params, (np.zeros(6),) * 11 + (False, 0.0))
-
-    def initial_state(self, meas: Measurement, ref: ReferenceSample) -> DobSmcState:
-        obs = initial_observer_state(meas.pose, meas.q)
-        integral = np.zeros(6)
-        if self.init_sigma_zero:
-            jqd, _ = encoder_motion(self._geometry, meas.q, meas.q, meas.qdot, meas.pose[4], meas.pose[5])
-            e = ref.pose - meas.pose
-            integral = -(ref.rate - jqd + self.gains.c1 * e) / self.gains.c2.per_axis()
-        return DobSmcState(obs, integral)
-
-    def step(self, state: DobSmcState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, DobSmcState]:
-        s = state.observer
-        limited = meas.limit_flags != 0
-        u, sigma, integral, z0, z1, z2 = self._kernel(
-            (s.z0, s.z1, s.z2, s.q_prev, meas.pose, meas.q, meas.qdot, ref.pose, ref.rate, ref.accel, state.integral, limited, dt_s)
-        )
-        return Command(u, z1.copy(), sigma), DobSmcState(ObserverState(z0, z1, z2, meas.q.copy()), integral)
+        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
+                "init_sigma_zero": self.init_sigma_zero, "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
 
     def with_gains(self, **changes: Any) -> DobSmc:
         """A copy with some Table III gains changed (e.g. for tuning studies)."""
         return replace(self, gains=replace(self.gains, **changes))
 
 
+@dataclass(frozen=True)
+class DobSmcEuler(KernelController):
+    """The paper's DOB-SMC on ZYX Euler angles (`form`: consistent or printed; see module docstring)."""
+
+    gains: DobSmcGains = field(default_factory=DobSmcGains)
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    form: Form = "consistent"
+    init_sigma_zero: bool = True
+    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
+    name: str = "dob-smc-euler"
+    kind: ClassVar[int] = KIND_EULER
+    state_size: ClassVar[int] = 36
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
+
+    def __post_init__(self) -> None:
+        if self.form not in ("consistent", "printed"):
+            raise ValueError(f"DOB-SMC form must be consistent or printed, got {self.form!r}")
+
+    @staticmethod
+    def printed(**kw: Any) -> DobSmcEuler:
+        """Eqs. (3), (5), (6) as printed (observer without L in its third row, lambda = 3, 1, 1)."""
+        return DobSmcEuler(observer=ObserverParams.printed(), form="printed", name="dob-smc-printed", **kw)
+
+    def kernel_params(self) -> np.ndarray:
+        return _gain_array(self.gains, self.observer, float(self.form == "printed"), self.init_sigma_zero)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "form": f"euler-{self.form}", "init_sigma_zero": self.init_sigma_zero,
+                "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
+
+
 @njit(cache=True)
-def step_kernel(
-    geo: Geometry, inertia: Inertia, c1: float, c2: np.ndarray, printed: bool, lam: np.ndarray, lip: float, third_row_l: bool,
-    increments: bool, k1: np.ndarray, p: np.ndarray, rho_d: float, z0: np.ndarray, z1: np.ndarray, z2: np.ndarray,
-    q_prev: np.ndarray, pose: np.ndarray, q: np.ndarray, qdot: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray,
-    ref_accel: np.ndarray, integral: np.ndarray, limited: bool, dt: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One step: the observer (Eq. 3), sigma (Eq. 5) and u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot
-    sigma + k1 <sigma>^p + rho_D sgn(sigma). Returns (u, sigma, the next integral of e: advanced by
-    e dt, or held while a drive limit acted (`limited`), z0, z1, z2). numba's power is glibc's,
-    numpy's on AVX-512 machines is SVML's: they differ in the last bit now and then, so runs differ
-    from a numpy-power step by round-off (at most 2e-15 in the flights' logs, measured)."""
-    jqd, dpose = encoder_motion(geo, q_prev, q, qdot, pose[4], pose[5])
-    z0, z1, z2 = observer_update(z0, z1, z2, pose, jqd, dpose, dt, lam, lip, third_row_l, increments)
+def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of the SO(3) DOB-SMC (module docstring): st advanced in place, out (18,) = u,
+    Delta_K_hat, sigma."""
+    c1, c2, k1, p, rho = prm[0], prm[1:7], prm[7:13], prm[13:19], prm[19]
+    obs = prm[20:26]
+    z0, z1, z2, q_prev, integral = st[0:7], st[7:13], st[13:19], st[19:25], st[25:31]
+    jqd, dpose = encoder_motion(geo, q_prev, q, qd, pose[3:7])
+    observer_so3_update(z0, z1, z2, pose, dpose, dt, obs[0:3], obs[3])
+    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+    w_hat = jqd + z1
+    st[31] = so3.tracking_errors(pose, w_hat, rpose, rrate, racc, st[31], prm[26], e, ed, a_ff)  # ed: e_dot_hat
+    sigma = ed + c1 * e + c2 * integral
+    acc = a_ff + c1 * ed + c2 * e - z2
+    u = np.empty(6)
+    so3.inverse_dynamics(b, acc, w_hat[3:6], u)
+    sgn = np.sign(sigma)
+    out[0:6] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
+    out[6:12] = z1
+    out[12:18] = sigma
+    if not limited:
+        integral += e * dt
+    q_prev[:] = q
+
+
+@njit(cache=True)
+def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+             qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked."""
+    st[:] = 0.0
+    st[0:7] = pose
+    st[19:25] = q
+    st[31] = so3.initial_memory(pose, rpose)
+    if prm[27] > 0.5:
+        jqd, _ = encoder_motion(geo, q, q, qd, pose[3:7])
+        e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+        so3.tracking_errors(pose, jqd, rpose, rrate, racc, st[31], prm[26], e, ed, a_ff)
+        st[25:31] = -(ed + prm[0] * e) / prm[1:7]
+
+
+@njit(cache=True)
+def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, q: np.ndarray, qd: np.ndarray, q_prev: np.ndarray,
+                  rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """(x, J q_dot, increment, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose."""
+    x, xr, xrd, xrdd = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    ef.euler_pose(pose, st[0:3], x)
+    ef.euler_reference(rpose, rrate, racc, st[3:6], xr, xrd, xrdd)
+    jqd_b, dpose_b = encoder_motion(geo, q_prev, q, qd, pose[3:7])
+    jqd, dpose = np.empty(6), np.empty(6)
+    ef.euler_rate(x, jqd_b, jqd)
+    ef.euler_rate(x, dpose_b, dpose)
+    return x, jqd, dpose, xr, xrd, xrdd
+
+
+@njit(cache=True)
+def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+               qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of the paper's Euler-form DOB-SMC (module docstring): the observer (Eq. 3), sigma
+    (Eq. 5) and u (Eq. 6), f + g + M_A acc + 1/2 M_A_dot sigma + k1 <sigma>^p + rho_D sgn(sigma),
+    turned into the body torque."""
+    c1, c2, k1, p, rho = prm[0], prm[1:7], prm[7:13], prm[13:19], prm[19]
+    obs = prm[20:26]
+    printed = prm[26] > 0.5
+    q_prev, integral = st[24:30], st[30:36]
+    x, jqd, dpose, xr, xrd, xrdd = _euler_inputs(geo, st, pose, q, qd, q_prev, rpose, rrate, racc)
+    z0, z1, z2 = observer_update(st[6:12], st[12:18], st[18:24], x, jqd, dpose, dt, obs[0:3], obs[3], obs[4] > 0.5, obs[5] > 0.5)
     dk, dkd = z1, z2
-    e = ref_pose - pose
-    ed = ref_rate - jqd - dk
+    e = xr - x
+    ed = xrd - jqd - dk
     sigma = ed + c1 * e + c2 * integral
     if printed:
         sigma = sigma + dk
-    acc = ref_accel + c1 * ed + c2 * e + (dkd if printed else -dkd)
-    m, f, md, grav = nominal_terms(inertia, pose, jqd + dk)
+    acc = xrdd + c1 * ed + c2 * e + (dkd if printed else -dkd)
+    m, f, md, grav = nominal_terms(b, x, jqd + dk)
     sgn = np.sign(sigma)
-    u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho_d * sgn
-    return u, sigma, integral if limited else integral + e * dt, z0, z1, z2
+    u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
+    ef.body_command(x, u, out[0:6])
+    out[6:12] = z1
+    out[12:18] = sigma
+    st[6:12] = z0
+    st[12:18] = z1
+    st[18:24] = z2
+    if not limited:
+        integral += e * dt
+    q_prev[:] = q
+
+
+@njit(cache=True)
+def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+               qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked;
+    the Euler branches start on the reference's (yaw 0 at pitch +/-90 deg)."""
+    st[:] = 0.0
+    ef.euler_reference(rpose, rrate, racc, st[3:6], np.empty(6), np.empty(6), np.empty(6))
+    st[0:3] = st[3:6]  # the measurement's roll and yaw on the branches nearest the reference's
+    st[3:6] = 0.0
+    x, jqd, _, xr, xrd, _ = _euler_inputs(geo, st, pose, q, qd, q, rpose, rrate, racc)
+    st[6:12] = x
+    st[24:30] = q
+    if prm[27] > 0.5:
+        st[30:36] = -(xrd - jqd + prm[0] * (xr - x)) / prm[1:7]

@@ -1,16 +1,29 @@
 """The interface every controller implements, and the values that cross it.
 
-A controller is a stateless object holding its parameters; its state is an explicit value that
+A controller is an immutable object holding its parameters; its state is an explicit value that
 `initial_state` creates and `step` returns anew, so a run is a fold over time and replays
-bit-exactly. Units are SI; poses and rates are in the frames of `model.params`.
+bit-exactly. Units are SI; frames are those of `model.params` and `model.attitude`: a pose is
+[P0 (m, base frame), quaternion (w, x, y, z), body -> base], a twist [P0_dot (m/s, base frame),
+omega (rad/s, body axes)]. The reference's angular rate and acceleration are in the *desired*
+body frame (the frame of its own quaternion).
+
+The shipped controllers are `KernelController`s: their step is one compiled kernel
+(`control.kernels`), which the closed loop (`loop.simulate`) calls in its compiled loop and
+`step` calls from Python (the rig link), so each equation has one implementation. Their state is
+a flat float64 array whose layout each controller's module documents.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Generic, Protocol, TypeVar
+from functools import cached_property
+from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 import numpy as np
+
+from smp_flightsim.model.dynamics import Inertia, inertia
+from smp_flightsim.model.kinematics import Geometry, geometry
+from smp_flightsim.model.params import MechanicalParams
 
 S = TypeVar("S")
 
@@ -20,8 +33,8 @@ class Measurement:
     """What the controller sees at one control instant (sensor-derived, not the true state)."""
 
     time_s: float
-    pose: np.ndarray  # (6,) x: m, rad
-    rate: np.ndarray  # (6,) x_dot: m/s, rad/s (Euler rates)
+    pose: np.ndarray  # (7,) P0 (m), quaternion (AHRS)
+    rate: np.ndarray  # (6,) P0_dot from the encoders (m/s), body rates from the AHRS gyro (rad/s)
     q: np.ndarray  # (6,) encoder joint positions: m, rad
     qdot: np.ndarray  # (6,) encoder joint rates: m/s, rad/s
     limit_flags: int  # `model.plant.LimitFlag` bits of the last interval (drive saturation)
@@ -29,18 +42,19 @@ class Measurement:
 
 @dataclass(frozen=True)
 class ReferenceSample:
-    """The desired pose x_d and its first two derivatives at one instant."""
+    """The desired pose and its first two derivatives at one instant."""
 
-    pose: np.ndarray  # (6,)
-    rate: np.ndarray  # (6,)
-    accel: np.ndarray  # (6,)
+    pose: np.ndarray  # (7,) P0_d, q_d
+    rate: np.ndarray  # (6,) P0_d_dot, omega_d (desired body frame)
+    accel: np.ndarray  # (6,) P0_d_ddot, omega_d_dot (desired body frame)
 
 
 @dataclass(frozen=True)
 class Command:
-    """The controller's output: generalised force u (N for X, Y, Z; N m conjugate to the Euler
-    angles), for observer-based controllers the Delta_K estimate, and for sliding-mode
-    controllers the sliding variable sigma (None where a controller has none)."""
+    """The controller's output: u = [F (N, base frame), tau (N m, body axes)], for
+    observer-based controllers the Delta_K estimate, and for sliding-mode controllers the sliding
+    variable sigma (None where a controller has none). A paper Euler-form controller's generalised
+    torque is turned into the body torque it stands for (`attitude.generalised_to_body_torque_into`)."""
 
     u: np.ndarray  # (6,)
     dk_hat: np.ndarray | None = None
@@ -63,3 +77,50 @@ class Controller(Protocol, Generic[S]):
     def step(self, state: S, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, S]:
         """One control step of dt_s seconds: the command to hold and the next state."""
         ...
+
+
+@dataclass(frozen=True)
+class KernelState:
+    """A compiled controller's state: a flat float64 array (layout: the controller's module)."""
+
+    values: np.ndarray
+
+
+class KernelController:
+    """Mixin for the shipped controllers (dataclasses with a `mechanical` field and a `name`): the
+    compiled step of `control.kernels` selected by `kind`, with `kernel_params()` as its gains.
+
+    `reports` says which of dk_hat and sigma the controller fills (the others stay None / empty)."""
+
+    kind: ClassVar[int]
+    state_size: ClassVar[int]
+    reports: ClassVar[tuple[bool, bool]] = (False, False)
+    mechanical: MechanicalParams
+    name: str
+
+    def kernel_params(self) -> np.ndarray:
+        """The controller's gains as the flat array its kernel reads."""
+        raise NotImplementedError
+
+    @cached_property
+    def params_array(self) -> np.ndarray:
+        return np.ascontiguousarray(self.kernel_params(), dtype=np.float64)
+
+    @cached_property
+    def model(self) -> tuple[Geometry, Inertia]:
+        """The nominal model the controller uses (Table I), in the compiled code's form."""
+        return geometry(self.mechanical), inertia(self.mechanical)
+
+    def initial_state(self, meas: Measurement, ref: ReferenceSample) -> KernelState:
+        from smp_flightsim.control.kernels import initial_state
+
+        return KernelState(initial_state(self, meas, ref))
+
+    def step(self, state: KernelState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, KernelState]:
+        from smp_flightsim.control.kernels import step
+
+        values = state.values.copy()
+        out = step(self, values, meas, ref, dt_s)
+        dk_hat = out[6:12].copy() if self.reports[0] else None
+        sigma = out[12:18].copy() if self.reports[1] else None
+        return Command(out[0:6].copy(), dk_hat, sigma), KernelState(values)

@@ -1,28 +1,35 @@
-"""A hardware emulator: the simulated plant behind the rig's UDP protocol, in real time.
+"""A hardware emulator: the simulated plant behind the rig's UDP protocol, in real time or in
+lock-step with the outer loop.
 
 What it emulates (the paper's cRIO-9082 target with its velocity-controlled drives):
 - Drives: each follows its joint-rate set-point (motor set-point / Eq. 13 factor) within the
   joint acceleration limits, through a PI velocity servo of bandwidth `servo_bandwidth_rad_s`
-  (k) acting on the plant of Eq. (2) with the nominal model,
-  u = M_A (k e + k^2/4 int e) + f + g with e = J q_dot_drive - v (critically damped),
-  so the rig preset's friction, CoM offset, inertia and slip act as they would on the rig.
-  Disabled drives servo to zero velocity (holding still as brakes would).
+  (k) acting on the plant of Eq. (2) in body form with the nominal model: with the twist error
+  e = J(q, R) q_dot_drive - v (v the drive-imposed twist [P0_dot, omega_body]),
+  u = [m a + m g e_z, I a + omega x I omega], a = k e + k^2/4 int e (critically damped;
+  `control.so3.inverse_dynamics`), so the rig preset's friction, CoM offset, inertia and slip
+  act as they would on the rig. Disabled drives servo to zero velocity (holding still as brakes
+  would).
 - Modes: HOLD enables the drives at zero velocity (and clears a tripped watchdog); ENABLE
   follows the set-points (ignored until enabled); STOP ramps every drive to zero at its
   acceleration limit, then disables.
 - Its own watchdog: no valid command for `watchdog_s` (100 ms) -> the STOP ramp, WATCHDOG bit.
+- It speaks one protocol version (`protocol`: 2, or 1 for an old rig whose AHRS reports ZYX
+  Euler angles); commands in another version are dropped (`version`).
 - Feedback at `feedback_rate_hz` (250 Hz; the AHRS inside updates at 100 Hz) to the peer: the
   first host that sent a valid command, until it has been silent for 1 s with the drives
-  disabled (then the next run, from another port, takes over). Raw
-  encoder counts, the AHRS's output with yaw wrapped to +/-pi, the physics time as time stamp.
+  disabled (then the next run, from another port, takes over). Raw encoder counts, the AHRS's
+  output (quaternion and body rates), the physics time as time stamp.
 - Faults on both directions (`Faults`): loss, bit flips, latency and jitter; `die_after_s` stops
   it dead, as a crashed target or a pulled cable would.
 
-The physics steps at the plant rate on the monotonic clock (`run`). A real target does not
-freeze; when this process is held up for more than 20 ms (scheduler, machine load) its physics
-clock pauses instead of racing through the lost time without the commands that arrived
-meanwhile (which would trip its own watchdog); such stalls are counted. `step`, `apply` and
-`feedback` are plain methods so tests can drive it without a clock.
+In real time (`run`) the physics steps at the plant rate on the monotonic clock. A real target
+does not freeze; when this process is held up for more than 20 ms (scheduler, machine load) its
+physics clock pauses instead of racing through the lost time without the commands that arrived
+meanwhile (which would trip its own watchdog); such stalls are counted. In lock-step
+(`run_until`, driven by `lockstep.LockstepClock`) the link's clock is the physics time: each
+plant step takes the datagrams that arrived, steps, and sends the feedback that is due.
+`step`, `apply` and `feedback` are plain methods so tests can drive it without a clock.
 """
 
 from __future__ import annotations
@@ -33,14 +40,24 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
-from smp_flightsim.control.model_terms import nominal_terms
-from smp_flightsim.hardware.endpoint import Address, Endpoint
-from smp_flightsim.hardware.measurement import wrap_pi
+from smp_flightsim.control.so3 import inverse_dynamics
+from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.priority import realtime_priority
-from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_command, encode_feedback
+from smp_flightsim.hardware.protocol import (
+    VERSION,
+    VERSIONS,
+    Command,
+    DriveStatus,
+    Feedback,
+    Mode,
+    counts_from_joints,
+    decode_command,
+    encode_feedback,
+)
 from smp_flightsim.model.dynamics import inertia
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
@@ -76,9 +93,10 @@ class EmulatorParams:
     feedback_rate_hz: float = 250.0
     watchdog_s: float = 0.1
     servo_bandwidth_rad_s: float = 400.0
-    start_pose: tuple[float, ...] | None = None  # None: neutral
+    start_pose: tuple[float, ...] | None = None  # [P0 (m), quaternion]; None: neutral
     faults: Faults = field(default_factory=Faults)
     seed: int = 0
+    protocol: int = VERSION  # the protocol version the target speaks
 
     def __post_init__(self) -> None:
         div = self.plant.plant_rate_hz / self.feedback_rate_hz
@@ -88,6 +106,8 @@ class EmulatorParams:
             raise ValueError("watchdog_s must be positive")
         if not self.servo_bandwidth_rad_s > 0:
             raise ValueError("servo_bandwidth_rad_s must be positive")
+        if self.protocol not in VERSIONS:
+            raise ValueError(f"--protocol must be one of {', '.join(str(v) for v in sorted(VERSIONS))}, got {self.protocol}")
 
 
 _MAX_CATCH_UP_STEPS = 20
@@ -131,14 +151,16 @@ class LossyChannel:
 
 
 class RigEmulator:
-    """The emulated target (see the module docstring)."""
+    """The emulated target (see the module docstring), on a UDP socket bound to `bind` or on the
+    given `transport`."""
 
-    def __init__(self, params: EmulatorParams, bind: Address) -> None:
+    def __init__(self, params: EmulatorParams, bind: Address, transport: Transport | None = None) -> None:
         self.params = params
         pp = params.plant
         self.plant = SimulatedPlant(pp, seed=params.seed)
         self.plant.reset(InitialState(params.start_pose))
-        self.endpoint: Endpoint[Command] = Endpoint(bind, decode_command)
+        decode = partial(decode_command, versions=(params.protocol,))
+        self.endpoint: Endpoint[Command] = Endpoint(bind, decode, transport=transport)
         rng = np.random.default_rng([params.seed, 7])
         self.inbound = LossyChannel(params.faults, rng)
         self.outbound = LossyChannel(params.faults, rng)
@@ -153,11 +175,12 @@ class RigEmulator:
         self.watchdog_tripped = False
         self.setpoint = np.zeros(6)  # joint rates asked for
         self.drive = np.zeros(6)  # joint rates the drives command now
-        self._servo_int = np.zeros(6)  # integral of the servo's velocity error (pose space)
+        self._servo_int = np.zeros(6)  # integral of the servo's twist error
         self.steps = 0
         self._last_command_ns: int | None = None
         self._last_command_seq = 0
         self._fb_seq = 0
+        self.enables = 0  # times HOLD enabled disabled drives
         self.watchdog_trips = 0
         self.ignored_while_disabled = 0
         self.stalls = 0  # times the process fell more than 20 ms behind the wall clock
@@ -167,10 +190,7 @@ class RigEmulator:
     def _warm_up(self) -> None:
         """Load the compiled code of a step and a feedback packet before the clock starts."""
         plant = SimulatedPlant(self.params.plant)
-        plant.advance(np.zeros(6), 1)
-        b = plant.buffers
-        pose_rates(jacobian_parts(self._geo, b.q, b.x[4], b.x[5]), np.zeros(6))
-        nominal_terms(self._inertia, b.x, b.v)
+        plant.advance(self._servo_force(plant, np.zeros(6)), 1)
         self.feedback()
         self._fb_seq = 0
 
@@ -185,6 +205,8 @@ class RigEmulator:
         if cmd.mode == Mode.STOP:
             self.mode = Mode.STOP
         elif cmd.mode == Mode.HOLD:
+            if not self.enabled:
+                self.enables += 1
             self.enabled, self.watchdog_tripped, self.mode = True, False, Mode.HOLD
             self.setpoint[:] = 0.0
         elif self.enabled and self.mode != Mode.STOP:
@@ -192,6 +214,17 @@ class RigEmulator:
             self.setpoint[:] = np.asarray(cmd.motor_rates_rad_s) / self._factor
         else:
             self.ignored_while_disabled += 1
+
+    def _servo_force(self, plant: SimulatedPlant, servo_int: np.ndarray) -> np.ndarray:
+        """u of the velocity servo towards the drives' joint rates, given the integral of the
+        twist error so far (updated in place)."""
+        b = plant.buffers
+        e = pose_rates(jacobian_parts(self._geo, b.q), b.x[3:7], self.drive) - b.v
+        servo_int += e / self.params.plant.plant_rate_hz
+        k = self.params.servo_bandwidth_rad_s
+        u = np.empty(6)
+        inverse_dynamics(self._inertia, k * e + 0.25 * k * k * servo_int, b.v[3:6], u)
+        return u
 
     def step(self) -> None:
         """One plant step: watchdog, drive ramps, velocity servo, physics."""
@@ -203,14 +236,7 @@ class RigEmulator:
         self.drive = np.clip(target, self.drive - self._accel_step, self.drive + self._accel_step)
         if self.mode == Mode.STOP and not np.any(self.drive):
             self.enabled = False
-        b = self.plant.buffers
-        parts = jacobian_parts(self._geo, b.q, b.x[4], b.x[5])
-        m_a, f, _, g = nominal_terms(self._inertia, b.x, b.v)
-        k = self.params.servo_bandwidth_rad_s
-        e = pose_rates(parts, self.drive) - b.v
-        self._servo_int += e / self.params.plant.plant_rate_hz
-        u = m_a @ (k * e + 0.25 * k * k * self._servo_int) + f + g
-        self.plant.advance(u, 1)
+        self.plant.advance(self._servo_force(self.plant, self._servo_int), 1)
         self.steps += 1
 
     def status(self) -> DriveStatus:
@@ -226,7 +252,7 @@ class RigEmulator:
         return s
 
     def feedback(self) -> bytes:
-        """The feedback packet of the current state."""
+        """The feedback packet of the current state, in the target's protocol version."""
         b = self.plant.buffers
         imu = b.imu
         self._fb_seq += 1
@@ -235,11 +261,45 @@ class RigEmulator:
             self._last_command_seq,
             self.status(),
             self.time_ns,
-            tuple(int(c) for c in counts_from_joints(b.q)),  # type: ignore[arg-type]
-            (float(imu[0]), float(imu[1]), wrap_pi(float(imu[2]))),
-            (float(imu[3]), float(imu[4]), float(imu[5])),
+            tuple(int(c) for c in counts_from_joints(b.q, self.params.plant.mechanical)),  # type: ignore[arg-type]
+            (float(imu[0]), float(imu[1]), float(imu[2]), float(imu[3])),
+            (float(imu[4]), float(imu[5]), float(imu[6])),
+            self.params.protocol,
         )
         return encode_feedback(fb)
+
+    def receive(self, now_ns: int) -> None:
+        """Take the datagrams waiting into the inbound channel at link time now_ns and act on the
+        commands due; give up a peer silent for 1 s with the drives disabled."""
+        for data, addr in self.endpoint.receive_raw():
+            self.inbound.push(data, addr, now_ns)
+        for data, addr in self.inbound.due(now_ns):
+            if (cmd := self.endpoint.accept(data, addr)) is not None:
+                self.apply(cmd)
+        if self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
+            self.endpoint.release_peer()
+
+    def _queue_feedback(self, now_ns: int) -> None:
+        """After a step: the feedback packet into the outbound channel when one is due."""
+        if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:
+            self.outbound.push(self.feedback(), self.endpoint.peer, now_ns)
+
+    def _send_due(self, now_ns: int) -> None:
+        for data, addr in self.outbound.due(now_ns):
+            self.endpoint.send(data, addr)
+
+    def run_until(self, t_ns: int) -> bool:
+        """Lock-step: serve the link and step the physics up to physics time t_ns, the link's clock
+        being the physics time; False (and nothing done) once `die_after_s` has passed."""
+        die = self.params.faults.die_after_s
+        while self.time_ns < t_ns:
+            if die is not None and self.time_ns >= die * 1e9:
+                return False
+            self.receive(self.time_ns)
+            self.step()
+            self._queue_feedback(self.time_ns)
+            self._send_due(self.time_ns)
+        return True
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> str:
         """Step in real time until `should_stop()` or `die_after_s`; why it ended."""
@@ -262,25 +322,17 @@ class RigEmulator:
                 return f"died after {die:g} s as asked (--die-after)"
             if should_stop():
                 return "stopped"
-            for data, addr in self.endpoint.receive_raw():
-                self.inbound.push(data, addr, now)
-            for data, addr in self.inbound.due(now):
-                if (cmd := self.endpoint.accept(data, addr)) is not None:
-                    self.apply(cmd)
+            self.receive(now)
             behind = (now - paused_ns) // self._dt_ns - self.steps
             if behind > _MAX_CATCH_UP_STEPS:  # the emulator itself was held up: pause its physics clock
                 paused_ns += (behind - 1) * self._dt_ns
                 self.stalls += 1
                 self.stalled_ms += (behind - 1) * self._dt_ns // 1_000_000
                 behind = 1
-            if self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
-                self.endpoint.release_peer()
             for _ in range(behind):
                 self.step()
-                if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:
-                    self.outbound.push(self.feedback(), self.endpoint.peer, now)
-            for data, addr in self.outbound.due(now):
-                self.endpoint.send(data, addr)
+                self._queue_feedback(now)
+            self._send_due(now)
             wake = (self.steps + 1) * self._dt_ns + paused_ns
             nxt = self.outbound.next_due_ns()
             if nxt is not None:
@@ -292,6 +344,7 @@ class RigEmulator:
     def stats(self) -> dict[str, int]:
         c = self.endpoint.counts
         return {
+            "protocol": self.params.protocol,
             "commands_received": c["received"],
             "commands_accepted": c["accepted"],
             **{f"commands_dropped_{k}": v for k, v in sorted(c.items()) if k not in ("received", "accepted", "sent", "lost", "send_failed")},
@@ -299,6 +352,7 @@ class RigEmulator:
             "feedback_sent": c["sent"],
             "injected_drops": self.inbound.dropped + self.outbound.dropped,
             "injected_corruptions": self.inbound.corrupted + self.outbound.corrupted,
+            "drive_enables": self.enables,
             "watchdog_trips": self.watchdog_trips,
             "set_points_ignored_while_disabled": self.ignored_while_disabled,
             "stalls": self.stalls,

@@ -6,6 +6,9 @@ reason it was dropped: a `protocol.ProtocolError` reason (size, checksum, magic,
 value), `stranger` (another address than the peer) or `sequence` (a sequence number that does
 not advance: a duplicate, or one overtaken by a later packet). `lost` counts the sequence
 numbers skipped between accepted packets.
+
+The socket is a UDP socket by default; anything with the few methods of `Transport` can stand in
+for it (the lock-step mode's in-memory datagrams, `hardware.lockstep`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,20 @@ from smp_flightsim.hardware.protocol import ProtocolError
 
 Address = tuple[str, int]
 _HALF = 1 << 31
+
+
+class Transport(Protocol):
+    """The part of a datagram socket an `Endpoint` uses."""
+
+    def sendto(self, data: bytes, address: Address, /) -> int: ...
+
+    def recvfrom(self, bufsize: int, /) -> tuple[bytes, Address]: ...
+
+    def getsockname(self) -> Address: ...
+
+    def setblocking(self, flag: bool, /) -> None: ...
+
+    def close(self) -> None: ...
 
 
 class _Sequenced(Protocol):
@@ -48,17 +65,23 @@ def parse_address(text: str) -> Address:
 
 
 class Endpoint(Generic[P]):
-    """A bound non-blocking UDP socket with a decoder, a peer filter and drop counters."""
+    """A bound non-blocking UDP socket (or the given `transport`, already bound; `bind` is then
+    unused) with a decoder, a peer filter and drop counters."""
 
-    def __init__(self, bind: Address, decode: Callable[[bytes], P], peer: Address | None = None) -> None:
+    def __init__(
+        self, bind: Address, decode: Callable[[bytes], P], peer: Address | None = None, transport: Transport | None = None
+    ) -> None:
         self._decode = decode
         self.peer = peer
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind(bind)
-        except OSError as exc:
-            self.sock.close()
-            raise OSError(exc.errno, f"cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
+        if transport is None:
+            udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                udp.bind(bind)
+            except OSError as exc:
+                udp.close()
+                raise OSError(exc.errno, f"cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
+            transport = udp
+        self.sock: Transport = transport
         self.sock.setblocking(False)
         self.counts: Counter[str] = Counter()
         self._last_seq: int | None = None

@@ -1,26 +1,36 @@
-"""The real-time outer loop that flies the rig over the UDP link (the only block that reads a clock).
+"""The outer loop that flies the rig over the UDP link (the only block that keeps a clock).
 
-Every control period (50 Hz on the monotonic clock) it takes the newest valid feedback, runs
-the controller, turns u into velocity set-points (`setpoints`), passes them through the safety
-layer (`safety`, the one place limits are enforced) and sends them. A run goes:
-1. connect: STOP packets (they move nothing, and tell the rig where to answer) until
-   `healthy_packets` valid feedback packets in a row without FAULT or ESTOP, else abort;
+Every control period (50 Hz) it takes the newest valid feedback, runs the controller, turns u
+into velocity set-points (`setpoints`), passes them through the safety layer (`safety`, the one
+place limits are enforced) and sends them. A run goes:
+1. connect: STOP packets (they move nothing, and tell the rig where to answer), in protocol
+   versions 2 and 1 alternately until the first valid feedback says which one the rig speaks
+   (from then on only that one, both ways), until `healthy_packets` valid feedback packets in a
+   row without FAULT or ESTOP, else abort. A version-1 rig reports ZYX Euler angles, singular at
+   pitch +/-90 deg: a flight whose reference (or the approach to it) comes within
+   `V1_VERTICAL_MARGIN_RAD` (5 deg) of pitch +/-90 deg is refused there, before its drives are
+   enabled;
 2. enable: HOLD until the rig reports its drives enabled;
-3. approach: when the rig is further than the start tolerance from the reference's first pose,
-   track a minimum-jerk move to it at `approach_speed_m_s` / `approach_rate_rad_s` (peak) and
-   hold it 0.5 s; the flight then continues the controller's state (bumpless transfer);
-4. fly: the reference, one row per control period in the run log (the pose columns hold the
-   measured pose);
+3. approach: when the rig is further than the start tolerance (distance, and geodesic angle)
+   from the reference's first pose, a minimum-jerk move to it (`Approach`: position along the
+   straight line, attitude along the geodesic) at `approach_speed_m_s` / `approach_rate_rad_s`
+   (peak), held 0.5 s; the flight then continues the controller's state (bumpless transfer);
+4. fly: the reference, one row per control period in the run log (written as the simulated
+   loop writes them, `runlog.rows.record`; the true-pose and twist columns hold the measured
+   ones, `dk1..6` are NaN, `qa1..6` are the motor set-points sent);
 5. stop: the controlled stop (every set-point ramped to zero at its acceleration limit, at most
    0.5 s), then STOP. The same stop ends a run early on: no valid feedback for
    `SafetyParams.watchdog_cycles` periods, a fault, e-stop or watchdog reported by the rig, a
    non-finite command, SIGINT (Ctrl-C) or SIGTERM; the run is then `aborted` with the reason.
 
-Timing: the loop sleeps to 0.3 ms before each deadline and spins the rest, with the garbage
-collector off and, where the OS allows it (root or CAP_SYS_NICE), SCHED_FIFO priority. Lateness (wake time
-minus deadline) is recorded every period; a deadline is missed when a period starts a whole
-period late: the missed periods are skipped, the reference keeps pace with real time, and the
-controller is given the elapsed time as its step.
+Time: the loop's clock is a parameter (`Clock`), and everything that reads time reads it (the
+connect and enable deadlines, the commands' send time, the stop's ramp time). `RealtimeClock`
+keeps the deadlines on the monotonic clock: it sleeps to 0.3 ms before each deadline and spins
+the rest, with the garbage collector off and, where the OS allows it (root or CAP_SYS_NICE),
+SCHED_FIFO priority. Lateness (wake time minus deadline) is recorded every period; a deadline is
+missed when a period starts a whole period late: the missed periods are skipped, the reference
+keeps pace with real time, and the controller is given the elapsed time as its step.
+`lockstep.LockstepClock` instead runs an in-process emulator for each period on simulated time.
 """
 
 from __future__ import annotations
@@ -33,24 +43,40 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from smp_flightsim.control.interface import Controller, Measurement, ReferenceSample
-from smp_flightsim.hardware.endpoint import Address, Endpoint
+from smp_flightsim.control.kernels import OUT_SIZE
+from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.priority import realtime_priority
-from smp_flightsim.hardware.protocol import Command, DriveStatus, Feedback, Mode, counts_from_joints, decode_feedback, encode_command, motor_rates
+from smp_flightsim.hardware.protocol import (
+    VERSION,
+    VERSIONS,
+    Command,
+    DriveStatus,
+    Feedback,
+    Mode,
+    counts_from_joints,
+    decode_feedback,
+    encode_command,
+    motor_rates,
+)
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
-from smp_flightsim.loop import pose_to_log
-from smp_flightsim.model.plant import LimitFlag
+from smp_flightsim.model import attitude as att
+from smp_flightsim.model.plant import LimitFlag, neutral_pose
 from smp_flightsim.reference import SampledReference
-from smp_flightsim.runlog import INDEX, REF_ACCEL_COLUMNS, REF_RATE_COLUMNS, COLUMNS
+from smp_flightsim.runlog.columns import INDEX
+from smp_flightsim.runlog.rows import AT, empty_table, record, reference_cells
 
 _SPIN_NS = 300_000
 _STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
+_QA = INDEX["qa1_rad_s"]
+_NAN6 = np.full(6, np.nan)
+V1_VERTICAL_MARGIN_RAD = math.radians(5.0)  # a v1 rig is refused flights that come this close to pitch +/-90 deg
 
 
 @dataclass(frozen=True)
@@ -65,7 +91,7 @@ class HardwareConfig:
     approach_speed_m_s: float = 0.02
     approach_rate_rad_s: float = math.radians(5.0)
     start_tolerance_m: float = 0.005
-    start_tolerance_rad: float = math.radians(0.5)
+    start_tolerance_rad: float = math.radians(0.5)  # geodesic angle
     bind_host: str | None = None  # None: 127.0.0.1 for a loopback rig, else every interface
     realtime_priority: bool = True  # ask the OS for SCHED_FIFO while flying (needs root or CAP_SYS_NICE)
 
@@ -110,12 +136,27 @@ class LoopStats:
         }
 
 
-class RealtimeClock:
-    """Deadlines every `period_ns` on the monotonic clock."""
+class Clock(Protocol):
+    """The loop's time: `now_ns` (ns, any origin), `wait` for the next period (returns how many
+    periods it advanced), and the timing it recorded."""
 
-    def __init__(self, period_ns: int, stats: LoopStats) -> None:
-        self.period_ns, self.stats = period_ns, stats
+    stats: LoopStats
+
+    def now_ns(self) -> int: ...
+
+    def wait(self) -> int: ...
+
+
+class RealtimeClock:
+    """Deadlines every `period_ns` on the monotonic clock, from its creation."""
+
+    def __init__(self, period_ns: int) -> None:
+        self.period_ns = period_ns
+        self.stats = LoopStats(period_ns)
         self.next_ns = time.monotonic_ns() + period_ns
+
+    def now_ns(self) -> int:
+        return time.monotonic_ns()
 
     def wait(self) -> int:
         """Sleep until the next deadline; the number of periods it advances (> 1 after a miss)."""
@@ -149,34 +190,104 @@ class HardwareRun:
     loop: dict[str, Any]
     link: dict[str, int]
     approach_s: float
+    protocol: int | None  # the version the rig spoke (None: no valid feedback)
 
 
-def minimum_jerk(start: np.ndarray, end: np.ndarray, duration_s: float, t_s: float) -> ReferenceSample:
-    """x_d(t) of a minimum-jerk move (zero rate and acceleration at both ends)."""
+def minimum_jerk(duration_s: float, t_s: float) -> tuple[float, float, float]:
+    """(s, s_dot, s_ddot) of the minimum-jerk law from 0 to 1 over duration_s (zero rate and
+    acceleration at both ends; held at the ends outside it); peak s_dot 1.875 / duration_s."""
     tau = min(max(t_s / duration_s, 0.0), 1.0)
     s = tau**3 * (10 - 15 * tau + 6 * tau * tau)
     sd = 30 * tau**2 * (1 - tau) ** 2 / duration_s
     sdd = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration_s**2
-    d = end - start
-    return ReferenceSample(start + s * d, sd * d, sdd * d)
+    return s, sd, sdd
+
+
+@dataclass(frozen=True)
+class Approach:
+    """A minimum-jerk move from the pose `origin` to `target` (7,): the position along the straight
+    line, the attitude along the geodesic q(s) = q_0 exp(s phi), phi = log(q_0* q_target), one time
+    law s(t) for both. phi is the same vector in every body frame along the way (a rotation about
+    phi leaves phi fixed), so the body rate is s_dot phi and its derivative s_ddot phi."""
+
+    origin: np.ndarray  # (7,); its quaternion on the target's side, so the move ends exactly on target
+    target: np.ndarray  # (7,)
+    rotation: np.ndarray  # (3,) phi, rad
+    duration_s: float
+
+    @staticmethod
+    def plan(origin: np.ndarray, target: np.ndarray, config: HardwareConfig) -> Approach | None:
+        """The move from origin to target at the config's approach speeds, or None when origin is
+        within the start tolerance of target."""
+        start = np.array(origin, dtype=np.float64)
+        goal = np.array(target, dtype=np.float64)
+        if float(np.dot(start[3:7], goal[3:7])) < 0.0:
+            start[3:7] = -start[3:7]
+        rel, phi = np.empty(4), np.empty(3)
+        att.conj_mul_into(start[3:7], goal[3:7], rel)
+        angle = att.log_into(rel, phi)
+        dist = float(np.linalg.norm(goal[0:3] - start[0:3]))
+        if dist <= config.start_tolerance_m and angle <= config.start_tolerance_rad:
+            return None
+        duration = max(1.0, 1.875 * max(dist / config.approach_speed_m_s, angle / config.approach_rate_rad_s))
+        return Approach(start, goal, phi, duration)
+
+    def at(self, t_s: float) -> ReferenceSample:
+        s, sd, sdd = minimum_jerk(self.duration_s, t_s)
+        d = self.target[0:3] - self.origin[0:3]
+        pose = np.empty(7)
+        pose[0:3] = self.origin[0:3] + s * d
+        att.step_into(self.origin[3:7], s * self.rotation, pose[3:7])
+        return ReferenceSample(pose, np.concatenate([sd * d, sd * self.rotation]), np.concatenate([sdd * d, sdd * self.rotation]))
+
+    def attitudes(self, n: int) -> np.ndarray:
+        """(n, 4) quaternions evenly spaced along the geodesic, both ends included."""
+        out = np.empty((n, 4))
+        for i, s in enumerate(np.linspace(0.0, 1.0, n)):
+            att.step_into(self.origin[3:7], s * self.rotation, out[i])
+        return out
+
+
+def nearest_vertical(quat: np.ndarray) -> tuple[int, float]:
+    """(index, |pitch| rad) of the attitude (n, 4) whose ZYX pitch is nearest +/-90 deg."""
+    pitch = np.abs(att.euler_series(np.ascontiguousarray(quat, dtype=np.float64), np.zeros(3))[:, 1])
+    i = int(np.argmax(pitch))
+    return i, float(pitch[i])
+
+
+def v1_refusal(reference: SampledReference, approach: Approach | None, dt_s: float) -> str | None:
+    """Why a version-1 rig must not fly this (its Euler-angle feedback is singular at pitch
+    +/-90 deg), or None: the reference or the approach comes within `V1_VERTICAL_MARGIN_RAD` of it."""
+    limit = math.pi / 2 - V1_VERTICAL_MARGIN_RAD
+    why = "the rig speaks protocol version 1 (ZYX Euler-angle attitude, singular at pitch +/-90 deg)"
+    if approach is not None and (p := nearest_vertical(approach.attitudes(200))[1]) >= limit:
+        return f"{why} and the approach to the flight's start passes pitch {math.degrees(p):.1f} deg (limit {math.degrees(limit):g}): refused"
+    k, p = nearest_vertical(reference.pose[:, 3:7])
+    if p >= limit:
+        return f"{why} and this flight reaches pitch {math.degrees(p):.1f} deg at t = {k * dt_s:.2f} s (limit {math.degrees(limit):g}): refused"
+    return None
 
 
 class _Session:
     """One run's link, sensor stage, safety layer and clock."""
 
-    def __init__(self, config: HardwareConfig, yaw_near_rad: float, should_stop: Callable[[], str | None]) -> None:
+    def __init__(
+        self, config: HardwareConfig, should_stop: Callable[[], str | None], clock: Callable[[int], Clock], transport: Transport | None
+    ) -> None:
         self.config = config
         self.dt = 1.0 / config.control_rate_hz
-        self.endpoint: Endpoint[Feedback] = Endpoint(config.local_address(), decode_feedback, peer=config.rig)
-        self.filter = FeedbackFilter(config.safety.mechanical, yaw_near_rad=yaw_near_rad)
+        self.versions = VERSIONS  # the feedback versions accepted: all until the rig's is known
+        self.version: int | None = None
+        self.endpoint: Endpoint[Feedback] = Endpoint(config.local_address(), lambda data: decode_feedback(data, self.versions),
+                                                     peer=config.rig, transport=transport)  # fmt: skip
+        self.filter = FeedbackFilter(config.safety.mechanical)
         self.limiter = SafetyLimiter(config.safety)
         self.watchdog = Watchdog(config.safety.watchdog_cycles)
-        self.stats = LoopStats(round(1e9 / config.control_rate_hz))
-        self.clock = RealtimeClock(self.stats.period_ns, self.stats)
         self.should_stop = should_stop
-        self.sequence = 0
+        self.sequence = dict.fromkeys(VERSIONS, 0)  # per version: the rig sees an unbroken sequence in its own
         self.status_flags = 0  # LimitFlag END bits of the limit switches the rig reports
         self.safety_flags = 0  # LimitFlag bits the safety layer set in the last period
+        self.clock = clock(round(1e9 / config.control_rate_hz))  # the clock starts here
 
     def tick(self) -> tuple[int, bool]:
         """Wait for the next period and take the feedback that arrived; (periods elapsed, fresh)."""
@@ -186,10 +297,12 @@ class _Session:
             self.filter.update(fb)
         return periods, bool(packets)
 
-    def send(self, mode: Mode, joint_rates: np.ndarray) -> np.ndarray:
-        self.sequence += 1
+    def send(self, mode: Mode, joint_rates: np.ndarray, version: int | None = None) -> np.ndarray:
+        """Send one command (in `version`, by default the rig's); the motor set-points sent."""
+        v = version or self.version or VERSION
+        self.sequence[v] += 1
         rates = motor_rates(joint_rates, self.config.safety.mechanical)
-        cmd = Command(self.sequence, time.monotonic_ns(), mode, tuple(float(r) for r in rates))  # type: ignore[arg-type]
+        cmd = Command(self.sequence[v], self.clock.now_ns(), mode, tuple(float(r) for r in rates), v)  # type: ignore[arg-type]
         self.endpoint.send(encode_command(cmd))
         return rates
 
@@ -210,24 +323,31 @@ class _Session:
                 if fb.status & bit:
                     self.status_flags |= flag
 
+    def _deadline_ns(self) -> int:
+        return self.clock.now_ns() + round(self.config.connect_timeout_s * 1e9)
+
     def connect(self) -> None:
-        healthy, deadline = 0, time.monotonic() + self.config.connect_timeout_s
+        healthy, deadline, tries = 0, self._deadline_ns(), 0
         while healthy < self.config.healthy_packets:
-            if time.monotonic() > deadline:
+            if self.clock.now_ns() > deadline:
                 c = self.endpoint.counts
                 raise HardwareAbort(
                     f"no healthy feedback from {self.config.rig_text} within {self.config.connect_timeout_s:g} s "
-                    f"({c['accepted']} valid packets, {self.endpoint.dropped()} dropped)"
+                    f"({c['accepted']} valid packets, {self.endpoint.dropped()} dropped"
+                    + ("" if self.version else f"; protocol versions {' and '.join(str(v) for v in VERSIONS)} tried") + ")"
                 )
-            self.send(Mode.STOP, np.zeros(6))
+            self.send(Mode.STOP, np.zeros(6), self.version or VERSIONS[tries % len(VERSIONS)])
+            tries += 1
             _, fresh = self.tick()
             self.check(fresh, watch=False)
             fb = self.filter.last
+            if fb is not None and self.version is None:
+                self.version, self.versions = fb.version, (fb.version,)
             bad = fb is None or bool(fb.status & (DriveStatus.FAULT | DriveStatus.ESTOP))
             healthy = 0 if (bad or not fresh) else healthy + 1
 
     def enable(self) -> None:
-        deadline = time.monotonic() + self.config.connect_timeout_s
+        deadline = self._deadline_ns()
         while True:
             self.send(Mode.HOLD, np.zeros(6))
             _, fresh = self.tick()
@@ -235,7 +355,7 @@ class _Session:
             fb = self.filter.last
             if fb is not None and fb.status & DriveStatus.ENABLED:
                 return
-            if time.monotonic() > deadline:
+            if self.clock.now_ns() > deadline:
                 raise HardwareAbort(f"the rig at {self.config.rig_text} did not enable its drives within {self.config.connect_timeout_s:g} s")
 
     def control_period(self, controller: Controller[Any], state: Any, integrator: VelocityIntegrator, rk: ReferenceSample,
@@ -259,11 +379,11 @@ class _Session:
 
     def controlled_stop(self, reason: str | None, at_s: float) -> StopReport:
         """Ramp every set-point to zero at its acceleration limit, then STOP (sent three times)."""
-        t0 = time.monotonic()
+        t0 = self.clock.now_ns()
         while not self.limiter.stopped:
             self.send(Mode.ENABLE, self.limiter.stop_ramp(self.dt))
             self.tick()
-        ramp = time.monotonic() - t0
+        ramp = (self.clock.now_ns() - t0) * 1e-9
         confirmed = False
         for i in range(int(0.5 / self.dt)):
             if i < 3 or not confirmed:
@@ -277,19 +397,21 @@ class _Session:
         return StopReport(reason, ramp, confirmed, at_s)
 
 
-def _log_row(row: np.ndarray, t: float, rk: ReferenceSample, meas: Measurement, u: np.ndarray, dk_hat: Any, sigma: Any, flags: int, qa: np.ndarray) -> None:
-    row[0] = t
-    for column, value in (("ref_x_m", rk.pose), (REF_RATE_COLUMNS[0], rk.rate), (REF_ACCEL_COLUMNS[0], rk.accel), ("x_m", meas.pose), ("meas_x_m", meas.pose)):
-        pose_to_log(row[INDEX[column] : INDEX[column] + 6], value)
-    row[INDEX["q1_m"] : INDEX["q1_m"] + 6] = meas.q
-    row[INDEX["q1dot_m_s"] : INDEX["q1dot_m_s"] + 6] = meas.qdot
-    row[INDEX["u1"] : INDEX["u1"] + 6] = u
-    if dk_hat is not None:
-        row[INDEX["dk_hat1"] : INDEX["dk_hat1"] + 6] = dk_hat
-    if sigma is not None:
-        row[INDEX["sigma1"] : INDEX["sigma1"] + 6] = sigma
-    row[INDEX["limit_flags"]] = flags
-    row[INDEX["qa1_rad_s"] : INDEX["qa1_rad_s"] + 6] = qa
+def _log_row(
+    row: np.ndarray, near: np.ndarray, meas: Measurement, cmd: Any, flags: int, qa: np.ndarray, motor_factor: np.ndarray
+) -> None:
+    """The platform's and the command's cells of one row (the reference's are in it): as the
+    simulated loop writes them, with the measured pose and twist as the true ones, the true
+    Delta_K unknown (NaN), and the motor set-points sent as the motor rates."""
+    out = np.full(OUT_SIZE, np.nan)
+    out[0:6] = cmd.u
+    if cmd.dk_hat is not None:
+        out[6:12] = cmd.dk_hat
+    if cmd.sigma is not None:
+        out[12:18] = cmd.sigma
+    if record(AT, row, near, meas.pose, meas.rate, meas.pose, meas.rate, meas.q, meas.qdot, out, flags, _NAN6, motor_factor) != 0:
+        raise UnsafeCommand(f"non-finite measurement at t = {row[0]:.3f} s")
+    row[_QA : _QA + 6] = qa
 
 
 def _stop_requests() -> tuple[Callable[[], str | None], Callable[[], None]]:
@@ -312,12 +434,20 @@ def fly_hardware(
     reference: SampledReference,
     config: HardwareConfig,
     on_row: Callable[[np.ndarray], None] | None = None,
+    clock: Callable[[int], Clock] = RealtimeClock,
+    transport: Transport | None = None,
 ) -> HardwareRun:
     """Fly `reference` (absolute, one sample per control period) on the rig; never raises for the
-    rig's sake: a run that ends early comes back with `stop.reason` set."""
-    _warm_up(controller, reference.at(0), config)
+    rig's sake: a run that ends early comes back with `stop.reason` set. `clock` makes the loop's
+    clock from the period (ns) when the session starts; `transport` stands in for the UDP socket."""
+    _warm_up(controller, reference, config)
     n = reference.pose.shape[0]
-    table = np.full((n, len(COLUMNS)), np.nan)
+    dt = 1.0 / config.control_rate_hz
+    table = empty_table(n)
+    table[:, 0] = np.arange(n) * dt
+    near = np.tile(reference_cells(table, reference.pose, reference.rate, reference.accel)[0], (2, 1))
+    motor_factor = config.safety.mechanical.motor_rate_factors()
+    flown: list[int] = []
     with contextlib.ExitStack() as cleanup:
         realtime = realtime_priority() if config.realtime_priority else None
         if realtime is not None:
@@ -328,21 +458,25 @@ def fly_hardware(
         gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
         poll_stop, restore = _stop_requests()
         cleanup.callback(restore)
-        session = _Session(config, float(reference.pose[0, 5]), poll_stop)  # the clock starts here
+        session = _Session(config, poll_stop, clock, transport)
         cleanup.callback(session.endpoint.close)
-        rows, reason, at_s, approach_s = 0, None, -1.0, 0.0
+        reason, at_s, approach_s = None, -1.0, 0.0
         try:
             session.connect()
+            if session.version == 1:
+                origin = session.filter.measure(0.0, 0).pose
+                if (why := v1_refusal(reference, Approach.plan(origin, reference.pose[0], config), dt)) is not None:
+                    raise HardwareAbort(why)
             session.enable()
             approach_s, state, integrator = _approach(session, controller, reference.at(0))
-            k, periods, dt = 0, 1, session.dt
+            k, periods = 0, 1
             while k < n:
                 rk = reference.at(k)
                 meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
-                _log_row(table[rows], k * dt, rk, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, flags | meas.limit_flags, qa)
+                _log_row(table[k], near, meas, cmd, flags | meas.limit_flags, qa, motor_factor)
+                flown.append(k)
                 if on_row is not None:
-                    on_row(table[rows])
-                rows += 1
+                    on_row(table[k])
                 at_s = k * dt
                 periods = session.wait_and_check()
                 k += periods
@@ -352,9 +486,9 @@ def fly_hardware(
             session.controlled_stop(f"{type(exc).__name__}: {exc}", at_s)
             raise
         stop = session.controlled_stop(reason, at_s)
-    loop = session.stats.summary() | {"realtime_priority": realtime is not None}
+    loop = session.clock.stats.summary() | {"realtime_priority": realtime is not None}
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
-    return HardwareRun(table[:rows], stop, loop, link, approach_s)
+    return HardwareRun(table[flown], stop, loop, link, approach_s, session.version)
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:
@@ -362,36 +496,41 @@ def _approach(session: _Session, controller: Controller[Any], start: ReferenceSa
     Returns the time it took (0 when the rig already is at the start pose), the controller's
     state and the set-point integrator, which the flight continues (bumpless: the controller's
     integrals have settled)."""
-    c = session.config
     meas = session.filter.measure(0.0, session.status_flags)
-    integrator = VelocityIntegrator(c.safety.mechanical, meas.rate)
-    d = start.pose - meas.pose
-    dist_m, dist_rad = float(np.linalg.norm(d[0:3])), float(np.max(np.abs(d[3:6])))
-    if dist_m <= c.start_tolerance_m and dist_rad <= c.start_tolerance_rad:
+    integrator = VelocityIntegrator(session.config.safety.mechanical, meas.rate)
+    move = Approach.plan(meas.pose, start.pose, session.config)
+    if move is None:
         return 0.0, controller.initial_state(meas, start), integrator
-    duration = max(1.0, 1.875 * max(dist_m / c.approach_speed_m_s, dist_rad / c.approach_rate_rad_s))
-    origin = meas.pose.copy()
-    state = controller.initial_state(meas, minimum_jerk(origin, start.pose, duration, 0.0))
+    state = controller.initial_state(meas, move.at(0.0))
     t, periods = 0.0, 1
-    while t < duration + 0.5:
-        _, _, state, _, _ = session.control_period(controller, state, integrator, minimum_jerk(origin, start.pose, duration, t), t, periods * session.dt)
+    while t < move.duration_s + 0.5:
+        _, _, state, _, _ = session.control_period(controller, state, integrator, move.at(t), t, periods * session.dt)
         periods = session.wait_and_check()
         t += periods * session.dt
     return t, state, integrator
 
 
-def _warm_up(controller: Controller[Any], ref: ReferenceSample, config: HardwareConfig) -> None:
+def _warm_up(controller: Controller[Any], reference: SampledReference, config: HardwareConfig) -> None:
     """Run every compiled function of a control period once before the clock starts (loading
     numba's cache on first use takes seconds, which would trip both watchdogs)."""
     mech = config.safety.mechanical
+    ref = reference.at(0)
     f = FeedbackFilter(mech)
     q = np.zeros(6)
     q[0:3] = 0.5 * (mech.stage_min_m + mech.stage_max_m)
-    f.update(Feedback(1, 0, DriveStatus.ENABLED, 0, tuple(int(c) for c in counts_from_joints(q, mech)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))  # type: ignore[arg-type]
+    f.update(Feedback(1, 0, DriveStatus.ENABLED, 0, tuple(int(c) for c in counts_from_joints(q, mech)), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))  # type: ignore[arg-type]
     meas = f.measure(0.0, 0)
     state = controller.initial_state(meas, ref)
     cmd, _ = controller.step(state, meas, ref, 1.0 / config.control_rate_hz)
     integrator = VelocityIntegrator(mech, meas.rate)
     rates = integrator.joint_rates(np.asarray(cmd.u, dtype=float), meas.pose, meas.q, 1.0 / config.control_rate_hz)
     integrator.project(np.nan_to_num(rates))
-    _log_row(np.full(len(COLUMNS), np.nan), 0.0, ref, meas, np.asarray(cmd.u, dtype=float), cmd.dk_hat, cmd.sigma, 0, rates)
+    tilted = neutral_pose(mech)
+    tilted[3:7] = (0.0, 1.0, 0.0, 0.0)
+    move = Approach.plan(tilted, ref.pose, config)
+    if move is not None:
+        move.at(0.5 * move.duration_s)
+    v1_refusal(SampledReference(reference.pose[:2], reference.rate[:2], reference.accel[:2]), move, 1.0)
+    table = empty_table(1)
+    near = np.tile(reference_cells(table, reference.pose[:1], reference.rate[:1], reference.accel[:1])[0], (2, 1))
+    _log_row(table[0], near, meas, cmd, 0, np.nan_to_num(rates), mech.motor_rate_factors())

@@ -5,6 +5,12 @@ All fields big-endian (network order); a CRC-32 (zlib) of every byte before it e
 Set-points are motor-side velocities, Eq. (13) in consistent units (rad/s of the ball-screw
 motors and of the wheel motors before the 60:1 gearbox); encoders count 10000 per motor
 revolution.
+
+Version 2 (this side's) carries the AHRS attitude as a unit quaternion (w, x, y, z; body -> base,
+f32); version 1 (older rigs) carried ZYX Euler angles. Commands are the same in both but for the
+version field. Decoded feedback always holds the quaternion: a version-1 packet's Euler angles
+become one here, at the edge (`attitude.from_euler_into`), and encoding a version-1 packet (the
+emulator of an old rig) derives them from the quaternion.
 """
 
 from __future__ import annotations
@@ -17,17 +23,20 @@ from enum import IntEnum, IntFlag
 
 import numpy as np
 
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
-VERSION = 1
+VERSION = 2
+VERSIONS = (2, 1)  # every version this side decodes, newest first
 COMMAND_MAGIC = 0x534D5043  # "SMPC"
 FEEDBACK_MAGIC = 0x534D5046  # "SMPF"
 _COMMAND = struct.Struct(">IHBBIQ6f")
-_FEEDBACK = struct.Struct(">IHHIIQ6q6f")
+_FEEDBACK = {1: struct.Struct(">IHHIIQ6q6f"), 2: struct.Struct(">IHHIIQ6q7f")}
 _CRC = struct.Struct(">I")
-COMMAND_SIZE = _COMMAND.size + _CRC.size  # 48 bytes
-FEEDBACK_SIZE = _FEEDBACK.size + _CRC.size  # 100 bytes
+COMMAND_SIZE = _COMMAND.size + _CRC.size  # 48 bytes, both versions
+FEEDBACK_SIZE = {v: s.size + _CRC.size for v, s in _FEEDBACK.items()}  # 100 bytes (v1), 104 (v2)
 COUNTS_PER_REV = 10000
+QUATERNION_NORM_TOLERANCE = 1e-3  # feedback whose quaternion norm is further from 1 is dropped
 
 
 class Mode(IntEnum):
@@ -64,6 +73,7 @@ class Command:
     send_time_ns: int
     mode: Mode
     motor_rates_rad_s: tuple[float, float, float, float, float, float]
+    version: int = VERSION
 
 
 @dataclass(frozen=True)
@@ -73,59 +83,88 @@ class Feedback:
     status: DriveStatus
     time_ns: int
     encoder_counts: tuple[int, int, int, int, int, int]
-    euler_rad: tuple[float, float, float]  # AHRS roll, pitch, yaw (ZYX, platform base frame)
-    body_rates_rad_s: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]  # AHRS attitude (w, x, y, z), body -> base
+    body_rates_rad_s: tuple[float, float, float]  # AHRS p, q, r (body axes)
+    version: int = VERSION  # the version it came in (or goes out in)
 
 
 def _seal(body: bytes) -> bytes:
     return body + _CRC.pack(zlib.crc32(body))
 
 
-def _open(packet: bytes, size: int, magic: int, what: str) -> bytes:
-    if len(packet) != size:
-        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size}", "size")
+def _open(packet: bytes, sizes: dict[int, int], magic: int, what: str, versions: tuple[int, ...]) -> tuple[bytes, int]:
+    """The body and version of a packet whose size (`sizes`: per known version), checksum, magic
+    and version (one of `versions`) are right."""
+    if len(packet) not in sizes.values():
+        expected = " or ".join(str(s) for s in sorted(set(sizes.values())))
+        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {expected}", "size")
     body, (crc,) = packet[:-4], _CRC.unpack(packet[-4:])
     if zlib.crc32(body) != crc:
         raise ProtocolError(f"{what}: bad checksum", "checksum")
     got_magic, version = struct.unpack(">IH", body[:6])
     if got_magic != magic:
         raise ProtocolError(f"{what}: bad magic 0x{got_magic:08x}", "magic")
-    if version != VERSION:
-        raise ProtocolError(f"{what}: unsupported version {version} (this side speaks {VERSION})", "version")
-    return body
+    if version not in versions:
+        speaks = "/".join(str(v) for v in versions)
+        raise ProtocolError(f"{what}: unsupported version {version} (this side speaks {speaks})", "version")
+    if len(packet) != sizes[version]:
+        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {sizes[version]} for version {version}", "size")
+    return body, version
 
 
 def encode_command(c: Command) -> bytes:
+    if c.version not in VERSIONS:
+        raise ValueError(f"command: no protocol version {c.version}")
     if not all(math.isfinite(v) for v in c.motor_rates_rad_s):
         raise ProtocolError("command: non-finite set-point", "value")
-    return _seal(_COMMAND.pack(COMMAND_MAGIC, VERSION, int(c.mode), 0, c.sequence & 0xFFFFFFFF, c.send_time_ns, *c.motor_rates_rad_s))
+    return _seal(_COMMAND.pack(COMMAND_MAGIC, c.version, int(c.mode), 0, c.sequence & 0xFFFFFFFF, c.send_time_ns, *c.motor_rates_rad_s))
 
 
-def decode_command(packet: bytes) -> Command:
-    body = _open(packet, COMMAND_SIZE, COMMAND_MAGIC, "command")
+def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,)) -> Command:
+    """The command in `packet` if it is valid and in one of `versions` (a rig speaks one)."""
+    body, version = _open(packet, {v: COMMAND_SIZE for v in VERSIONS}, COMMAND_MAGIC, "command", versions)
     _, _, mode, _, seq, t, *rates = _COMMAND.unpack(body)
     if mode not in Mode._value2member_map_:
         raise ProtocolError(f"command: unknown mode {mode}", "value")
     if not all(math.isfinite(v) for v in rates):
         raise ProtocolError("command: non-finite set-point", "value")
-    return Command(seq, t, Mode(mode), tuple(rates))  # type: ignore[arg-type]
+    return Command(seq, t, Mode(mode), tuple(rates), version)  # type: ignore[arg-type]
 
 
 def encode_feedback(f: Feedback) -> bytes:
-    return _seal(
-        _FEEDBACK.pack(FEEDBACK_MAGIC, VERSION, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF,
-                       f.time_ns, *f.encoder_counts, *f.euler_rad, *f.body_rates_rad_s)  # fmt: skip
-    )
+    """The packet of `f` in `f.version`; version 1 carries the ZYX Euler angles of f's quaternion
+    (roll and yaw in [-pi, pi], as an old rig's AHRS reports them)."""
+    if f.version == 2:
+        ahrs: tuple[float, ...] = f.quaternion
+    elif f.version == 1:
+        euler = np.empty(3)
+        att.euler_into(np.asarray(f.quaternion, dtype=np.float64), np.zeros(3), euler)
+        ahrs = tuple(float(a) for a in euler)
+    else:
+        raise ValueError(f"feedback: no protocol version {f.version}")
+    head = (FEEDBACK_MAGIC, f.version, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF, f.time_ns)
+    return _seal(_FEEDBACK[f.version].pack(*head, *f.encoder_counts, *ahrs, *f.body_rates_rad_s))
 
 
-def decode_feedback(packet: bytes) -> Feedback:
-    body = _open(packet, FEEDBACK_SIZE, FEEDBACK_MAGIC, "feedback")
-    vals = _FEEDBACK.unpack(body)
+def decode_feedback(packet: bytes, versions: tuple[int, ...] = VERSIONS) -> Feedback:
+    """The feedback in `packet` if it is valid and in one of `versions`; the attitude as a
+    quaternion whatever the version (checked to be finite and unit to within 1e-3, not normalised)."""
+    body, version = _open(packet, FEEDBACK_SIZE, FEEDBACK_MAGIC, "feedback", versions)
+    vals = _FEEDBACK[version].unpack(body)
     _, _, status, seq, last, t = vals[:6]
-    counts, ahrs = vals[6:12], vals[12:18]
+    counts, ahrs = vals[6:12], vals[12:]
     if not all(math.isfinite(v) for v in ahrs):
         raise ProtocolError("feedback: non-finite AHRS value", "value")
-    return Feedback(seq, last, DriveStatus(status), t, tuple(counts), tuple(ahrs[:3]), tuple(ahrs[3:]))  # type: ignore[arg-type]
+    if version == 1:
+        q = np.empty(4)
+        att.from_euler_into(ahrs[0], ahrs[1], ahrs[2], q)
+        quat = tuple(float(c) for c in q)
+    else:
+        quat = tuple(ahrs[:4])
+        norm = math.sqrt(sum(c * c for c in quat))
+        if not abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE:
+            raise ProtocolError(f"feedback: attitude quaternion of norm {norm:.6g}, not unit", "value")
+    return Feedback(seq, last, DriveStatus(status), t, tuple(counts), quat, tuple(ahrs[-3:]), version)  # type: ignore[arg-type]
 
 
 def motor_rates(joint_rates: np.ndarray, mech: MechanicalParams = MechanicalParams()) -> np.ndarray:

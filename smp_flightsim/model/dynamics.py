@@ -1,9 +1,21 @@
 """Dynamics of the cockpit sphere, Eq. (2), plus gravity, as compiled functions.
 
-Eq. (2): M_A(x) x_ddot + f(x, x_dot) + Delta_D = u. M_A and f are the Euler-Lagrange equations
-of a rigid axisymmetric body in ZYX Euler angles (NOTES.md 1), so u[3:6] is a generalised torque
-conjugate to (phi, theta, psi), not a body-frame torque. The paper leaves gravity out; here
-`gravity_vector` adds m g on the Z row and the torque of an optional centre-of-mass offset.
+**Body form** (the plant and the SO(3) controllers): the cockpit is a rigid axisymmetric body
+with inertia I = diag(I_a, I_t, I_t) in body axes (axial about body x), so the rotational rows of
+Eq. (2) are Euler's equations
+
+    I omega_dot + omega x (I omega) + tau_g + Delta_D = tau       (body frame, N m)
+    m P0_ddot + m g e_z + Delta_D = F                              (base frame, N)
+
+with tau_g = m g r_c x (R^T e_z) the torque a centre-of-mass offset r_c (body axes) needs
+(Lee, Leok & McClamroch 2010; NOTES.md 6). Nothing here is singular.
+
+**Euler form** (Eq. 2 as printed, for the paper's Euler-form controllers): M_A(x) x_ddot +
+f(x, x_dot) + g(x) + Delta_D = u with M_A and f exactly the Euler-Lagrange equations of the same
+body in ZYX Euler angles (NOTES.md 1), so u[3:6] is a generalised torque conjugate to
+(phi, theta, psi): u = E^T tau (`attitude.generalised_to_body_torque_into` inverts it). M_A is
+singular at theta = +/-90 deg. The paper leaves gravity out; `gravity_vector` adds m g on the Z
+row and the torque of an optional centre-of-mass offset.
 """
 
 from __future__ import annotations
@@ -13,7 +25,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from smp_flightsim.model.kinematics import inplace
+from smp_flightsim.compiled import inplace
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -115,3 +128,38 @@ def potential_energy(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> 
     st, ct = np.sin(x[4]), np.cos(x[4])
     r = com_offset_body
     return b.mass * b.gravity * (x[2] - st * r[0] + ct * sp * r[1] + ct * cp * r[2])
+
+
+@inplace
+def gyroscopic_into(b: Inertia, w: np.ndarray, out: np.ndarray) -> None:
+    """out (3,) = omega x (I omega) for the body rate w (rad/s), I = diag(I_a, I_t, I_t)."""
+    ia, it = b.axial, b.transverse
+    hx, hy, hz = ia * w[0], it * w[1], it * w[2]
+    out[0] = w[1] * hz - w[2] * hy
+    out[1] = w[2] * hx - w[0] * hz
+    out[2] = w[0] * hy - w[1] * hx
+
+
+@inplace
+def gravity_torque_into(b: Inertia, quat: np.ndarray, com_offset_body: np.ndarray, out: np.ndarray) -> None:
+    """out (3,) = tau_g = m g r_c x (R^T e_z): the body torque that holds a centre-of-mass offset
+    r_c (body axes, m) against gravity at attitude quat (the gradient of m g (R r_c)_z)."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    u0, u1, u2 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)  # R^T e_z: R's last row
+    mg = b.mass * b.gravity
+    rx, ry, rz = com_offset_body[0], com_offset_body[1], com_offset_body[2]
+    out[0] = mg * (ry * u2 - rz * u1)
+    out[1] = mg * (rz * u0 - rx * u2)
+    out[2] = mg * (rx * u1 - ry * u0)
+
+
+@njit(cache=True)
+def body_energy(b: Inertia, pose: np.ndarray, twist: np.ndarray, com_offset_body: np.ndarray) -> float:
+    """Kinetic plus potential energy (J) of the pose [P0, quat] (7,) moving with the twist
+    [P0_dot, omega_body] (6,): 1/2 m |P0_dot|^2 + 1/2 omega^T I omega + m g (Z + (R r_c)_z)."""
+    v, w = twist[0:3], twist[3:6]
+    kinetic = 0.5 * b.mass * (v @ v) + 0.5 * (b.axial * w[0] ** 2 + b.transverse * (w[1] ** 2 + w[2] ** 2))
+    rc = np.empty(3)
+    att.rotate_into(pose[3:7], com_offset_body, rc)
+    return kinetic + b.mass * b.gravity * (pose[2] + rc[2])
+

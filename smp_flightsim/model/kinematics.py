@@ -1,95 +1,40 @@
 """Kinematics of the SMP, Eq. (1) of the paper, as compiled functions on plain arrays.
 
-Frames and units are those of `params` (base frame Z up, ZYX Euler angles, SI). Every function
-here is `numba.njit`-compiled and callable from Python alike: the simulated plant, the
-controllers and the tests use the same implementation of each equation.
+Frames and units are those of `params` (base frame Z up, SI) and `attitude` (quaternions, body
+rates). Every function here is `numba.njit`-compiled and callable from Python alike: the
+simulated plant, the controllers and the tests use the same implementation of each equation.
 
 Conventions (NOTES.md section 1):
 - Wheel centre i sits at q_i [cos a_i, sin a_i] at height h; the cockpit centre P0 is the
   circumcentre of the three wheel centres (Eq. 1, printed X and Y) at the height where every small
   sphere touches the cockpit sphere: Z = h + sqrt((R + r_s)^2 - (X - q1)^2 - Y^2) (the printed
   Z has a sign typo).
-- Eq. (1c): the space-frame angular velocity produced by wheel i is
-  r_w / (sqrt(2) R) (a_i - (n_i . a_i) n_i) q_dot_{i+3} with a_i = [cos a_i, sin a_i, 1] and n_i
-  the unit vector from the cockpit centre to wheel i; [T] turns it into ZYX Euler rates.
+- Eq. (1c): the base-frame angular velocity produced by wheel i is
+  W_i q_dot_{i+3}, W_i = r_w / (sqrt(2) R) (a_i - (n_i . a_i) n_i), a_i = [cos a_i, sin a_i, 1] and
+  n_i the unit vector from the cockpit centre to wheel i. The paper multiplies by [T] to get ZYX
+  Euler rates; here the cockpit's body angular velocity is R^T (W q_dot_wheels + C q_dot_stages)
+  with R its attitude, so nothing is singular at +/-90 deg pitch.
 - Eq. (1b) N_T as printed is dimensionally wrong. We use the normalised no-slip coupling
-  omega = -(3 / |H|^2) [H x] M(q) q_dot_stages, H = sum_i R n_i, which is exact at symmetric stage
-  positions (q1 = q2 = q3) and 5-11 % off elsewhere; `uncertainty.CouplingError` models that gap.
+  C = -(3 / |H|^2) [H x] M(q) (base-frame rad/s per stage m/s), H = sum_i R n_i, which is exact at
+  symmetric stage positions (q1 = q2 = q3) and 5-11 % off elsewhere; `uncertainty.CouplingError`
+  models that gap.
+- The pose rate is the twist [P0_dot (base frame, m/s), omega (body frame, rad/s)]; J(q, R) maps
+  the joint rates to it. The blocks M, W and C depend on the stages only, the attitude enters
+  through R alone.
 """
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable
-from functools import partial
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, typeof
+from numba import njit
 
+from smp_flightsim.compiled import inplace
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
-try:  # numba's dispatcher's own type check; private, so without it every call takes the dispatcher
-    from numba._dispatcher import compute_fingerprint
-except ImportError:  # pragma: no cover - only on a numba that moved it
-    compute_fingerprint = None
-
 _SQRT2 = np.sqrt(2.0)
-
-# The `_into` kernels write into arrays they are given and allocate nothing, so they compile
-# without numba's reference counting (`_nrt=False`): the plant's step calls them about 60000
-# times per simulated minute, and NRT's out-of-line incref/decref calls on every array view and
-# tuple member were half of its time. Such a kernel may not allocate, copy slices or return an
-# array; the allocating functions beside them wrap them for callers outside the plant.
-inplace = njit(cache=True, _nrt=False)
-
-
-def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
-    """The compiled entry point of the numba `kernel` for the types of `args` (compiled or loaded
-    from the cache if need be). Calling it skips numba's per-call typing of the arguments (about
-    10 us for the plant's tuples of arrays); every later call must pass arguments of exactly these
-    types (same array dtypes, dimensions and layouts), which nothing checks."""
-    sig = tuple(typeof(a) for a in args)
-    kernel.compile(sig)
-    return kernel.overloads[sig].entry_point
-
-
-class BoundKernel:
-    """The numba `kernel` with its leading arguments `bound`, called as `bk(args)` with the rest
-    as one tuple. Calls whose `args` have the numba types of `example` go to the compiled entry
-    point (no per-call typing of `bound`, e.g. tuples of arrays: a few us); any others go through
-    the dispatcher as usual. The check is numba's own type fingerprint of `args` (~0.3 us), which
-    does not see byte order or ndarray subclasses, so the arrays must also be plain ndarrays of the
-    example's (native) dtypes. Pickles by the kernel's module and name (a numba dispatcher pickled by
-    value would compile again, uncached, wherever it is loaded)."""
-
-    def __init__(self, kernel: Any, bound: tuple[Any, ...], example: tuple[Any, ...]) -> None:
-        self._recipe = (kernel.py_func.__module__, kernel.py_func.__qualname__, bound, example)
-        self._fingerprint = compute_fingerprint(example) if compute_fingerprint else None
-        self._arrays = tuple((i, a.dtype) for i, a in enumerate(example) if isinstance(a, np.ndarray))
-        self._entry = partial(compiled_entry(kernel, *bound, *example), *bound)
-        self._dispatch = partial(kernel, *bound)
-
-    def __reduce__(self) -> tuple[Callable[..., BoundKernel], tuple[Any, ...]]:
-        return _bound_kernel, self._recipe
-
-    def __call__(self, args: tuple[Any, ...]) -> Any:
-        try:
-            fits = self._fingerprint is not None and compute_fingerprint(args) == self._fingerprint
-        except NotImplementedError:  # a value numba types the slow way
-            fits = False
-        if fits:
-            for i, dtype in self._arrays:
-                a = args[i]
-                if type(a) is not np.ndarray or a.dtype is not dtype:
-                    fits = False
-                    break
-        return self._entry(*args) if fits else self._dispatch(*args)
-
-
-def _bound_kernel(module: str, name: str, bound: tuple[Any, ...], example: tuple[Any, ...]) -> BoundKernel:
-    """A `BoundKernel` again, its kernel looked up by module and name (unpickling)."""
-    return BoundKernel(getattr(importlib.import_module(module), name), bound, example)
 
 
 class Geometry(NamedTuple):
@@ -221,37 +166,6 @@ def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
 
 
 @inplace
-def attitude_trig_into(x: np.ndarray, sc: np.ndarray) -> None:
-    """sc (2, 3) = sin and cos of the pose's attitude (phi, theta, psi) = x[3:6], computed once
-    for all the terms of a plant step that need them."""
-    for i in range(3):
-        sc[0, i] = np.sin(x[3 + i])
-        sc[1, i] = np.cos(x[3 + i])
-
-
-@inplace
-def euler_rate_matrix_into(st: float, ct: float, sp: float, cp: float, t: np.ndarray) -> None:
-    """[T] of Eq. (1) into t (3, 3): space-frame angular velocity -> ZYX Euler rates (singular
-    at theta = +/-90 deg); st, ct, sp, cp are sin and cos of theta and psi."""
-    t[:, :] = 0.0
-    t[0, 0] = cp / ct
-    t[0, 1] = sp / ct
-    t[1, 0] = -sp
-    t[1, 1] = cp
-    t[2, 0] = st * cp / ct
-    t[2, 1] = st * sp / ct
-    t[2, 2] = 1.0
-
-
-@njit(cache=True)
-def euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
-    """[T] as a new array (see `euler_rate_matrix_into`)."""
-    t = np.empty((3, 3))
-    euler_rate_matrix_into(np.sin(theta), np.cos(theta), np.sin(psi), np.cos(psi), t)
-    return t
-
-
-@inplace
 def contact_directions_into(g: Geometry, q: np.ndarray, p0: np.ndarray, n: np.ndarray) -> None:
     """Rows n_i into n (3, 3): unit vectors from the cockpit centre towards small sphere i (base frame)."""
     for i in range(3):
@@ -297,94 +211,91 @@ def _coupling_matrix_into(g: Geometry, n: np.ndarray, m: np.ndarray, c: np.ndarr
 
 
 class JacobianParts(NamedTuple):
-    """The blocks of J(q) at one configuration (all (3, 3))."""
+    """The attitude-free blocks of J at one stage configuration (all (3, 3), base frame)."""
 
-    m: np.ndarray  # M(q), Eq. (1a)
-    n_t: np.ndarray  # N_T(q) = [T] coupling, Eq. (1b)
-    n_r: np.ndarray  # N_R(q) = [T] wheel matrix, Eq. (1c)
-    wheel: np.ndarray  # wheel matrix without [T] (space frame)
-    coupling: np.ndarray  # coupling without [T] (space frame)
-    t: np.ndarray  # [T]
-    n: np.ndarray  # rows: unit vectors from the cockpit centre to the small spheres (base frame)
+    m: np.ndarray  # M(q), Eq. (1a): P0_dot per stage rate
+    wheel: np.ndarray  # W(q), Eq. (1c): base-frame angular velocity per wheel rate
+    coupling: np.ndarray  # C(q), Eq. (1b) normalised: base-frame angular velocity per stage rate
+    n: np.ndarray  # rows: unit vectors from the cockpit centre to the small spheres
 
 
 @njit(cache=True)
 def new_jacobian_parts() -> JacobianParts:
     """Uninitialised storage for `jacobian_parts_into`."""
-    e = np.empty((7, 3, 3))
-    return JacobianParts(e[0], e[1], e[2], e[3], e[4], e[5], e[6])
+    e = np.empty((4, 3, 3))
+    return JacobianParts(e[0], e[1], e[2], e[3])
 
 
 @inplace
-def jacobian_parts_into(
-    g: Geometry, q: np.ndarray, sc: np.ndarray, parts: JacobianParts, p0: np.ndarray, work: np.ndarray
-) -> None:
-    """All blocks of J(q) of Eq. (1) for stage positions q[0:3] and the attitude whose sines and
-    cosines are sc (see `attitude_trig_into`; phi's are not used), into parts; p0 (3,) receives
-    P0(q), work is (3, 3, 3) scratch."""
+def jacobian_parts_into(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np.ndarray, work: np.ndarray) -> None:
+    """The blocks of J for stage positions q[0:3] into parts; p0 (3,) receives P0(q), work is
+    (3, 3, 3) scratch."""
     cockpit_position_into(g, q, p0)
     position_jacobian_into(g, q, p0, parts.m, work)
     contact_directions_into(g, q, p0, parts.n)
     _wheel_matrix_into(g, parts.n, parts.wheel)
     _coupling_matrix_into(g, parts.n, parts.m, parts.coupling)
-    euler_rate_matrix_into(sc[0, 1], sc[1, 1], sc[0, 2], sc[1, 2], parts.t)
-    _matmul3_into(parts.t, parts.coupling, parts.n_t)
-    _matmul3_into(parts.t, parts.wheel, parts.n_r)
 
 
 @njit(cache=True)
-def jacobian_parts(g: Geometry, q: np.ndarray, theta: float, psi: float) -> JacobianParts:
-    """The blocks of J(q) as new arrays (see `jacobian_parts_into`)."""
+def jacobian_parts(g: Geometry, q: np.ndarray) -> JacobianParts:
+    """The blocks of J as new arrays (see `jacobian_parts_into`)."""
     parts = new_jacobian_parts()
-    sc = np.array([[0.0, np.sin(theta), np.sin(psi)], [1.0, np.cos(theta), np.cos(psi)]])
-    jacobian_parts_into(g, q, sc, parts, np.empty(3), np.empty((3, 3, 3)))
+    jacobian_parts_into(g, q, parts, np.empty(3), np.empty((3, 3, 3)))
     return parts
 
 
 @njit(cache=True)
-def jacobian(g: Geometry, q: np.ndarray, theta: float, psi: float) -> np.ndarray:
-    """J(q) of Eq. (1), 6x6: x_dot = J(q) q_dot (+ Delta_K)."""
-    parts = jacobian_parts(g, q, theta, psi)
+def jacobian(g: Geometry, q: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """J(q, R), 6x6: [P0_dot; omega_body] = J q_dot (+ Delta_K), at attitude quat (w, x, y, z)."""
+    parts = jacobian_parts(g, q)
+    r = np.empty((3, 3))
+    att.matrix_into(quat, r)
     j = np.zeros((6, 6))
     j[0:3, 0:3] = parts.m
-    j[3:6, 0:3] = parts.n_t
-    j[3:6, 3:6] = parts.n_r
+    j[3:6, 0:3] = r.T @ parts.coupling
+    j[3:6, 3:6] = r.T @ parts.wheel
     return j
 
 
 @inplace
-def joint_rates_into(parts: JacobianParts, v: np.ndarray, qd: np.ndarray) -> None:
-    """qd (6,) = J^-1 v using the block-triangular structure of J (qd must not be v)."""
+def joint_rates_into(parts: JacobianParts, quat: np.ndarray, v: np.ndarray, qd: np.ndarray) -> None:
+    """qd (6,) = J^-1 v for the twist v at attitude quat: the stage rates from M, then the wheel
+    rates that give the base-frame angular velocity R omega less the stages' coupling (qd must
+    not be v)."""
     qs = qd[0:3]
     solve3_into(parts.m, v[0:3], qs)
-    nt = parts.n_t
+    att.rotate_into(quat, v[3:6], qd[3:6])
+    c = parts.coupling
     for i in range(3):
-        qd[3 + i] = v[3 + i] - (nt[i, 0] * qs[0] + nt[i, 1] * qs[1] + nt[i, 2] * qs[2])
-    solve3_into(parts.n_r, qd[3:6], qd[3:6])
+        qd[3 + i] -= c[i, 0] * qs[0] + c[i, 1] * qs[1] + c[i, 2] * qs[2]
+    solve3_into(parts.wheel, qd[3:6], qd[3:6])
 
 
 @njit(cache=True)
-def joint_rates(parts: JacobianParts, v: np.ndarray) -> np.ndarray:
+def joint_rates(parts: JacobianParts, quat: np.ndarray, v: np.ndarray) -> np.ndarray:
     """q_dot = J^-1 v as a new array."""
     qd = np.empty(6)
-    joint_rates_into(parts, v, qd)
+    joint_rates_into(parts, quat, v, qd)
     return qd
 
 
 @inplace
-def pose_rates_into(parts: JacobianParts, qd: np.ndarray, out: np.ndarray) -> None:
-    """out (6,) = J q_dot (out must not be qd)."""
-    m, nt, nr = parts.m, parts.n_t, parts.n_r
+def pose_rates_into(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray, out: np.ndarray) -> None:
+    """out (6,) = J q_dot: the twist [P0_dot, omega_body] of the joint rates at attitude quat (out
+    must not be qd)."""
+    m, c, w = parts.m, parts.coupling, parts.wheel
     for i in range(3):
         out[i] = m[i, 0] * qd[0] + m[i, 1] * qd[1] + m[i, 2] * qd[2]
-        out[3 + i] = nt[i, 0] * qd[0] + nt[i, 1] * qd[1] + nt[i, 2] * qd[2] + nr[i, 0] * qd[3] + nr[i, 1] * qd[4] + nr[i, 2] * qd[5]
+        out[3 + i] = c[i, 0] * qd[0] + c[i, 1] * qd[1] + c[i, 2] * qd[2] + w[i, 0] * qd[3] + w[i, 1] * qd[4] + w[i, 2] * qd[5]
+    att.rotate_inv_into(quat, out[3:6], out[3:6])
 
 
 @njit(cache=True)
-def pose_rates(parts: JacobianParts, qd: np.ndarray) -> np.ndarray:
+def pose_rates(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """J q_dot as a new array."""
     out = np.empty(6)
-    pose_rates_into(parts, qd, out)
+    pose_rates_into(parts, quat, qd, out)
     return out
 
 
@@ -407,62 +318,4 @@ def stage_positions(g: Geometry, p0: np.ndarray) -> np.ndarray:
             out[i] = np.nan
         else:
             out[i] = uc + np.sqrt(disc)
-    return out
-
-
-@inplace
-def rotation_matrix_into(sc: np.ndarray, r: np.ndarray) -> None:
-    """r (3, 3) = Rz(psi) Ry(theta) Rx(phi): body-frame vectors to base-frame vectors; sc (2, 3)
-    holds the sines and cosines of (phi, theta, psi) (see `attitude_trig_into`)."""
-    sf, st, sp = sc[0, 0], sc[0, 1], sc[0, 2]
-    cf, ct, cp = sc[1, 0], sc[1, 1], sc[1, 2]
-    r[0, 0] = cp * ct
-    r[0, 1] = cp * st * sf - sp * cf
-    r[0, 2] = cp * st * cf + sp * sf
-    r[1, 0] = sp * ct
-    r[1, 1] = sp * st * sf + cp * cf
-    r[1, 2] = sp * st * cf - cp * sf
-    r[2, 0] = -st
-    r[2, 1] = ct * sf
-    r[2, 2] = ct * cf
-
-
-@njit(cache=True)
-def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R as a new array (see `rotation_matrix_into`)."""
-    r = np.empty((3, 3))
-    sc = np.array([[np.sin(phi), np.sin(theta), np.sin(psi)], [np.cos(phi), np.cos(theta), np.cos(psi)]])
-    rotation_matrix_into(sc, r)
-    return r
-
-
-@inplace
-def body_rates_into(phi: float, theta: float, euler_rates: np.ndarray, out: np.ndarray) -> None:
-    """out (3,) = body-frame angular velocity (p, q, r) from ZYX Euler angles and their rates (rad/s)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    phd, thd, psd = euler_rates[0], euler_rates[1], euler_rates[2]
-    out[0] = phd - psd * st
-    out[1] = thd * cf + psd * ct * sf
-    out[2] = -thd * sf + psd * ct * cf
-
-
-@njit(cache=True)
-def body_rates(phi: float, theta: float, euler_rates: np.ndarray) -> np.ndarray:
-    """Body rates as a new array (see `body_rates_into`)."""
-    out = np.empty(3)
-    body_rates_into(phi, theta, euler_rates, out)
-    return out
-
-
-@njit(cache=True)
-def euler_rates_from_body(phi: float, theta: float, pqr: np.ndarray) -> np.ndarray:
-    """ZYX Euler rates from the body-frame angular velocity (inverse of `body_rates`)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, tt = np.cos(theta), np.tan(theta)
-    p, q, r = pqr[0], pqr[1], pqr[2]
-    out = np.empty(3)
-    out[0] = p + (q * sf + r * cf) * tt
-    out[1] = q * cf - r * sf
-    out[2] = (q * sf + r * cf) / ct
     return out

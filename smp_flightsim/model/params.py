@@ -136,6 +136,16 @@ class DobSmcGains:
     c2: AxisGains = field(default_factory=lambda: AxisGains(9.0, 4.0))
 
 
+# rho_D of the SO(3) sliding-mode controllers (N m). Theorem 1 needs rho_D above the dynamic
+# uncertainty |Delta_D|. Table III's 3 N m covers the rig preset near level flight, where its
+# centre-of-mass offset (2 mm below the centre) pulls nothing; through every attitude that offset
+# pulls up to m g r = 150 * 9.81 * 0.002 = 2.94 N m, plus 1.5 N m of friction: 4.44 N m, rounded
+# up. Measured with DOB-SMC on the rig preset (seeds 0-5): loop e_Max 0.37-0.50 deg against
+# 0.53-1.00 deg with 3 N m; step-roll 0.071/0.205 deg against 0.098/0.285. The paper's Euler
+# forms keep Table III's 3 N m.
+RHO_D_ALL_ATTITUDES = 5.0
+
+
 @dataclass(frozen=True)
 class IsmcGains:
     """Table III, integral sliding-mode control (Eqs. 15-16)."""

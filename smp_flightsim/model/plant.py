@@ -1,18 +1,23 @@
 """The simulated rig: dynamics, kinematics, uncertainties, actuator limits and sensors in one
-compiled fixed-step integrator.
+compiled fixed-step integrator, with the attitude on SO(3).
 
-Model (NOTES.md 1, consistent with the observer of Eq. 3 and the controllers of Eqs. 5-6):
+Model (NOTES.md 1 and 6; consistent with the observer of Eq. 3 and the controllers of Eqs. 5-6):
 
-    M_A(x) v_dot = u - f(x, x_dot) - gravity(x) - Delta_D
-    q_dot        = sat(J(q)^-1 v)            (Table I rate limits, stages stop at their ends)
-    x_dot        = J(q) q_dot + Delta_K
+    M v_dot  = u - f(twist) - gravity(x) - Delta_D     (Eq. 2 in body form, `dynamics`)
+    q_dot    = sat(J(q, R)^-1 v)                       (Table I rate limits, stages stop at their ends)
+    twist    = J(q, R) q_dot + Delta_K                 (Eq. 1 in body form, `kinematics`)
+    P0_dot   = twist[0:3],   quat_dot = 1/2 quat (0, twist[3:6])
 
-v is the cockpit velocity the drives impose (what the encoders imply), x_dot the true one; the
-difference is slip. The mass properties and centre of mass in `f` and `gravity` are the true
-ones (with `InertiaMismatch` and `EccentricMass`); Delta_D here is the explicit step and friction.
+The state is the pose x = [P0 (m, base frame), quaternion (body -> base)], the drive-imposed twist
+v = [P0_dot, omega_body] (what the encoders imply), the joints q and the random-slip state; the
+true twist differs from v by the slip Delta_K. u = [F (N, base frame), tau (N m, body axes)]. The
+mass properties and centre of mass in `f` and `gravity` are the true ones (with `InertiaMismatch`
+and `EccentricMass`); Delta_D here is the explicit step and friction.
 
 Integration: classical Runge-Kutta 4 at a fixed step h (default 1 ms), u held over the control
-interval (zero-order hold). Rate saturation acts inside every stage, so positions never move
+interval (zero-order hold); the quaternion is integrated as four numbers and renormalised at every
+stage and step (it stays a unit quaternion to round-off; no Euler angles anywhere, so the rig
+turns through any attitude). Rate saturation acts inside every stage, so positions never move
 faster than the limits; after each step the stages are clamped to [q_min, q_max] and v is
 projected onto the saturated joint rates (v = J sat(J^-1 v)), so v cannot wind up beyond what the
 drives deliver. Every limit hit is flagged (`LimitFlag`) and counted per plant step.
@@ -27,29 +32,24 @@ from typing import NamedTuple
 
 import numpy as np
 
+from smp_flightsim.compiled import BoundKernel, compiled_entry, inplace
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model import uncertainty as unc_mod
-from smp_flightsim.model.dynamics import Inertia, coriolis_into, gravity_vector_into, inertia
+from smp_flightsim.model.dynamics import Inertia, gravity_torque_into, gyroscopic_into, inertia
 from smp_flightsim.model.kinematics import (
-    BoundKernel,
     Geometry,
-    attitude_trig_into,
     JacobianParts,
-    body_rates,
-    body_rates_into,
     cockpit_position,
-    compiled_entry,
     geometry,
-    inplace,
     jacobian_parts,
     jacobian_parts_into,
     joint_rates,
     joint_rates_into,
     pose_rates_into,
-    solve3_into,
     stage_positions,
 )
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.sensors import SensorKernel, SensorParams, assemble_measurement, quantise, quantise_into, sensor_kernel
+from smp_flightsim.model.sensors import SensorKernel, SensorParams, ahrs_sample_into, ahrs_start, assemble_measurement, quantise, quantise_into, sensor_kernel
 from smp_flightsim.model.uncertainty import Uncertainty, UncertaintyKernel
 
 
@@ -91,18 +91,29 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial pose x (m, rad) and rate x_dot (m/s, rad/s); the stages follow by inverse kinematics,
-    the wheel angles start at 0. `pose=None` is the neutral pose (all stages at mid-travel)."""
+    """Initial pose [X, Y, Z, qw, qx, qy, qz] (m; unit quaternion, body -> base) and twist
+    [X_dot, Y_dot, Z_dot, p, q, r] (m/s, base frame; rad/s, body axes); the stages follow by inverse
+    kinematics, the wheel angles start at 0. `pose=None` is the neutral pose (all stages at
+    mid-travel, level)."""
 
     pose: tuple[float, ...] | None = None
     rate: tuple[float, ...] = (0.0,) * 6
 
+    @staticmethod
+    def from_euler(pose: tuple[float, ...], rate: tuple[float, ...] = (0.0,) * 6) -> InitialState:
+        """From [X, Y, Z, roll, pitch, yaw] (m, rad; ZYX) and its rate [m/s, Euler rates rad/s]
+        (the paper's pose vector, used at the edges: scenario files)."""
+        quat, body = np.empty(4), np.empty(3)
+        att.from_euler_into(pose[3], pose[4], pose[5], quat)
+        att.body_from_euler_rates_into(pose[3], pose[4], np.asarray(rate[3:6], dtype=np.float64), body)
+        return InitialState(tuple(float(v) for v in (*pose[0:3], *quat)), tuple(float(v) for v in (*rate[0:3], *body)))
+
 
 def neutral_pose(mech: MechanicalParams) -> np.ndarray:
-    """The pose with all three stages at mid-travel and zero attitude."""
+    """The pose (7,) with all three stages at mid-travel and the identity attitude."""
     qm = 0.5 * (mech.stage_min_m + mech.stage_max_m)
     p0 = cockpit_position(geometry(mech), np.array([qm, qm, qm]))
-    return np.array([p0[0], p0[1], p0[2], 0.0, 0.0, 0.0])
+    return np.array([p0[0], p0[1], p0[2], 1.0, 0.0, 0.0, 0.0])
 
 
 class PlantKernel(NamedTuple):
@@ -118,19 +129,19 @@ class PlantBuffers(NamedTuple):
     """The plant's whole mutable state, in place (one allocation per run)."""
 
     step: np.ndarray  # (1,) int64, plant steps taken
-    x: np.ndarray  # true pose
-    v: np.ndarray  # drive-imposed velocity
-    q: np.ndarray  # joints
-    qd: np.ndarray  # joint rates (after saturation)
-    xd: np.ndarray  # true pose rate
-    dk: np.ndarray  # true Delta_K
-    ou: np.ndarray  # random-slip state
+    x: np.ndarray  # (7,) true pose: P0, quaternion
+    v: np.ndarray  # (6,) drive-imposed twist
+    q: np.ndarray  # (6,) joints
+    qd: np.ndarray  # (6,) joint rates (after saturation)
+    xd: np.ndarray  # (6,) true twist
+    dk: np.ndarray  # (6,) true Delta_K
+    ou: np.ndarray  # (6,) random-slip state
     flag_count: np.ndarray  # (N_LIMIT_BITS,) int64, plant steps each limit acted
-    enc_prev: np.ndarray  # last raw encoder reading
-    enc_pos: np.ndarray  # filtered encoder position
-    enc_vel: np.ndarray  # filtered encoder rate
-    imu: np.ndarray  # filtered AHRS [phi, theta, psi, p, q, r]
-    imu_bias: np.ndarray
+    enc_prev: np.ndarray  # (6,) last raw encoder reading
+    enc_pos: np.ndarray  # (6,) filtered encoder position
+    enc_vel: np.ndarray  # (6,) filtered encoder rate
+    imu: np.ndarray  # (7,) filtered AHRS [quaternion, p, q, r]
+    imu_bias: np.ndarray  # (6,) [attitude rotation vector, rates]
 
 
 @inplace
@@ -158,78 +169,77 @@ class PlantWork(NamedTuple):
     parts: JacobianParts
     p0: np.ndarray  # (3,) P0(q)
     jac: np.ndarray  # (3, 3, 3) position-Jacobian scratch
-    rot: np.ndarray  # (3, 3) R(x)
-    trig: np.ndarray  # (2, 3) sin, cos of the attitude of the state being evaluated
-    inertia: np.ndarray  # (3, 3) rotational block of M_A
-    stage: np.ndarray  # (3, 6) x, v, q at an RK4 stage
-    k: np.ndarray  # (4, 4, 6) per RK4 stage: x_dot, v_dot, q_dot, Delta_K
-    forces: np.ndarray  # (3, 6) f, gravity, Delta_D
-    raw: np.ndarray  # (6,) AHRS sample
+    sx: np.ndarray  # (7,) pose at an RK4 stage
+    sv: np.ndarray  # (6,) drive twist at an RK4 stage
+    sq: np.ndarray  # (6,) joints at an RK4 stage
+    kx: np.ndarray  # (4, 7) per RK4 stage: pose derivative
+    kv: np.ndarray  # (4, 6) v_dot
+    kq: np.ndarray  # (4, 6) q_dot (saturated)
+    kdk: np.ndarray  # (4, 6) Delta_K
+    ktw: np.ndarray  # (4, 6) true twist
+    forces: np.ndarray  # (2, 6) gyroscopic and gravity terms, Delta_D
+    ahrs: np.ndarray  # (11,) AHRS scratch
     enc: np.ndarray  # (6,) encoder reading
 
 
 def new_work() -> PlantWork:
     """Uninitialised scratch for one plant."""
     e = np.empty
-    parts = JacobianParts(*e((7, 3, 3)))
-    return PlantWork(parts, e(3), e((3, 3, 3)), e((3, 3)), e((2, 3)), e((3, 3)), e((3, 6)), e((4, 4, 6)), e((3, 6)), e(6), e(6))
+    parts = JacobianParts(*e((4, 3, 3)))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6))
 
 
 @inplace
 def _derivative(
-    pk: PlantKernel,
-    uk: UncertaintyKernel,
-    w: PlantWork,
-    t: float,
-    x: np.ndarray,
-    v: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    ou: np.ndarray,
-    out: np.ndarray,
-    parts_current: bool,
+    pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray, u: np.ndarray,
+    ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray, tw: np.ndarray,
 ) -> None:
-    """out (4, 6) = x_dot, v_dot, q_dot (saturated) and Delta_K at time t (s) in state (x, v, q)
-    under u. `parts_current`: w.trig and w.parts already hold the attitude's sines and cosines and
-    J at this q and attitude."""
-    xd, vd, qd, dk = out[0], out[1], out[2], out[3]
-    parts, sc = w.parts, w.trig
-    if not parts_current:
-        attitude_trig_into(x, sc)
-        jacobian_parts_into(pk.geo, q, sc, parts, w.p0, w.jac)
-    joint_rates_into(parts, v, qd)
+    """xd (7,), vd, qd, dk, tw (6,) = the pose derivative, v_dot, q_dot (saturated), Delta_K and the
+    true twist at time t (s) in state (x, v, q) under u; w.parts must hold J's blocks at this q.
+    (The RK4 stage and the output rows are arrays, not indices: numba specialises a call on every
+    distinct integer or boolean constant, which compiled this function four times over.)"""
+    parts, quat = w.parts, x[3:7]
+    joint_rates_into(parts, quat, v, qd)
     _saturate(pk, q, qd)
-    unc_mod.kinematic_into(uk, t, sc, qd, parts, ou, dk, w.rot)
-    pose_rates_into(parts, qd, xd)
+    unc_mod.kinematic_into(uk, t, quat, qd, parts, ou, dk)
+    pose_rates_into(parts, quat, qd, tw)
     for i in range(6):
-        xd[i] += dk[i]
+        tw[i] += dk[i]
+    xd[0], xd[1], xd[2] = tw[0], tw[1], tw[2]
+    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
+    wx, wy, wz = tw[3], tw[4], tw[5]
+    xd[3] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    xd[4] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    xd[5] = 0.5 * (qw * wy - qx * wz + qz * wx)
+    xd[6] = 0.5 * (qw * wz + qx * wy - qy * wx)
     b = unc_mod.true_inertia(uk, pk.nominal, t)
-    rhs, grav, dd = w.forces[0], w.forces[1], w.forces[2]
-    st, ct = sc[0, 1], sc[1, 1]
-    coriolis_into(b, st, ct, xd, rhs)
-    gravity_vector_into(b, sc[0, 0], sc[1, 0], st, ct, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, grav)
-    unc_mod.dynamic_into(uk, t, xd, dd)
-    for i in range(6):
-        rhs[i] = u[i] - rhs[i] - grav[i] - dd[i]
-    for i in range(3):
-        vd[i] = rhs[i] / b.mass
-    ir = w.inertia
-    ir[:, :] = 0.0
-    ir[0, 0] = b.axial
-    ir[1, 1] = b.transverse
-    ir[0, 2] = ir[2, 0] = -b.axial * st
-    ir[2, 2] = b.axial * st * st + b.transverse * ct * ct
-    solve3_into(ir, rhs[3:6], vd[3:6])
+    gyro, dd = w.forces[0], w.forces[1]
+    gyroscopic_into(b, tw[3:6], gyro[3:6])
+    gravity_torque_into(b, quat, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, gyro[0:3])
+    unc_mod.dynamic_into(uk, t, tw, dd)
+    mg = b.mass * b.gravity
+    vd[0] = (u[0] - dd[0]) / b.mass
+    vd[1] = (u[1] - dd[1]) / b.mass
+    vd[2] = (u[2] - mg - dd[2]) / b.mass
+    vd[3] = (u[3] - gyro[3] - gyro[0] - dd[3]) / b.axial
+    vd[4] = (u[4] - gyro[4] - gyro[1] - dd[4]) / b.transverse
+    vd[5] = (u[5] - gyro[5] - gyro[2] - dd[5]) / b.transverse
 
 
 @inplace
-def _stage(w: PlantWork, x: np.ndarray, v: np.ndarray, q: np.ndarray, k: np.ndarray, a: float) -> None:
-    """The RK4 stage state (x, v, q) + a k into w.stage."""
-    xs, vs, qs = w.stage[0], w.stage[1], w.stage[2]
+def _stage_derivative(pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray,
+                      u: np.ndarray, ou: np.ndarray, a: float, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray,
+                      tw: np.ndarray, nxd: np.ndarray, nvd: np.ndarray, nqd: np.ndarray, ndk: np.ndarray, ntw: np.ndarray) -> None:  # fmt: skip
+    """The next RK4 stage: the state (x, v, q) + a (xd, vd, qd) into w.sx, sv, sq (its quaternion
+    renormalised), J's blocks there, and its derivatives into nxd ... ntw at time t."""
+    for i in range(7):
+        w.sx[i] = x[i] + a * xd[i]
+    att.normalize(w.sx[3:7])
     for i in range(6):
-        xs[i] = x[i] + a * k[0, i]
-        vs[i] = v[i] + a * k[1, i]
-        qs[i] = q[i] + a * k[2, i]
+        w.sv[i] = v[i] + a * vd[i]
+        w.sq[i] = q[i] + a * qd[i]
+    jacobian_parts_into(pk.geo, w.sq, w.parts, w.p0, w.jac)
+    _derivative(pk, uk, w, t, w.sx, w.sv, w.sq, u, ou, nxd, nvd, nqd, ndk, ntw)
 
 
 @inplace
@@ -256,29 +266,24 @@ def advance(
     ou_a = np.exp(-h / uk.ou_tau_s)
     ou_b = np.sqrt(1.0 - ou_a * ou_a)
     x, v, q = b.x, b.v, b.q
-    xs, vs, qs = w.stage[0], w.stage[1], w.stage[2]
-    k1, k2, k3, k4 = w.k[0], w.k[1], w.k[2], w.k[3]
     hh, c = 0.5 * h, h / 6.0
+    kx, kv, kq, kdk, ktw = w.kx, w.kv, w.kq, w.kdk, w.ktw
+    jacobian_parts_into(pk.geo, q, w.parts, w.p0, w.jac)  # then kept at the state's q: each step ends with it
     for s in range(n_steps):
         t = b.step[0] * h
-        _derivative(pk, uk, w, t, x, v, q, u, b.ou, k1, s > 0)  # after a step, w.trig and w.parts are at its end
+        _derivative(pk, uk, w, t, x, v, q, u, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
         if b.step[0] % sk.imu_div == 0:
-            raw = w.raw
-            raw[0], raw[1], raw[2] = x[3], x[4], x[5]
-            body_rates_into(x[3], x[4], k1[0, 3:6], raw[3:6])
-            for i in range(6):
-                raw[i] += b.imu_bias[i] + noise[imu_row, i] * sk.imu_std[i]
-                b.imu[i] += sk.imu_alpha * (raw[i] - b.imu[i])
+            ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
             imu_row += 1
-        _stage(w, x, v, q, k1, hh)
-        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k2, False)
-        _stage(w, x, v, q, k2, hh)
-        _derivative(pk, uk, w, t + hh, xs, vs, qs, u, b.ou, k3, False)
-        _stage(w, x, v, q, k3, h)
-        _derivative(pk, uk, w, t + h, xs, vs, qs, u, b.ou, k4, False)
-        for j, y in ((0, x), (1, v), (2, q)):
-            for i in range(6):
-                y[i] += c * (k1[j, i] + 2.0 * k2[j, i] + 2.0 * k3[j, i] + k4[j, i])
+        _stage_derivative(pk, uk, w, t + hh, x, v, q, u, b.ou, hh, kx[0], kv[0], kq[0], kdk[0], ktw[0], kx[1], kv[1], kq[1], kdk[1], ktw[1])
+        _stage_derivative(pk, uk, w, t + hh, x, v, q, u, b.ou, hh, kx[1], kv[1], kq[1], kdk[1], ktw[1], kx[2], kv[2], kq[2], kdk[2], ktw[2])
+        _stage_derivative(pk, uk, w, t + h, x, v, q, u, b.ou, h, kx[2], kv[2], kq[2], kdk[2], ktw[2], kx[3], kv[3], kq[3], kdk[3], ktw[3])
+        for i in range(7):
+            x[i] += c * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
+        att.normalize(x[3:7])
+        for i in range(6):
+            v[i] += c * (kv[0, i] + 2.0 * kv[1, i] + 2.0 * kv[2, i] + kv[3, i])
+            q[i] += c * (kq[0, i] + 2.0 * kq[1, i] + 2.0 * kq[2, i] + kq[3, i])
         mask = 0
         for i in range(3):
             if q[i] < pk.stage_min:
@@ -287,12 +292,11 @@ def advance(
             elif q[i] > pk.stage_max:
                 q[i] = pk.stage_max
                 mask |= 1 << (6 + i)
-        attitude_trig_into(x, w.trig)
-        jacobian_parts_into(pk.geo, q, w.trig, w.parts, w.p0, w.jac)
-        joint_rates_into(w.parts, v, b.qd)
+        jacobian_parts_into(pk.geo, q, w.parts, w.p0, w.jac)
+        joint_rates_into(w.parts, x[3:7], v, b.qd)
         sat = _saturate(pk, q, b.qd)
         if sat != 0:
-            pose_rates_into(w.parts, b.qd, v)
+            pose_rates_into(w.parts, x[3:7], b.qd, v)
         mask |= sat
         for i in range(N_LIMIT_BITS):
             if mask & (1 << i):
@@ -308,10 +312,10 @@ def advance(
             b.enc_vel[i] += sk.enc_alpha * ((enc[i] - b.enc_prev[i]) / h - b.enc_vel[i])
             b.enc_prev[i] = enc[i]
         b.step[0] += 1
-    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, k1, n_steps > 0)
+    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
     for i in range(6):
-        b.xd[i] = k1[0, i]
-        b.dk[i] = k1[3, i]
+        b.xd[i] = ktw[0, i]
+        b.dk[i] = kdk[0, i]
     return mask_all
 
 
@@ -378,14 +382,14 @@ class SimulatedPlant:
         self._u = np.zeros(6)
         z = np.zeros
         self.buffers = PlantBuffers(
-            np.zeros(1, dtype=np.int64), z(6), z(6), z(6), z(6), z(6), z(6), z(6),
-            np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(6), z(6),
+            np.zeros(1, dtype=np.int64), z(7), z(6), z(6), z(6), z(6), z(6), z(6),
+            np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(7), z(6),
         )  # fmt: skip
         self.reset(InitialState())
         self._fixed = (self._pk, self._uk, self._sk, self.buffers, self._work, self._u)  # advance's leading arguments
         self._advance = compiled_entry(advance_reserved, *self._fixed, self.dt_s, 0, self._noise.rows, 0, False)
         b = self.buffers
-        self._measure = BoundKernel(assemble_measurement, (self._geo, b.enc_pos, b.enc_vel, b.imu), (np.zeros(6), np.zeros(6)))
+        self._measure = BoundKernel(assemble_measurement, (self._geo, b.enc_pos, b.enc_vel, b.imu), (np.zeros(7), np.zeros(6)))
 
     def reset(self, initial: InitialState) -> None:
         """Place the rig at `initial`; ValueError if the pose is outside the workspace or the rate
@@ -393,14 +397,17 @@ class SimulatedPlant:
         mech = self.params.mechanical
         pose = neutral_pose(mech) if initial.pose is None else np.asarray(initial.pose, dtype=np.float64)
         rate = np.asarray(initial.rate, dtype=np.float64)
-        if pose.shape != (6,) or rate.shape != (6,) or not (np.all(np.isfinite(pose)) and np.all(np.isfinite(rate))):
-            raise ValueError("initial pose and rate must be six finite numbers each")
+        if pose.shape != (7,) or rate.shape != (6,) or not (np.all(np.isfinite(pose)) and np.all(np.isfinite(rate))):
+            raise ValueError("the initial pose must be seven finite numbers (position, quaternion) and the rate six")
+        norm = float(np.linalg.norm(pose[3:7]))
+        if not abs(norm - 1.0) < 1e-6:
+            raise ValueError(f"the initial attitude quaternion must have unit norm, got {norm:.6g}")
+        pose[3:7] /= norm
         q = np.zeros(6)
         q[0:3] = stage_positions(self._geo, pose[0:3])
         if not np.all((q[0:3] >= mech.stage_min_m - 1e-12) & (q[0:3] <= mech.stage_max_m + 1e-12)):
             raise ValueError(f"initial position {pose[0:3].round(4).tolist()} m is outside the workspace (stages {q[0:3].round(4).tolist()} m)")
-        parts = jacobian_parts(self._geo, q, pose[4], pose[5])
-        qd = joint_rates(parts, rate)
+        qd = joint_rates(jacobian_parts(self._geo, q), pose[3:7], rate)
         if np.any(np.abs(qd) > mech.joint_rate_limits() * (1 + 1e-9)):
             raise ValueError("initial rate exceeds the joint-rate limits of Table I")
         b = self.buffers
@@ -419,12 +426,10 @@ class SimulatedPlant:
         b.enc_vel[:] = qd
         first = self._noise.take(1)
         b.imu_bias[:] = self._noise.rows[first] * self.params.sensors.imu_bias_std()
-        b.imu[0:3] = pose[3:6]
-        b.imu[3:6] = body_rates(pose[3], pose[4], rate[3:6])
-        b.imu[:] += b.imu_bias
+        b.imu[:] = ahrs_start(pose[3:7], rate[3:6], b.imu_bias)
 
     def advance(self, u: np.ndarray, n_steps: int) -> int:
-        """Integrate n_steps plant steps with the generalised force u (6,) held; the limit bits."""
+        """Integrate n_steps plant steps with u = [F (N), tau (N m, body)] held; the limit bits."""
         first = self._noise.take(self.rows_per_advance(n_steps))
         self._u[:] = u
         return self._advance(*self._fixed, self.dt_s, n_steps, self._noise.rows, first, self._ou_on)
@@ -451,7 +456,7 @@ class SimulatedPlant:
         return float(self.buffers.step[0]) * self.dt_s
 
     def measure(self, pose: np.ndarray, rate: np.ndarray) -> None:
-        """Fill pose and rate (6,) with the sensor-derived pose and rate the controller sees."""
+        """Fill pose (7,) and rate (6,) with the sensor-derived pose and twist the controller sees."""
         self._measure((pose, rate))
 
     def limit_counts(self) -> dict[str, int]:

@@ -4,12 +4,14 @@
   revolution (0.5 um of stage travel through the 5 mm lead, 1.05e-5 rad of wheel through the
   60:1 gearbox); rates are the backward difference at the plant rate. Both pass a first-order
   30 Hz low-pass, discretised exactly at the plant rate.
-- AHRS (MW-AHRSv1): ZYX Euler angles and body rates sampled at 100 Hz and held, with a constant
-  bias drawn once per run and white noise per sample, then the same 30 Hz low-pass discretised
-  at 100 Hz. Noise and bias levels are assumptions (the paper gives none); yaw is reported
-  continuous (the AHRS's wrap to +/-180 deg is undone by the sensor stage).
+- AHRS (MW-AHRSv1): the attitude (a quaternion) and the body rates sampled at 100 Hz and held.
+  The attitude error is a small body-frame rotation: a constant rotation-vector bias drawn once
+  per run and white noise per sample, q_raw = q exp(bias + noise); the rates get a constant bias
+  and white noise. Both pass the same 30 Hz first-order low-pass discretised at 100 Hz, the
+  attitude's on SO(3): q_f <- q_f exp(a log(q_f* q_raw)). Noise and bias levels are assumptions
+  (the paper gives none).
 - What the controller sees: position P0(q_enc) and rate M(q_enc) q_dot_enc from the encoders,
-  attitude from the AHRS and Euler rates from its body rates.
+  attitude and body rates from the AHRS.
 """
 
 from __future__ import annotations
@@ -21,13 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from smp_flightsim.model.kinematics import (
-    Geometry,
-    cockpit_position,
-    euler_rates_from_body,
-    inplace,
-    position_jacobian,
-)
+from smp_flightsim.compiled import inplace
+from smp_flightsim.model import attitude as att
+from smp_flightsim.model.kinematics import Geometry, cockpit_position, position_jacobian
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -64,11 +62,11 @@ class SensorParams:
         return SensorParams(100.0, 0.0, 0.0, 0.0, 0.0, None, None)
 
     def imu_noise_std(self) -> np.ndarray:
-        """Per-sample white-noise std of [phi, theta, psi, p, q, r]."""
+        """Per-sample white-noise std of [attitude rotation vector (3), p, q, r] (rad, rad/s)."""
         return np.array([self.imu_angle_noise_rad] * 3 + [self.imu_rate_noise_rad_s] * 3)
 
     def imu_bias_std(self) -> np.ndarray:
-        """Std of the constant bias of [phi, theta, psi, p, q, r]."""
+        """Std of the constant bias of [attitude rotation vector (3), p, q, r] (rad, rad/s)."""
         return np.array([self.imu_angle_bias_rad] * 3 + [self.imu_rate_bias_rad_s] * 3)
 
 
@@ -119,12 +117,42 @@ def quantise(sk: SensorKernel, q: np.ndarray) -> np.ndarray:
     return out
 
 
+@inplace
+def ahrs_sample_into(
+    sk: SensorKernel, quat: np.ndarray, omega: np.ndarray, bias: np.ndarray, noise: np.ndarray, imu: np.ndarray, work: np.ndarray
+) -> None:
+    """One AHRS sample of the true attitude quat and body rate omega into the filtered output imu
+    (7,) = [quaternion, p, q, r] (see the module docstring); bias (6,) and the standard normal draws
+    noise (6,) are [rotation vector, rates]; work is (11,) scratch."""
+    v, raw, d = work[0:3], work[3:7], work[7:11]
+    for i in range(3):
+        v[i] = bias[i] + noise[i] * sk.imu_std[i]
+    att.step_into(quat, v, raw)
+    att.conj_mul_into(imu[0:4], raw, d)
+    att.log_into(d, v)
+    for i in range(3):
+        v[i] *= sk.imu_alpha
+    att.step_into(imu[0:4], v, imu[0:4])
+    for i in range(3):
+        imu[4 + i] += sk.imu_alpha * (omega[i] + bias[3 + i] + noise[3 + i] * sk.imu_std[3 + i] - imu[4 + i])
+
+
+@njit(cache=True)
+def ahrs_start(quat: np.ndarray, omega: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """The AHRS output (7,) at rest on its bias: q exp(bias_angle), omega + bias_rate."""
+    imu = np.empty(7)
+    att.step_into(quat, bias[0:3], imu[0:4])
+    imu[4:7] = omega + bias[3:6]
+    return imu
+
+
 @njit(cache=True)
 def assemble_measurement(g: Geometry, q_enc: np.ndarray, qd_enc: np.ndarray, imu: np.ndarray, pose: np.ndarray, rate: np.ndarray) -> None:
-    """Fill pose (6,) and rate (6,) with what the controller sees (see module docstring)."""
+    """Fill pose (7,) = [P0, quaternion] and rate (6,) = [P0_dot, body rate] with what the
+    controller sees (see module docstring)."""
     p0 = cockpit_position(g, q_enc)
     m = position_jacobian(g, q_enc, p0)
     pose[0:3] = p0
     rate[0:3] = m @ qd_enc[0:3]
-    pose[3:6] = imu[0:3]
-    rate[3:6] = euler_rates_from_body(imu[0], imu[1], imu[3:6])
+    pose[3:7] = imu[0:4]
+    rate[3:6] = imu[4:7]

@@ -2,9 +2,11 @@
 
 Each component is a frozen dataclass, active on [start_s, stop_s). Components compose with `+`
 into an `Uncertainty` (at most one component of each kind, so every setting has one meaning).
-Values are SI: Delta_K in m/s and rad/s (Euler rates), Delta_D in N and generalised N m. Sign
-convention of the plant: x_dot = J q_dot + Delta_K and M_A v_dot = u - f - gravity - Delta_D, so a
-positive Delta_D opposes positive u.
+Values are SI and 6-vectors are [X, Y, Z, roll, pitch, yaw]: Delta_K in m/s (base frame) and
+rad/s about the cockpit's body axes, Delta_D in N (base frame) and N m (body axes). The paper
+states them for its Euler-angle pose; at zero attitude the two readings coincide. Sign convention
+of the plant: twist = J q_dot + Delta_K and M v_dot = u - f - gravity - Delta_D, so a positive
+Delta_D opposes positive u.
 
 Randomness (`RandomSlip`) is drawn by the simulator from its seeded generator, never here.
 """
@@ -18,7 +20,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from smp_flightsim.model.dynamics import Inertia
-from smp_flightsim.model.kinematics import JacobianParts, inplace, rotation_matrix_into
+from smp_flightsim.compiled import inplace
+from smp_flightsim.model import attitude as att
+from smp_flightsim.model.kinematics import JacobianParts
 
 Vec6 = tuple[float, float, float, float, float, float]
 Vec3 = tuple[float, float, float]
@@ -50,7 +54,7 @@ class _Scheduled:
 
 @dataclass(frozen=True)
 class KinematicStep(_Scheduled):
-    """Constant Delta_K (Fig. 6a: [10, 10, 10] deg/s on the rotational axes after 10 s)."""
+    """Constant Delta_K (Fig. 6a: [10, 10, 10] deg/s about the body axes after 10 s)."""
 
     value: Vec6 = (0.0,) * 6
 
@@ -59,7 +63,7 @@ class KinematicStep(_Scheduled):
 class WheelSlip(_Scheduled):
     """Slip proportional to wheel rate: the cockpit turns by (1 - s_i) of what wheel i implies.
 
-    Delta_K[3:6] = -N_R diag(s) q_dot[3:6]. Models worn urethane contacts (paper Sec. II-A).
+    Delta_K[3:6] = -R^T W diag(s) q_dot[3:6] (W of Eq. 1c). Models worn urethane contacts (paper Sec. II-A).
     """
 
     fraction: Vec3 = (0.0, 0.0, 0.0)
@@ -96,7 +100,7 @@ class EllipsoidalSphere(_Scheduled):
 
     Semi-axes R, R, R (1 - flattening) along body x, y, z. A wheel touching the surface at body
     direction n drives it at radius rho(n) instead of R, so its angular-velocity contribution is
-    scaled by R / rho(n): Delta_K[3:6] = sum_i (R / rho_i - 1) N_R[:, i] q_dot[3 + i]. It changes
+    scaled by R / rho(n): Delta_K[3:6] = R^T sum_i (R / rho_i - 1) W[:, i] q_dot[3 + i]. It changes
     as the cockpit turns. (The small change of the centre height is not modelled.)
     """
 
@@ -110,8 +114,8 @@ class EllipsoidalSphere(_Scheduled):
 
 @dataclass(frozen=True)
 class CouplingError(_Scheduled):
-    """The real translation-rotation coupling is (1 + fraction) N_T (the normalised N_T is 5-11 %
-    off away from symmetric stage positions, NOTES.md 1): Delta_K[3:6] = fraction N_T q_dot[0:3]."""
+    """The real translation-rotation coupling is (1 + fraction) C (the normalised coupling is 5-11 %
+    off away from symmetric stage positions, NOTES.md 1): Delta_K[3:6] = fraction R^T C q_dot[0:3]."""
 
     fraction: float = 0.0
 
@@ -125,7 +129,8 @@ class DynamicStep(_Scheduled):
 
 @dataclass(frozen=True)
 class CoulombFriction(_Scheduled):
-    """Friction force -torque_i sgn(x_dot_i) per axis (Fig. 7a: -3 sgn(phi_dot) N m).
+    """Friction force -torque_i sgn(rate_i) per axis, base-frame velocity and body rates (Fig. 7a:
+    -3 sgn(p) N m on roll).
 
     sgn is regularised as tanh(x_dot / smoothing_rate) so the fixed-step integrator does not
     chatter at rest; smoothing_rate is in the axis' rate unit (rad/s or m/s).
@@ -264,7 +269,7 @@ measured Delta_K (Fig. 5b shows a few deg/s), so each entry is an assumption wit
 - WheelSlip 3 % on every wheel: worn urethane contacts slip in proportion to drive speed.
 - EllipsoidalSphere, 1 % flattening (8.8 mm on the 0.88 m radius): the paper's GFRP sphere is
   "slightly distorted" at top and bottom.
-- CouplingError 8 %: the normalised N_T is 5-11 % off away from symmetric stages (NOTES.md 1).
+- CouplingError 8 %: the normalised coupling C is 5-11 % off away from symmetric stages (NOTES.md 1).
 - RandomSlip 0.3 deg/s std per rotational axis, 2 s correlation: unmodelled contact effects.
 - CoulombFriction 1.5 N m per rotational axis: half of Fig. 7's 3 N m, always present.
 - EccentricMass 2 mm below the centre: what rho_D = 3 N m is sized for.
@@ -387,24 +392,41 @@ def _on(win: np.ndarray, t: float) -> bool:
 
 
 @inplace
-def _radius_excess(r: np.ndarray, n: np.ndarray, c2: float) -> float:
+def _radius_excess(q: np.ndarray, n: np.ndarray, c2: float) -> float:
     """R / rho - 1 for the contact in base-frame direction n (body direction R^T n) on the
     ellipsoid with squared axis ratio c2."""
-    b0 = r[0, 0] * n[0] + r[1, 0] * n[1] + r[2, 0] * n[2]
-    b1 = r[0, 1] * n[0] + r[1, 1] * n[1] + r[2, 1] * n[2]
-    b2 = r[0, 2] * n[0] + r[1, 2] * n[1] + r[2, 2] * n[2]
+    w, x, y, z = q[0], -q[1], -q[2], -q[3]
+    tx = 2.0 * (y * n[2] - z * n[1])
+    ty = 2.0 * (z * n[0] - x * n[2])
+    tz = 2.0 * (x * n[1] - y * n[0])
+    b0 = n[0] + w * tx + y * tz - z * ty
+    b1 = n[1] + w * ty + z * tx - x * tz
+    b2 = n[2] + w * tz + x * ty - y * tx
     return np.sqrt(b0 * b0 + b1 * b1 + b2 * b2 / c2) - 1.0
 
 
 @inplace
-def kinematic_into(
-    k: UncertaintyKernel, t: float, sc: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray,
-    r: np.ndarray,
-) -> None:
-    """dk (6,) = Delta_K at time t for the attitude whose sines and cosines are sc (see
-    `kinematics.attitude_trig_into`), joint rates qd and the random-slip state ou; r is (3, 3)
-    scratch."""
-    dk[:] = 0.0
+def kinematic_into(k: UncertaintyKernel, t: float, quat: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray) -> None:
+    """dk (6,) = Delta_K at time t for the attitude quat, joint rates qd and the random-slip state
+    ou: translation in the base frame, rotation about the body axes."""
+    wr = dk[3:6]
+    w0 = w1 = w2 = 0.0  # per-wheel scale of the wheel-driven rotation
+    if _on(k.slip_win, t):
+        w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
+    if k.flattening > 0.0 and _on(k.flat_win, t):
+        c2 = (1.0 - k.flattening) ** 2
+        w0 += _radius_excess(quat, parts.n[0], c2)
+        w1 += _radius_excess(quat, parts.n[1], c2)
+        w2 += _radius_excess(quat, parts.n[2], c2)
+    a0, a1, a2 = w0 * qd[3], w1 * qd[4], w2 * qd[5]
+    wm = parts.wheel
+    cf = k.coupling if _on(k.coupling_win, t) else 0.0
+    c = parts.coupling
+    for i in range(3):  # base frame first
+        wr[i] = wm[i, 0] * a0 + wm[i, 1] * a1 + wm[i, 2] * a2 + cf * (c[i, 0] * qd[0] + c[i, 1] * qd[1] + c[i, 2] * qd[2])
+    att.rotate_inv_into(quat, wr, wr)
+    for i in range(3):
+        dk[i] = 0.0
     if _on(k.k_step_win, t):
         for i in range(6):
             dk[i] += k.k_step[i]
@@ -415,28 +437,11 @@ def kinematic_into(
     if _on(k.ou_win, t):
         for i in range(6):
             dk[i] += ou[i]
-    w0 = w1 = w2 = 0.0  # per-wheel scale of the wheel-driven rotation
-    if _on(k.slip_win, t):
-        w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
-    if k.flattening > 0.0 and _on(k.flat_win, t):
-        rotation_matrix_into(sc, r)
-        c2 = (1.0 - k.flattening) ** 2
-        w0 += _radius_excess(r, parts.n[0], c2)
-        w1 += _radius_excess(r, parts.n[1], c2)
-        w2 += _radius_excess(r, parts.n[2], c2)
-    a0, a1, a2 = w0 * qd[3], w1 * qd[4], w2 * qd[5]
-    nr = parts.n_r
-    for i in range(3):
-        dk[3 + i] += nr[i, 0] * a0 + nr[i, 1] * a1 + nr[i, 2] * a2
-    if _on(k.coupling_win, t):
-        nt = parts.n_t
-        for i in range(3):
-            dk[3 + i] += k.coupling * (nt[i, 0] * qd[0] + nt[i, 1] * qd[1] + nt[i, 2] * qd[2])
 
 
 @inplace
 def dynamic_into(k: UncertaintyKernel, t: float, xd: np.ndarray, dd: np.ndarray) -> None:
-    """dd (6,) = the explicit part of Delta_D: step and Coulomb friction at true rates xd."""
+    """dd (6,) = the explicit part of Delta_D: step and Coulomb friction at the true twist xd."""
     dd[:] = 0.0
     if _on(k.d_step_win, t):
         for i in range(6):

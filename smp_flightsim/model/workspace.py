@@ -58,9 +58,10 @@ def _extreme(mech: MechanicalParams, axis: int, sign: float) -> float:
 def _pure_axis_limit(mech: MechanicalParams, q_stage: float, axis: int, joint_limit: np.ndarray) -> float:
     """Largest |x_dot[axis]| (alone) at symmetric stages q_stage and zero attitude, given per-joint
     limits. Translation uses the stages alone (M(q), the coupled rotation is let happen, as in
-    Table II); rotation uses the wheels (N_R)."""
-    parts = jacobian_parts(geometry(mech), np.array([q_stage] * 3 + [0.0] * 3), 0.0, 0.0)
-    block, limit = (parts.m, joint_limit[0:3]) if axis < 3 else (parts.n_r, joint_limit[3:6])
+    Table II); rotation uses the wheels (W of Eq. 1c: at zero attitude the body rate is the
+    base-frame one)."""
+    parts = jacobian_parts(geometry(mech), np.array([q_stage] * 3 + [0.0] * 3))
+    block, limit = (parts.m, joint_limit[0:3]) if axis < 3 else (parts.wheel, joint_limit[3:6])
     qd = np.abs(np.linalg.solve(block, np.eye(3)[axis % 3]))
     return float(np.min(limit[qd > 1e-12] / qd[qd > 1e-12]))
 

@@ -21,16 +21,27 @@ import viser
 from aircraft.jsbsim_source import known_aircraft
 from aircraft.maneuver import ManeuverError, builtin_maneuvers, resolve
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.metrics import AXES, POSE_COLUMNS, REF_COLUMNS
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import describe_flags, neutral_pose
 from smp_flightsim.model.uncertainty import PRESETS, preset
-from smp_flightsim.runlog import COLUMNS, RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.viewer.scene import Geometry, ScenePose, geometry, quat_axis_angle, scene_pose
+from smp_flightsim.runlog import COLUMNS, ERROR_COLUMNS, INDEX, RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
+from smp_flightsim.runlog.columns import POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
+from smp_flightsim.viewer.scene import POSITION, REF_POSITION, Geometry, ScenePose, ahead_points, geometry, scene_pose
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 TRAIL_S = 8.0
 GREY, RED, BLUE, GREEN = (150, 150, 160), (230, 40, 40), (60, 110, 230), (40, 170, 90)
+# the error readout's rows: the attitude error's angle and its rotation vector in the platform's
+# body axes (deg, from the log's error columns), then ref - pose per position axis (m)
+ERROR_ROWS = ("attitude", "roll (body x)", "pitch (body y)", "yaw (body z)", "x", "y", "z")
+_ERR_AT = [INDEX[c] for c in ERROR_COLUMNS]
+_POS_AT, _REF_POS_AT = [INDEX[c] for c in POSITION], [INDEX[c] for c in REF_POSITION]
+_QUAT_AT, _REF_QUAT_AT = [INDEX[c] for c in QUAT], [INDEX[c] for c in REF_QUAT]
+
+
+def errors(rows: np.ndarray) -> np.ndarray:
+    """(n, 7) errors of rows (n, len(COLUMNS)) in `ERROR_ROWS` order (deg, then m)."""
+    return np.hstack([rows[:, _ERR_AT], rows[:, _REF_POS_AT] - rows[:, _POS_AT]])
 
 
 class Viewer:
@@ -51,9 +62,9 @@ class Viewer:
         self._fly_runner = fly_runner
         self._lock = threading.RLock()
         # the shown run: rows in COLUMNS order (a log, or a live run growing) and, per row, the
-        # largest |reference - pose| per axis so far, so a frame costs the same at any length
+        # largest |error| so far per `ERROR_ROWS` entry, so a frame costs the same at any length
         self._table = np.zeros((0, len(COLUMNS)))
-        self._emax = np.zeros((0, 6))
+        self._emax = np.zeros((0, len(ERROR_ROWS)))
         self._rows = 0
         self._live = False
         self._rate_hz = 50.0  # rows per second of the shown run (for the trail length)
@@ -88,17 +99,14 @@ class Viewer:
         self._carriages = []
         self._wheels = []
         for i in range(3):
-            yaw = float(np.arctan2(g.stage_dirs[i, 1], g.stage_dirs[i, 0]))
             s.add_box(
                 f"/rail{i}",
                 color=(70, 70, 80),
                 dimensions=(g.stage_max - g.stage_min + 0.16, 0.06, 0.04),
                 position=tuple(g.stage_dirs[i] * mid + np.array([0.0, 0.0, rail_z])),
-                wxyz=tuple(quat_axis_angle(np.array([0.0, 0.0, 1.0]), yaw)),
+                wxyz=tuple(g.rail_wxyz[i]),
             )
-            self._carriages.append(
-                s.add_box(f"/carriage{i}", color=GREY, dimensions=(0.14, 0.14, 0.06), wxyz=tuple(quat_axis_angle(np.array([0, 0, 1.0]), yaw)))
-            )
+            self._carriages.append(s.add_box(f"/carriage{i}", color=GREY, dimensions=(0.14, 0.14, 0.06), wxyz=tuple(g.rail_wxyz[i])))
             frame = s.add_frame(f"/wheel{i}", show_axes=False)
             s.add_icosphere(f"/wheel{i}/ball", radius=g.ball_radius, color=(200, 120, 40), subdivisions=2)
             perp = np.cross(g.drive_axes[i], np.array([0.0, 0.0, 1.0]))
@@ -117,14 +125,15 @@ class Viewer:
     def _build_gui(self) -> None:
         gui = self.server.gui
         with gui.add_folder("Fly"):
-            self.maneuver = gui.add_dropdown("Maneuver", tuple(builtin_maneuvers()), initial_value="phugoid")
+            maneuvers = tuple(builtin_maneuvers())
+            self.maneuver = gui.add_dropdown("Maneuver", maneuvers, initial_value="phugoid" if "phugoid" in maneuvers else maneuvers[0])
             aircraft = tuple(known_aircraft())
             self.aircraft = gui.add_dropdown("Aircraft", aircraft, initial_value="c172x" if "c172x" in aircraft else aircraft[0])
             self.controller = gui.add_dropdown("Controller", tuple(FACTORIES), initial_value="dob-smc")
             self.uncertainty = gui.add_dropdown("Uncertainty", tuple(PRESETS), initial_value="rig")
             self.fly_button = gui.add_button("Fly")
             self.progress = gui.add_progress_bar(0.0)
-            self.fly_status = gui.add_markdown("Choose a maneuver and press **Fly**.")
+            self.fly_status = gui.add_markdown("")
         with gui.add_folder("Playback"):
             self.play_button = gui.add_button("Play")
             self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
@@ -137,10 +146,12 @@ class Viewer:
             self.download = gui.add_button("Download log")
             self.log_status = gui.add_markdown("")
         with gui.add_folder("Plots"):
-            rot, err, pos = self._plot_args(("roll", "pitch", "yaw")), self._error_args(), self._plot_args(("x", "y", "z"))
-            self.plot_rot = gui.add_uplot(rot[0], rot[1], title="Rotation: reference vs actual (deg)", aspect=1.6)
-            self.plot_err = gui.add_uplot(err[0], err[1], title="Rotation error (deg)", aspect=1.6)
-            self.plot_pos = gui.add_uplot(pos[0], pos[1], title="Translation: reference vs actual (m)", aspect=1.6)
+            plot = lambda args, title: gui.add_uplot(*args, title=title, aspect=1.6, scales={"x": viser.uplot.Scale(time=False)})  # noqa: E731
+            self.plot_err = plot(self._error_args(), "Attitude error (deg): angle; about body x, y, z")
+            self.plot_rot = plot(self._plot_args(3, 6), "Rotation as derived ZYX Euler angles (deg): ref vs actual")
+            self.plot_pos = plot(self._plot_args(0, 3), "Translation: reference vs actual (m)")
+        self._on_maneuver()
+        self.maneuver.on_update(lambda _: self._on_maneuver())
         self.fly_button.on_click(lambda _: self._start_flight())
         self.play_button.on_click(lambda _: self._toggle_play())
         self.time_slider.on_update(lambda _: self._on_slider())
@@ -158,33 +169,34 @@ class Viewer:
             out.append(viser.uplot.Series(label=label, stroke=colors[(k // 2) % len(colors)], width=1.5, dash=dash))
         return tuple(out)
 
-    def _plot_args(self, axes: tuple[str, ...]) -> tuple[Any, ...]:
+    def _plot_args(self, lo: int, hi: int) -> tuple[Any, ...]:
+        """Reference and actual of the pose columns lo..hi-1 (positions, or the derived Euler angles)."""
         data = [self._col("time_s")]
         labels = []
-        for a in axes:
-            i = AXES.index(a)
-            data += [self._col(REF_COLUMNS[i]), self._col(POSE_COLUMNS[i])]
-            labels += [f"ref {a}", a]
+        for ref, col in zip(REF_POSE_COLUMNS[lo:hi], POSE_COLUMNS[lo:hi]):
+            data += [self._col(ref), self._col(col)]
+            labels += [f"ref {col.split('_')[0]}", col.split("_")[0]]
         return tuple(np.asarray(d, dtype=float) for d in data), self._series(labels)
 
     def _error_args(self) -> tuple[Any, ...]:
-        data = [self._col("time_s")] + [self._col(REF_COLUMNS[i]) - self._col(POSE_COLUMNS[i]) for i in (3, 4, 5)]
+        data = [self._col("time_s")] + [self._col(c) for c in ERROR_COLUMNS]
         series = (viser.uplot.Series(label="t (s)"),) + tuple(
-            viser.uplot.Series(label=f"e {a}", stroke=c, width=1.5) for a, c in zip(("roll", "pitch", "yaw"), ("#e6194b", "#3cb44b", "#4363d8"))
+            viser.uplot.Series(label=label, stroke=c, width=w)
+            for label, c, w in zip(ERROR_ROWS[:4], ("#222222", "#e6194b", "#3cb44b", "#4363d8"), (2.5, 1.5, 1.5, 1.5))
         )
         return tuple(np.asarray(d, dtype=float) for d in data), series
 
     def _refresh_plots(self) -> None:
-        self.plot_rot.data = self._plot_args(("roll", "pitch", "yaw"))[0]
+        self.plot_rot.data = self._plot_args(3, 6)[0]
         self.plot_err.data = self._error_args()[0]
-        self.plot_pos.data = self._plot_args(("x", "y", "z"))[0]
+        self.plot_pos.data = self._plot_args(0, 3)[0]
 
     def _neutral_row(self) -> dict[str, float]:
         """A row with the cockpit at rest at the neutral point (shown before any run is open)."""
         qm = 0.5 * (self._mech.stage_min_m + self._mech.stage_max_m)
         z = float(neutral_pose(self._mech)[2])
         row = {c: 0.0 for c in COLUMNS}
-        row.update(z_m=z, ref_z_m=z, q1_m=qm, q2_m=qm, q3_m=qm)
+        row.update(z_m=z, ref_z_m=z, q1_m=qm, q2_m=qm, q3_m=qm, qw=1.0, ref_qw=1.0)
         return row
 
     # --- data in ---------------------------------------------------------------------------------
@@ -195,8 +207,7 @@ class Viewer:
             nan = np.full(log.rows, np.nan)
             self._table = np.column_stack([np.asarray(log.data.get(c, nan), dtype=float) for c in COLUMNS])
             self._rows = log.rows
-            err = np.abs(self._table[:, [COLUMNS.index(c) for c in REF_COLUMNS]] - self._table[:, [COLUMNS.index(c) for c in POSE_COLUMNS]])
-            self._emax = np.maximum.accumulate(err, axis=0)
+            self._emax = np.maximum.accumulate(np.abs(errors(self._table)), axis=0)
             t = self._col("time_s")
             self._rate_hz = 1.0 / float(np.median(np.diff(t))) if log.rows > 1 else 50.0
             self._live = False
@@ -230,7 +241,7 @@ class Viewer:
         """Start showing a run that is being computed: rows arrive through `append_row`."""
         with self._lock:
             self._table = np.zeros((1024, len(COLUMNS)))
-            self._emax = np.zeros((1024, 6))
+            self._emax = np.zeros((1024, len(ERROR_ROWS)))
             self._live = True
             self._rows = 0
             self.frame = 0
@@ -244,7 +255,7 @@ class Viewer:
                 self._table = np.vstack([self._table, np.zeros_like(self._table)])
                 self._emax = np.vstack([self._emax, np.zeros_like(self._emax)])
             self._table[n] = row
-            err = np.abs(self._table[n, [COLUMNS.index(c) for c in REF_COLUMNS]] - self._table[n, [COLUMNS.index(c) for c in POSE_COLUMNS]])
+            err = np.abs(errors(self._table[n : n + 1])[0])
             self._emax[n] = np.maximum(self._emax[n - 1], err) if n else err
             self._rows = n + 1
             self.frame = n
@@ -296,30 +307,27 @@ class Viewer:
                 self._wheels[i].position = pose.wheel_positions[i]
                 self._wheels[i].wxyz = pose.wheel_wxyz[i]
             if k - lo >= 1:
-                self._trail_actual.points = self._trail(lo, k, ("x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"))
-                self._trail_ref.points = self._trail(lo, k, ("ref_x_m", "ref_y_m", "ref_z_m", "ref_roll_deg", "ref_pitch_deg", "ref_yaw_deg"))
+                self._trail_actual.points = self._trail(lo, k, _POS_AT, _QUAT_AT)
+                self._trail_ref.points = self._trail(lo, k, _REF_POS_AT, _REF_QUAT_AT)
             self.status.content = self._status_text(row, k)
         return pose
 
-    def _trail(self, lo: int, hi: int, cols: tuple[str, ...]) -> np.ndarray:
-        """Segments joining successive positions of the point ahead of the pilot, rows lo..hi."""
-        c = [self._col(name, lo, hi) for name in cols]
-        p, y = np.radians(c[4]), np.radians(c[5])
-        # R(roll, pitch, yaw) [R, 0, 0]: the body x axis does not depend on roll
-        ahead = self.geo.sphere_radius * np.column_stack([np.cos(y) * np.cos(p), np.sin(y) * np.cos(p), -np.sin(p)])
-        pts = np.column_stack(c[:3]) + ahead
+    def _trail(self, lo: int, hi: int, pos_at: list[int], quat_at: list[int]) -> np.ndarray:
+        """Segments joining successive positions of the point ahead of the pilot, rows lo..hi
+        (positions and quaternions at the column indices given)."""
+        rows = self._table[lo : hi + 1]
+        pts = ahead_points(rows[:, pos_at], rows[:, quat_at], self.geo)
         return np.stack([pts[:-1], pts[1:]], axis=1)
 
     def _status_text(self, row: dict[str, float], k: int) -> str:
         if self._rows == 0:
             return "No run loaded: fly one, or open a log below."
-        lines = [f"**t = {row['time_s']:.2f} s** (row {k + 1} of {self._rows})", "", "| axis | error | e_Max so far |", "|---|---|---|"]
-        for i, a in enumerate(AXES):
-            unit = "mm" if i < 3 else "deg"
-            scale = 1000.0 if i < 3 else 1.0
-            err = (row[REF_COLUMNS[i]] - row[POSE_COLUMNS[i]]) * scale
-            emax = float(self._emax[k, i]) * scale
-            lines.append(f"| {a} | {err:+.3f} {unit} | {emax:.3f} {unit} |")
+        err = errors(self._table[k : k + 1])[0]
+        lines = [f"**t = {row['time_s']:.2f} s** (row {k + 1} of {self._rows})", "", "| error | now | e_Max so far |", "|---|---|---|"]
+        lines.append(f"| **attitude** | **{err[0]:.3f} deg** | **{self._emax[k, 0]:.3f} deg** |")
+        for i in range(1, len(ERROR_ROWS)):
+            unit, scale = ("deg", 1.0) if i < 4 else ("mm", 1000.0)
+            lines.append(f"| {ERROR_ROWS[i]} | {err[i] * scale:+.3f} {unit} | {self._emax[k, i] * scale:.3f} {unit} |")
         flags = int(row["limit_flags"])
         lines += ["", f"limits: {', '.join(describe_flags(flags)) if flags else 'none'}"]
         return "\n".join(lines)
@@ -420,12 +428,23 @@ class Viewer:
             if self.load_log(path):
                 log = read_run_log(path)
                 emax = (log.meta.get("summary") or {}).get("emax", {})
-                cells = ", ".join(f"{a} {emax[a]:.3f}" for a in ("roll", "pitch", "yaw") if a in emax)
+                cells = ", ".join(f"{a} {emax[a]:.3f}" for a in ("attitude", "roll", "pitch", "yaw") if a in emax)
                 self.fly_status.content = f"done: **e_Max** (deg) {cells}; log `{path.name}`"
                 self._toggle_play()  # play the flight that was just flown
             self.run_choice.options = self._run_names() or ("(none)",)
         finally:
             self.fly_button.disabled = False
+
+    def _on_maneuver(self) -> None:
+        """Describe the chosen maneuver and select the aircraft it is written for."""
+        try:
+            m = resolve(str(self.maneuver.value))
+        except ManeuverError as exc:
+            self.fly_status.content = f"**Error:** {exc}"
+            return
+        if m.aircraft in self.aircraft.options:
+            self.aircraft.value = m.aircraft
+        self.fly_status.content = f"**{m.name}** ({m.aircraft}, {m.duration_s:g} s): {m.description}. Press **Fly**."
 
     def _progress(self, fraction: float) -> None:
         self.progress.value = round(100.0 * fraction, 1)

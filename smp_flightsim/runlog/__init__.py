@@ -1,27 +1,13 @@
-"""The run log, version 1: a CSV of one row per control step plus a JSON sidecar (same stem).
+"""The run log, version 2: a CSV of one row per control step plus a JSON sidecar (same stem).
 
 This is the contract the viewer, replay, regression and outside tools read; `docs/run-log.md`
-describes it for people. Columns (exactly these names, in this order; more may follow):
-
-    time_s
-    ref_x_m ref_y_m ref_z_m ref_roll_deg ref_pitch_deg ref_yaw_deg      reference x_d
-    x_m y_m z_m roll_deg pitch_deg yaw_deg                              true pose (measured on hardware)
-    meas_x_m ... meas_yaw_deg                                           what the controller saw
-    q1_m q2_m q3_m q4_rad q5_rad q6_rad                                 joints
-    q1dot_m_s ... q6dot_rad_s                                           joint rates
-    u1 ... u6                                                           N (1-3), generalised N m (4-6)
-    dk_hat1 ... dk_hat6                                                 observer estimate, SI; empty when none
-    limit_flags                                                         `LimitFlag` bits, see below
-    dk1 ... dk6                                                         true Delta_K (simulation), SI; empty on the rig
-    qa1_rad_s ... qa6_rad_s                                             motor-side rates, Eq. (13)
-    sigma1 ... sigma6                                                   sliding variable; empty when none
-    ref_xdot_m_s ... ref_yawdot_deg_s, ref_xddot_m_s2 ... ref_yawddot_deg_s2   x_d_dot, x_d_ddot
-
-Row k holds the state and measurement at time_s = t_k, the command u_k held over [t_k, t_k+1),
-and in `limit_flags` the limits that acted during [t_k-1, t_k). Yaw is continuous (unwrapped).
-Positions are in the base frame of `model.params`. The writer flushes every 50 rows and at the
-end, so a killed run leaves complete rows that read back; the sidecar's status says
-`running`, `complete` or `aborted` (with a reason).
+describes it for people and `columns` lists the columns. Row k holds the state and measurement at
+time_s = t_k, the command u_k held over [t_k, t_k+1), and in `limit_flags` the limits that acted
+during [t_k-1, t_k). Positions are in the base frame of `model.params`, attitudes are quaternions
+(the Euler columns are derived for people). The writer flushes every 50 rows and at the end, so a
+killed run leaves complete rows that read back; the sidecar's status says `running`, `complete`
+or `aborted` (with a reason). The reader also reads version 1 (ZYX Euler attitude), turning its
+columns into version 2's (`rows.upgrade_v1`).
 """
 
 from __future__ import annotations
@@ -37,39 +23,26 @@ from typing import Any
 import numpy as np
 
 from aircraft.csvtable import TableError, check_magnitudes, read_table
-from smp_flightsim.floatfmt import csv_rows
+from smp_flightsim.runlog.columns import (
+    COLUMNS,
+    ERROR_COLUMNS,
+    INDEX,
+    MEAS_QUAT,
+    OPTIONAL_EMPTY,
+    QUAT,
+    REF_ACCEL_COLUMNS,
+    REF_QUAT,
+    REF_RATE_COLUMNS,
+    REQUIRED_COLUMNS,
+    V1_COLUMNS,
+)
+from smp_flightsim.runlog.floatfmt import csv_rows
+from smp_flightsim.runlog.rows import upgrade_v1
 
 FORMAT = "smp-flightsim-log"
-VERSION = 1
+VERSION = 2
+READS = (1, 2)
 FLUSH_ROWS = 50
-
-_AXES_POSE = ("x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg")
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    ("time_s",)
-    + tuple(f"ref_{a}" for a in _AXES_POSE)
-    + _AXES_POSE
-    + tuple(f"meas_{a}" for a in _AXES_POSE)
-    + ("q1_m", "q2_m", "q3_m", "q4_rad", "q5_rad", "q6_rad")
-    + ("q1dot_m_s", "q2dot_m_s", "q3dot_m_s", "q4dot_rad_s", "q5dot_rad_s", "q6dot_rad_s")
-    + tuple(f"u{i}" for i in range(1, 7))
-    + tuple(f"dk_hat{i}" for i in range(1, 7))
-    + ("limit_flags",)
-)
-_RATE_UNITS = ("m_s", "m_s", "m_s", "deg_s", "deg_s", "deg_s")
-_ACC_UNITS = ("m_s2", "m_s2", "m_s2", "deg_s2", "deg_s2", "deg_s2")
-_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
-REF_RATE_COLUMNS: tuple[str, ...] = tuple(f"ref_{a}dot_{u}" for a, u in zip(_NAMES, _RATE_UNITS))
-REF_ACCEL_COLUMNS: tuple[str, ...] = tuple(f"ref_{a}ddot_{u}" for a, u in zip(_NAMES, _ACC_UNITS))
-EXTRA_COLUMNS: tuple[str, ...] = (
-    tuple(f"dk{i}" for i in range(1, 7))
-    + tuple(f"qa{i}_rad_s" for i in range(1, 7))
-    + tuple(f"sigma{i}" for i in range(1, 7))
-    + REF_RATE_COLUMNS
-    + REF_ACCEL_COLUMNS
-)
-COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
-INDEX = {name: i for i, name in enumerate(COLUMNS)}
-OPTIONAL_EMPTY = frozenset([f"dk_hat{i}" for i in range(1, 7)] + [f"sigma{i}" for i in range(1, 7)] + [f"dk{i}" for i in range(1, 7)])
 STATUSES = ("running", "complete", "aborted")
 
 
@@ -204,8 +177,8 @@ def read_sidecar(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise RunLogError(side, f"sidecar is not valid JSON ({exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise RunLogError(side, f"not an {FORMAT} sidecar")
-    if meta.get("version") != VERSION:
-        raise RunLogError(side, f"unsupported log version {meta.get('version')!r} (this reader knows {VERSION})")
+    if meta.get("version") not in READS:
+        raise RunLogError(side, f"unsupported log version {meta.get('version')!r} (this reader knows {', '.join(map(str, READS))})")
     if meta.get("status") not in STATUSES:
         raise RunLogError(side, f"unknown status {meta.get('status')!r}")
     return meta
@@ -216,21 +189,36 @@ PLAUSIBLE = (
     {c: 1e3 for c in ("ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "meas_x_m", "meas_y_m", "meas_z_m", "q1_m", "q2_m", "q3_m")}
     | {c: 1e7 for c in ("ref_roll_deg", "ref_pitch_deg", "ref_yaw_deg", "roll_deg", "pitch_deg", "yaw_deg")}
     | {f"u{i}": 1e9 for i in range(1, 7)}
-    | {"time_s": 1e8, "limit_flags": 2**31}
+    | {c: 1.0 + 1e-6 for c in REF_QUAT + QUAT + MEAS_QUAT}
+    | {"time_s": 1e8, "limit_flags": 2**31, ERROR_COLUMNS[0]: 180.0 + 1e-6}
 )
 
 
 def read_run_log(path: str | os.PathLike[str]) -> RunLog:
-    """Read and validate a run log (sidecar and CSV). Raises `RunLogError` naming file and line
-    for a bad sidecar, and for the CSV: see `aircraft.csvtable.read_table`, plus missing required
-    columns and absurd magnitudes. A truncated last line is dropped with a warning."""
+    """Read and validate a run log (sidecar and CSV), version 1 or 2; a version-1 log comes back
+    with version 2's columns (`rows.upgrade_v1`). Raises `RunLogError` naming file and line for a
+    bad sidecar, and for the CSV: see `aircraft.csvtable.read_table`, plus missing required
+    columns, absurd magnitudes and attitude quaternions that are not unit. A truncated last line
+    is dropped with a warning."""
     path = Path(path)
     if not path.is_file():
         raise RunLogError(path, "file not found" if not path.exists() else "not a file")
     meta = read_sidecar(path)
-    table = read_table(path, time_column="time_s", required=REQUIRED_COLUMNS, optional_empty=OPTIONAL_EMPTY, error=RunLogError)
+    v1 = meta["version"] == 1
+    table = read_table(path, time_column="time_s", required=V1_COLUMNS if v1 else REQUIRED_COLUMNS, optional_empty=OPTIONAL_EMPTY, error=RunLogError)
     check_magnitudes(table, PLAUSIBLE, path, error=RunLogError)
+    for names in () if v1 else (REF_QUAT, QUAT, MEAS_QUAT):
+        norm = np.sqrt(sum(table.column(c) ** 2 for c in names))
+        bad = np.nonzero(np.abs(norm - 1.0) > 1e-6)[0]
+        if bad.size:
+            raise RunLogError(path, f"columns {', '.join(names)}: not a unit quaternion (norm {norm[bad[0]]:.6g})", int(bad[0]) + 2)
     for note in table.notes:
         warnings.warn(note, stacklevel=2)
     data = {h: table.values[:, j] for j, h in enumerate(table.header)}
-    return RunLog(path, meta, data, table.notes)
+    return RunLog(path, meta, upgrade_v1(data) if v1 else data, table.notes)
+
+
+__all__ = [
+    "COLUMNS", "ERROR_COLUMNS", "FORMAT", "INDEX", "REF_ACCEL_COLUMNS", "REF_RATE_COLUMNS", "RunLog", "RunLogError", "RunLogWriter",
+    "VERSION", "default_log_path", "read_run_log", "read_sidecar", "sidecar_path",
+]  # fmt: skip

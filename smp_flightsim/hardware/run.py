@@ -1,0 +1,88 @@
+"""Flying a prepared flight (or any sampled reference) on the rig and logging it (what `launch.py
+fly --plant hardware` does)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aircraft.modes import ModeFit
+from aircraft.trajectory import FlightTrajectory
+from cueing.washout import WashoutResult
+from smp_flightsim import __version__
+from smp_flightsim.control.interface import Controller
+from smp_flightsim.flight import FlightSpec, TabulatedReference, flight_metadata, prepare
+from smp_flightsim.hardware.endpoint import Transport
+from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, fly_hardware
+from smp_flightsim.hardware.log_thread import LogThread
+from smp_flightsim.model.plant import neutral_pose
+from smp_flightsim.reference import SampledReference, sample
+from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
+from smp_flightsim.summary import summarise
+
+
+def fly_hardware_logged(
+    spec: FlightSpec,
+    controller: Controller[Any],
+    config: HardwareConfig,
+    path: Path,
+    on_row: Any = None,
+    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
+    clock: Callable[[int], Clock] = RealtimeClock,
+    transport: Transport | None = None,
+) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
+    """Fly `spec` on the rig over the link and write the run log at `path` (`fly_reference_logged`)."""
+    tr, mode, _, _, ref = prepared or prepare(spec)
+    if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
+        raise ValueError("the hardware loop's control rate must be the flight's")
+    reference = sample(ref, ref.time_s, neutral_pose(config.safety.mechanical))
+    return fly_reference_logged(controller, reference, config, path, flight_metadata(spec, tr, mode), on_row, clock, transport)
+
+
+def fly_reference_logged(
+    controller: Controller[Any],
+    reference: SampledReference,
+    config: HardwareConfig,
+    path: Path,
+    meta: dict[str, Any] | None = None,
+    on_row: Any = None,
+    clock: Callable[[int], Clock] = RealtimeClock,
+    transport: Transport | None = None,
+) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
+    """Fly `reference` (absolute, one sample per control period) on the rig and write the run log
+    at `path`, with `meta` in the sidecar; marked aborted, with the reason, when the run stopped
+    early. `clock` and `transport` as for `fly_hardware`. OSError when the log cannot be written."""
+    meta = {
+        "software_version": __version__,
+        "controller": controller.describe(),
+        "plant": "hardware",
+        "hardware": {"rig": config.rig_text, "soft_stage_limits_m": [config.safety.soft_min_m, config.safety.soft_max_m],
+                     "watchdog_cycles": config.safety.watchdog_cycles},
+        "control_rate_hz": config.control_rate_hz,
+        "duration_s": reference.pose.shape[0] / config.control_rate_hz,
+    } | (meta or {})  # fmt: skip
+    with RunLogWriter(path, meta) as writer:
+        rows = LogThread(writer)  # disk writes off the real-time thread
+
+        def row(r: np.ndarray) -> None:
+            rows.put(r)
+            if on_row is not None:
+                on_row(r)
+
+        try:
+            run = fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport)
+        finally:
+            rows.close()
+        log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
+        summary = (summarise(log) if log.rows else {}) | {
+            "loop": run.loop,
+            "link": run.link,
+            "protocol_version": run.protocol,
+            "stop": run.stop.as_dict(),
+            "approach_s": run.approach_s,
+        }
+        writer.close("aborted" if run.stop.reason else "complete", reason=run.stop.reason, summary=summary)
+    return run, log, summary

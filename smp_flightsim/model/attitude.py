@@ -1,0 +1,383 @@
+"""Attitude on SO(3): unit quaternions, rotation vectors and (for people) ZYX Euler angles, as
+compiled kernels. The plant, the sensors, the controllers and the run-log writer use these; batch
+work outside the loop uses scipy's `Rotation`, against which the tests check every kernel here.
+
+Conventions (the one place they are stated):
+- A quaternion is q = (w, x, y, z), Hamilton product, unit norm. It rotates body-frame vectors
+  into the parent frame: v_parent = q (0, v_body) q*, and R(q) is the body -> parent matrix. This
+  is scipy's `Rotation.from_quat(q, scalar_first=True)`. q and -q are the same rotation.
+- Angular velocity omega is in the body frame: q_dot = 1/2 q (0, omega), R_dot = R hat(omega).
+- The rotation vector phi = theta n (log map, theta in [0, pi]): exp(phi) = (cos theta/2, sin
+  theta/2 n). Errors: R_e = R^T R_d (the desired attitude seen from the body), e_R = log(R_e),
+  in the body frame (equally in the desired frame: n is R_e's axis); the geodesic angle |e_R|.
+- ZYX Euler angles (roll phi, pitch theta, yaw psi), R = Rz(psi) Ry(theta) Rx(phi), are derived
+  for people and for the paper's Euler-form controllers; they are singular at theta = +/-90 deg.
+  E(phi, theta) maps their rates to the body rate: omega = E eta_dot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from smp_flightsim.compiled import inplace
+
+_SMALL = 1e-8  # below this angle (rad) exp and log use their series
+
+
+@inplace
+def mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a b (Hamilton product); out may be a or b."""
+    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    out[0] = aw * bw - ax * bx - ay * by - az * bz
+    out[1] = aw * bx + ax * bw + ay * bz - az * by
+    out[2] = aw * by - ax * bz + ay * bw + az * bx
+    out[3] = aw * bz + ax * by - ay * bx + az * bw
+
+
+@inplace
+def conj_mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a* b (b seen from a's frame); out may be a or b."""
+    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    out[0] = aw * bw - ax * bx - ay * by - az * bz
+    out[1] = aw * bx + ax * bw + ay * bz - az * by
+    out[2] = aw * by - ax * bz + ay * bw + az * bx
+    out[3] = aw * bz + ax * by - ay * bx + az * bw
+
+
+@inplace
+def normalize(q: np.ndarray) -> None:
+    """Scale q to unit norm in place."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        q[i] /= n
+
+
+@inplace
+def rotate_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = R(q) v (body -> parent); out may be v."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    v0, v1, v2 = v[0], v[1], v[2]
+    tx = 2.0 * (y * v2 - z * v1)
+    ty = 2.0 * (z * v0 - x * v2)
+    tz = 2.0 * (x * v1 - y * v0)
+    out[0] = v0 + w * tx + y * tz - z * ty
+    out[1] = v1 + w * ty + z * tx - x * tz
+    out[2] = v2 + w * tz + x * ty - y * tx
+
+
+@inplace
+def rotate_inv_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = R(q)^T v (parent -> body); out may be v."""
+    w, x, y, z = q[0], -q[1], -q[2], -q[3]
+    v0, v1, v2 = v[0], v[1], v[2]
+    tx = 2.0 * (y * v2 - z * v1)
+    ty = 2.0 * (z * v0 - x * v2)
+    tz = 2.0 * (x * v1 - y * v0)
+    out[0] = v0 + w * tx + y * tz - z * ty
+    out[1] = v1 + w * ty + z * tx - x * tz
+    out[2] = v2 + w * tz + x * ty - y * tx
+
+
+@inplace
+def matrix_into(q: np.ndarray, r: np.ndarray) -> None:
+    """r (3, 3) = R(q), body -> parent."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    r[0, 1] = 2.0 * (x * y - w * z)
+    r[0, 2] = 2.0 * (x * z + w * y)
+    r[1, 0] = 2.0 * (x * y + w * z)
+    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    r[1, 2] = 2.0 * (y * z - w * x)
+    r[2, 0] = 2.0 * (x * z - w * y)
+    r[2, 1] = 2.0 * (y * z + w * x)
+    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@inplace
+def from_matrix_into(r: np.ndarray, out: np.ndarray) -> None:
+    """out = the unit quaternion (w >= 0) of the rotation matrix r (Shepperd's method: the branch of
+    the largest of the trace and the diagonal keeps it well conditioned)."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr >= r[0, 0] and tr >= r[1, 1] and tr >= r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        out[0] = 0.25 * s
+        out[1] = (r[2, 1] - r[1, 2]) / s
+        out[2] = (r[0, 2] - r[2, 0]) / s
+        out[3] = (r[1, 0] - r[0, 1]) / s
+    elif r[0, 0] >= r[1, 1] and r[0, 0] >= r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        out[0] = (r[2, 1] - r[1, 2]) / s
+        out[1] = 0.25 * s
+        out[2] = (r[0, 1] + r[1, 0]) / s
+        out[3] = (r[0, 2] + r[2, 0]) / s
+    elif r[1, 1] >= r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        out[0] = (r[0, 2] - r[2, 0]) / s
+        out[1] = (r[0, 1] + r[1, 0]) / s
+        out[2] = 0.25 * s
+        out[3] = (r[1, 2] + r[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        out[0] = (r[1, 0] - r[0, 1]) / s
+        out[1] = (r[0, 2] + r[2, 0]) / s
+        out[2] = (r[1, 2] + r[2, 1]) / s
+        out[3] = 0.25 * s
+    if out[0] < 0.0:
+        for i in range(4):
+            out[i] = -out[i]
+    normalize(out)
+
+
+@inplace
+def exp_into(v: np.ndarray, out: np.ndarray) -> None:
+    """out = exp(v), the unit quaternion of the rotation vector v (rad)."""
+    theta = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if theta < _SMALL:
+        k = 0.5 - theta * theta / 48.0
+        out[0] = 1.0 - theta * theta / 8.0
+    else:
+        k = math.sin(0.5 * theta) / theta
+        out[0] = math.cos(0.5 * theta)
+    out[1] = k * v[0]
+    out[2] = k * v[1]
+    out[3] = k * v[2]
+
+
+@inplace
+def log_into(q: np.ndarray, out: np.ndarray) -> float:
+    """out = log(q), the rotation vector of q the short way round (angle in [0, pi]); returns
+    the angle (rad). Where the angle is pi (w = 0) the axis sign is q's own."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    theta = 2.0 * math.atan2(s, w)
+    k = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < _SMALL else theta / s
+    out[0] = k * x
+    out[1] = k * y
+    out[2] = k * z
+    return theta
+
+
+@inplace
+def step_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = q exp(v), normalised: q turned by the body-frame rotation vector v; out may be q."""
+    d0 = 0.0
+    theta = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if theta < _SMALL:
+        k = 0.5 - theta * theta / 48.0
+        d0 = 1.0 - theta * theta / 8.0
+    else:
+        k = math.sin(0.5 * theta) / theta
+        d0 = math.cos(0.5 * theta)
+    d1, d2, d3 = k * v[0], k * v[1], k * v[2]
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out[0] = w * d0 - x * d1 - y * d2 - z * d3
+    out[1] = w * d1 + x * d0 + y * d3 - z * d2
+    out[2] = w * d2 - x * d3 + y * d0 + z * d1
+    out[3] = w * d3 + x * d2 - y * d1 + z * d0
+    normalize(out)
+
+
+@inplace
+def geodesic(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle of the rotation between a and b (rad, in [0, pi])."""
+    w = abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
+    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
+    x = aw * b[1] + ax * b[0] + ay * b[3] - az * b[2]
+    y = aw * b[2] - ax * b[3] + ay * b[0] + az * b[1]
+    z = aw * b[3] + ax * b[2] - ay * b[1] + az * b[0]
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+
+
+@inplace
+def error_into(q: np.ndarray, q_d: np.ndarray, out: np.ndarray) -> float:
+    """out = e_R = log(R(q)^T R(q_d)), the rotation from the body to the desired attitude in the
+    body frame, the short way round; returns the geodesic angle (rad)."""
+    e0 = q[0] * q_d[0] + q[1] * q_d[1] + q[2] * q_d[2] + q[3] * q_d[3]
+    e1 = q[0] * q_d[1] - q[1] * q_d[0] - q[2] * q_d[3] + q[3] * q_d[2]
+    e2 = q[0] * q_d[2] + q[1] * q_d[3] - q[2] * q_d[0] - q[3] * q_d[1]
+    e3 = q[0] * q_d[3] - q[1] * q_d[2] + q[2] * q_d[1] - q[3] * q_d[0]
+    if e0 < 0.0:
+        e0, e1, e2, e3 = -e0, -e1, -e2, -e3
+    s = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+    theta = 2.0 * math.atan2(s, e0)
+    k = 2.0 / e0 * (1.0 - s * s / (3.0 * e0 * e0)) if s < _SMALL else theta / s
+    out[0] = k * e1
+    out[1] = k * e2
+    out[2] = k * e3
+    return theta
+
+
+@inplace
+def error_hysteresis_into(q: np.ndarray, q_d: np.ndarray, h: float, delta: float, out: np.ndarray) -> float:
+    """e_R as `error_into`, but the quaternion sign follows the memory h in {+1, -1} with
+    hysteresis delta (Mayhew, Sanfelice & Teel 2011): the error keeps its way round until the
+    rotation is more than 2 acos(-delta) away (for delta = 0.3: 215 deg), so noise about 180 deg
+    does not flip the direction the controller turns. Returns the new h."""
+    e0 = q[0] * q_d[0] + q[1] * q_d[1] + q[2] * q_d[2] + q[3] * q_d[3]
+    if h * e0 <= -delta:
+        h = 1.0 if e0 >= 0.0 else -1.0
+    e1 = q[0] * q_d[1] - q[1] * q_d[0] - q[2] * q_d[3] + q[3] * q_d[2]
+    e2 = q[0] * q_d[2] + q[1] * q_d[3] - q[2] * q_d[0] - q[3] * q_d[1]
+    e3 = q[0] * q_d[3] - q[1] * q_d[2] + q[2] * q_d[1] - q[3] * q_d[0]
+    e0, e1, e2, e3 = h * e0, h * e1, h * e2, h * e3
+    s = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+    if s < _SMALL:
+        k = 2.0 / e0 * (1.0 - s * s / (3.0 * e0 * e0)) if e0 > 0.0 else 0.0
+    else:
+        k = 2.0 * math.atan2(s, e0) / s
+    out[0] = k * e1
+    out[1] = k * e2
+    out[2] = k * e3
+    return h
+
+
+@inplace
+def from_euler_into(phi: float, theta: float, psi: float, out: np.ndarray) -> None:
+    """out = q of ZYX Euler angles (rad): R = Rz(psi) Ry(theta) Rx(phi), w >= 0."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    out[0] = cy * cp * cr + sy * sp * sr
+    out[1] = cy * cp * sr - sy * sp * cr
+    out[2] = cy * sp * cr + sy * cp * sr
+    out[3] = sy * cp * cr - cy * sp * sr
+    if out[0] < 0.0:
+        for i in range(4):
+            out[i] = -out[i]
+
+
+@inplace
+def _near(angle: float, ref: float) -> float:
+    """angle + 2 pi k, the branch nearest ref."""
+    return angle + 2.0 * math.pi * math.floor((ref - angle) / (2.0 * math.pi) + 0.5)
+
+
+@inplace
+def euler_into(q: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
+    """out = ZYX Euler angles (roll, pitch, yaw; rad) of q, pitch in [-pi/2, pi/2], roll and yaw
+    on the branches nearest near (3,) (the previous sample's angles, for continuity). Within
+    1e-9 of +/-90 deg pitch only roll -/+ yaw is defined: yaw keeps near's value there."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    s = 2.0 * (w * y - x * z)
+    c = math.sqrt((1.0 - 2.0 * (y * y + z * z)) ** 2 + (2.0 * (x * y + w * z)) ** 2)
+    theta = math.atan2(s, c)
+    if c > 1e-9:
+        phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        psi = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    else:  # gimbal lock: R = Rz(psi) Ry(+/-90) Rx(phi) depends on phi -/+ psi only
+        psi = near[2]
+        comb = math.atan2(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z))  # atan2(r01, r11)
+        phi = (comb + psi) if s > 0.0 else (-comb - psi)
+    out[0] = _near(phi, near[0])
+    out[1] = theta
+    out[2] = _near(psi, near[2])
+
+
+@inplace
+def body_from_euler_rates_into(phi: float, theta: float, eta_dot: np.ndarray, out: np.ndarray) -> None:
+    """out = E(phi, theta) eta_dot: the body angular velocity of ZYX Euler rates (rad/s)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    phd, thd, psd = eta_dot[0], eta_dot[1], eta_dot[2]
+    out[0] = phd - psd * st
+    out[1] = thd * cf + psd * ct * sf
+    out[2] = -thd * sf + psd * ct * cf
+
+
+@inplace
+def euler_rates_from_body_into(phi: float, theta: float, omega: np.ndarray, out: np.ndarray) -> None:
+    """out = E(phi, theta)^-1 omega: ZYX Euler rates of a body angular velocity (singular at
+    theta = +/-90 deg)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
+    p, q, r = omega[0], omega[1], omega[2]
+    a = q * sf + r * cf
+    out[0] = p + a * tt
+    out[1] = q * cf - r * sf
+    out[2] = a / ct
+
+
+@inplace
+def euler_rate_coupling_into(phi: float, theta: float, eta_dot: np.ndarray, out: np.ndarray) -> None:
+    """out = E_dot eta_dot, so that omega_dot = E eta_ddot + E_dot eta_dot (rad/s^2)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    phd, thd, psd = eta_dot[0], eta_dot[1], eta_dot[2]
+    out[0] = -psd * ct * thd
+    out[1] = -thd * sf * phd + psd * (cf * ct * phd - sf * st * thd)
+    out[2] = -thd * cf * phd - psd * (sf * ct * phd + cf * st * thd)
+
+
+@inplace
+def generalised_to_body_torque_into(phi: float, theta: float, u_euler: np.ndarray, out: np.ndarray) -> None:
+    """out = E^-T u: the body torque whose power on omega = E eta_dot equals that of the generalised
+    torque u conjugate to the ZYX Euler angles (u = E^T tau)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    u0, u1, u2 = u_euler[0], u_euler[1], u_euler[2]
+    # E = [[1, 0, -st], [0, cf, ct sf], [0, -sf, ct cf]]; solve E^T tau = u
+    out[0] = u0
+    t1 = u1
+    t2 = u2 + st * u0
+    # [cf, -sf; sf, cf] [tau1; tau2] = [t1; t2 / ct], a rotation: its inverse is its transpose
+    out[1] = cf * t1 + sf * t2 / ct
+    out[2] = -sf * t1 + cf * t2 / ct
+
+
+@njit(cache=True)
+def euler_series(quat: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(n, 3) ZYX Euler angles (rad) of the quaternions (n, 4), roll and yaw continuous from sample
+    to sample, beginning on the branches nearest start (3,) (see `euler_into`)."""
+    n = quat.shape[0]
+    out = np.empty((n, 3))
+    near = start.copy()
+    for k in range(n):
+        euler_into(quat[k], near, out[k])
+        near[:] = out[k]
+    return out
+
+
+@njit(cache=True)
+def quaternions_from_euler(euler: np.ndarray) -> np.ndarray:
+    """(n, 4) quaternions, each sign-continuous with the one before (the first with w >= 0), of
+    ZYX Euler angles (n, 3) (rad)."""
+    n = euler.shape[0]
+    out = np.empty((n, 4))
+    for k in range(n):
+        from_euler_into(euler[k, 0], euler[k, 1], euler[k, 2], out[k])
+        if k > 0 and out[k, 0] * out[k - 1, 0] + out[k, 1] * out[k - 1, 1] + out[k, 2] * out[k - 1, 2] + out[k, 3] * out[k - 1, 3] < 0.0:
+            for i in range(4):
+                out[k, i] = -out[k, i]
+    return out
+
+
+@njit(cache=True)
+def body_rates_series(euler: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(omega, omega_dot), each (n, 3): the body rates and their derivatives of ZYX Euler angles,
+    rates and accelerations (n, 3) (rad, rad/s, rad/s^2): omega = E eta_dot, omega_dot = E eta_ddot
+    + E_dot eta_dot."""
+    n = euler.shape[0]
+    w, wd, c = np.empty((n, 3)), np.empty((n, 3)), np.empty(3)
+    for k in range(n):
+        body_from_euler_rates_into(euler[k, 0], euler[k, 1], eta_dot[k], w[k])
+        body_from_euler_rates_into(euler[k, 0], euler[k, 1], eta_ddot[k], wd[k])
+        euler_rate_coupling_into(euler[k, 0], euler[k, 1], eta_dot[k], c)
+        wd[k] += c
+    return w, wd
+
+
+@njit(cache=True)
+def error_series(quat: np.ndarray, quat_d: np.ndarray) -> np.ndarray:
+    """(n, 4) [geodesic angle, e_R] (rad) of each attitude against its desired one (`error_into`)."""
+    n = quat.shape[0]
+    out = np.empty((n, 4))
+    for k in range(n):
+        out[k, 0] = error_into(quat[k], quat_d[k], out[k, 1:4])
+    return out

@@ -1,0 +1,99 @@
+"""The first run after an install or an update compiles the simulator's kernels (numba), once.
+
+numba compiles each kernel on first use and caches it (`smp_flightsim.__init__`: one cache folder
+per version of the source). Compiling what `launch.py fly` needs takes about 30 s on one core of
+the machines we run on, most of it numba's per-function work, which no optimisation level changes
+(measured: NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the terminal at once and
+splits the work over two processes, which compile disjoint halves (the plant; the controller, the
+log writer and the washout) into the shared cache, so the run itself only loads them: about half
+the wall time on two cores. A marker in the cache folder records that it is done. Should a
+warm-up process fail, the run compiles as it goes, as numba always does.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+import numba
+import numpy as np
+
+GROUPS = ("plant", "control")
+
+
+def _marker() -> Path:
+    return Path(numba.config.CACHE_DIR) / "warm"
+
+
+def ensure_compiled(stream: TextIO = sys.stderr) -> None:
+    """Compile the main job's kernels into the cache unless done for this version (see module docstring)."""
+    marker = _marker()
+    if marker.exists():
+        return
+    cores = os.cpu_count() or 1
+    print(f"first run of this version: compiling the simulator with numba, once (about {30 if cores < 2 else 15} s; "
+          f"cached in {marker.parent})", file=stream, flush=True)  # fmt: skip
+    start = time.perf_counter()
+    if cores < 2:
+        for group in GROUPS:
+            compile_group(group)
+    else:
+        procs = [subprocess.Popen([sys.executable, "-m", "smp_flightsim.warmup", g], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                 for g in GROUPS]  # fmt: skip
+        failed = [(g, p.communicate()[1]) for g, p in zip(GROUPS, procs) if p.wait() != 0]
+        if failed:
+            last = failed[0][1].decode(errors="replace").strip().splitlines()
+            print(f"warning: compiling ahead failed ({failed[0][0]}: {last[-1] if last else 'no message'}); compiling as the run goes",
+                  file=stream, flush=True)  # fmt: skip
+            return
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.write_text(f"{time.perf_counter() - start:.1f} s\n")
+    print(f"compiled in {time.perf_counter() - start:.0f} s", file=stream, flush=True)
+
+
+def compile_group(group: str) -> None:
+    """Compile (into the cache) one group of the main job's kernels by running them once."""
+    if group == "plant":
+        from smp_flightsim.flight import platform_limits
+        from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
+        from smp_flightsim.model.uncertainty import preset
+
+        plant = SimulatedPlant(PlantParams(uncertainty=preset("rig")))
+        plant.reset(InitialState())
+        plant.advance(np.zeros(6), 2)
+        plant.measure(np.empty(7), np.empty(6))
+        platform_limits()
+    elif group == "control":
+        import tempfile
+
+        from smp_flightsim.control.dob_smc import DobSmc
+        from smp_flightsim.control.interface import Measurement, ReferenceSample
+        from smp_flightsim.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
+        from smp_flightsim.runlog import COLUMNS, RunLogWriter
+        from smp_flightsim.runlog.rows import AT, record, reference_cells
+        from cueing.filters import translation_filter
+        from cueing.washout import _filter_states
+
+        pose = np.array([0.0, 0.0, 1.2, 1.0, 0.0, 0.0, 0.0])
+        meas = Measurement(0.0, pose, np.zeros(6), np.array([0.515] * 3 + [0.0] * 3), np.zeros(6), 0)
+        ref = ReferenceSample(pose, np.zeros(6), np.zeros(6))
+        c = DobSmc()
+        c.step(c.initial_state(meas, ref), meas, ref, 0.02)
+        table = np.zeros((2, len(COLUMNS)))
+        reference_cells(table, np.tile(pose, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)))
+        record(AT, table[0], np.zeros((2, 3)), pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(18), 0, np.zeros(6),
+               np.ones(6))  # fmt: skip
+        f = translation_filter(2.5, 1.0, 0.25, 0.02)
+        _filter_states(np.zeros((3, f.order)), np.zeros((2, 3)), f.a, f.b)
+        with tempfile.TemporaryDirectory() as tmp, RunLogWriter(Path(tmp) / "warm.csv", {}) as writer:
+            writer.write(table[0])
+    else:
+        raise ValueError(f"unknown warm-up group {group!r}; choose from {', '.join(GROUPS)}")
+
+
+if __name__ == "__main__":
+    compile_group(sys.argv[1])
