@@ -9,12 +9,12 @@ from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
+    from aircraft.maneuver import builtin_maneuvers
     from smp_flightsim import __version__
     from smp_flightsim.commands.simulate import SimulateArgs
     from smp_flightsim.control.registry import FACTORIES
     from smp_flightsim.model.uncertainty import PRESETS
     from smp_flightsim.scenario import builtin_scenario_names
-    from aircraft.maneuver import builtin_maneuvers
 
     p = argparse.ArgumentParser(prog="smp-flightsim", description="Motion cueing and tracking control for a spherical motion platform.")
     p.add_argument("--version", action="version", version=f"smp-flightsim {__version__}")

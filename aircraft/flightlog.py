@@ -30,11 +30,10 @@ import re
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation, RotationSpline
 
 from aircraft.csvtable import Table, TableError, check_magnitudes, read_table
 from aircraft.properties import DEG, FT
-from scipy.spatial.transform import Rotation, RotationSpline
-
 from aircraft.trajectory import FlightTrajectory, continuous
 
 STANDARD_GRAVITY = 9.80665

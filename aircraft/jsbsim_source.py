@@ -24,8 +24,8 @@ import tempfile
 import warnings
 from bisect import bisect_left
 from collections.abc import Iterator, Sequence
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

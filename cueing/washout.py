@@ -18,7 +18,9 @@ Translation uses the aircraft's inertial acceleration a = R f + g (specific forc
 rotated to NED plus gravity), not the specific force: the cockpit's attitude already follows the
 aircraft's, so gravity is already presented in the right body direction; feeding the specific
 force would add a 1 g step to the heave channel. a is turned into the base frame, scaled per
-axis, softly limited to the acceleration limits, passed through the classical high-pass
+axis, softly limited (tanh) to the lower of the acceleration limit and the velocity limit over the
+filter's l1 velocity gain (so that no input can drive the velocity past its limit:
+`filters.velocity_gain`), passed through the classical high-pass
 (`filters.translation_filter`) and integrated to position, then softly limited to the position box
 (`limits.soft_limit`), so the output never has velocity or acceleration steps. With the
 first-order stage the platform returns to neutral under sustained acceleration at the filter's
@@ -39,7 +41,6 @@ import numpy as np
 from numba import njit
 
 from aircraft.trajectory import quaternions_from_matrices
-
 from cueing.filters import DiscreteFilter, translation_filter, velocity_gain
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
 
@@ -172,7 +173,8 @@ class Washout:
     def __post_init__(self) -> None:
         f = translation_filter(self.params.omega_n_rad_s, self.params.zeta, self.params.omega_b_rad_s, self.dt_s)
         object.__setattr__(self, "filt", f)
-        slowest = min(self.params.omega_n_rad_s * min(self.params.zeta, 1.0), self.params.omega_b_rad_s or math.inf)
+        z, wn = self.params.zeta, self.params.omega_n_rad_s
+        slowest = min(wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z, self.params.omega_b_rad_s or math.inf)  # decay rate
         gain = velocity_gain(f, int(math.ceil(40.0 / slowest / self.dt_s)))  # 40 time constants of the slowest pole
         limit = np.minimum(np.asarray(self.limits.acceleration_m_s2), np.asarray(self.limits.velocity_m_s) / gain)
         object.__setattr__(self, "input_limit", limit)

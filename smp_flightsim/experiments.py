@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from collections.abc import Callable
 from typing import Any, TypeVar
 
 from smp_flightsim.control.interface import Controller

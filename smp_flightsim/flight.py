@@ -22,9 +22,7 @@ from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
 from cueing.limits import TranslationLimits
 from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
-from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
-from smp_flightsim.control.registry import EULER_FORMS
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
 from smp_flightsim.model.attitude import euler_series
@@ -34,7 +32,6 @@ from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.model.workspace import inscribed_box
 from smp_flightsim.runlog import RunLog, RunLogWriter
 from smp_flightsim.summary import summarise
-
 
 TRANSLATION_SHARE = (0.3, 0.3, 0.5)  # of Table II's X, Y, Z velocity given to the washout (`platform_limits`)
 
@@ -142,7 +139,7 @@ EULER_MARGIN_DEG = 5.0  # an Euler-form controller is warned off (refused on the
 def euler_singularity(controller: Controller[Any], ref: TabulatedReference) -> str | None:
     """Why `controller` cannot fly `ref`, when it is one of the paper's Euler-angle forms and the
     reference's ZYX pitch comes within `EULER_MARGIN_DEG` of +/-90 deg; None otherwise."""
-    if controller.name not in EULER_FORMS:
+    if not getattr(controller, "euler_form", False):
         return None
     pitch = np.degrees(euler_series(np.ascontiguousarray(ref.pose[:, 3:7]), np.zeros(3))[:, 1])
     k = int(np.argmax(np.abs(pitch)))
@@ -228,6 +225,9 @@ def fly_logged(
     initial = initial or initial_state(ref, plant)
     config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
     meta = run_metadata(controller, plant, config) | flight_metadata(spec, tr, mode)
+    singular = euler_singularity(controller, ref)
+    if singular:
+        meta["warnings"] = [singular]
     with RunLogWriter(path, meta) as writer:
         result = fly(spec, controller, log=writer, on_row=on_row, prepared=prepared, initial=initial)
         summary = summarise(result.log) | {

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from smp_flightsim.runlog import RunLog
 
@@ -83,16 +84,27 @@ def convergence_time(log: RunLog, axis: str, band: float) -> float | None:
     return float(t[outside[-1] + 1])
 
 
+def _angles_from_start(log: RunLog, prefix: str) -> np.ndarray:
+    """(rows, 3) the attitude's rotation vector (deg) relative to the reference's first attitude:
+    for motion about one axis its angle, continuous while within 180 deg of the start."""
+    quat = lambda p: Rotation.from_quat(log.array([f"{p}q{c}" for c in "wxyz"]), scalar_first=True)  # noqa: E731
+    return (quat("ref_")[0].inv() * quat(prefix)).as_rotvec(degrees=True)
+
+
 def lag_s(log: RunLog, axis: str, t_from_s: float = 0.0, max_lag_s: float = 2.0) -> float | None:
     """Delay of the response behind the reference on `axis` (s, > 0 when it lags), from the peak
     of their cross-correlation (Pearson coefficient over each lag's overlap) over t >= t_from_s,
-    refined by a parabola through the peak.
-    None when the reference does not move in the window (a hold has no lag to measure)."""
+    refined by a parabola through the peak. Position axes compare positions; rotation axes the
+    attitudes' rotation vectors relative to the reference's first attitude, about that axis (not
+    the derived Euler angles, which jump at the vertical). None when the reference does not move
+    in the window (a hold has no lag to measure)."""
     i = AXES.index(axis)
     t = log.data["time_s"]
     sel = t >= t_from_s
-    r = log.data[REF_COLUMNS[i]][sel]
-    y = log.data[POSE_COLUMNS[i]][sel]
+    if i < 3:
+        r, y = log.data[REF_COLUMNS[i]][sel], log.data[POSE_COLUMNS[i]][sel]
+    else:
+        r, y = _angles_from_start(log, "ref_")[sel, i - 3], _angles_from_start(log, "")[sel, i - 3]
     if np.ptp(r) <= 1e-12 * max(1.0, float(np.max(np.abs(r)))):
         return None
     dt = float(np.median(np.diff(t)))

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from smp_flightsim.metrics import AXES
-from smp_flightsim.model.plant import InitialState, neutral_pose
 from smp_flightsim.model.params import MechanicalParams
+from smp_flightsim.model.plant import InitialState, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, component_from_dict, preset
 from smp_flightsim.reference import Hold, ReferenceTrajectory, Sinusoid
 

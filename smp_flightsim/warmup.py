@@ -3,11 +3,12 @@
 numba compiles each kernel on first use and caches it (`smp_flightsim.__init__`: one cache folder
 per version of the source). Compiling what `launch.py fly` needs takes about 30 s on one core of
 the machines we run on, most of it numba's per-function work, which no optimisation level changes
-(measured: NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the terminal at once and
-splits the work over two processes, which compile disjoint halves (the plant; the controller, the
-log writer and the washout) into the shared cache, so the run itself only loads them: about half
-the wall time on two cores. A marker in the cache folder records that it is done. Should a
-warm-up process fail, the run compiles as it goes, as numba always does.
+(measured: NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the terminal at once,
+splits most of the work over two processes, which compile disjoint halves (the plant; the
+controller, the log writer and the washout) into the shared cache side by side, then compiles the
+closed loop that joins them in this process (loading the rest), so the run itself only loads:
+about 25 s instead of 31 s on two cores. A marker in the cache folder records that it is done.
+Should a warm-up process fail, the run compiles as it goes, as numba always does.
 """
 
 from __future__ import annotations
@@ -35,11 +36,11 @@ def ensure_compiled(stream: TextIO = sys.stderr) -> None:
     if marker.exists():
         return
     cores = os.cpu_count() or 1
-    print(f"first run of this version: compiling the simulator with numba, once (about {30 if cores < 2 else 15} s; "
+    print(f"first run of this version: compiling the simulator with numba, once (about {35 if cores < 2 else 25} s; "
           f"cached in {marker.parent})", file=stream, flush=True)  # fmt: skip
     start = time.perf_counter()
     if cores < 2:
-        for group in GROUPS:
+        for group in GROUPS + ("loop",):
             compile_group(group)
     else:
         procs = [subprocess.Popen([sys.executable, "-m", "smp_flightsim.warmup", g], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -50,6 +51,7 @@ def ensure_compiled(stream: TextIO = sys.stderr) -> None:
             print(f"warning: compiling ahead failed ({failed[0][0]}: {last[-1] if last else 'no message'}); compiling as the run goes",
                   file=stream, flush=True)  # fmt: skip
             return
+        compile_group("loop")
     marker.parent.mkdir(parents=True, exist_ok=True)
     marker.write_text(f"{time.perf_counter() - start:.1f} s\n")
     print(f"compiled in {time.perf_counter() - start:.0f} s", file=stream, flush=True)
@@ -70,13 +72,13 @@ def compile_group(group: str) -> None:
     elif group == "control":
         import tempfile
 
+        from cueing.filters import translation_filter
+        from cueing.washout import _filter_states
         from smp_flightsim.control.dob_smc import DobSmc
         from smp_flightsim.control.interface import Measurement, ReferenceSample
         from smp_flightsim.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
         from smp_flightsim.runlog import COLUMNS, RunLogWriter
         from smp_flightsim.runlog.rows import AT, record, reference_cells
-        from cueing.filters import translation_filter
-        from cueing.washout import _filter_states
 
         pose = np.array([0.0, 0.0, 1.2, 1.0, 0.0, 0.0, 0.0])
         meas = Measurement(0.0, pose, np.zeros(6), np.array([0.515] * 3 + [0.0] * 3), np.zeros(6), 0)
@@ -91,8 +93,16 @@ def compile_group(group: str) -> None:
         _filter_states(np.zeros((3, f.order)), np.zeros((2, 3)), f.a, f.b)
         with tempfile.TemporaryDirectory() as tmp, RunLogWriter(Path(tmp) / "warm.csv", {}) as writer:
             writer.write(table[0])
+    elif group == "loop":
+        from smp_flightsim.control.dob_smc import DobSmc
+        from smp_flightsim.loop import SimConfig, simulate
+        from smp_flightsim.model.plant import PlantParams
+        from smp_flightsim.model.uncertainty import preset
+        from smp_flightsim.reference import Hold
+
+        simulate(DobSmc(), Hold(), PlantParams(uncertainty=preset("rig")), SimConfig(0.1))
     else:
-        raise ValueError(f"unknown warm-up group {group!r}; choose from {', '.join(GROUPS)}")
+        raise ValueError(f"unknown warm-up group {group!r}; choose from {', '.join(GROUPS)} or loop")
 
 
 if __name__ == "__main__":

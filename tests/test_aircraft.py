@@ -5,13 +5,13 @@ import os
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from aircraft.jsbsim_source import FlightError, _commands, check_finite, fly, known_aircraft
 from aircraft.maneuver import ControlInput, ManeuverError, builtin_maneuvers, load_maneuver, resolve
 from aircraft.modes import fit_mode
 from aircraft.properties import CATALOG
 from aircraft.trajectory import continuous, quaternions_from_matrices
-from scipy.spatial.transform import Rotation
 
 
 @pytest.fixture(scope="module")

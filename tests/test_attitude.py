@@ -19,8 +19,6 @@ def _rot(q: np.ndarray) -> Rotation:
 def test_product_rotation_and_matrix_agree_with_scipy():
     out, v_out, r = np.empty(4), np.empty(3), np.empty((3, 3))
     for a, b in zip(QUATS[:100], QUATS[100:]):
-        att.mul_into(a, b, out)
-        assert _rot(out).approx_equal(_rot(a) * _rot(b), atol=1e-12)
         att.conj_mul_into(a, b, out)
         assert _rot(out).approx_equal(_rot(a).inv() * _rot(b), atol=1e-12)
         v = RNG.normal(size=3)
@@ -30,21 +28,20 @@ def test_product_rotation_and_matrix_agree_with_scipy():
         np.testing.assert_allclose(v_out, _rot(a).inv().apply(v), atol=1e-12)
         att.matrix_into(a, r)
         np.testing.assert_allclose(r, _rot(a).as_matrix(), atol=1e-12)
-        att.from_matrix_into(r, out)
-        np.testing.assert_allclose(out, a * np.sign(a[0]), atol=1e-12)
 
 
 def test_exp_log_and_errors_agree_with_scipy():
     out, v = np.empty(4), np.empty(3)
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
     for q in QUATS:
         angle = att.log_into(q, v)
         np.testing.assert_allclose(v, _rot(q).as_rotvec(), atol=1e-12)
         assert angle == pytest.approx(_rot(q).magnitude(), abs=1e-12)
-        att.exp_into(v, out)
+        att.step_into(identity, v, out)  # exp(v)
         assert _rot(out).approx_equal(_rot(q), atol=1e-12)
-    for tiny in (0.0, 1e-10, 3e-9):
+    for tiny in (0.0, 1e-10, 3e-9):  # the series below 1e-8 rad
         rv = np.array([tiny, -0.5 * tiny, 0.25 * tiny])
-        att.exp_into(rv, out)
+        att.step_into(identity, rv, out)
         att.log_into(out, v)
         np.testing.assert_allclose(v, rv, rtol=1e-9, atol=1e-20)
     for a, b in zip(QUATS[:100], QUATS[100:]):

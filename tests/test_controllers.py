@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler
 from smp_flightsim.control.interface import Measurement, ReferenceSample
+from smp_flightsim.control.observer import ObserverParams
 from smp_flightsim.control.ismc import Ismc, IsmcEuler
 from smp_flightsim.control.pid import CascadePid, CascadePidEuler
 from smp_flightsim.control.registry import FACTORIES, make_controller
@@ -183,3 +184,19 @@ def test_unknown_controller_and_form():
         make_controller("lqr")
     with pytest.raises(ValueError, match="form"):
         DobSmcEuler(form="other")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="printed observer is the Euler form's"):
+        DobSmc(observer=ObserverParams.printed())
+
+
+@pytest.mark.parametrize("name", ["dob-smc", "dob-smc-euler", "dob-smc-printed"])
+def test_every_form_reports_the_slip_estimate_as_body_rates(name):
+    """Held at 40 deg roll and 30 deg pitch under Fig. 6a's 10 deg/s about each body axis, the
+    logged estimate dk_hat matches the true body-rate slip dk in every form (the Euler forms'
+    estimate, an Euler rate, is turned by E)."""
+    hold = Hold((0, 0, 0, math.radians(40), math.radians(30), 0))
+    log = simulate(make_controller(name), hold, PlantParams(uncertainty=preset("fig6-kinematic"), sensors=SensorParams.ideal()), SimConfig(25.0),
+                   InitialState.from_euler((*neutral_pose(PlantParams().mechanical)[0:3], math.radians(40), math.radians(30), 0.0)))  # fmt: skip
+    late = log.data["time_s"] > 20
+    for i in (4, 5, 6):
+        assert np.degrees(np.mean(log.data[f"dk{i}"][late])) == pytest.approx(10.0, abs=0.05)
+        assert np.degrees(np.mean(log.data[f"dk_hat{i}"][late])) == pytest.approx(10.0, abs=1.0)

@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-
 from scipy.spatial.transform import Rotation
 
 from cueing.filters import controllable_form, translation_filter, velocity_gain, zero_order_hold

@@ -3,8 +3,8 @@
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 import pytest
+from scipy.spatial.transform import Rotation
 
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model import kinematics as k

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from scipy.spatial.transform import Rotation
 
 from smp_flightsim.control.computed_torque import ComputedTorquePD

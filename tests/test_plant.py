@@ -153,7 +153,7 @@ def test_imu_rate_must_divide_plant_rate():
 
 
 def test_flattened_sphere_turns_faster_where_the_wheels_touch_the_flat_part():
-    from smp_flightsim.model.kinematics import contact_directions, cockpit_position, geometry
+    from smp_flightsim.model.kinematics import cockpit_position, contact_directions, geometry
     from smp_flightsim.model.uncertainty import EllipsoidalSphere
 
     f = 0.01

@@ -8,10 +8,10 @@ import threading
 from dataclasses import dataclass
 
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)

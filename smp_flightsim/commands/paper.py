@@ -7,13 +7,13 @@ import time
 from pathlib import Path
 
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_pairs
 from smp_flightsim.figures import write_figures
 from smp_flightsim.paper_report import ordering, render, report
 from smp_flightsim.scenario import suite
+from smp_flightsim.warmup import ensure_compiled
 
 
 def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None) -> int:

@@ -7,16 +7,16 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from aircraft.maneuver import resolve
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_suite
-from aircraft.maneuver import resolve
 from smp_flightsim.flight import FlightSpec, fly_many
 from smp_flightsim.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.regress import BaselineError, Table, compare, load_baseline, render, save_baseline
 from smp_flightsim.scenario import Scenario, suite
+from smp_flightsim.warmup import ensure_compiled
 
 
 def default_baseline() -> Path:

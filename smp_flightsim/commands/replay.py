@@ -20,17 +20,17 @@ from aircraft.csvtable import TableError
 from aircraft.flightlog import FORMATS, detect, read_flight_log
 from cueing.washout import WashoutParams
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.summary import render, summarise
-from smp_flightsim.warmup import ensure_compiled
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.flight import TabulatedReference, initial_state, reference_from_trajectory
+from smp_flightsim.flight import TabulatedReference, euler_singularity, initial_state, reference_from_trajectory
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.metrics import ALL_AXES
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.runlog import default_log_path, RunLog, RunLogError, RunLogWriter, read_run_log, sidecar_path
+from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import QUAT, REF_ACCEL_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
-from smp_flightsim.metrics import ALL_AXES
+from smp_flightsim.summary import render, summarise
+from smp_flightsim.warmup import ensure_compiled
 
 RUN_LOG = "runlog"
 _LOG_TO_SI = np.array([1.0, 1.0, 1.0, math.pi / 180, math.pi / 180, math.pi / 180])  # log's m, deg -> m, rad
@@ -197,6 +197,10 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     config = SimConfig(duration, 50.0, args.seed)
     out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt}
+    singular = euler_singularity(controller, ref)
+    if singular:
+        print(f"warning: {singular}", file=sys.stderr)
+        meta["warnings"] = [singular]
     with _writer(out, meta | run_metadata(controller, plant, config)) as writer:
         log = simulate(controller, ref, plant, config, initial, log=writer)
         summary = summarise(log) | {"limit_counts": log.meta["limit_counts"]}

@@ -2,8 +2,9 @@
 
 u = inverse dynamics of (a_ff + K_d e_dot + K_p e), with e, e_dot and a_ff of `so3` from the
 measured pose and twist and the nominal (Table I) mass properties. With a perfect model this places
-every axis of the error at s^2 + K_d s + K_p; it has no integral action and no robustness term,
-which is what the paper's controllers add. State: the hysteresis memory h (1).
+every axis of the error at s^2 + K_d s + K_p (exactly for an error about one axis, to first order
+otherwise: e_dot stands for d/dt e_R); it has no integral action and no robustness term, which is
+what the paper's controllers add. State: the hysteresis memory h (1).
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ R_d), body frame), the encoder-implied twist J q_dot and the observer of Eq. (3)
                 + k1 <sigma>^p + rho_D sgn(sigma)                        (Eq. 6, omega_hat = J q_dot + Delta_K_hat)
 
 a_ff's omega x R^T R_d omega_d uses omega_hat. In body axes M is constant, so Eq. (6)'s
-1/2 M_A_dot sigma vanishes and the sigma dynamics are Eq. (8)'s with I in place of M_A. The
+1/2 M_A_dot sigma vanishes; c1 e_dot_hat stands for c1 d/dt e_R = c1 J_l(e_R)^-1 e_W, the same
+for an error about one axis and to first order in the error otherwise (the sigma dynamics are
+Eq. (8)'s with I in place of M_A to that order). The
 error is the rotation vector (log map) rather than vee(R_d^T R - R^T R_d)/2 = sin(theta) n,
 because the latter vanishes again at 180 deg (the controller would stop pushing an upside-down
 cockpit) and saturates the gain beyond 90 deg; the log map grows with the angle and, with the
@@ -36,6 +38,9 @@ integration, no wind-up). With `init_sigma_zero` the integral starts so that sig
 removes the slow reaching phase of Table III's gains. numba's power is glibc's, numpy's on AVX-512
 machines SVML's: they differ in the last bit now and then.
 
+The command's Delta_K_hat is logged as body rates for both families (the Euler forms' estimate,
+an Euler rate, turned by E); sigma is in each form's own coordinates.
+
 State layouts (flat float64): SO(3): z0 (7: P0_hat, q_hat), z1 (6), z2 (6), q_prev (6),
 int(e) (6), h (1). Euler: previous measured and reference angles (3 + 3, for continuity), z0 (6),
 z1 (6), z2 (6), q_prev (6), int(e) (6).
@@ -54,6 +59,7 @@ from smp_flightsim.control import so3
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import ObserverParams, encoder_motion, observer_so3_update, observer_update
+from smp_flightsim.model import attitude as att
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import Geometry
 from smp_flightsim.model.params import RHO_D_ALL_ATTITUDES, DobSmcGains, MechanicalParams
@@ -81,6 +87,11 @@ class DobSmc(KernelController):
     state_size: ClassVar[int] = 32
     reports: ClassVar[tuple[bool, bool]] = (True, True)
 
+    def __post_init__(self) -> None:
+        if not (self.observer.third_row_l and self.observer.increments):
+            raise ValueError("the SO(3) DOB-SMC's observer always has L in its third row and propagates by encoder increments; "
+                             "the printed observer is the Euler form's (dob-smc-printed)")  # fmt: skip
+
     def kernel_params(self) -> np.ndarray:
         return _gain_array(self.gains, self.observer, so3.HYSTERESIS, self.init_sigma_zero)
 
@@ -103,6 +114,7 @@ class DobSmcEuler(KernelController):
     init_sigma_zero: bool = True
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "dob-smc-euler"
+    euler_form: ClassVar[bool] = True
     kind: ClassVar[int] = KIND_EULER
     state_size: ClassVar[int] = 36
     reports: ClassVar[tuple[bool, bool]] = (True, True)
@@ -202,8 +214,9 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     sgn = np.sign(sigma)
     u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
     ef.body_command(x, u, out[0:6])
-    out[6:12] = z1
-    out[12:18] = sigma
+    out[6:9] = z1[0:3]
+    att.body_from_euler_rates_into(x[3], x[4], z1[3:6], out[9:12])  # the slip estimate as body rates, like the true one
+    out[12:18] = sigma  # in the paper's coordinates (Euler rates)
     st[6:12] = z0
     st[12:18] = z1
     st[18:24] = z2

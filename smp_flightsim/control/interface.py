@@ -95,6 +95,7 @@ class KernelController:
     kind: ClassVar[int]
     state_size: ClassVar[int]
     reports: ClassVar[tuple[bool, bool]] = (False, False)
+    euler_form: ClassVar[bool] = False  # one of the paper's forms on ZYX Euler angles (singular at pitch +/-90 deg)
     mechanical: MechanicalParams
     name: str
 

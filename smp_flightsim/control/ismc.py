@@ -81,6 +81,7 @@ class IsmcEuler(Ismc):
 
     gains: IsmcGains = field(default_factory=IsmcGains)
     name: str = "i-smc-euler"
+    euler_form: ClassVar[bool] = True
     kind: ClassVar[int] = KIND_EULER
     state_size: ClassVar[int] = 12
 

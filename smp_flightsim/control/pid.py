@@ -70,6 +70,7 @@ class CascadePidEuler(CascadePid):
     """The paper's cascade PID on ZYX Euler angles."""
 
     name: str = "pid-euler"
+    euler_form: ClassVar[bool] = True
     kind: ClassVar[int] = KIND_EULER
     state_size: ClassVar[int] = 18
 

@@ -32,7 +32,6 @@ FACTORIES: dict[str, Callable[[], Controller[Any]]] = {
 SO3_PAPER_CONTROLLERS = ("pid", "i-smc", "i-smc-encoder", "dob-smc")
 EULER_PAPER_CONTROLLERS = ("pid-euler", "i-smc-euler", "i-smc-encoder-euler", "dob-smc-euler", "dob-smc-printed")
 PAPER_CONTROLLERS = SO3_PAPER_CONTROLLERS + EULER_PAPER_CONTROLLERS
-EULER_FORMS = frozenset(EULER_PAPER_CONTROLLERS)
 
 
 def make_controller(name: str) -> Controller[Any]:

@@ -28,25 +28,18 @@ _SMALL = 1e-8  # below this angle (rad) exp and log use their series
 
 
 @inplace
-def mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """out = a b (Hamilton product); out may be a or b."""
-    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+def _conj_mul(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
+    """a* b as four numbers."""
+    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
     bw, bx, by, bz = b[0], b[1], b[2], b[3]
-    out[0] = aw * bw - ax * bx - ay * by - az * bz
-    out[1] = aw * bx + ax * bw + ay * bz - az * by
-    out[2] = aw * by - ax * bz + ay * bw + az * bx
-    out[3] = aw * bz + ax * by - ay * bx + az * bw
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)  # fmt: skip
 
 
 @inplace
 def conj_mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a* b (b seen from a's frame); out may be a or b."""
-    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
-    bw, bx, by, bz = b[0], b[1], b[2], b[3]
-    out[0] = aw * bw - ax * bx - ay * by - az * bz
-    out[1] = aw * bx + ax * bw + ay * bz - az * by
-    out[2] = aw * by - ax * bz + ay * bw + az * bx
-    out[3] = aw * bz + ax * by - ay * bx + az * bw
+    out[0], out[1], out[2], out[3] = _conj_mul(a, b)
 
 
 @inplace
@@ -99,69 +92,29 @@ def matrix_into(q: np.ndarray, r: np.ndarray) -> None:
 
 
 @inplace
-def from_matrix_into(r: np.ndarray, out: np.ndarray) -> None:
-    """out = the unit quaternion (w >= 0) of the rotation matrix r (Shepperd's method: the branch of
-    the largest of the trace and the diagonal keeps it well conditioned)."""
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr >= r[0, 0] and tr >= r[1, 1] and tr >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        out[0] = 0.25 * s
-        out[1] = (r[2, 1] - r[1, 2]) / s
-        out[2] = (r[0, 2] - r[2, 0]) / s
-        out[3] = (r[1, 0] - r[0, 1]) / s
-    elif r[0, 0] >= r[1, 1] and r[0, 0] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        out[0] = (r[2, 1] - r[1, 2]) / s
-        out[1] = 0.25 * s
-        out[2] = (r[0, 1] + r[1, 0]) / s
-        out[3] = (r[0, 2] + r[2, 0]) / s
-    elif r[1, 1] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        out[0] = (r[0, 2] - r[2, 0]) / s
-        out[1] = (r[0, 1] + r[1, 0]) / s
-        out[2] = 0.25 * s
-        out[3] = (r[1, 2] + r[2, 1]) / s
+def _rotation_vector(w: float, x: float, y: float, z: float, out: np.ndarray) -> float:
+    """out = the rotation vector of the unit quaternion (w, x, y, z) taken as it is (angle
+    2 atan2(|v|, w), in [0, 2 pi)); returns the angle."""
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < _SMALL:  # w > 0 here: |v| small and w near -1 is a rotation near 2 pi, which no caller asks for
+        k = 2.0 / w * (1.0 - s * s / (3.0 * w * w))
+        theta = k * s
     else:
-        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        out[0] = (r[1, 0] - r[0, 1]) / s
-        out[1] = (r[0, 2] + r[2, 0]) / s
-        out[2] = (r[1, 2] + r[2, 1]) / s
-        out[3] = 0.25 * s
-    if out[0] < 0.0:
-        for i in range(4):
-            out[i] = -out[i]
-    normalize(out)
-
-
-@inplace
-def exp_into(v: np.ndarray, out: np.ndarray) -> None:
-    """out = exp(v), the unit quaternion of the rotation vector v (rad)."""
-    theta = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if theta < _SMALL:
-        k = 0.5 - theta * theta / 48.0
-        out[0] = 1.0 - theta * theta / 8.0
-    else:
-        k = math.sin(0.5 * theta) / theta
-        out[0] = math.cos(0.5 * theta)
-    out[1] = k * v[0]
-    out[2] = k * v[1]
-    out[3] = k * v[2]
+        theta = 2.0 * math.atan2(s, w)
+        k = theta / s
+    out[0] = k * x
+    out[1] = k * y
+    out[2] = k * z
+    return theta
 
 
 @inplace
 def log_into(q: np.ndarray, out: np.ndarray) -> float:
     """out = log(q), the rotation vector of q the short way round (angle in [0, pi]); returns
     the angle (rad). Where the angle is pi (w = 0) the axis sign is q's own."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    theta = 2.0 * math.atan2(s, w)
-    k = 2.0 / w * (1.0 - s * s / (3.0 * w * w)) if s < _SMALL else theta / s
-    out[0] = k * x
-    out[1] = k * y
-    out[2] = k * z
-    return theta
+    if q[0] < 0.0:
+        return _rotation_vector(-q[0], -q[1], -q[2], -q[3], out)
+    return _rotation_vector(q[0], q[1], q[2], q[3], out)
 
 
 @inplace
@@ -187,31 +140,18 @@ def step_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
 @inplace
 def geodesic(a: np.ndarray, b: np.ndarray) -> float:
     """The angle of the rotation between a and b (rad, in [0, pi])."""
-    w = abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
-    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
-    x = aw * b[1] + ax * b[0] + ay * b[3] - az * b[2]
-    y = aw * b[2] - ax * b[3] + ay * b[0] + az * b[1]
-    z = aw * b[3] + ax * b[2] - ay * b[1] + az * b[0]
-    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    w, x, y, z = _conj_mul(a, b)
+    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 
 @inplace
 def error_into(q: np.ndarray, q_d: np.ndarray, out: np.ndarray) -> float:
     """out = e_R = log(R(q)^T R(q_d)), the rotation from the body to the desired attitude in the
     body frame, the short way round; returns the geodesic angle (rad)."""
-    e0 = q[0] * q_d[0] + q[1] * q_d[1] + q[2] * q_d[2] + q[3] * q_d[3]
-    e1 = q[0] * q_d[1] - q[1] * q_d[0] - q[2] * q_d[3] + q[3] * q_d[2]
-    e2 = q[0] * q_d[2] + q[1] * q_d[3] - q[2] * q_d[0] - q[3] * q_d[1]
-    e3 = q[0] * q_d[3] - q[1] * q_d[2] + q[2] * q_d[1] - q[3] * q_d[0]
+    e0, e1, e2, e3 = _conj_mul(q, q_d)
     if e0 < 0.0:
-        e0, e1, e2, e3 = -e0, -e1, -e2, -e3
-    s = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-    theta = 2.0 * math.atan2(s, e0)
-    k = 2.0 / e0 * (1.0 - s * s / (3.0 * e0 * e0)) if s < _SMALL else theta / s
-    out[0] = k * e1
-    out[1] = k * e2
-    out[2] = k * e3
-    return theta
+        return _rotation_vector(-e0, -e1, -e2, -e3, out)
+    return _rotation_vector(e0, e1, e2, e3, out)
 
 
 @inplace
@@ -220,21 +160,10 @@ def error_hysteresis_into(q: np.ndarray, q_d: np.ndarray, h: float, delta: float
     hysteresis delta (Mayhew, Sanfelice & Teel 2011): the error keeps its way round until the
     rotation is more than 2 acos(-delta) away (for delta = 0.3: 215 deg), so noise about 180 deg
     does not flip the direction the controller turns. Returns the new h."""
-    e0 = q[0] * q_d[0] + q[1] * q_d[1] + q[2] * q_d[2] + q[3] * q_d[3]
+    e0, e1, e2, e3 = _conj_mul(q, q_d)
     if h * e0 <= -delta:
         h = 1.0 if e0 >= 0.0 else -1.0
-    e1 = q[0] * q_d[1] - q[1] * q_d[0] - q[2] * q_d[3] + q[3] * q_d[2]
-    e2 = q[0] * q_d[2] + q[1] * q_d[3] - q[2] * q_d[0] - q[3] * q_d[1]
-    e3 = q[0] * q_d[3] - q[1] * q_d[2] + q[2] * q_d[1] - q[3] * q_d[0]
-    e0, e1, e2, e3 = h * e0, h * e1, h * e2, h * e3
-    s = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-    if s < _SMALL:
-        k = 2.0 / e0 * (1.0 - s * s / (3.0 * e0 * e0)) if e0 > 0.0 else 0.0
-    else:
-        k = 2.0 * math.atan2(s, e0) / s
-    out[0] = k * e1
-    out[1] = k * e2
-    out[2] = k * e3
+    _rotation_vector(h * e0, h * e1, h * e2, h * e3, out)
     return h
 
 

@@ -116,14 +116,9 @@ def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np
 
 
 @njit(cache=True)
-def kinetic_energy(b: Inertia, x: np.ndarray, xd: np.ndarray) -> float:
-    """1/2 x_dot^T M_A(x) x_dot (J)."""
-    return 0.5 * xd @ (mass_matrix(b, x) @ xd)
-
-
-@njit(cache=True)
 def potential_energy(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> float:
-    """m g (Z + (R r_c)_z) (J), the potential whose gradient is `gravity_vector`."""
+    """m g (Z + (R r_c)_z) (J) at the Euler pose x, the potential whose gradient is `gravity_vector`
+    (the tests check that it is)."""
     sp, cp = np.sin(x[3]), np.cos(x[3])
     st, ct = np.sin(x[4]), np.cos(x[4])
     r = com_offset_body

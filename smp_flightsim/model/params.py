@@ -4,9 +4,13 @@ Frames (documented once, used everywhere):
 - **Base frame** {B}: origin at the centre of the base plate, Z up, X along linear stage 1
   (stage angles alpha = 0, 120, 240 deg about Z). Cockpit position P0 = (X, Y, Z) is the
   sphere centre in {B}, in metres.
-- **Attitude**: ZYX Euler angles (roll phi, pitch theta, yaw psi) in radians, rotating {B}
-  into the cockpit body frame: R = Rz(psi) Ry(theta) Rx(phi). Yaw is continuous (unwrapped).
-- **Pose vector** x = [X, Y, Z, phi, theta, psi] (m, m, m, rad, rad, rad), as in Eq. (1).
+- **Cockpit body frame**: forward-left-up, origin at the sphere centre. **Attitude**: a unit
+  quaternion (w, x, y, z) rotating body vectors into {B} (`attitude` states the conventions);
+  angular velocity in the body frame.
+- **Pose** [X, Y, Z, qw, qx, qy, qz] (m, unit quaternion) and **twist** [X_dot, Y_dot, Z_dot,
+  p, q, r] (m/s in {B}, rad/s about the body axes). The paper's pose vector x = [X, Y, Z, phi,
+  theta, psi] (ZYX Euler angles, R = Rz(psi) Ry(theta) Rx(phi)) is used only by its Euler-form
+  controllers and at the edges (scenario files, log columns for people).
 - **Joints** q = [q1, q2, q3, q4, q5, q6]: stage positions along their rails (m, distance of the
   wheel centre from the base's Z axis) and wheel angles (rad, wheel side of the gearbox).
 """

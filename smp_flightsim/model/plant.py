@@ -49,7 +49,16 @@ from smp_flightsim.model.kinematics import (
     stage_positions,
 )
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.sensors import SensorKernel, SensorParams, ahrs_sample_into, ahrs_start, assemble_measurement, quantise, quantise_into, sensor_kernel
+from smp_flightsim.model.sensors import (
+    SensorKernel,
+    SensorParams,
+    ahrs_sample_into,
+    ahrs_start,
+    assemble_measurement,
+    quantise,
+    quantise_into,
+    sensor_kernel,
+)
 from smp_flightsim.model.uncertainty import Uncertainty, UncertaintyKernel
 
 
@@ -180,13 +189,14 @@ class PlantWork(NamedTuple):
     forces: np.ndarray  # (2, 6) gyroscopic and gravity terms, Delta_D
     ahrs: np.ndarray  # (11,) AHRS scratch
     enc: np.ndarray  # (6,) encoder reading
+    tmp: np.ndarray  # (3,) scratch of the uncertainty terms
 
 
 def new_work() -> PlantWork:
     """Uninitialised scratch for one plant."""
     e = np.empty
     parts = JacobianParts(*e((4, 3, 3)))
-    return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6), e(3))
 
 
 @inplace
@@ -201,7 +211,7 @@ def _derivative(
     parts, quat = w.parts, x[3:7]
     joint_rates_into(parts, quat, v, qd)
     _saturate(pk, q, qd)
-    unc_mod.kinematic_into(uk, t, quat, qd, parts, ou, dk)
+    unc_mod.kinematic_into(uk, t, quat, qd, parts, ou, dk, w.tmp)
     pose_rates_into(parts, quat, qd, tw)
     for i in range(6):
         tw[i] += dk[i]

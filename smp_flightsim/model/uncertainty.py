@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.compiled import inplace
 from smp_flightsim.model import attitude as att
+from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import JacobianParts
 
 Vec6 = tuple[float, float, float, float, float, float]
@@ -392,32 +392,28 @@ def _on(win: np.ndarray, t: float) -> bool:
 
 
 @inplace
-def _radius_excess(q: np.ndarray, n: np.ndarray, c2: float) -> float:
-    """R / rho - 1 for the contact in base-frame direction n (body direction R^T n) on the
-    ellipsoid with squared axis ratio c2."""
-    w, x, y, z = q[0], -q[1], -q[2], -q[3]
-    tx = 2.0 * (y * n[2] - z * n[1])
-    ty = 2.0 * (z * n[0] - x * n[2])
-    tz = 2.0 * (x * n[1] - y * n[0])
-    b0 = n[0] + w * tx + y * tz - z * ty
-    b1 = n[1] + w * ty + z * tx - x * tz
-    b2 = n[2] + w * tz + x * ty - y * tx
-    return np.sqrt(b0 * b0 + b1 * b1 + b2 * b2 / c2) - 1.0
+def _radius_excess(q: np.ndarray, n: np.ndarray, c2: float, b: np.ndarray) -> float:
+    """R / rho - 1 for the contact in base-frame direction n (body direction b = R^T n, b (3,)
+    scratch) on the ellipsoid with squared axis ratio c2."""
+    att.rotate_inv_into(q, n, b)
+    return np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] / c2) - 1.0
 
 
 @inplace
-def kinematic_into(k: UncertaintyKernel, t: float, quat: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray) -> None:
+def kinematic_into(
+    k: UncertaintyKernel, t: float, quat: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray, tmp: np.ndarray
+) -> None:
     """dk (6,) = Delta_K at time t for the attitude quat, joint rates qd and the random-slip state
-    ou: translation in the base frame, rotation about the body axes."""
+    ou: translation in the base frame, rotation about the body axes; tmp is (3,) scratch."""
     wr = dk[3:6]
     w0 = w1 = w2 = 0.0  # per-wheel scale of the wheel-driven rotation
     if _on(k.slip_win, t):
         w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
     if k.flattening > 0.0 and _on(k.flat_win, t):
         c2 = (1.0 - k.flattening) ** 2
-        w0 += _radius_excess(quat, parts.n[0], c2)
-        w1 += _radius_excess(quat, parts.n[1], c2)
-        w2 += _radius_excess(quat, parts.n[2], c2)
+        w0 += _radius_excess(quat, parts.n[0], c2, tmp)
+        w1 += _radius_excess(quat, parts.n[1], c2, tmp)
+        w2 += _radius_excess(quat, parts.n[2], c2, tmp)
     a0, a1, a2 = w0 * qd[3], w1 * qd[4], w2 * qd[5]
     wm = parts.wheel
     cf = k.coupling if _on(k.coupling_win, t) else 0.0

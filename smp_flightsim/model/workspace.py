@@ -4,15 +4,14 @@ shown beside the paper's Table II (whose Y range is not reachable: NOTES.md 1)."
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import minimize
 
 from smp_flightsim.model.kinematics import cockpit_position, geometry, jacobian_parts, stage_positions
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
-
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from numba import njit
 from smp_flightsim.model import attitude as att
 from smp_flightsim.runlog.columns import (
     COLUMNS,
+    ERROR_COLUMNS,
     INDEX,
     MEAS_POSE_COLUMNS,
     MEAS_QUAT,
@@ -23,7 +24,6 @@ from smp_flightsim.runlog.columns import (
     REF_POSE_COLUMNS,
     REF_QUAT,
     REF_RATE_COLUMNS,
-    ERROR_COLUMNS,
     V1_REF_ACCEL_COLUMNS,
     V1_REF_RATE_COLUMNS,
 )
@@ -96,28 +96,42 @@ def reference_cells(table: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel
 
 def upgrade_v1(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Version 2's columns from a version-1 log's (ZYX Euler attitude, Euler-rate reference
-    derivatives): quaternions from the Euler angles, body rates from the Euler rates, the attitude
-    error; the twists v1 did not record are NaN."""
+    derivatives, generalised torques, Euler-rate slip): quaternions from the Euler angles, body
+    rates from the Euler rates, body torques E^-T u at the measured angles (what the controller
+    used), the slip and its estimate as body rates at the true and the measured angles, the
+    attitude error; the platform's rates, which version 1 did not record, are NaN."""
     n = len(data["time_s"])
     rad = math.pi / 180.0
     out = dict(data)
-    quats = {}
+    quats, euler = {}, {}
     for names, quat_names in ((REF_POSE_COLUMNS, REF_QUAT), (POSE_COLUMNS, QUAT), (MEAS_POSE_COLUMNS, MEAS_QUAT)):
-        euler = np.column_stack([data[c] for c in names[3:6]]) * rad
-        quats[quat_names] = att.quaternions_from_euler(np.ascontiguousarray(euler))
+        euler[quat_names] = np.ascontiguousarray(np.column_stack([data[c] for c in names[3:6]]) * rad)
+        quats[quat_names] = att.quaternions_from_euler(euler[quat_names])
         for j, c in enumerate(quat_names):
             out[c] = quats[quat_names][:, j]
     nan = np.full(n, np.nan)
+    zeros = np.zeros((n, 3))
     if all(c in data for c in V1_REF_RATE_COLUMNS + V1_REF_ACCEL_COLUMNS):
-        euler = np.column_stack([data[c] for c in REF_POSE_COLUMNS[3:6]]) * rad
         eta_d = np.column_stack([data[c] for c in V1_REF_RATE_COLUMNS[3:6]]) * rad
         eta_dd = np.column_stack([data[c] for c in V1_REF_ACCEL_COLUMNS[3:6]]) * rad
-        w, wd = att.body_rates_series(np.ascontiguousarray(euler), np.ascontiguousarray(eta_d), np.ascontiguousarray(eta_dd))
+        w, wd = att.body_rates_series(euler[REF_QUAT], np.ascontiguousarray(eta_d), np.ascontiguousarray(eta_dd))
         for j in range(3):
             out[REF_RATE_COLUMNS[j]] = data[V1_REF_RATE_COLUMNS[j]]
             out[REF_ACCEL_COLUMNS[j]] = data[V1_REF_ACCEL_COLUMNS[j]]
             out[REF_RATE_COLUMNS[3 + j]] = w[:, j] / rad
             out[REF_ACCEL_COLUMNS[3 + j]] = wd[:, j] / rad
+    for names, at_angles in ((("dk4", "dk5", "dk6"), euler[QUAT]), (("dk_hat4", "dk_hat5", "dk_hat6"), euler[MEAS_QUAT])):
+        if all(c in data for c in names):
+            body, _ = att.body_rates_series(at_angles, np.ascontiguousarray(np.column_stack([data[c] for c in names])), zeros)
+            for j, c in enumerate(names):
+                out[c] = body[:, j]
+    torque, tau = np.column_stack([data[f"u{i}"] for i in (4, 5, 6)]), np.empty(3)
+    m = euler[MEAS_QUAT]
+    for k in range(n):
+        att.generalised_to_body_torque_into(m[k, 0], m[k, 1], np.ascontiguousarray(torque[k]), tau)
+        torque[k] = tau
+    for j in range(3):
+        out[f"u{4 + j}"] = torque[:, j]
     for names in ("", "meas_"):
         for c in ("xdot_m_s", "ydot_m_s", "zdot_m_s", "p_deg_s", "q_deg_s", "r_deg_s"):
             out.setdefault(names + c, nan.copy())

@@ -429,7 +429,8 @@ class Viewer:
                 log = read_run_log(path)
                 emax = (log.meta.get("summary") or {}).get("emax", {})
                 cells = ", ".join(f"{a} {emax[a]:.3f}" for a in ("attitude", "roll", "pitch", "yaw") if a in emax)
-                self.fly_status.content = f"done: **e_Max** (deg) {cells}; log `{path.name}`"
+                warned = "".join(f"\n\n**Warning:** {w}" for w in log.meta.get("warnings", []))
+                self.fly_status.content = f"done: **e_Max** (deg) {cells}; log `{path.name}`{warned}"
                 self._toggle_play()  # play the flight that was just flown
             self.run_choice.options = self._run_names() or ("(none)",)
         finally:
