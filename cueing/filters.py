@@ -69,14 +69,3 @@ def zero_order_hold(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarr
     em = np.vstack([np.hstack([a, b[:, None]]), np.zeros((1, n + 1))])
     ms = expm(dt_s * em)[:n, :]
     return ms[:, :n], ms[:, n]
-
-
-def velocity_gain(f: DiscreteFilter, n_steps: int) -> float:
-    """sum_k |g_k| of the velocity output's impulse response g over n_steps samples (s): the
-    largest velocity (m/s) any input bounded by 1 m/s^2 can produce (the l1 norm bounds the output
-    of a bounded input), used to clip the input so that the velocity stays within its limit."""
-    total, x = abs(float(f.d[1])), f.b.copy()
-    for _ in range(n_steps):
-        total += abs(float(f.c[1] @ x))
-        x = f.a @ x
-    return total

@@ -20,7 +20,7 @@ aircraft's, so gravity is already presented in the right body direction; feeding
 force would add a 1 g step to the heave channel. a is turned into the base frame, scaled per
 axis, softly limited (tanh) to the lower of the acceleration limit and the velocity limit over the
 filter's l1 velocity gain (so that no input can drive the velocity past its limit:
-`filters.velocity_gain`), passed through the classical high-pass
+`velocity_gain`), passed through the classical high-pass
 (`filters.translation_filter`) and integrated to position, then softly limited to the position box
 (`limits.soft_limit`), so the output never has velocity or acceleration steps. With the
 first-order stage the platform returns to neutral under sustained acceleration at the filter's
@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from aircraft.trajectory import quaternions_from_matrices
-from cueing.filters import DiscreteFilter, translation_filter, velocity_gain
+from cueing.filters import DiscreteFilter, translation_filter
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
 
 _FLIP = np.array([1.0, -1.0, -1.0])  # NED / FRD -> X forward, Y left, Z up
@@ -122,6 +122,16 @@ def _filter_states(x0: np.ndarray, acc: np.ndarray, a: np.ndarray, b: np.ndarray
                     v += a[j, m] * x[k, i, m]
                 x[k + 1, i, j] = v
     return x
+
+
+def velocity_gain(f: DiscreteFilter, n_steps: int) -> float:
+    """sum_k |g_k| of the filter's velocity response g to a unit input sample, over n_steps
+    samples (s): the largest velocity (m/s) any input bounded by 1 m/s^2 can produce (the l1 norm
+    bounds the output of a bounded input). Computed with the filter's own recursion."""
+    impulse = np.zeros((n_steps, 3))
+    impulse[0, 0] = 1.0
+    x = _filter_states(np.zeros((3, f.order)), impulse, f.a, f.b)
+    return float(np.sum(np.abs(x[:-1, 0] @ f.c[1] + impulse[:, 0] * f.d[1])))
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cueing.filters import controllable_form, translation_filter, velocity_gain, zero_order_hold
+from cueing.filters import controllable_form, translation_filter, zero_order_hold
 from cueing.limits import TranslationLimits, soft_limit
-from cueing.washout import CueSample, Washout, WashoutParams, heading_rad, run_batch, washout_params_from_dict
+from cueing.washout import CueSample, Washout, WashoutParams, heading_rad, run_batch, velocity_gain, washout_params_from_dict
 
 DT = 0.02
 LIMITS = TranslationLimits((0.1, 0.1, 0.04), (0.5, 0.58, 0.57), (4.9, 5.7, 2.5))
