@@ -181,9 +181,7 @@ def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
 def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, q: np.ndarray, qd: np.ndarray, q_prev: np.ndarray,
                   rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """(x, J q_dot, increment, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose."""
-    x, xr, xrd, xrdd = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
-    ef.euler_pose(pose, st[0:3], x)
-    ef.euler_reference(rpose, rrate, racc, st[3:6], xr, xrd, xrdd)
+    x, xr, xrd, xrdd = ef.euler_inputs(st[0:6], pose, rpose, rrate, racc)
     jqd_b, dpose_b = encoder_motion(geo, q_prev, q, qd, pose[3:7])
     jqd, dpose = np.empty(6), np.empty(6)
     ef.euler_rate(x, jqd_b, jqd)
@@ -231,9 +229,7 @@ def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked;
     the Euler branches start on the reference's (yaw 0 at pitch +/-90 deg)."""
     st[:] = 0.0
-    ef.euler_reference(rpose, rrate, racc, st[3:6], np.empty(6), np.empty(6), np.empty(6))
-    st[0:3] = st[3:6]  # the measurement's roll and yaw on the branches nearest the reference's
-    st[3:6] = 0.0
+    ef.start_memories(st[0:6], rpose)
     x, jqd, _, xr, xrd, _ = _euler_inputs(geo, st, pose, q, qd, q, rpose, rrate, racc)
     st[6:12] = x
     st[24:30] = q

@@ -50,6 +50,26 @@ def euler_reference(rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, near
 
 
 @njit(cache=True)
+def start_memories(mem: np.ndarray, rpose: np.ndarray) -> None:
+    """The angle memories mem (6,) = [measurement's roll, pitch, yaw; reference's] before the first
+    step: the measurement's on the branches nearest the reference's start (yaw 0 at pitch
+    +/-90 deg), the reference's from zero."""
+    mem[3:6] = 0.0
+    att.euler_into(rpose[3:7], mem[3:6], mem[0:3])
+
+
+@njit(cache=True)
+def euler_inputs(mem: np.ndarray, pose: np.ndarray, rpose: np.ndarray, rrate: np.ndarray,
+                 racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """(x, x_d, x_d_dot, x_d_ddot): the measured pose and the reference in the paper's Euler pose,
+    on the angle memories mem (6,) of `start_memories`, which then receive the new angles."""
+    x, xr, xrd, xrdd = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    euler_pose(pose, mem[0:3], x)
+    euler_reference(rpose, rrate, racc, mem[3:6], xr, xrd, xrdd)
+    return x, xr, xrd, xrdd
+
+
+@njit(cache=True)
 def body_command(pose6: np.ndarray, u_euler: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = [F, tau = E^-T u] of the generalised force u_euler (6,) at the Euler pose pose6."""
     out[0:3] = u_euler[0:3]

@@ -123,9 +123,8 @@ def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
 def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray, qd: np.ndarray, encoder: bool,
                   rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """(x, x_dot, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose; state st[0:6] the angle memories."""
-    x, xd, xr, xrd, xrdd = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
-    ef.euler_reference(rpose, rrate, racc, st[3:6], xr, xrd, xrdd)
-    ef.euler_pose(pose, st[0:3], x)
+    x, xr, xrd, xrdd = ef.euler_inputs(st[0:6], pose, rpose, rrate, racc)
+    xd = np.empty(6)
     ef.euler_rate(x, measured_twist(geo, pose, rate, q, qd, encoder), xd)
     return x, xd, xr, xrd, xrdd
 
@@ -153,9 +152,7 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
 def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     st[:] = 0.0
-    ef.euler_reference(rpose, rrate, racc, st[3:6], np.empty(6), np.empty(6), np.empty(6))
-    st[0:3] = st[3:6]
-    st[3:6] = 0.0
+    ef.start_memories(st[0:6], rpose)
     x, xd, xr, xrd, _ = _euler_inputs(geo, st, pose, rate, q, qd, prm[13] > 0.5, rpose, rrate, racc)
     if prm[15] > 0.5:
         st[6:12] = -(xrd - xd + prm[0:6] * (xr - x)) / prm[6:12]

@@ -136,8 +136,6 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
 def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     st[:] = 0.0
-    ef.euler_reference(rpose, rrate, racc, st[3:6], np.empty(6), np.empty(6), np.empty(6))
-    st[0:3] = st[3:6]
-    st[3:6] = 0.0
+    ef.start_memories(st[0:6], rpose)
     x, xd, xr, _, _ = _euler_inputs(geo, st, pose, rate, q, qd, prm[24] > 0.5, rpose, rrate, racc)
     st[12:18] = prm[0:6] * (xr - x) - xd
