@@ -51,9 +51,8 @@ def normalize(q: np.ndarray) -> None:
 
 
 @inplace
-def rotate_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
-    """out = R(q) v (body -> parent); out may be v."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
+def _rotate(w: float, x: float, y: float, z: float, v: np.ndarray, out: np.ndarray) -> None:
+    """out = R((w, x, y, z)) v, as v + 2 w (u x v) + 2 u x (u x v) with u = (x, y, z); out may be v."""
     v0, v1, v2 = v[0], v[1], v[2]
     tx = 2.0 * (y * v2 - z * v1)
     ty = 2.0 * (z * v0 - x * v2)
@@ -64,16 +63,15 @@ def rotate_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
 
 
 @inplace
+def rotate_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    """out = R(q) v (body -> parent); out may be v."""
+    _rotate(q[0], q[1], q[2], q[3], v, out)
+
+
+@inplace
 def rotate_inv_into(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     """out = R(q)^T v (parent -> body); out may be v."""
-    w, x, y, z = q[0], -q[1], -q[2], -q[3]
-    v0, v1, v2 = v[0], v[1], v[2]
-    tx = 2.0 * (y * v2 - z * v1)
-    ty = 2.0 * (z * v0 - x * v2)
-    tz = 2.0 * (x * v1 - y * v0)
-    out[0] = v0 + w * tx + y * tz - z * ty
-    out[1] = v1 + w * ty + z * tx - x * tz
-    out[2] = v2 + w * tz + x * ty - y * tx
+    _rotate(q[0], -q[1], -q[2], -q[3], v, out)
 
 
 @inplace
