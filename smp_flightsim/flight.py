@@ -9,6 +9,7 @@ reference pose, twist and twist rate drive the closed loop. The platform starts 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
-from smp_flightsim.model.attitude import euler_series
+from smp_flightsim.model.attitude import EULER_MARGIN_RAD, nearest_vertical
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
@@ -133,18 +134,14 @@ def prepare(spec: FlightSpec) -> tuple[FlightTrajectory, ModeFit | None, str | N
     return tr, mode, mode_error, res, ref
 
 
-EULER_MARGIN_DEG = 5.0  # an Euler-form controller is warned off (refused on the rig) this close to pitch +/-90 deg
-
-
 def euler_singularity(controller: Controller[Any], ref: TabulatedReference) -> str | None:
     """Why `controller` cannot fly `ref`, when it is one of the paper's Euler-angle forms and the
-    reference's ZYX pitch comes within `EULER_MARGIN_DEG` of +/-90 deg; None otherwise."""
+    reference's ZYX pitch comes within `EULER_MARGIN_RAD` of +/-90 deg; None otherwise."""
     if not getattr(controller, "euler_form", False):
         return None
-    pitch = np.degrees(euler_series(np.ascontiguousarray(ref.pose[:, 3:7]), np.zeros(3))[:, 1])
-    k = int(np.argmax(np.abs(pitch)))
-    margin = 90.0 - abs(float(pitch[k]))
-    if margin >= EULER_MARGIN_DEG:
+    k, pitch = nearest_vertical(ref.pose[:, 3:7])
+    margin = 90.0 - math.degrees(pitch)
+    if margin >= math.degrees(EULER_MARGIN_RAD):
         return None
     return (f"{controller.name} is one of the paper's forms on ZYX Euler angles, which are singular at pitch +/-90 deg, and this "
             f"reference comes within {margin:.1f} deg of it (t = {ref.time_s[k]:.1f} s): it cannot track there (the SO(3) controllers can: dob-smc)")  # fmt: skip

@@ -15,7 +15,6 @@ from aircraft.trajectory import continuous
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.flight import FlightSpec, fly_logged, prepare
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults
-from smp_flightsim.hardware.link import V1_VERTICAL_MARGIN_RAD
 from smp_flightsim.hardware.lockstep import Lockstep, fly_lockstep
 from smp_flightsim.hardware.run import fly_hardware_logged, fly_reference_logged
 from smp_flightsim.hardware.safety import SafetyParams
@@ -128,7 +127,7 @@ def test_a_v1_rig_flies_the_dutch_roll_but_is_refused_a_flight_through_the_verti
                                              clock=rig.clock, transport=rig.transport)  # fmt: skip
     rig.close()
     meta = read_sidecar(log.path)
-    limit = 90 - math.degrees(V1_VERTICAL_MARGIN_RAD)
+    limit = 90 - math.degrees(att.EULER_MARGIN_RAD)
     assert meta["status"] == "aborted" and "protocol version 1" in meta["reason"] and f"(limit {limit:g})" in meta["reason"]
     assert "\n" not in meta["reason"] and log.rows == 0 and run.protocol == 1 and summary["protocol_version"] == 1
     assert rig.emulator.enables == 0 and run.stop.confirmed  # the drives were never enabled

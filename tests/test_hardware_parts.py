@@ -14,7 +14,7 @@ from smp_flightsim.control.so3 import inverse_dynamics
 from smp_flightsim.hardware import protocol as p
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, LossyChannel, RigEmulator
 from smp_flightsim.hardware.endpoint import Endpoint, parse_address
-from smp_flightsim.hardware.link import V1_VERTICAL_MARGIN_RAD, Approach, HardwareConfig, v1_refusal
+from smp_flightsim.hardware.link import Approach, HardwareConfig, v1_refusal
 from smp_flightsim.hardware.lockstep import LockstepClock, socket_pair
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
@@ -159,7 +159,7 @@ def test_v1_rigs_are_refused_flights_near_the_vertical():
     pose[:, 0:3] += neutral_pose(MECH)[0:3]
     why = v1_refusal(SampledReference(pose, rate, accel), None, DT)
     assert why is not None and "protocol version 1" in why and "pitch 86.0 deg at t = 3.98 s" in why and "\n" not in why
-    assert math.degrees(V1_VERTICAL_MARGIN_RAD) == pytest.approx(5.0)
+    assert math.degrees(att.EULER_MARGIN_RAD) == pytest.approx(5.0)
     low = pose.copy()
     low[:, 3:7] = from_euler(euler * 84.0 / 86.0, np.zeros((200, 6)), np.zeros((200, 6)))[0][:, 3:7]
     assert v1_refusal(SampledReference(low, rate, accel), None, DT) is None

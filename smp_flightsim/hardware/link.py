@@ -8,7 +8,7 @@ place limits are enforced) and sends them. A run goes:
    (from then on only that one, both ways), until `healthy_packets` valid feedback packets in a
    row without FAULT or ESTOP, else abort. A version-1 rig reports ZYX Euler angles, singular at
    pitch +/-90 deg: a flight whose reference (or the approach to it) comes within
-   `V1_VERTICAL_MARGIN_RAD` (5 deg) of pitch +/-90 deg is refused there, before its drives are
+   `attitude.EULER_MARGIN_RAD` (5 deg) of pitch +/-90 deg is refused there, before its drives are
    enabled;
 2. enable: HOLD until the rig reports its drives enabled;
 3. approach: when the rig is further than the start tolerance (distance, and geodesic angle)
@@ -76,7 +76,6 @@ _SPIN_NS = 300_000
 _STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
 _QA = INDEX["qa1_rad_s"]
 _NAN6 = np.full(6, np.nan)
-V1_VERTICAL_MARGIN_RAD = math.radians(5.0)  # a v1 rig is refused flights that come this close to pitch +/-90 deg
 
 
 @dataclass(frozen=True)
@@ -248,21 +247,14 @@ class Approach:
         return out
 
 
-def nearest_vertical(quat: np.ndarray) -> tuple[int, float]:
-    """(index, |pitch| rad) of the attitude (n, 4) whose ZYX pitch is nearest +/-90 deg."""
-    pitch = np.abs(att.euler_series(np.ascontiguousarray(quat, dtype=np.float64), np.zeros(3))[:, 1])
-    i = int(np.argmax(pitch))
-    return i, float(pitch[i])
-
-
 def v1_refusal(reference: SampledReference, approach: Approach | None, dt_s: float) -> str | None:
     """Why a version-1 rig must not fly this (its Euler-angle feedback is singular at pitch
-    +/-90 deg), or None: the reference or the approach comes within `V1_VERTICAL_MARGIN_RAD` of it."""
-    limit = math.pi / 2 - V1_VERTICAL_MARGIN_RAD
+    +/-90 deg), or None: the reference or the approach comes within `attitude.EULER_MARGIN_RAD` of it."""
+    limit = math.pi / 2 - att.EULER_MARGIN_RAD
     why = "the rig speaks protocol version 1 (ZYX Euler-angle attitude, singular at pitch +/-90 deg)"
-    if approach is not None and (p := nearest_vertical(approach.attitudes(200))[1]) >= limit:
+    if approach is not None and (p := att.nearest_vertical(approach.attitudes(200))[1]) >= limit:
         return f"{why} and the approach to the flight's start passes pitch {math.degrees(p):.1f} deg (limit {math.degrees(limit):g}): refused"
-    k, p = nearest_vertical(reference.pose[:, 3:7])
+    k, p = att.nearest_vertical(reference.pose[:, 3:7])
     if p >= limit:
         return f"{why} and this flight reaches pitch {math.degrees(p):.1f} deg at t = {k * dt_s:.2f} s (limit {math.degrees(limit):g}): refused"
     return None

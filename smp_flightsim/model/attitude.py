@@ -1,5 +1,6 @@
 """Attitude on SO(3): unit quaternions, rotation vectors and (for people) ZYX Euler angles, as
-compiled kernels. The plant, the sensors, the controllers and the run-log writer use these; batch
+compiled kernels, and the one check of how near a run comes to the Euler angles' singularity
+(`nearest_vertical`, `EULER_MARGIN_RAD`). The plant, the sensors, the controllers and the run-log writer use these; batch
 work outside the loop uses scipy's `Rotation`, against which the tests check every kernel here.
 
 Conventions (the one place they are stated):
@@ -269,6 +270,16 @@ def euler_series(quat: np.ndarray, start: np.ndarray) -> np.ndarray:
         euler_into(quat[k], near, out[k])
         near[:] = out[k]
     return out
+
+
+EULER_MARGIN_RAD = math.radians(5.0)  # ZYX Euler angles are not flown this close to pitch +/-90 deg (flight's warning, a v1 rig's refusal)
+
+
+def nearest_vertical(quat: np.ndarray) -> tuple[int, float]:
+    """(index, |pitch| rad) of the attitude among quat (n, 4) whose ZYX pitch is nearest +/-90 deg."""
+    pitch = np.abs(euler_series(np.ascontiguousarray(quat, dtype=np.float64), np.zeros(3))[:, 1])
+    i = int(np.argmax(pitch))
+    return i, float(pitch[i])
 
 
 @njit(cache=True)
