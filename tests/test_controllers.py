@@ -11,8 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler
 from smp_flightsim.control.interface import Measurement, ReferenceSample
-from smp_flightsim.control.observer import ObserverParams
 from smp_flightsim.control.ismc import Ismc, IsmcEuler
+from smp_flightsim.control.observer import ObserverParams
 from smp_flightsim.control.pid import CascadePid, CascadePidEuler
 from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.experiments import RunSpec, run_scenario
