@@ -15,19 +15,16 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from smp_flightsim.runlog import RunLog
+from smp_flightsim.runlog.columns import ERROR_COLUMNS, POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 ALL_AXES = AXES + ("attitude",)
-_UNITS = ("m", "m", "m", "deg", "deg", "deg")
-POSE_COLUMNS = tuple(f"{a}_{u}" for a, u in zip(AXES, _UNITS))
-REF_COLUMNS = tuple(f"ref_{c}" for c in POSE_COLUMNS)
 
 
 def axis_errors(log: RunLog) -> np.ndarray:
     """(rows, 7) ref - platform per axis of `ALL_AXES` (m, deg; the attitude's is the angle)."""
-    d = log.data
-    pos = np.column_stack([d[f"ref_{a}_m"] - d[f"{a}_m"] for a in ("x", "y", "z")])
-    rot = np.column_stack([d[c] for c in ("err_roll_deg", "err_pitch_deg", "err_yaw_deg", "att_err_deg")])
+    pos = log.array(REF_POSE_COLUMNS[0:3]) - log.array(POSE_COLUMNS[0:3])
+    rot = log.array(ERROR_COLUMNS[1:4] + ERROR_COLUMNS[0:1])
     return np.hstack([pos, rot])
 
 
@@ -84,11 +81,12 @@ def convergence_time(log: RunLog, axis: str, band: float) -> float | None:
     return float(t[outside[-1] + 1])
 
 
-def _angles_from_start(log: RunLog, prefix: str) -> np.ndarray:
-    """(rows, 3) the attitude's rotation vector (deg) relative to the reference's first attitude:
-    for motion about one axis its angle, continuous while within 180 deg of the start."""
-    quat = lambda p: Rotation.from_quat(log.array([f"{p}q{c}" for c in "wxyz"]), scalar_first=True)  # noqa: E731
-    return (quat("ref_")[0].inv() * quat(prefix)).as_rotvec(degrees=True)
+def _angles_from_start(log: RunLog, quat_columns: tuple[str, ...]) -> np.ndarray:
+    """(rows, 3) the rotation vector (deg) of the attitude in quat_columns relative to the
+    reference's first attitude: for motion about one axis its angle, continuous while within
+    180 deg of the start."""
+    quat = lambda names: Rotation.from_quat(log.array(names), scalar_first=True)  # noqa: E731
+    return (quat(REF_QUAT)[0].inv() * quat(quat_columns)).as_rotvec(degrees=True)
 
 
 def lag_s(log: RunLog, axis: str, t_from_s: float = 0.0, max_lag_s: float = 2.0) -> float | None:
@@ -102,9 +100,9 @@ def lag_s(log: RunLog, axis: str, t_from_s: float = 0.0, max_lag_s: float = 2.0)
     t = log.data["time_s"]
     sel = t >= t_from_s
     if i < 3:
-        r, y = log.data[REF_COLUMNS[i]][sel], log.data[POSE_COLUMNS[i]][sel]
+        r, y = log.data[REF_POSE_COLUMNS[i]][sel], log.data[POSE_COLUMNS[i]][sel]
     else:
-        r, y = _angles_from_start(log, "ref_")[sel, i - 3], _angles_from_start(log, "")[sel, i - 3]
+        r, y = _angles_from_start(log, REF_QUAT)[sel, i - 3], _angles_from_start(log, QUAT)[sel, i - 3]
     if np.ptp(r) <= 1e-12 * max(1.0, float(np.max(np.abs(r)))):
         return None
     dt = float(np.median(np.diff(t)))

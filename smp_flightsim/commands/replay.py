@@ -28,7 +28,7 @@ from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.runlog.columns import QUAT, REF_ACCEL_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
+from smp_flightsim.runlog.columns import POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
 from smp_flightsim.summary import render, summarise
 from smp_flightsim.warmup import ensure_compiled
 
@@ -100,13 +100,13 @@ def _reference_from_log(log: RunLog, neutral: np.ndarray) -> TabulatedReference:
     missing = [c for c in REF_RATE_COLUMNS + REF_ACCEL_COLUMNS if c not in log.data]
     if missing:
         raise UserError(f"{log.path}: the log has no reference derivatives ({missing[0]}, ...): it cannot be re-flown")
-    pose = np.hstack([log.array(["ref_x_m", "ref_y_m", "ref_z_m"]) - neutral[0:3], log.array(REF_QUAT)])
+    pose = np.hstack([log.array(REF_POSE_COLUMNS[0:3]) - neutral[0:3], log.array(REF_QUAT)])
     pose[:, 3:7] /= np.linalg.norm(pose[:, 3:7], axis=1, keepdims=True)
     return TabulatedReference(log.data["time_s"] - log.data["time_s"][0], pose, log.array(REF_RATE_COLUMNS) * _LOG_TO_SI, log.array(REF_ACCEL_COLUMNS) * _LOG_TO_SI)
 
 
 def _initial_from_log(log: RunLog, plant: PlantParams) -> InitialState:
-    pose = np.r_[log.array(["x_m", "y_m", "z_m"])[0], log.array(QUAT)[0]]
+    pose = np.r_[log.array(POSE_COLUMNS[0:3])[0], log.array(QUAT)[0]]
     pose[3:7] /= np.linalg.norm(pose[3:7])
     q = log.array(["q1_m", "q2_m", "q3_m", "q4_rad", "q5_rad", "q6_rad"])[0]
     qd = log.array(["q1dot_m_s", "q2dot_m_s", "q3dot_m_s", "q4dot_rad_s", "q5dot_rad_s", "q6dot_rad_s"])[0]

@@ -18,12 +18,14 @@ from smp_flightsim.runlog.columns import (
     INDEX,
     MEAS_POSE_COLUMNS,
     MEAS_QUAT,
+    MEAS_TWIST,
     POSE_COLUMNS,
     QUAT,
     REF_ACCEL_COLUMNS,
     REF_POSE_COLUMNS,
     REF_QUAT,
     REF_RATE_COLUMNS,
+    TWIST,
     V1_REF_ACCEL_COLUMNS,
     V1_REF_RATE_COLUMNS,
 )
@@ -132,9 +134,8 @@ def upgrade_v1(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         torque[k] = tau
     for j in range(3):
         out[f"u{4 + j}"] = torque[:, j]
-    for names in ("", "meas_"):
-        for c in ("xdot_m_s", "ydot_m_s", "zdot_m_s", "p_deg_s", "q_deg_s", "r_deg_s"):
-            out.setdefault(names + c, nan.copy())
+    for c in TWIST + MEAS_TWIST:
+        out.setdefault(c, nan.copy())
     err = att.error_series(quats[QUAT], quats[REF_QUAT])
     out[ERROR_COLUMNS[0]] = err[:, 0] / rad
     for j in range(3):

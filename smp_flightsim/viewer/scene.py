@@ -16,10 +16,9 @@ from scipy.spatial.transform import Rotation
 
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag
-from smp_flightsim.runlog.columns import QUAT, REF_QUAT
+from smp_flightsim.runlog.columns import POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
 
-POSITION = ("x_m", "y_m", "z_m")
-REF_POSITION = ("ref_x_m", "ref_y_m", "ref_z_m")
+POSITION, REF_POSITION = POSE_COLUMNS[0:3], REF_POSE_COLUMNS[0:3]
 
 
 def axis_angle_wxyz(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
