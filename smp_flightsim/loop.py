@@ -29,7 +29,7 @@ from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant,
 from smp_flightsim.model.sensors import assemble_measurement
 from smp_flightsim.reference import ReferenceTrajectory, sample
 from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
-from smp_flightsim.runlog.rows import AT, record, reference_cells
+from smp_flightsim.runlog.rows import AT, record, reference_table
 
 
 @dataclass(frozen=True)
@@ -108,10 +108,7 @@ def simulate(
     plant = SimulatedPlant(plant_params, seed=config.seed)
     plant.reset(initial)
     ref = sample(reference, t, neutral_pose(plant_params.mechanical))
-    table = np.full((n, len(COLUMNS)), np.nan)
-    table[:, 0] = t
-    ref_euler = reference_cells(table, ref.pose, ref.rate, ref.accel)
-    near = np.tile(ref_euler[0], (2, 1))  # the platform's Euler angles start on the reference's branches
+    table, near = reference_table(t, ref.pose, ref.rate, ref.accel)
     b = plant.buffers
     pose, rate = np.empty(7), np.empty(6)
     plant.measure(pose, rate)

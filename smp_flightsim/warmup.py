@@ -77,17 +77,16 @@ def compile_group(group: str) -> None:
         from smp_flightsim.control.dob_smc import DobSmc
         from smp_flightsim.control.interface import Measurement, ReferenceSample
         from smp_flightsim.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
-        from smp_flightsim.runlog import COLUMNS, RunLogWriter
-        from smp_flightsim.runlog.rows import AT, record, reference_cells
+        from smp_flightsim.runlog import RunLogWriter
+        from smp_flightsim.runlog.rows import AT, record, reference_table
 
         pose = np.array([0.0, 0.0, 1.2, 1.0, 0.0, 0.0, 0.0])
         meas = Measurement(0.0, pose, np.zeros(6), np.array([0.515] * 3 + [0.0] * 3), np.zeros(6), 0)
         ref = ReferenceSample(pose, np.zeros(6), np.zeros(6))
         c = DobSmc()
         c.step(c.initial_state(meas, ref), meas, ref, 0.02)
-        table = np.zeros((2, len(COLUMNS)))
-        reference_cells(table, np.tile(pose, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)))
-        record(AT, table[0], np.zeros((2, 3)), pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(18), 0, np.zeros(6),
+        table, near = reference_table(np.zeros(2), np.tile(pose, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)))
+        record(AT, table[0], near, pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(18), 0, np.zeros(6),
                np.ones(6))  # fmt: skip
         f = translation_filter(2.5, 1.0, 0.25, 0.02)
         _filter_states(np.zeros((3, f.order)), np.zeros((2, 3)), f.a, f.b)

@@ -70,7 +70,7 @@ from smp_flightsim.model import attitude as att
 from smp_flightsim.model.plant import LimitFlag, neutral_pose
 from smp_flightsim.reference import SampledReference
 from smp_flightsim.runlog.columns import INDEX
-from smp_flightsim.runlog.rows import AT, empty_table, record, reference_cells
+from smp_flightsim.runlog.rows import AT, record, reference_table
 
 _SPIN_NS = 300_000
 _STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
@@ -389,9 +389,7 @@ class _Session:
         return StopReport(reason, ramp, confirmed, at_s)
 
 
-def _log_row(
-    row: np.ndarray, near: np.ndarray, meas: Measurement, cmd: Any, flags: int, qa: np.ndarray, motor_factor: np.ndarray
-) -> None:
+def _log_row(row: np.ndarray, near: np.ndarray, meas: Measurement, cmd: Any, flags: int, qa: np.ndarray) -> None:
     """The platform's and the command's cells of one row (the reference's are in it): as the
     simulated loop writes them, with the measured pose and twist as the true ones, the true
     Delta_K unknown (NaN), and the motor set-points sent as the motor rates."""
@@ -401,7 +399,8 @@ def _log_row(
         out[6:12] = cmd.dk_hat
     if cmd.sigma is not None:
         out[12:18] = cmd.sigma
-    if record(AT, row, near, meas.pose, meas.rate, meas.pose, meas.rate, meas.q, meas.qdot, out, flags, _NAN6, motor_factor) != 0:
+    # the motor cells get the set-points below, whatever record writes there
+    if record(AT, row, near, meas.pose, meas.rate, meas.pose, meas.rate, meas.q, meas.qdot, out, flags, _NAN6, _NAN6) != 0:
         raise UnsafeCommand(f"non-finite measurement at t = {row[0]:.3f} s")
     row[_QA : _QA + 6] = qa
 
@@ -435,10 +434,7 @@ def fly_hardware(
     _warm_up(controller, reference, config)
     n = reference.pose.shape[0]
     dt = 1.0 / config.control_rate_hz
-    table = empty_table(n)
-    table[:, 0] = np.arange(n) * dt
-    near = np.tile(reference_cells(table, reference.pose, reference.rate, reference.accel)[0], (2, 1))
-    motor_factor = config.safety.mechanical.motor_rate_factors()
+    table, near = reference_table(np.arange(n) * dt, reference.pose, reference.rate, reference.accel)
     flown: list[int] = []
     with contextlib.ExitStack() as cleanup:
         realtime = realtime_priority() if config.realtime_priority else None
@@ -465,7 +461,7 @@ def fly_hardware(
             while k < n:
                 rk = reference.at(k)
                 meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
-                _log_row(table[k], near, meas, cmd, flags | meas.limit_flags, qa, motor_factor)
+                _log_row(table[k], near, meas, cmd, flags | meas.limit_flags, qa)
                 flown.append(k)
                 if on_row is not None:
                     on_row(table[k])
@@ -523,6 +519,5 @@ def _warm_up(controller: Controller[Any], reference: SampledReference, config: H
     if move is not None:
         move.at(0.5 * move.duration_s)
     v1_refusal(SampledReference(reference.pose[:2], reference.rate[:2], reference.accel[:2]), move, 1.0)
-    table = empty_table(1)
-    near = np.tile(reference_cells(table, reference.pose[:1], reference.rate[:1], reference.accel[:1])[0], (2, 1))
-    _log_row(table[0], near, meas, cmd, 0, np.nan_to_num(rates), mech.motor_rate_factors())
+    table, near = reference_table(np.zeros(1), reference.pose[:1], reference.rate[:1], reference.accel[:1])
+    _log_row(table[0], near, meas, cmd, 0, np.nan_to_num(rates))

@@ -82,9 +82,13 @@ def record(
     return 0 if np.all(np.isfinite(x)) and np.all(np.isfinite(xd)) else 2
 
 
-def reference_cells(table: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> np.ndarray:
-    """Fill the reference's cells of table (n, len(COLUMNS)) from the absolute reference pose (n, 7),
-    rate and accel (n, 6) (SI); returns its Euler angles (n, 3) (rad, for continuity after it)."""
+def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(table, near): the log's rows (n, len(COLUMNS)) for the times t (n,) (s), NaN but for the
+    time and the reference's cells, filled from the absolute reference pose (n, 7), rate and accel
+    (n, 6) (SI); and `record`'s Euler memory near (2, 3) for the first row: the platform's angles
+    start on the reference's branches."""
+    table = empty_table(len(t))
+    table[:, 0] = t
     euler = att.euler_series(np.ascontiguousarray(pose[:, 3:7]), np.zeros(3))
     cols = lambda names: [INDEX[c] for c in names]  # noqa: E731
     table[:, cols(REF_POSE_COLUMNS[0:3])] = pose[:, 0:3]
@@ -93,7 +97,7 @@ def reference_cells(table: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel
     scale = np.array([1.0, 1.0, 1.0, _DEG, _DEG, _DEG])
     table[:, cols(REF_RATE_COLUMNS)] = rate * scale
     table[:, cols(REF_ACCEL_COLUMNS)] = accel * scale
-    return euler
+    return table, np.tile(euler[0], (2, 1))
 
 
 def upgrade_v1(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
