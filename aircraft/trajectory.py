@@ -35,10 +35,6 @@ class FlightTrajectory:
     def rate_hz(self) -> float:
         return float(1.0 / np.median(np.diff(self.time_s)))
 
-    def body_to_ned(self) -> np.ndarray:
-        """(n, 3, 3) rotation matrices of the quaternions."""
-        return Rotation.from_quat(self.quaternion_wxyz, scalar_first=True).as_matrix()
-
     @cached_property
     def euler_rad(self) -> np.ndarray:
         """(n, 3) ZYX Euler angles (roll, pitch, yaw), derived for people: roll and yaw unwrapped
