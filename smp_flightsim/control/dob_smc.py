@@ -58,7 +58,7 @@ from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
-from smp_flightsim.control.observer import ObserverParams, encoder_motion, observer_so3_update, observer_update
+from smp_flightsim.control.observer import ObserverParams, encoder_motion, encoder_twist, observer_so3_update, observer_update
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import Geometry
@@ -171,7 +171,7 @@ def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
     st[19:25] = q
     st[31] = so3.initial_memory(pose, rpose)
     if prm[27] > 0.5:
-        jqd, _ = encoder_motion(geo, q, q, qd, pose[3:7])
+        jqd = encoder_twist(geo, q, qd, pose[3:7])
         e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
         so3.tracking_errors(pose, jqd, rpose, rrate, racc, st[31], prm[26], e, ed, a_ff)
         st[25:31] = -(ed + prm[0] * e) / prm[1:7]

@@ -26,7 +26,7 @@ from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
-from smp_flightsim.control.observer import encoder_motion
+from smp_flightsim.control.observer import encoder_twist
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import Geometry
 from smp_flightsim.model.params import RHO_D_ALL_ATTITUDES, IsmcGains, MechanicalParams
@@ -47,7 +47,7 @@ def rate_flag(source: RateSource) -> float:
 def measured_twist(geo: Geometry, pose: np.ndarray, rate: np.ndarray, q: np.ndarray, qd: np.ndarray, encoder: bool) -> np.ndarray:
     """The twist a baseline controller uses: the sensors' (AHRS gyro + encoder P0_dot) or J q_dot."""
     if encoder:
-        return encoder_motion(geo, q, q, qd, pose[3:7])[0]
+        return encoder_twist(geo, q, qd, pose[3:7])
     return rate.copy()
 
 

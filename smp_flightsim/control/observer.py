@@ -130,8 +130,13 @@ def observer_so3_update(
 
 
 @njit(cache=True)
+def encoder_twist(g: Geometry, q: np.ndarray, qd: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """J q_dot at attitude quat: the encoder-implied twist [P0_dot, omega_body]."""
+    return pose_rates(jacobian_parts(g, q), quat, qd)
+
+
+@njit(cache=True)
 def encoder_motion(g: Geometry, q_prev: np.ndarray, q: np.ndarray, qd: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J q_dot, J(q_mid) (q - q_prev)) at attitude quat: the encoder-implied twist [P0_dot,
-    omega_body] and the pose increment [P0 change, body rotation vector] of the last interval."""
-    jqd = pose_rates(jacobian_parts(g, q), quat, qd)
-    return jqd, pose_rates(jacobian_parts(g, 0.5 * (q + q_prev)), quat, q - q_prev)
+    """(J q_dot, J(q_mid) (q - q_prev)) at attitude quat: the encoder-implied twist (`encoder_twist`)
+    and the pose increment [P0 change, body rotation vector] of the last interval."""
+    return encoder_twist(g, q, qd, quat), pose_rates(jacobian_parts(g, 0.5 * (q + q_prev)), quat, q - q_prev)
