@@ -24,14 +24,18 @@ except ImportError:  # pragma: no cover - only on a numba that moved it
 inplace = njit(cache=True, _nrt=False)
 
 
-def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
-    """The compiled entry point of the numba `kernel` for the types of `args` (compiled or loaded
-    from the cache if need be). Calling it skips numba's per-call typing of the arguments (about
-    10 us for the plant's tuples of arrays); every later call must pass arguments of exactly these
-    types (same array dtypes, dimensions and layouts), which nothing checks."""
-    sig = tuple(typeof(a) for a in args)
+def signature_entry(kernel: Any, sig: tuple[Any, ...]) -> Callable[..., Any]:
+    """The compiled entry point of the numba `kernel` for the numba types `sig` (compiled or
+    loaded from the cache if need be). Calling it skips numba's per-call typing of the arguments
+    (about 10 us for the plant's tuples of arrays); every call must pass arguments of exactly
+    these types (same array dtypes, dimensions and layouts), which nothing checks."""
     kernel.compile(sig)
     return kernel.overloads[sig].entry_point
+
+
+def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """`signature_entry` for the types of `args`."""
+    return signature_entry(kernel, tuple(typeof(a) for a in args))
 
 
 class BoundKernel:

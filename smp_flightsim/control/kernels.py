@@ -17,6 +17,7 @@ from numba import literally, njit, typeof, types
 from numba.core import errors
 from numba.extending import overload
 
+from smp_flightsim.compiled import signature_entry
 from smp_flightsim.control import computed_torque, dob_smc, ismc, pid
 from smp_flightsim.control.interface import KernelController, Measurement, ReferenceSample
 from smp_flightsim.model.dynamics import Inertia
@@ -90,13 +91,12 @@ _ENTRIES: dict[tuple[str, int], Any] = {}
 
 
 def literal_entry(kernel: Any, kind: int, example: tuple[Any, ...]) -> Any:
-    """The compiled entry point of `kernel` for the literal `kind` and the types of `example` (the
-    remaining arguments), compiled or loaded from the cache once per process."""
+    """`compiled.signature_entry` of `kernel` for the literal `kind` and the types of `example`
+    (the remaining arguments), looked up once per process and kind: every call passes the same
+    types (the callers make them so, e.g. `_f`)."""
     key = (kernel.py_func.__qualname__, kind)
     if key not in _ENTRIES:
-        sig = (types.literal(kind), *(typeof(a) for a in example))
-        kernel.compile(sig)
-        _ENTRIES[key] = kernel.overloads[sig].entry_point
+        _ENTRIES[key] = signature_entry(kernel, (types.literal(kind), *(typeof(a) for a in example)))
     return _ENTRIES[key]
 
 
