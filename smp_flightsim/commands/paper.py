@@ -15,6 +15,9 @@ from smp_flightsim.paper_report import ordering, render, report
 from smp_flightsim.scenario import suite
 from smp_flightsim.warmup import ensure_compiled
 
+# the paper's claim, best < middle < worst, checked for each family of controllers
+ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-smc-euler", "pid-euler")}
+
 
 def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None) -> int:
     if jobs < 1:
@@ -32,11 +35,11 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
     ensure_compiled()
     results = run_pairs(pairs, jobs, log_dir=out_dir / "logs")
     rep = report(results)
-    rep["ordering"] = {"so3": ordering(results), "euler": ordering(results, "dob-smc-euler", "i-smc-euler", "pid-euler")}
+    rep["ordering"] = {family: ordering(results, *names) for family, names in ORDERINGS.items()}
     print(render(rep))
-    for family, names in (("so3", "dob-smc < i-smc < pid"), ("euler", "dob-smc-euler < i-smc-euler < pid-euler")):
+    for family, names in ORDERINGS.items():
         print()
-        print(render_ordering(rep["ordering"][family], names))
+        print(render_ordering(rep["ordering"][family], " < ".join(names)))
     figures = write_figures(results, out_dir)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
