@@ -171,6 +171,17 @@ def test_refly_side_by_side(tmp_path):
     np.testing.assert_allclose(a.data["roll_deg"], b.data["roll_deg"], atol=1e-6)  # same reference, plant and seed
 
 
+def test_refly_with_an_euler_form_through_the_vertical_is_warned(tmp_path):
+    log = tmp_path / "loop.csv"
+    fly = _cli("fly", "--maneuver", "loop", "--duration", "12", "--log", str(log))
+    assert fly.returncode == 0 and "warning" not in fly.stderr and "warnings" not in read_run_log(log).meta
+    out = tmp_path / "again.csv"
+    r = _cli("replay", str(log), "--refly", "--controller", "i-smc-euler", "--log", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "warning: i-smc-euler is one of the paper's forms on ZYX Euler angles" in r.stderr
+    assert "cannot track there" in read_run_log(out).meta["warnings"][0]
+
+
 def test_runs_lists_the_folder(tmp_path):
     runs = tmp_path / "runs"
     assert _cli("simulate", "--duration", "2", "--log", str(runs / "a.csv")).returncode == 0

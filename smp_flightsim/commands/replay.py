@@ -126,6 +126,22 @@ def _writer(path: Path, meta: dict[str, Any]) -> RunLogWriter:
         raise UserError(f"cannot write the log {path}: {exc}") from None
 
 
+def _fly_logged(controller: Any, ref: TabulatedReference, plant: PlantParams, config: SimConfig, initial: InitialState, out: Path,
+                meta: dict[str, Any], t_from_s: float) -> dict[str, Any]:  # fmt: skip
+    """Fly ref on the simulated plant into the run log `out` (metadata `meta` and the run's);
+    returns its summary over t >= t_from_s. An Euler-form controller near the vertical is warned
+    off on stderr and in the log (`euler_singularity`)."""
+    singular = euler_singularity(controller, ref)
+    if singular:
+        print(f"warning: {singular}", file=sys.stderr)
+        meta = meta | {"warnings": [singular]}
+    with _writer(out, meta | run_metadata(controller, plant, config)) as writer:
+        log = simulate(controller, ref, plant, config, initial, log=writer)
+        summary = summarise(log, t_from_s) | {"limit_counts": log.meta["limit_counts"]}
+        writer.close("complete", summary=summary)
+    return summary
+
+
 def replay_run_log(args: ReplayArgs) -> Path:
     """Print the log's metrics (and re-fly it); returns the log to show: the re-flown one or PATH."""
     log = _read_run_log(args.path)
@@ -156,10 +172,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     initial = _initial_from_log(log, plant)
     out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
     new_meta = {"scenario": meta.get("scenario"), "maneuver": meta.get("maneuver"), "aircraft": meta.get("aircraft"), "replay_of": str(args.path)}
-    with _writer(out, new_meta | run_metadata(controller, plant, config)) as writer:
-        new = simulate(controller, ref, plant, config, initial, log=writer)
-        again = summarise(new, t_from)
-        writer.close("complete", summary=again | {"limit_counts": new.meta["limit_counts"]})
+    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from)
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
     print(f"errors over t >= {t_from:g} s: RMSE / e_Max")
     print(f"{'axis':<8} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
@@ -197,14 +210,7 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     config = SimConfig(duration, 50.0, args.seed)
     out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt}
-    singular = euler_singularity(controller, ref)
-    if singular:
-        print(f"warning: {singular}", file=sys.stderr)
-        meta["warnings"] = [singular]
-    with _writer(out, meta | run_metadata(controller, plant, config)) as writer:
-        log = simulate(controller, ref, plant, config, initial, log=writer)
-        summary = summarise(log) | {"limit_counts": log.meta["limit_counts"]}
-        writer.close("complete", summary=summary)
+    summary = _fly_logged(controller, ref, plant, config, initial, out, meta, 0.0)
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
         print(f"note: {note}")
