@@ -2,9 +2,10 @@
 
 The flight trajectory (JSBSim's rate) is resampled onto the control grid (the attitude by
 spherical linear interpolation between samples, scipy's `Slerp`; the body rates, their
-derivatives and the specific force linearly), washed out sample by sample, and the resulting
-reference pose, twist and twist rate drive the closed loop. The platform starts on the reference
-(pose and rate).
+derivatives and the specific force linearly), washed out sample by sample (translation), its
+attitude made feasible for the platform at the stage positions the translation puts it in
+(`cueing.rotation`, with `model.capability`), and the resulting reference pose, twist and twist
+rate drive the closed loop. The platform starts on the reference (pose and rate).
 """
 
 from __future__ import annotations
@@ -22,11 +23,13 @@ from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
 from cueing.limits import TranslationLimits
+from cueing.rotation import CueGapSummary, FeasibilityParams, FeasibleRotation, RotationResult, RotationState, cue_gap_summary
 from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
 from smp_flightsim.model.attitude import EULER_MARGIN_RAD, nearest_vertical
+from smp_flightsim.model.capability import rotation_capability
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
@@ -68,20 +71,42 @@ def slerp(t_s: np.ndarray, t: np.ndarray, quat: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class CueReport:
+    """The rotation stage's output over a flight and its cue-gap figures."""
+
+    result: RotationResult
+    gap: CueGapSummary
+    params: FeasibilityParams
+
+
+@dataclass(frozen=True)
 class TabulatedReference:
     """The reference on a time grid (pose (n, 7) with translation about neutral, twist and its
-    derivative (n, 6)), as the loop's `ReferenceTrajectory`; other grids interpolate (`slerp`)."""
+    derivative (n, 6)), as the loop's `ReferenceTrajectory`; other grids interpolate (`slerp`).
+    `cue` (n, `reference.CUE_WIDTH`), when the reference comes from an aircraft: its attitude
+    and body rates after the frame change and the cue gap (`reference.CuedTrajectory`);
+    `rotation`, the rotation stage's output and its cue-gap figures when computed here."""
 
     time_s: np.ndarray
     pose: np.ndarray
     rate: np.ndarray
     accel: np.ndarray
+    cue: np.ndarray | None = None
+    rotation: CueReport | None = None
+
+    def _same_grid(self, t_s: np.ndarray) -> bool:
+        return len(t_s) == len(self.time_s) and np.allclose(t_s, self.time_s, rtol=0, atol=1e-9)
 
     def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if len(t_s) == len(self.time_s) and np.allclose(t_s, self.time_s, rtol=0, atol=1e-9):
+        if self._same_grid(t_s):
             return self.pose, self.rate, self.accel
         pose = np.hstack([_lin(t_s, self.time_s, self.pose[:, 0:3]), slerp(t_s, self.time_s, self.pose[:, 3:7])])
         return pose, _lin(t_s, self.time_s, self.rate), _lin(t_s, self.time_s, self.accel)
+
+    def cue_at(self, t_s: np.ndarray) -> np.ndarray | None:
+        if self.cue is None or self._same_grid(t_s):
+            return self.cue
+        return np.hstack([slerp(t_s, self.time_s, self.cue[:, 0:4]), _lin(t_s, self.time_s, self.cue[:, 4:])])
 
 
 def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
@@ -112,14 +137,70 @@ class FlightRun:
     log: RunLog
 
 
+def feasible_reference(t: np.ndarray, res: WashoutResult, mech: MechanicalParams = MechanicalParams(),
+                       feasibility: FeasibilityParams = FeasibilityParams()) -> TabulatedReference:  # fmt: skip
+    """The platform reference from the washout's output on the grid t: its translation, and its
+    one-to-one attitude made feasible at the stage positions that translation takes
+    (`cueing.rotation`); the aircraft's attitude, rates and the cue gap kept beside it."""
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.02
+    cap = rotation_capability(mech, res.pose[:, 0:3] + neutral_pose(mech)[0:3], res.rate[:, 0:3])
+    rot = FeasibleRotation(feasibility, dt).run(RotationState(), res.pose[:, 3:7], res.rate[:, 3:6], res.accel[:, 3:6], cap)
+    pose = np.hstack([res.pose[:, 0:3], rot.quat])
+    rate = np.hstack([res.rate[:, 0:3], rot.rate])
+    accel = np.hstack([res.accel[:, 0:3], rot.accel])
+    cue = np.hstack([res.pose[:, 3:7], res.rate[:, 3:6], rot.gap_rad[:, None]])
+    gap = cue_gap_summary(t, rot, res.pose[:, 3:7], res.rate[:, 3:6], cap, feasibility)
+    return TabulatedReference(t, pose, rate, accel, cue, CueReport(rot, gap, feasibility))
+
+
 def reference_from_trajectory(
     tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0, plant_rate_hz: float = 1000.0
 ) -> tuple[WashoutResult, TabulatedReference]:
-    """Wash out a flight trajectory onto the control grid: the platform reference."""
+    """Wash out a flight trajectory onto the control grid and make its attitude feasible: the
+    platform reference (`feasible_reference`)."""
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
     res = run_batch(Washout(params, platform_limits(), dt), cue_series(tr, t))
-    return res, TabulatedReference(t, res.pose, res.rate, res.accel)
+    return res, feasible_reference(t, res)
+
+
+AXES = ("roll", "pitch", "yaw")
+
+
+def cue_report(ref: TabulatedReference) -> dict[str, Any]:
+    """What the rotation stage did, for the summary: the cue gap (`cueing.rotation.CueGapSummary`)
+    and per body axis the aircraft's peak rate (deg/s), when, and the platform's capability about
+    that axis then and its least over the run (deg/s, the full wheel limits)."""
+    if ref.rotation is None or ref.cue is None:
+        return {}
+    rates = np.degrees(np.abs(ref.cue[:, 4:7]))
+    cap = np.degrees(ref.rotation.result.axis_capability_rad_s)
+    peaks = rates.argmax(axis=0)
+    p = ref.rotation.params
+    demand = ref.rotation.result.demand
+    return {
+        "cue_gap": ref.rotation.gap.as_dict(),
+        "drive_demand": {"rate_share_max": float(demand[:, 0].max()), "accel_share_max": float(demand[:, 1].max()),
+                         "rate_share_allowed": 1.0 - p.rate_margin, "accel_share_allowed": 1.0 - p.accel_margin},
+        "aircraft_rates": {a: {"peak_deg_s": float(rates[k, i]), "at_s": float(ref.time_s[k]), "platform_deg_s": float(cap[k, i]),
+                               "platform_least_deg_s": float(cap[:, i].min())} for i, (a, k) in enumerate(zip(AXES, peaks))},
+    }  # fmt: skip
+
+
+def cue_warning(report: dict[str, Any]) -> str | None:
+    """The one-line warning when the cue gap exceeded 1 deg; None otherwise."""
+    gap = report.get("cue_gap")
+    if not gap or gap["max_deg"] <= 1.0:
+        return None
+    fast = [f"{a} {r['peak_deg_s']:.0f} deg/s against {r['platform_deg_s']:.0f}" for a, r in report["aircraft_rates"].items()
+            if r["peak_deg_s"] > r["platform_deg_s"]]  # fmt: skip
+    need = report["drive_demand"]
+    why = ", ".join(fast) if fast else (f"{need['rate_share_max']:.0%} of the wheel-rate limit with the translation's share"
+                                        if need["rate_share_max"] > need["rate_share_allowed"] else
+                                        f"{need['accel_share_max']:.0%} of the wheel acceleration limit")  # fmt: skip
+    return (f"the aircraft outran the platform ({why}; the reference may use {need['rate_share_allowed']:.0%} and "
+            f"{need['accel_share_allowed']:.0%}): the platform followed a feasible attitude, the cue gap was above 1 deg for "
+            f"{gap['above_1deg_s']:.2f} s, at most {gap['max_deg']:.1f} deg")  # fmt: skip
 
 
 def prepare(spec: FlightSpec) -> tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference]:
@@ -227,7 +308,7 @@ def fly_logged(
         meta["warnings"] = [singular]
     with RunLogWriter(path, meta) as writer:
         result = fly(spec, controller, log=writer, on_row=on_row, prepared=prepared, initial=initial)
-        summary = summarise(result.log) | {
+        summary = summarise(result.log) | cue_report(ref) | {
             "limit_counts": result.log.meta["limit_counts"],
             "washout_velocity_exceeded_samples": result.washout.final_state.exceed_velocity,
             "washout_acceleration_exceeded_samples": result.washout.final_state.exceed_acceleration,

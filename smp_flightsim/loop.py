@@ -108,7 +108,7 @@ def simulate(
     plant = SimulatedPlant(plant_params, seed=config.seed)
     plant.reset(initial)
     ref = sample(reference, t, neutral_pose(plant_params.mechanical))
-    table, near = reference_table(t, ref.pose, ref.rate, ref.accel)
+    table, near = reference_table(t, ref.pose, ref.rate, ref.accel, ref.cue)
     b = plant.buffers
     pose, rate = np.empty(7), np.empty(6)
     plant.measure(pose, rate)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -29,6 +29,20 @@ class ReferenceTrajectory(Protocol):
     (translation as offsets from neutral)."""
 
     def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ...
+
+
+CUE_WIDTH = 8  # aircraft quaternion (4), its body rates (3, rad/s), the cue gap (rad)
+
+
+@runtime_checkable
+class CuedTrajectory(Protocol):
+    """A reference made from an aircraft's motion, which also yields on a time grid what the
+    aircraft did (n, `CUE_WIDTH`): its attitude after the frame change (w, x, y, z), its body rates
+    (rad/s) and the cue gap (rad, the geodesic angle between it and the reference); None when it
+    has none."""
+
+    def cue_at(self, t_s: np.ndarray) -> np.ndarray | None:
         ...
 
 
@@ -76,11 +90,13 @@ class Sinusoid:
 
 @dataclass(frozen=True)
 class SampledReference:
-    """The reference on the control grid, absolute (base frame): pose (n, 7), rate and accel (n, 6)."""
+    """The reference on the control grid, absolute (base frame): pose (n, 7), rate and accel (n, 6);
+    `cue` (n, `CUE_WIDTH`) what the aircraft did, when it comes from one (`CuedTrajectory`)."""
 
     pose: np.ndarray
     rate: np.ndarray
     accel: np.ndarray
+    cue: np.ndarray | None = None
 
     def at(self, k: int) -> ReferenceSample:
         return ReferenceSample(self.pose[k], self.rate[k], self.accel[k])
@@ -97,4 +113,7 @@ def sample(reference: ReferenceTrajectory, t_s: np.ndarray, neutral: np.ndarray)
     if pose.shape[1] != 7 or np.any(np.abs(np.linalg.norm(pose[:, 3:7], axis=1) - 1.0) > 1e-9):
         raise ValueError("reference attitude must be unit quaternions")
     pose[:, 3:7] = continuous(pose[:, 3:7])
-    return SampledReference(pose, np.ascontiguousarray(rate, dtype=np.float64), np.ascontiguousarray(accel, dtype=np.float64))
+    cue = reference.cue_at(t_s) if isinstance(reference, CuedTrajectory) else None
+    if cue is not None and (cue.shape != (len(t_s), CUE_WIDTH) or not np.all(np.isfinite(cue))):
+        raise ValueError("the reference's aircraft motion (cue) is not finite or has the wrong shape")
+    return SampledReference(pose, np.ascontiguousarray(rate, dtype=np.float64), np.ascontiguousarray(accel, dtype=np.float64), cue)

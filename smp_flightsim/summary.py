@@ -13,6 +13,9 @@ from smp_flightsim.model.plant import LimitFlag, describe_flags
 from smp_flightsim.runlog import RunLog
 
 
+CUE_KEYS = ("cue_gap", "aircraft_rates", "drive_demand")  # the rotation stage's figures (`flight.cue_report`)
+
+
 def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = MechanicalParams()) -> dict[str, Any]:
     """RMSE and e_Max per axis over t >= t_from_s, effort, and the limit hits recorded in the log."""
     errors = tracking_errors(log, t_from_s)
@@ -20,7 +23,9 @@ def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = Mecha
     effort = control_effort(log, min(10.0, duration / 2), mech.mass_kg * mech.gravity_m_s2)
     flags = log.data["limit_flags"].astype(int)
     rows_with = {f.name: int(((flags & int(f)) != 0).sum()) for f in LimitFlag}  # type: ignore[misc]
-    return {
+    stored = log.meta.get("summary") or {}
+    cue = {k: stored[k] for k in CUE_KEYS if k in stored}  # the rotation stage's figures, from the run that made the log
+    return cue | {
         "metric_from_s": t_from_s,
         "rmse": {a: e.rmse for a, e in errors.items()},
         "emax": {a: e.emax for a, e in errors.items()},
@@ -41,6 +46,21 @@ def render(summary: dict[str, Any]) -> str:
         f"effort: rotational {summary['effort_rotational_Nm2s']:.4g} (N m)^2 s, "
         f"translational {summary['effort_translational_N2s']:.4g} N^2 s (without the weight)"
     )
+    gap = summary.get("cue_gap")
+    if gap:
+        line = (f"cue gap (aircraft -> platform reference): max {gap['max_deg']:.3g} deg, RMS {gap['rms_deg']:.3g} deg, "
+                f"above 1 deg for {gap['above_1deg_s']:.2f} s")  # fmt: skip
+        if gap.get("released_at_s") is None and gap["max_deg"] > 0.0:
+            line += "; the aircraft was still beyond the platform's reach at the end"
+        elif gap.get("released_at_s") is not None:
+            closed = "did not close by the end" if gap["closed_in_s"] is None else f"closed {gap['closed_in_s']:.2f} s later"
+            allow = "" if gap["limits_allow_s"] is None else f" (the limits allow {gap['limits_allow_s']:.2f} s)"
+            line += f"; the aircraft came back within the platform's reach at t = {gap['released_at_s']:.2f} s, the gap {closed}{allow}"
+        lines.append(line)
+    rates = summary.get("aircraft_rates")
+    if rates:
+        lines.append("aircraft body rates, peak (the platform's capability about that axis then): "
+                     + ", ".join(f"{a} {r['peak_deg_s']:.1f} deg/s at {r['at_s']:.2f} s ({r['platform_deg_s']:.1f})" for a, r in rates.items()))
     hits = summary["limit_rows"]
     lines.append("limit hits (control steps): " + (", ".join(f"{k} {v}" for k, v in hits.items()) if hits else "none"))
     if summary["limit_flags_any"]:

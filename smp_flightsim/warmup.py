@@ -69,6 +69,16 @@ def compile_group(group: str) -> None:
         plant.advance(np.zeros(6), 2)
         plant.measure(np.empty(7), np.empty(6))
         platform_limits()
+        from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState, cue_gap_summary
+        from smp_flightsim.model.capability import rotation_capability
+        from smp_flightsim.model.plant import neutral_pose
+
+        mech = plant.params.mechanical
+        cap = rotation_capability(mech, np.tile(neutral_pose(mech)[0:3], (2, 1)), np.zeros((2, 3)))
+        quat, fast = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)), np.tile([3.0, 0.0, 0.0], (2, 1))
+        res = FeasibleRotation(FeasibilityParams(), 0.02).run(RotationState(), quat, fast, np.zeros((2, 3)), cap)
+        res.aircraft_feasible[0] = False
+        cue_gap_summary(np.array([0.0, 0.02]), res, quat, fast, cap, FeasibilityParams())
     elif group == "control":
         import tempfile
 

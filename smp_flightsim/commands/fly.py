@@ -15,7 +15,7 @@ from cueing.washout import WashoutParams, washout_params_from_dict
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, euler_singularity, fly_logged, initial_state, prepare
+from smp_flightsim.flight import FlightSpec, cue_warning, euler_singularity, fly_logged, initial_state, prepare
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
@@ -154,6 +154,8 @@ def run(args: FlyArgs) -> int:
     else:
         print(f"mode fit: {mode_error}")
     print(render(summary))
+    if (warn := cue_warning(summary)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     ws = result.washout.final_state
     if ws.exceed_velocity or ws.exceed_acceleration:
         print(f"washout: reference above Table II's velocity in {ws.exceed_velocity} and acceleration in {ws.exceed_acceleration} samples")
@@ -178,6 +180,8 @@ def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], 
         raise UserError(f"cannot write the log {path}: {exc}") from None
     if log.rows:
         print(render(summary))
+    if (warn := cue_warning(summary)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     lp, st, ln = summary["loop"], summary["stop"], summary["link"]
     print(f"loop: {lp['periods']} periods, jitter p50 {lp['jitter_p50_ms']:.3f} ms, p99 {lp['jitter_p99_ms']:.3f} ms, "
           f"max {lp['jitter_max_ms']:.3f} ms, {lp['missed_deadlines']} missed deadlines"

@@ -21,15 +21,15 @@ from aircraft.flightlog import FORMATS, detect, read_flight_log
 from cueing.washout import WashoutParams
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.flight import TabulatedReference, euler_singularity, initial_state, reference_from_trajectory
+from smp_flightsim.flight import TabulatedReference, cue_report, cue_warning, euler_singularity, initial_state, reference_from_trajectory
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.metrics import ALL_AXES
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.runlog.columns import POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
-from smp_flightsim.summary import render, summarise
+from smp_flightsim.runlog.columns import CUE_COLUMNS, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
+from smp_flightsim.summary import CUE_KEYS, render, summarise
 from smp_flightsim.warmup import ensure_compiled
 
 RUN_LOG = "runlog"
@@ -102,7 +102,14 @@ def _reference_from_log(log: RunLog, neutral: np.ndarray) -> TabulatedReference:
         raise UserError(f"{log.path}: the log has no reference derivatives ({missing[0]}, ...): it cannot be re-flown")
     pose = np.hstack([log.array(REF_POSE_COLUMNS[0:3]) - neutral[0:3], log.array(REF_QUAT)])
     pose[:, 3:7] /= np.linalg.norm(pose[:, 3:7], axis=1, keepdims=True)
-    return TabulatedReference(log.data["time_s"] - log.data["time_s"][0], pose, log.array(REF_RATE_COLUMNS) * _LOG_TO_SI, log.array(REF_ACCEL_COLUMNS) * _LOG_TO_SI)
+    cue = log.array(CUE_COLUMNS) if all(c in log.data for c in CUE_COLUMNS) else None
+    if cue is not None and np.all(np.isfinite(cue)):
+        cue[:, 0:4] /= np.linalg.norm(cue[:, 0:4], axis=1, keepdims=True)
+        cue[:, 4:8] *= math.pi / 180.0  # the aircraft's rates and the gap kept in the re-flown log
+    else:
+        cue = None
+    return TabulatedReference(log.data["time_s"] - log.data["time_s"][0], pose, log.array(REF_RATE_COLUMNS) * _LOG_TO_SI,
+                              log.array(REF_ACCEL_COLUMNS) * _LOG_TO_SI, cue)  # fmt: skip
 
 
 def _initial_from_log(log: RunLog, plant: PlantParams) -> InitialState:
@@ -127,17 +134,18 @@ def _writer(path: Path, meta: dict[str, Any]) -> RunLogWriter:
 
 
 def _fly_logged(controller: Any, ref: TabulatedReference, plant: PlantParams, config: SimConfig, initial: InitialState, out: Path,
-                meta: dict[str, Any], t_from_s: float) -> dict[str, Any]:  # fmt: skip
+                meta: dict[str, Any], t_from_s: float, cue: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
     """Fly ref on the simulated plant into the run log `out` (metadata `meta` and the run's);
-    returns its summary over t >= t_from_s. An Euler-form controller near the vertical is warned
-    off on stderr and in the log (`euler_singularity`)."""
+    returns its summary over t >= t_from_s, with the rotation stage's figures `cue`
+    (`flight.cue_report`). An Euler-form controller near the vertical is warned off on stderr and
+    in the log (`euler_singularity`)."""
     singular = euler_singularity(controller, ref)
     if singular:
         print(f"warning: {singular}", file=sys.stderr)
         meta = meta | {"warnings": [singular]}
     with _writer(out, meta | run_metadata(controller, plant, config)) as writer:
         log = simulate(controller, ref, plant, config, initial, log=writer)
-        summary = summarise(log, t_from_s) | {"limit_counts": log.meta["limit_counts"]}
+        summary = summarise(log, t_from_s) | cue | {"limit_counts": log.meta["limit_counts"]}
         writer.close("complete", summary=summary)
     return summary
 
@@ -153,6 +161,8 @@ def replay_run_log(args: ReplayArgs) -> Path:
     if meta["status"] != "complete":
         print(f"note: the run did not complete (status {meta['status']}{': ' + meta['reason'] if meta.get('reason') else ''}); metrics of its rows", file=sys.stderr)
     original = summarise(log, t_from)
+    if (warn := cue_warning(original)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     if not args.refly:
         if args.controller or args.uncertainty:
             raise UserError("--controller and --uncertainty re-fly a run log: add --refly")
@@ -172,7 +182,8 @@ def replay_run_log(args: ReplayArgs) -> Path:
     initial = _initial_from_log(log, plant)
     out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
     new_meta = {"scenario": meta.get("scenario"), "maneuver": meta.get("maneuver"), "aircraft": meta.get("aircraft"), "replay_of": str(args.path)}
-    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from)
+    stored = meta.get("summary") or {}
+    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from, {k: stored[k] for k in CUE_KEYS if k in stored})
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
     print(f"errors over t >= {t_from:g} s: RMSE / e_Max")
     print(f"{'axis':<8} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
@@ -210,11 +221,13 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     config = SimConfig(duration, 50.0, args.seed)
     out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt}
-    summary = _fly_logged(controller, ref, plant, config, initial, out, meta, 0.0)
+    summary = _fly_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
         print(f"note: {note}")
     print(render(summary))
+    if (warn := cue_warning(summary)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     if res.final_state.exceed_velocity or res.final_state.exceed_acceleration:
         print(f"washout: reference above Table II's velocity in {res.final_state.exceed_velocity} and acceleration in {res.final_state.exceed_acceleration} samples")
     print(f"log {out}")

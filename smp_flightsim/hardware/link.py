@@ -434,7 +434,7 @@ def fly_hardware(
     _warm_up(controller, reference, config)
     n = reference.pose.shape[0]
     dt = 1.0 / config.control_rate_hz
-    table, near = reference_table(np.arange(n) * dt, reference.pose, reference.rate, reference.accel)
+    table, near = reference_table(np.arange(n) * dt, reference.pose, reference.rate, reference.accel, reference.cue)
     flown: list[int] = []
     with contextlib.ExitStack() as cleanup:
         realtime = realtime_priority() if config.realtime_priority else None

@@ -14,7 +14,7 @@ from aircraft.trajectory import FlightTrajectory
 from cueing.washout import WashoutResult
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
-from smp_flightsim.flight import FlightSpec, TabulatedReference, flight_metadata, prepare
+from smp_flightsim.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
 from smp_flightsim.hardware.endpoint import Transport
 from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, fly_hardware
 from smp_flightsim.hardware.log_thread import LogThread
@@ -39,7 +39,7 @@ def fly_hardware_logged(
     if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
         raise ValueError("the hardware loop's control rate must be the flight's")
     reference = sample(ref, ref.time_s, neutral_pose(config.safety.mechanical))
-    return fly_reference_logged(controller, reference, config, path, flight_metadata(spec, tr, mode), on_row, clock, transport)
+    return fly_reference_logged(controller, reference, config, path, flight_metadata(spec, tr, mode), on_row, clock, transport, cue_report(ref))
 
 
 def fly_reference_logged(
@@ -51,10 +51,12 @@ def fly_reference_logged(
     on_row: Any = None,
     clock: Callable[[int], Clock] = RealtimeClock,
     transport: Transport | None = None,
+    cue: dict[str, Any] | None = None,
 ) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
     """Fly `reference` (absolute, one sample per control period) on the rig and write the run log
-    at `path`, with `meta` in the sidecar; marked aborted, with the reason, when the run stopped
-    early. `clock` and `transport` as for `fly_hardware`. OSError when the log cannot be written."""
+    at `path`, with `meta` in the sidecar and the rotation stage's figures `cue` in its summary
+    (`flight.cue_report`); marked aborted, with the reason, when the run stopped early. `clock`
+    and `transport` as for `fly_hardware`. OSError when the log cannot be written."""
     meta = {
         "software_version": __version__,
         "controller": controller.describe(),
@@ -77,7 +79,7 @@ def fly_reference_logged(
         finally:
             rows.close()
         log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
-        summary = (summarise(log) if log.rows else {}) | {
+        summary = (summarise(log) if log.rows else {}) | (cue or {}) | {
             "loop": run.loop,
             "link": run.link,
             "protocol_version": run.protocol,

@@ -20,6 +20,8 @@ Exactly these names, in this order (more may follow):
     dk1 ... dk6                                                         true Delta_K (simulation); empty on the rig
     qa1_rad_s ... qa6_rad_s                                             motor-side rates, Eq. (13)
     sigma1 ... sigma6                                                   sliding variable; empty when none
+    aircraft_qw ... aircraft_qz, aircraft_p_deg_s ... aircraft_r_deg_s  the aircraft (after the frame change); empty when none
+    cue_gap_deg                                                         geodesic angle aircraft -> reference; empty when none
 
 The quaternions are the attitude; the Euler columns (ZYX, deg) are derived from them for people:
 pitch in [-90, 90], roll and yaw continuous from row to row except where pitch passes +/-90 deg
@@ -55,12 +57,17 @@ TWIST = _TWIST
 MEAS_TWIST = tuple(f"meas_{a}" for a in _TWIST)
 ERROR_COLUMNS = ("att_err_deg", "err_roll_deg", "err_pitch_deg", "err_yaw_deg")
 REQUIRED_COLUMNS: tuple[str, ...] = V1_COLUMNS + REF_QUAT + QUAT + MEAS_QUAT + REF_RATE_COLUMNS + REF_ACCEL_COLUMNS + TWIST + MEAS_TWIST + ERROR_COLUMNS
+CUE_QUAT = tuple(f"aircraft_{a}" for a in _QUAT)
+CUE_RATE = ("aircraft_p_deg_s", "aircraft_q_deg_s", "aircraft_r_deg_s")
+CUE_GAP = "cue_gap_deg"
+CUE_COLUMNS = CUE_QUAT + CUE_RATE + (CUE_GAP,)
 EXTRA_COLUMNS: tuple[str, ...] = (
     tuple(f"dk{i}" for i in range(1, 7)) + tuple(f"qa{i}_rad_s" for i in range(1, 7)) + tuple(f"sigma{i}" for i in range(1, 7))
+    + CUE_COLUMNS
 )
 COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + EXTRA_COLUMNS
 INDEX = {name: i for i, name in enumerate(COLUMNS)}
-OPTIONAL_EMPTY = frozenset([f"dk_hat{i}" for i in range(1, 7)] + [f"sigma{i}" for i in range(1, 7)] + [f"dk{i}" for i in range(1, 7)])
+OPTIONAL_EMPTY = frozenset([f"dk_hat{i}" for i in range(1, 7)] + [f"sigma{i}" for i in range(1, 7)] + [f"dk{i}" for i in range(1, 7)] + list(CUE_COLUMNS))
 POSE_COLUMNS = _POSE
 REF_POSE_COLUMNS = tuple(f"ref_{a}" for a in _POSE)
 MEAS_POSE_COLUMNS = tuple(f"meas_{a}" for a in _POSE)

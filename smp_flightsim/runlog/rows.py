@@ -14,6 +14,7 @@ from numba import njit
 from smp_flightsim.model import attitude as att
 from smp_flightsim.runlog.columns import (
     COLUMNS,
+    CUE_COLUMNS,
     ERROR_COLUMNS,
     INDEX,
     MEAS_POSE_COLUMNS,
@@ -82,11 +83,12 @@ def record(
     return 0 if np.all(np.isfinite(x)) and np.all(np.isfinite(xd)) else 2
 
 
-def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, cue: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(table, near): the log's rows (n, len(COLUMNS)) for the times t (n,) (s), NaN but for the
     time and the reference's cells, filled from the absolute reference pose (n, 7), rate and accel
-    (n, 6) (SI); and `record`'s Euler memory near (2, 3) for the first row: the platform's angles
-    start on the reference's branches."""
+    (n, 6) (SI) and, when given, the aircraft's cells from cue (n, `reference.CUE_WIDTH`: quaternion,
+    body rates rad/s, cue gap rad); and `record`'s Euler memory near (2, 3) for the first row: the
+    platform's angles start on the reference's branches."""
     table = empty_table(len(t))
     table[:, 0] = t
     euler = att.euler_series(np.ascontiguousarray(pose[:, 3:7]), np.zeros(3))
@@ -97,6 +99,8 @@ def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np
     scale = np.array([1.0, 1.0, 1.0, _DEG, _DEG, _DEG])
     table[:, cols(REF_RATE_COLUMNS)] = rate * scale
     table[:, cols(REF_ACCEL_COLUMNS)] = accel * scale
+    if cue is not None:
+        table[:, cols(CUE_COLUMNS)] = cue * np.array([1.0, 1.0, 1.0, 1.0, _DEG, _DEG, _DEG, _DEG])
     return table, np.tile(euler[0], (2, 1))
 
 

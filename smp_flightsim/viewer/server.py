@@ -25,7 +25,7 @@ from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import describe_flags, neutral_pose
 from smp_flightsim.model.uncertainty import PRESETS, preset
 from smp_flightsim.runlog import COLUMNS, ERROR_COLUMNS, INDEX, RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.runlog.columns import POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
+from smp_flightsim.runlog.columns import CUE_GAP, CUE_QUAT, POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
 from smp_flightsim.viewer.scene import POSITION, REF_POSITION, Geometry, ScenePose, ahead_points, geometry, scene_pose
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
@@ -119,6 +119,7 @@ class Viewer:
         s.add_box("/cockpit/pilot", color=(230, 180, 60), dimensions=(0.25, 0.35, 0.55), position=(-0.05, 0.0, -0.05))
         self._ghost = s.add_frame("/reference", show_axes=True, axes_length=0.45, axes_radius=0.006)
         s.add_icosphere("/reference/sphere", radius=g.sphere_radius * 1.005, color=(200, 200, 200), wireframe=True, opacity=0.15, subdivisions=2)
+        self._aircraft = s.add_frame("/aircraft", show_axes=True, axes_length=0.75, axes_radius=0.005, visible=False)
         self._trail_actual = s.add_line_segments("/trail/actual", points=np.zeros((1, 2, 3)), colors=BLUE, thickness=0.006)
         self._trail_ref = s.add_line_segments("/trail/reference", points=np.zeros((1, 2, 3)), colors=GREEN, thickness=0.004)
 
@@ -150,6 +151,7 @@ class Viewer:
             self.plot_err = plot(self._error_args(), "Attitude error (deg): angle; about body x, y, z")
             self.plot_rot = plot(self._plot_args(3, 6), "Rotation as derived ZYX Euler angles (deg): ref vs actual")
             self.plot_pos = plot(self._plot_args(0, 3), "Translation: reference vs actual (m)")
+            self.plot_gap = plot(self._gap_args(), "Cue gap (deg): aircraft -> platform reference (the long axes in the view)")
         self._on_maneuver()
         self.maneuver.on_update(lambda _: self._on_maneuver())
         self.fly_button.on_click(lambda _: self._start_flight())
@@ -186,7 +188,12 @@ class Viewer:
         )
         return tuple(np.asarray(d, dtype=float) for d in data), series
 
+    def _gap_args(self) -> tuple[Any, ...]:
+        data = (np.asarray(self._col("time_s"), dtype=float), np.asarray(self._col(CUE_GAP), dtype=float))
+        return data, (viser.uplot.Series(label="t (s)"), viser.uplot.Series(label="cue gap", stroke="#f58231", width=2.0))
+
     def _refresh_plots(self) -> None:
+        self.plot_gap.data = self._gap_args()[0]
         self.plot_rot.data = self._plot_args(3, 6)[0]
         self.plot_err.data = self._error_args()[0]
         self.plot_pos.data = self._plot_args(0, 3)[0]
@@ -301,6 +308,11 @@ class Viewer:
             self._cockpit.wxyz = pose.cockpit_wxyz
             self._ghost.position = pose.reference_position
             self._ghost.wxyz = pose.reference_wxyz
+            aircraft = np.array([row[c] for c in CUE_QUAT])
+            self._aircraft.visible = bool(np.all(np.isfinite(aircraft)))
+            if self._aircraft.visible:
+                self._aircraft.position = pose.reference_position
+                self._aircraft.wxyz = aircraft / np.linalg.norm(aircraft)
             for i in range(3):
                 self._carriages[i].position = pose.carriage_positions[i]
                 self._carriages[i].color = RED if pose.stage_flagged[i] else GREY
@@ -325,6 +337,8 @@ class Viewer:
         err = errors(self._table[k : k + 1])[0]
         lines = [f"**t = {row['time_s']:.2f} s** (row {k + 1} of {self._rows})", "", "| error | now | e_Max so far |", "|---|---|---|"]
         lines.append(f"| **attitude** | **{err[0]:.3f} deg** | **{self._emax[k, 0]:.3f} deg** |")
+        if np.isfinite(row[CUE_GAP]):
+            lines.append(f"| cue gap | {row[CUE_GAP]:.2f} deg | |")
         for i in range(1, len(ERROR_ROWS)):
             unit, scale = ("deg", 1.0) if i < 4 else ("mm", 1000.0)
             lines.append(f"| {ERROR_ROWS[i]} | {err[i] * scale:+.3f} {unit} | {self._emax[k, i] * scale:.3f} {unit} |")

@@ -1,0 +1,530 @@
+"""The rotation stage: the aircraft's attitude one to one while the platform can follow it, and
+otherwise the best attitude the platform can reach, with the cue gap between the two.
+
+Frames and units: attitudes are unit quaternions (w, x, y, z), body -> base, in the platform's
+frames (after the washout's frame change, `washout.platform_attitude`); body rates and their
+derivatives about the body axes (rad/s, rad/s^2); Omega = R omega is the angular velocity in the
+base frame, where the platform's drive capability is fixed for given stage positions.
+
+The capability (`RotationCapability`, handed in: this module knows no platform) is a polytope of
+base-frame angular velocities per sample: actuator rates u = A Omega - b (A (3, 3), b the rates the
+translation already takes) within |u_i| <= rate_limit_i, and actuator rate changes within
+|u_i(k) - u_i(k-1)| <= accel_limit_i dt. The stage uses (1 - margin) of both (`FeasibilityParams`),
+leaving the rest to the controller's corrections.
+
+Algorithm (`FeasibleRotation.run`, one compiled loop over the samples, streaming-safe):
+1. **Locked**: while the aircraft's sample is inside the capability (its rate, its acceleration,
+   and the change of actuator rates from the previous output), the output is the aircraft's
+   sample exactly: attitude, rate and acceleration.
+2. **Tracking at the limits** otherwise: the reference (R_r, Omega_r) is a double integrator on
+   SO(3) steered toward the aircraft along the rotation between them (the gap e, base frame,
+   R_a = exp(e) R_r). Along the gap's axis n the gap obeys d(theta)/dt = n . (Omega_a - Omega_r)
+   exactly, and the acceleration is chosen by the discrete-time minimum-time law of Zanasi, Guarino
+   Lo Bianco & Tonielli, "Nonlinear filters for the generation of smooth trajectories", Automatica
+   36 (2000) 439-448 (the sliding surface sigma of their Eq. 20, the trapezoidal update of their
+   discrete model), on the gap relative to the aircraft, with the aircraft's own acceleration over
+   the step as feedforward: for a target moving at constant rate it brings gap and rate gap to
+   zero together in the minimum number of steps, with bang-bang acceleration and no overshoot.
+   The rate gap across the axis is cancelled (deadbeat) with what acceleration is left.
+   Constraints are enforced in actuator space: the new rate is scaled radially into the rate box
+   (the rotation axis is kept), the step toward it into the acceleration box, and the cross-axis
+   correction shrunk until it fits both. The output rate is continuous (each step changes it by at
+   most the acceleration bound) and the output never needs more than (1 - margin) of the limits.
+3. **The way round**: the gap is measured the short way (<= 180 deg) or the long way, whichever is
+   continuous with the last step, and switches to the other way when that closes it sooner by more
+   than `switch_s` (`closing_time`, the time-optimal rest-to-rest time of a double integrator with
+   rate and acceleration bounds): while the aircraft turns faster than the platform can, the
+   platform keeps turning its way (the rotation cue has the right sense, and the aircraft may lap
+   it); once the aircraft slows, the platform takes the way that catches up first.
+4. **Relock** when the gap is below `lock_angle_rad` and the rate gap below `lock_rate_rad_s`
+   (the law lands on the aircraft exactly up to the aircraft's own discretisation), the aircraft's
+   sample being feasible: the output is the aircraft's again.
+
+Why this is the best feasible reference: along a fixed axis (a roll, a loop) it is the
+time-optimal solution of reaching the aircraft under the rate and acceleration bounds (Zanasi et
+al.'s law is minimum-time for the double integrator; the rate bound only clips the cruise); for
+general motion the axis of the gap turns and the law is near time-optimal (it re-plans every step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from smp_flightsim.model import attitude as att
+
+_TWO_PI = 2.0 * math.pi
+STATE_SIZE = 18
+
+
+@dataclass(frozen=True)
+class RotationCapability:
+    """The platform's angular capability over n samples: actuator rates u = A Omega - b for the
+    base-frame angular velocity Omega (rad/s): A `actuator_map` (n, 3, 3), b `actuator_offset`
+    (n, 3) (actuator units/s); limits on |u| (`rate_limit`, (3,)) and on its rate of change
+    (`accel_limit`, (3,), actuator units/s^2)."""
+
+    actuator_map: np.ndarray
+    actuator_offset: np.ndarray
+    rate_limit: np.ndarray
+    accel_limit: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.actuator_map)
+        if self.actuator_map.shape != (n, 3, 3) or self.actuator_offset.shape != (n, 3):
+            raise ValueError("RotationCapability: actuator_map must be (n, 3, 3) and actuator_offset (n, 3)")
+        for name in ("rate_limit", "accel_limit"):
+            v = np.asarray(getattr(self, name))
+            if v.shape != (3,) or not np.all((v > 0) & np.isfinite(v)):
+                raise ValueError(f"RotationCapability.{name} must be three positive numbers")
+        if not (np.all(np.isfinite(self.actuator_map)) and np.all(np.isfinite(self.actuator_offset))):
+            raise ValueError("RotationCapability: the actuator map is not finite (a pose outside the workspace?)")
+
+    def __len__(self) -> int:
+        return len(self.actuator_map)
+
+    def window(self, start: int, stop: int) -> RotationCapability:
+        """Samples start .. stop - 1."""
+        return RotationCapability(self.actuator_map[start:stop], self.actuator_offset[start:stop], self.rate_limit, self.accel_limit)
+
+
+@dataclass(frozen=True)
+class FeasibilityParams:
+    """The stage's tuning. `rate_margin` and `accel_margin`: shares of the actuator limits left to
+    the controller (the reference uses the rest); `switch_s`: how much sooner the other way round
+    must close the gap before the reference turns to it; the relock tolerances."""
+
+    rate_margin: float = 0.15
+    accel_margin: float = 0.25
+    switch_s: float = 0.25
+    lock_angle_rad: float = 5e-4
+    lock_rate_rad_s: float = 5e-3
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.rate_margin < 1.0 and 0.0 <= self.accel_margin < 1.0):
+            raise ValueError("rotation margins must lie in [0, 1)")
+        if not (self.switch_s >= 0.0 and self.lock_angle_rad > 0.0 and self.lock_rate_rad_s > 0.0):
+            raise ValueError("rotation switch_s must be >= 0 and the lock tolerances positive")
+
+    def array(self) -> np.ndarray:
+        return np.array([self.rate_margin, self.accel_margin, self.switch_s, self.lock_angle_rad, self.lock_rate_rad_s])
+
+
+@dataclass(frozen=True)
+class RotationState:
+    """The stage's memory between samples (a plain array for the compiled loop; `STATE_SIZE`):
+    [0:4] the last output attitude, [4:7] its base-frame rate, [7:10] its actuator rates,
+    [10:13] the gap (base-frame rotation vector from the output to the aircraft, the way round in
+    use), [13] locked (1/0), [14] started (1/0), [15:18] the base-frame acceleration chosen for the
+    next step."""
+
+    values: np.ndarray = field(default_factory=lambda: np.zeros(STATE_SIZE))
+
+    @property
+    def locked(self) -> bool:
+        return bool(self.values[13])
+
+
+@dataclass(frozen=True)
+class RotationResult:
+    """The stage's output over n samples and its state after them.
+
+    quat (n, 4), rate (n, 3), accel (n, 3): the platform's attitude reference (body rates);
+    gap_rad (n,): the cue gap, the geodesic angle between the aircraft and the reference;
+    locked (n,): the reference was the aircraft's sample; aircraft_feasible (n,): the aircraft's
+    own motion was within the capability; closing_s (n,): the least time the limits allow to close
+    the gap from this sample if the aircraft kept its rate (0 when locked, inf when it turns faster
+    than the platform can); axis_capability_rad_s (n, 3): the largest rate the platform has about
+    each of the aircraft's body axes (the full limits, no margin), at the sample's stage state;
+    demand (n, 2): the share of the actuators' rate limit (with the translation's) and of their
+    acceleration limit that following the aircraft exactly would take (1 = all of it)."""
+
+    quat: np.ndarray
+    rate: np.ndarray
+    accel: np.ndarray
+    gap_rad: np.ndarray
+    locked: np.ndarray
+    aircraft_feasible: np.ndarray
+    closing_s: np.ndarray
+    axis_capability_rad_s: np.ndarray
+    demand: np.ndarray
+    final_state: RotationState
+
+
+@njit(cache=True)
+def closing_time(gap: float, rate: float, target_rate: float, rate_lo: float, rate_hi: float, accel_max: float) -> float:
+    """The least time (s) for a double integrator at `rate` with rate_lo <= rate <= rate_hi and
+    |accel| <= accel_max to reach a target `gap` ahead moving at `target_rate`, matching its rate
+    (bang-cruise-bang); inf when the target's rate is outside (rate_lo, rate_hi) (it cannot be held)."""
+    if not rate_lo < target_rate < rate_hi or accel_max <= 0.0:
+        return math.inf
+    y = -gap  # position relative to the target
+    w = rate - target_rate
+    if y == 0.0 and w == 0.0:
+        return 0.0
+    a = accel_max
+    s = -1.0 if y + w * abs(w) / (2.0 * a) > 0.0 else 1.0  # direction of the final approach
+    p = -s * y
+    u0 = s * w
+    cap = rate_hi - target_rate if s > 0.0 else target_rate - rate_lo  # speed toward the goal the bounds allow
+    peak = math.sqrt(max(a * p + 0.5 * u0 * u0, 0.0))
+    if peak <= cap:
+        return (peak - u0) / a + peak / a
+    d1 = (cap * cap - u0 * u0) / (2.0 * a) if u0 <= cap else (u0 * u0 - cap * cap) / (2.0 * a)
+    return abs(cap - u0) / a + cap / a + max(p - d1 - cap * cap / (2.0 * a), 0.0) / cap
+
+
+@njit(cache=True)
+def _minimum_time_sigma(e: float, e_dot: float, u_max: float, dt: float) -> float:
+    """Zanasi et al. (2000), Eq. 20: the sliding variable sigma of a discrete double integrator's
+    error e, e_dot (trapezoidal update over dt) under |u| <= u_max; u = -u_max sat(sigma) takes it
+    to zero in the fewest steps (bang-bang while |sigma| >= 1, the last steps inside)."""
+    tu = dt * u_max
+    z = (e / dt + 0.5 * e_dot) / tu
+    zd = e_dot / tu
+    m = math.floor(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * abs(z))))
+    return zd + z / m + 0.5 * (m - 1.0) * (1.0 if z > 0 else (-1.0 if z < 0 else 0.0))
+
+
+@njit(cache=True)
+def _along(a: np.ndarray, v: np.ndarray, limit: np.ndarray) -> float:
+    """The largest s with |(A s v)_i| <= limit_i (inf when A v = 0)."""
+    best = math.inf
+    for i in range(3):
+        d = abs(a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2])
+        if d > 0.0:
+            best = min(best, limit[i] / d)
+    return best
+
+
+@njit(cache=True)
+def _rate_range(a: np.ndarray, b: np.ndarray, w: np.ndarray, v: np.ndarray, limit: np.ndarray) -> tuple[float, float]:
+    """[lo, hi]: the rates s along the unit axis v that the angular velocity w_perp + s v allows
+    within |(A (w_perp + s v) - b)_i| <= limit_i, w_perp the part of w across v (the rate the
+    target has besides the axis, which the reference must keep too)."""
+    along = w[0] * v[0] + w[1] * v[1] + w[2] * v[2]
+    lo, hi = -math.inf, math.inf
+    for i in range(3):
+        d = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
+        c = a[i, 0] * (w[0] - along * v[0]) + a[i, 1] * (w[1] - along * v[1]) + a[i, 2] * (w[2] - along * v[2]) - b[i]
+        if d > 0.0:
+            lo, hi = max(lo, (-limit[i] - c) / d), min(hi, (limit[i] - c) / d)
+        elif d < 0.0:
+            lo, hi = max(lo, (limit[i] - c) / d), min(hi, (-limit[i] - c) / d)
+    return lo, hi
+
+
+@njit(cache=True)
+def _apply(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+    for i in range(3):
+        out[i] = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
+
+
+@njit(cache=True)
+def _within(u: np.ndarray, limit: np.ndarray) -> bool:
+    for i in range(3):
+        if abs(u[i]) > limit[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _gap(q_ref: np.ndarray, q_target: np.ndarray, out: np.ndarray) -> float:
+    """out = the base-frame rotation vector e with R_target = exp(e) R_ref, the short way; its angle."""
+    rel = np.empty(4)
+    att.conj_mul_into(q_ref, q_target, rel)
+    body = np.empty(3)
+    theta = att.log_into(rel, body)
+    att.rotate_into(q_ref, body, out)
+    return theta
+
+
+@njit(cache=True)
+def _run(
+    qa: np.ndarray, wa: np.ndarray, aa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt: float,
+    prm: np.ndarray, st: np.ndarray, oq: np.ndarray, ow: np.ndarray, oa: np.ndarray, gap: np.ndarray, locked: np.ndarray,
+    feasible: np.ndarray, closing: np.ndarray, axis_cap: np.ndarray, demand: np.ndarray,
+) -> None:
+    """The stage over the samples (module docstring); st (`STATE_SIZE`,) is read and updated.
+
+    Per sample k: the reference moves from k-1 with the acceleration chosen there (trapezoidal
+    rate, Zanasi et al.'s discrete model); it is the aircraft's sample instead when that is within
+    the capability and the reference was locked or has reached it; then the acceleration over
+    [k, k+1] is chosen (the aircraft's own when locked, the minimum-time law otherwise) and
+    reported with the sample, so the controller's feedforward is the acceleration the reference
+    will have."""
+    vm = (1.0 - prm[0]) * vlim
+    am = (1.0 - prm[1]) * alim
+    switch_s, lock_angle, lock_rate = prm[2], prm[3], prm[4]
+    work = np.empty((14, 3))
+    tw, ta, ua, u1, d2, tmp, e_short, e_alt, n, rel = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9]
+    new_rate, mid, body, acc = work[10], work[11], work[12], work[13]
+    new_q = np.empty(4)
+    r = np.empty((3, 3))
+    times = np.empty(2)
+    sq, sw, su, sgap, sacc = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18]
+    for k in range(len(qa)):
+        a, b, q = amap[k], boff[k], qa[k]
+        att.rotate_into(q, wa[k], tw)
+        att.rotate_into(q, aa[k], ta)
+        for i in range(3):
+            ua[i] = a[i, 0] * tw[0] + a[i, 1] * tw[1] + a[i, 2] * tw[2] - b[i]
+        _apply(a, ta, tmp)
+        ok = _within(ua, vm) and _within(tmp, am)
+        demand[k, 0] = max(abs(ua[0]) / vlim[0], abs(ua[1]) / vlim[1], abs(ua[2]) / vlim[2])
+        demand[k, 1] = max(abs(tmp[0]) / alim[0], abs(tmp[1]) / alim[1], abs(tmp[2]) / alim[2])
+        att.matrix_into(q, r)
+        for i in range(3):
+            axis_cap[k, i] = _along(a, r[:, i], vlim)
+        # the reference at k
+        if st[14] == 0.0:  # the first sample: on the aircraft, at the nearest feasible rate
+            st[14] = 1.0
+            lock = ok
+            sq[:] = q
+            s = 1.0
+            for i in range(3):
+                if abs(ua[i]) > vm[i]:
+                    s = min(s, vm[i] / abs(ua[i]))
+            for i in range(3):
+                su[i] = s * ua[i]
+                tmp[i] = su[i] + b[i]
+            sw[:] = np.linalg.solve(a, tmp)
+            sgap[:] = 0.0
+        else:
+            for i in range(3):
+                new_rate[i] = sw[i] + dt * sacc[i]
+                mid[i] = 0.5 * dt * (sw[i] + new_rate[i])
+            att.rotate_inv_into(sq, mid, body)
+            att.step_into(sq, body, new_q)
+            jump_ok = True
+            for i in range(3):
+                if abs(ua[i] - su[i]) > am[i] * dt:
+                    jump_ok = False
+            lock = ok and jump_ok
+            if lock and st[13] == 0.0:  # relock only on reaching the aircraft
+                dr = math.sqrt((new_rate[0] - tw[0]) ** 2 + (new_rate[1] - tw[1]) ** 2 + (new_rate[2] - tw[2]) ** 2)
+                lock = dr < lock_rate and att.geodesic(new_q, q) < lock_angle
+            if not lock:
+                sq[:] = new_q
+                sw[:] = new_rate
+                _apply(a, sw, su)
+                for i in range(3):
+                    su[i] -= b[i]
+        if lock:
+            sq[:] = q
+            sw[:] = tw
+            su[:] = ua
+            sgap[:] = 0.0
+        st[13] = 1.0 if lock else 0.0
+        locked[k] = lock
+        feasible[k] = ok
+        if k > 0 and oq[k - 1, 0] * sq[0] + oq[k - 1, 1] * sq[1] + oq[k - 1, 2] * sq[2] + oq[k - 1, 3] * sq[3] < 0.0:
+            for i in range(4):
+                sq[i] = -sq[i]
+        oq[k] = sq
+        if lock:
+            ow[k] = wa[k]
+            oa[k] = aa[k]
+            sacc[:] = ta
+            gap[k] = 0.0
+            closing[k] = 0.0
+            continue
+        att.rotate_inv_into(sq, sw, ow[k])
+        # the gap, the way round continuous with the last one or the one that closes it first
+        theta = _gap(sq, q, e_short)
+        gap[k] = theta
+        if theta > 1e-12:
+            for i in range(3):
+                e_alt[i] = e_short[i] * (theta - _TWO_PI) / theta
+        else:
+            e_alt[:] = e_short
+        d_short = (e_short[0] - sgap[0]) ** 2 + (e_short[1] - sgap[1]) ** 2 + (e_short[2] - sgap[2]) ** 2
+        d_alt = (e_alt[0] - sgap[0]) ** 2 + (e_alt[1] - sgap[1]) ** 2 + (e_alt[2] - sgap[2]) ** 2
+        for j in range(2):
+            e = e_short if j == 0 else e_alt
+            size = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+            if size <= 1e-12:
+                times[j] = 0.0
+                continue
+            for i in range(3):
+                n[i] = e[i] / size
+            lo, hi = _rate_range(a, b, tw, n, vm)
+            times[j] = closing_time(size, n[0] * sw[0] + n[1] * sw[1] + n[2] * sw[2], n[0] * tw[0] + n[1] * tw[1] + n[2] * tw[2], lo, hi,
+                                    _along(a, n, am))  # fmt: skip
+        cont, other = (0, 1) if d_short <= d_alt else (1, 0)
+        use = other if times[other] + switch_s < times[cont] else cont
+        sgap[:] = e_short if use == 0 else e_alt
+        closing[k] = times[use]
+        # the minimum-time law along the gap for [k, k+1]
+        for i in range(3):
+            rel[i] = sw[i] - tw[i]  # the reference's rate relative to the aircraft's
+        theta = math.sqrt(sgap[0] ** 2 + sgap[1] ** 2 + sgap[2] ** 2)
+        if theta > 1e-12:
+            for i in range(3):
+                n[i] = sgap[i] / theta
+        else:
+            size = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
+            for i in range(3):
+                n[i] = -rel[i] / size if size > 0.0 else (1.0 if i == 0 else 0.0)
+        e_dot = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
+        u_max = _along(a, n, am)
+        sigma = _minimum_time_sigma(-theta, e_dot, u_max, dt)
+        ff_n = n[0] * ta[0] + n[1] * ta[1] + n[2] * ta[2]
+        # far from the aircraft bang-bang on the reference itself (the aircraft's acceleration would
+        # only slow the chase); on the last steps relative to the aircraft, its acceleration fed forward
+        acc_n = -u_max * (1.0 if sigma > 0 else -1.0) if abs(sigma) >= 1.0 else ff_n - u_max * sigma
+        # along the axis: radially into the rate box, the step into the acceleration box
+        for i in range(3):
+            tmp[i] = sw[i] + dt * acc_n * n[i]
+        _apply(a, tmp, u1)
+        s = 1.0
+        for i in range(3):
+            u1[i] -= b[i]
+            if abs(u1[i]) > vm[i]:
+                s = min(s, vm[i] / abs(u1[i]))
+        s2 = 1.0
+        for i in range(3):
+            u1[i] *= s
+            if abs(u1[i] - su[i]) > am[i] * dt:
+                s2 = min(s2, am[i] * dt / abs(u1[i] - su[i]))
+        for i in range(3):
+            u1[i] = su[i] + s2 * (u1[i] - su[i])
+        # across the axis: cancel the rate gap with what is left of both boxes
+        for i in range(3):
+            tmp[i] = dt * (ta[i] - ff_n * n[i]) - (rel[i] - e_dot * n[i])
+        _apply(a, tmp, d2)
+        s3 = 1.0
+        for i in range(3):
+            lo = max(-vm[i], su[i] - am[i] * dt)
+            hi = min(vm[i], su[i] + am[i] * dt)
+            if u1[i] < lo - 1e-12 or u1[i] > hi + 1e-12:
+                s3 = 0.0
+            elif d2[i] > 0.0:
+                s3 = min(s3, max(0.0, (hi - u1[i]) / d2[i]))
+            elif d2[i] < 0.0:
+                s3 = min(s3, max(0.0, (lo - u1[i]) / d2[i]))
+        for i in range(3):
+            tmp[i] = u1[i] + s3 * d2[i] + b[i]
+        acc[:] = np.linalg.solve(a, tmp)
+        for i in range(3):
+            sacc[i] = (acc[i] - sw[i]) / dt
+        att.rotate_inv_into(sq, sacc, oa[k])
+
+
+class FeasibleRotation:
+    """The stage for one sample period dt_s (stateless; the state is passed explicitly)."""
+
+    def __init__(self, params: FeasibilityParams, dt_s: float) -> None:
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            raise ValueError("the rotation stage's dt must be positive")
+        self.params, self.dt_s = params, dt_s
+        self._prm = params.array()
+
+    def run(self, state: RotationState, quat: np.ndarray, rate: np.ndarray, accel: np.ndarray, capability: RotationCapability) -> RotationResult:
+        """The reference for the aircraft's samples quat (n, 4), body rates (n, 3) and body
+        accelerations (n, 3) from `state`, under `capability` (n samples)."""
+        n = len(quat)
+        if len(capability) != n or rate.shape != (n, 3) or accel.shape != (n, 3) or quat.shape != (n, 4):
+            raise ValueError("the rotation stage needs as many capability samples as attitude samples, (n, 4), (n, 3), (n, 3)")
+        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(rate)) and np.all(np.isfinite(accel))):
+            raise ValueError("the aircraft's attitude, rates or accelerations are not finite")
+        st = state.values.copy()
+        c = np.ascontiguousarray
+        out = (np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_),
+               np.empty(n), np.empty((n, 3)), np.empty((n, 2)))  # fmt: skip
+        _run(c(quat, dtype=np.float64), c(rate, dtype=np.float64), c(accel, dtype=np.float64), c(capability.actuator_map, dtype=np.float64),
+             c(capability.actuator_offset, dtype=np.float64), c(capability.rate_limit, dtype=np.float64),
+             c(capability.accel_limit, dtype=np.float64), self.dt_s, self._prm, st, *out)  # fmt: skip
+        return RotationResult(*out, RotationState(st))
+
+    def step(self, state: RotationState, quat: np.ndarray, rate: np.ndarray, accel: np.ndarray,
+             capability: RotationCapability) -> tuple[RotationResult, RotationState]:  # fmt: skip
+        """One sample (streaming): `run` on arrays of one."""
+        res = self.run(state, quat[None, :], rate[None, :], accel[None, :], capability)
+        return res, res.final_state
+
+
+REACH_WINDOW = 3000  # samples searched for `_first_reachable` (60 s at 50 Hz)
+
+
+@njit(cache=True)
+def _first_reachable(qr: np.ndarray, wr: np.ndarray, qa: np.ndarray, wa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vm: np.ndarray,
+                     am: np.ndarray, t: np.ndarray) -> float:  # fmt: skip
+    """A lower bound on the time for a reference leaving attitude qr at body rate wr to be on the
+    aircraft (attitude and rate): the first t[j] - t[0] at which the rotation from qr to the
+    aircraft's sample j, either way round about its axis n, is within the largest angle a rate
+    along n can sweep by then, the rate bounded by the capability at each sample m (amap[m],
+    boff[m] with the bounds vm), by the acceleration from the start rate and by the deceleration
+    to the aircraft's rate at j; -1 when none within `REACH_WINDOW` samples."""
+    base_r, e, n, w = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    att.rotate_into(qr, wr, base_r)
+    for j in range(min(len(qa), REACH_WINDOW)):
+        theta = _gap(qr, qa[j], e)
+        if theta < 1e-9:
+            return t[j] - t[0]
+        att.rotate_into(qa[j], wa[j], w)
+        for way in range(2):
+            sign = 1.0 if way == 0 else -1.0
+            for i in range(3):
+                n[i] = sign * e[i] / theta
+            need = theta if way == 0 else _TWO_PI - theta
+            v0 = n[0] * base_r[0] + n[1] * base_r[1] + n[2] * base_r[2]
+            v1 = n[0] * w[0] + n[1] * w[1] + n[2] * w[2]
+            acc = 0.0
+            for m in range(j + 1):
+                acc = max(acc, _along(amap[m], n, am))
+            tau = t[j] - t[0]
+            swept = 0.0
+            for m in range(j):
+                tm = t[m] - t[0]
+                swept += (t[m + 1] - t[m]) * min(_rate_range(amap[m], boff[m], w, n, vm)[1], v0 + acc * tm, v1 + acc * (tau - tm))
+            if swept >= need:
+                return tau
+    return -1.0
+
+
+@dataclass(frozen=True)
+class CueGapSummary:
+    """The cue gap over a run: its maximum and RMS (deg), the time it spent above 1 deg (s), and
+    for the last time the aircraft outran the platform: when it came back within the capability
+    (`released_at_s`), how long the gap then took to close (`closed_in_s`) and the least time the
+    limits allowed (`limits_allow_s`: the first moment the aircraft, as it then flew, was within
+    reach of a time-optimal move at the reference's limits, `closing_time`); None when the gap did
+    not close or the aircraft never outran the platform."""
+
+    max_deg: float
+    rms_deg: float
+    above_1deg_s: float
+    released_at_s: float | None
+    closed_in_s: float | None
+    limits_allow_s: float | None
+
+    def as_dict(self) -> dict[str, float | None]:
+        return {"max_deg": self.max_deg, "rms_deg": self.rms_deg, "above_1deg_s": self.above_1deg_s, "released_at_s": self.released_at_s,
+                "closed_in_s": self.closed_in_s, "limits_allow_s": self.limits_allow_s}  # fmt: skip
+
+
+def cue_gap_summary(time_s: np.ndarray, res: RotationResult, aircraft_quat: np.ndarray, aircraft_rate: np.ndarray,
+                    capability: RotationCapability, params: FeasibilityParams) -> CueGapSummary:  # fmt: skip
+    """The figures of `CueGapSummary` from the stage's output `res` for the aircraft's samples
+    (quaternions (n, 4), body rates (n, 3)) on the time grid time_s under `capability`."""
+    deg = np.degrees(res.gap_rad)
+    dt = float(time_s[1] - time_s[0]) if len(time_s) > 1 else 0.0
+    released = closed = allow = None
+    out = np.nonzero(~res.aircraft_feasible)[0]
+    if out.size and int(out[-1]) + 1 < len(time_s) and deg[int(out[-1]) + 1] > 0.0:
+        k = int(out[-1]) + 1  # the first sample after the aircraft last outran the platform
+        released = float(time_s[k])
+        relock = np.nonzero(res.locked[k:])[0]
+        closed = float(time_s[k + relock[0]] - time_s[k]) if relock.size else None
+        vm = (1.0 - params.rate_margin) * capability.rate_limit
+        am = (1.0 - params.accel_margin) * capability.accel_limit
+        first = _first_reachable(res.quat[k], res.rate[k], np.ascontiguousarray(aircraft_quat[k:]), np.ascontiguousarray(aircraft_rate[k:]),
+                                 np.ascontiguousarray(capability.actuator_map[k:]), np.ascontiguousarray(capability.actuator_offset[k:]), vm, am,
+                                 np.ascontiguousarray(time_s[k:]))  # fmt: skip
+        allow = float(first) if first >= 0.0 else None
+    return CueGapSummary(float(deg.max()) if len(deg) else 0.0, float(np.sqrt(np.mean(deg**2))) if len(deg) else 0.0,
+                         float(np.count_nonzero(deg > 1.0) * dt), released, closed, allow)  # fmt: skip
