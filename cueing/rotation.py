@@ -57,7 +57,7 @@ from numba import njit
 from smp_flightsim.model import attitude as att
 
 _TWO_PI = 2.0 * math.pi
-STATE_SIZE = 18
+STATE_SIZE = 30
 
 
 @dataclass(frozen=True)
@@ -95,10 +95,17 @@ class RotationCapability:
 class FeasibilityParams:
     """The stage's tuning. `rate_margin` and `accel_margin`: shares of the actuator limits left to
     the controller (the reference uses the rest); `switch_s`: how much sooner the other way round
-    must close the gap before the reference turns to it; the relock tolerances."""
+    must close the gap before the reference turns to it; the relock tolerances.
 
-    rate_margin: float = 0.15
-    accel_margin: float = 0.25
+    The margins were measured on the SMP (`model.capability`) with DOB-SMC and I-SMC flying the
+    fighter-roll, hard-loop, spin-entry and slow-roll maneuvers (uncertainty `none` seed 0, `rig`
+    seeds 0-2): with 15 % / 25 % the controller's corrections still reached a wheel's rate limit
+    on the spin entry without uncertainty (7 and 2 control steps with 25 % and 50 % acceleration
+    margin); with 20 % / 40 % no limit acted in any of them and the attitude error stayed at or
+    below 0.68 deg."""
+
+    rate_margin: float = 0.2
+    accel_margin: float = 0.4
     switch_s: float = 0.25
     lock_angle_rad: float = 5e-4
     lock_rate_rad_s: float = 5e-3
@@ -119,7 +126,7 @@ class RotationState:
     [0:4] the last output attitude, [4:7] its base-frame rate, [7:10] its actuator rates,
     [10:13] the gap (base-frame rotation vector from the output to the aircraft, the way round in
     use), [13] locked (1/0), [14] started (1/0), [15:18] the base-frame acceleration chosen for the
-    next step."""
+    next step, [18:21] and [21:30] the last actuator offset b and map A (row-major)."""
 
     values: np.ndarray = field(default_factory=lambda: np.zeros(STATE_SIZE))
 
@@ -218,6 +225,23 @@ def _rate_range(a: np.ndarray, b: np.ndarray, w: np.ndarray, v: np.ndarray, limi
 
 
 @njit(cache=True)
+def _fit(u: np.ndarray, du: np.ndarray, vm: np.ndarray, dm: np.ndarray, extra: np.ndarray | None = None) -> float:
+    """The largest s in [0, 1] with u + du + s extra (or u + s du without extra) inside both boxes
+    |v| <= vm and |v - u| <= dm; 0 when the fixed part is already outside."""
+    s = 1.0
+    for i in range(3):
+        lo, hi = max(-vm[i], u[i] - dm[i]), min(vm[i], u[i] + dm[i])
+        base, d = (u[i] + du[i], extra[i]) if extra is not None else (u[i], du[i])
+        if base < lo - 1e-12 or base > hi + 1e-12:
+            return 0.0
+        if d > 0.0:
+            s = min(s, max(0.0, (hi - base) / d))
+        elif d < 0.0:
+            s = min(s, max(0.0, (lo - base) / d))
+    return s
+
+
+@njit(cache=True)
 def _apply(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     for i in range(3):
         out[i] = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
@@ -265,7 +289,8 @@ def _run(
     new_q = np.empty(4)
     r = np.empty((3, 3))
     times = np.empty(2)
-    sq, sw, su, sgap, sacc = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18]
+    sq, sw, su, sgap, sacc, sb, sa = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18], st[18:21], st[21:30].reshape((3, 3))
+    b_next, a_next = np.empty(3), np.empty((3, 3))
     for k in range(len(qa)):
         a, b, q = amap[k], boff[k], qa[k]
         att.rotate_into(q, wa[k], tw)
@@ -282,6 +307,8 @@ def _run(
         # the reference at k
         if st[14] == 0.0:  # the first sample: on the aircraft, at the nearest feasible rate
             st[14] = 1.0
+            sb[:] = b
+            sa[:, :] = a
             lock = ok
             sq[:] = q
             s = 1.0
@@ -319,6 +346,12 @@ def _run(
             su[:] = ua
             sgap[:] = 0.0
         st[13] = 1.0 if lock else 0.0
+        for i in range(3):  # the capability extrapolated to k+1, for the acceleration chosen now
+            b_next[i] = 2.0 * b[i] - sb[i]
+            for j in range(3):
+                a_next[i, j] = 2.0 * a[i, j] - sa[i, j]
+        sb[:] = b
+        sa[:, :] = a
         locked[k] = lock
         feasible[k] = ok
         if k > 0 and oq[k - 1, 0] * sq[0] + oq[k - 1, 1] * sq[1] + oq[k - 1, 2] * sq[2] + oq[k - 1, 3] * sq[3] < 0.0:
@@ -328,7 +361,19 @@ def _run(
         if lock:
             ow[k] = wa[k]
             oa[k] = aa[k]
-            sacc[:] = ta
+            # should the aircraft leave the capability at k+1, the reference goes on from here with
+            # its acceleration, cut to keep the next rate within the boxes
+            for i in range(3):
+                tmp[i] = tw[i] + dt * ta[i]
+            _apply(a_next, tmp, d2)
+            for i in range(3):
+                d2[i] -= b_next[i] + su[i]
+            s3 = _fit(su, d2, vm, am * dt)
+            for i in range(3):
+                tmp[i] = su[i] + s3 * d2[i] + b_next[i]
+            acc[:] = np.linalg.solve(a_next, tmp)
+            for i in range(3):
+                sacc[i] = (acc[i] - sw[i]) / dt
             gap[k] = 0.0
             closing[k] = 0.0
             continue
@@ -358,7 +403,7 @@ def _run(
         use = other if times[other] + switch_s < times[cont] else cont
         sgap[:] = e_short if use == 0 else e_alt
         closing[k] = times[use]
-        # the minimum-time law along the gap for [k, k+1]
+        # the minimum-time law along the gap for [k, k+1], against the capability at k+1
         for i in range(3):
             rel[i] = sw[i] - tw[i]  # the reference's rate relative to the aircraft's
         theta = math.sqrt(sgap[0] ** 2 + sgap[1] ** 2 + sgap[2] ** 2)
@@ -379,10 +424,10 @@ def _run(
         # along the axis: radially into the rate box, the step into the acceleration box
         for i in range(3):
             tmp[i] = sw[i] + dt * acc_n * n[i]
-        _apply(a, tmp, u1)
+        _apply(a_next, tmp, u1)
         s = 1.0
         for i in range(3):
-            u1[i] -= b[i]
+            u1[i] -= b_next[i]
             if abs(u1[i]) > vm[i]:
                 s = min(s, vm[i] / abs(u1[i]))
         s2 = 1.0
@@ -395,20 +440,13 @@ def _run(
         # across the axis: cancel the rate gap with what is left of both boxes
         for i in range(3):
             tmp[i] = dt * (ta[i] - ff_n * n[i]) - (rel[i] - e_dot * n[i])
-        _apply(a, tmp, d2)
-        s3 = 1.0
+        _apply(a_next, tmp, d2)
         for i in range(3):
-            lo = max(-vm[i], su[i] - am[i] * dt)
-            hi = min(vm[i], su[i] + am[i] * dt)
-            if u1[i] < lo - 1e-12 or u1[i] > hi + 1e-12:
-                s3 = 0.0
-            elif d2[i] > 0.0:
-                s3 = min(s3, max(0.0, (hi - u1[i]) / d2[i]))
-            elif d2[i] < 0.0:
-                s3 = min(s3, max(0.0, (lo - u1[i]) / d2[i]))
+            u1[i] -= su[i]
+        s3 = _fit(su, u1, vm, am * dt, d2)
         for i in range(3):
-            tmp[i] = u1[i] + s3 * d2[i] + b[i]
-        acc[:] = np.linalg.solve(a, tmp)
+            tmp[i] = su[i] + u1[i] + s3 * d2[i] + b_next[i]
+        acc[:] = np.linalg.solve(a_next, tmp)
         for i in range(3):
             sacc[i] = (acc[i] - sw[i]) / dt
         att.rotate_inv_into(sq, sacc, oa[k])

@@ -137,20 +137,20 @@ class FlightRun:
     log: RunLog
 
 
-def feasible_reference(t: np.ndarray, res: WashoutResult, mech: MechanicalParams = MechanicalParams(),
+def feasible_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, mech: MechanicalParams = MechanicalParams(),
                        feasibility: FeasibilityParams = FeasibilityParams()) -> TabulatedReference:  # fmt: skip
-    """The platform reference from the washout's output on the grid t: its translation, and its
-    one-to-one attitude made feasible at the stage positions that translation takes
-    (`cueing.rotation`); the aircraft's attitude, rates and the cue gap kept beside it."""
+    """The platform reference from the washout's output on the uniform grid t (pose (n, 7) with
+    translation about neutral and the aircraft's attitude one to one, twist and its derivative
+    (n, 6)): its translation, and its attitude made feasible at the stage positions that
+    translation takes (`cueing.rotation`); the aircraft's attitude, rates and the cue gap kept
+    beside it."""
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.02
-    cap = rotation_capability(mech, res.pose[:, 0:3] + neutral_pose(mech)[0:3], res.rate[:, 0:3])
-    rot = FeasibleRotation(feasibility, dt).run(RotationState(), res.pose[:, 3:7], res.rate[:, 3:6], res.accel[:, 3:6], cap)
-    pose = np.hstack([res.pose[:, 0:3], rot.quat])
-    rate = np.hstack([res.rate[:, 0:3], rot.rate])
-    accel = np.hstack([res.accel[:, 0:3], rot.accel])
-    cue = np.hstack([res.pose[:, 3:7], res.rate[:, 3:6], rot.gap_rad[:, None]])
-    gap = cue_gap_summary(t, rot, res.pose[:, 3:7], res.rate[:, 3:6], cap, feasibility)
-    return TabulatedReference(t, pose, rate, accel, cue, CueReport(rot, gap, feasibility))
+    cap = rotation_capability(mech, pose[:, 0:3] + neutral_pose(mech)[0:3], rate[:, 0:3])
+    rot = FeasibleRotation(feasibility, dt).run(RotationState(), pose[:, 3:7], rate[:, 3:6], accel[:, 3:6], cap)
+    cue = np.hstack([pose[:, 3:7], rate[:, 3:6], rot.gap_rad[:, None]])
+    gap = cue_gap_summary(t, rot, pose[:, 3:7], rate[:, 3:6], cap, feasibility)
+    return TabulatedReference(t, np.hstack([pose[:, 0:3], rot.quat]), np.hstack([rate[:, 0:3], rot.rate]), np.hstack([accel[:, 0:3], rot.accel]),
+                              cue, CueReport(rot, gap, feasibility))  # fmt: skip
 
 
 def reference_from_trajectory(
@@ -161,7 +161,7 @@ def reference_from_trajectory(
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
     res = run_batch(Washout(params, platform_limits(), dt), cue_series(tr, t))
-    return res, feasible_reference(t, res)
+    return res, feasible_reference(t, res.pose, res.rate, res.accel)
 
 
 AXES = ("roll", "pitch", "yaw")

@@ -28,7 +28,8 @@ def _cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
 def _summary_block(stdout: str) -> list[str]:
     lines = stdout.splitlines()
     i = next(k for k, ln in enumerate(lines) if ln.startswith("errors over"))
-    return lines[i : i + 10]
+    j = next(k for k, ln in enumerate(lines) if ln.startswith("limit hits"))
+    return lines[i : j + 1]
 
 
 OUTPUT_XML = """<?xml version="1.0"?>
@@ -295,3 +296,34 @@ def test_fuzzed_flight_files_are_rejected_cleanly(tmp_path, capsys, content):
     assert code == 2, err
     assert len(err.strip().splitlines()) == 1 and err.startswith("error: ") and "Traceback" not in err
     assert not out.exists() and not sidecar_path(out).exists()
+
+
+def test_an_outside_log_rolling_at_200_deg_s_replays_within_the_limits(tmp_path):
+    """An outside flight log far beyond the rig's rates: the feasible reference keeps every drive
+    within its limits, the cue gap is reported and warned about, and replaying the run log (and
+    re-flying it) says the same and keeps the aircraft's columns."""
+    t = np.arange(0, 12, 0.02)
+    p_deg_s = np.interp(t, [0, 1, 1.3, 4, 4.3, 12], [0, 0, 200, 200, 0, 0])
+    rot = Rotation.from_rotvec(np.outer(np.radians(np.cumsum(p_deg_s) * 0.02), [1.0, 0.0, 0.0]))
+    q = rot.as_quat(scalar_first=True)
+    src = tmp_path / "aerobatic.csv"
+    src.write_text("time_s,qw,qx,qy,qz,p_deg_s,q_deg_s,r_deg_s\n"
+                   + "".join(f"{a:.2f},{w:.17g},{x:.17g},{y:.17g},{z:.17g},{pd:.6g},0,0\n" for a, (w, x, y, z), pd in zip(t, q, p_deg_s)))  # fmt: skip
+    out = tmp_path / "o.csv"
+    r = _cli("replay", str(src), "--uncertainty", "none", "--log", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "warning: the aircraft outran the platform (roll 200 deg/s against" in r.stderr
+    assert "cue gap (aircraft -> platform reference): max" in r.stdout and "limit hits (control steps): none" in r.stdout
+    log = read_run_log(out)
+    summary = log.meta["summary"]
+    assert summary["limit_rows"] == {} and summary["cue_gap"]["max_deg"] > 90.0 and summary["cue_gap"]["closed_in_s"] is not None
+    assert summary["aircraft_rates"]["roll"]["peak_deg_s"] == pytest.approx(200.0, rel=0.01)
+    assert np.nanmax(log.data["cue_gap_deg"]) == pytest.approx(summary["cue_gap"]["max_deg"], rel=1e-9)
+    assert np.nanmax(np.abs(log.data["aircraft_p_deg_s"])) == pytest.approx(200.0, rel=0.01)
+    assert np.nanmax(np.abs(log.data["ref_p_deg_s"])) < 40.0 and log.data["att_err_deg"].max() < 1.0
+    again = _cli("replay", str(out))
+    assert again.returncode == 0 and "warning: the aircraft outran the platform" in again.stderr
+    assert _summary_block(again.stdout) == _summary_block(r.stdout)
+    refly = tmp_path / "refly.csv"
+    assert _cli("replay", str(out), "--refly", "--log", str(refly)).returncode == 0
+    np.testing.assert_allclose(read_run_log(refly).data["cue_gap_deg"], log.data["cue_gap_deg"], atol=1e-9)
