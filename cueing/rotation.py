@@ -31,11 +31,12 @@ Algorithm (`FeasibleRotation.run`, one compiled loop over the samples, streaming
    correction shrunk until it fits both. The output rate is continuous (each step changes it by at
    most the acceleration bound) and the output never needs more than (1 - margin) of the limits.
 3. **The way round**: the gap is measured the short way (<= 180 deg) or the long way, whichever is
-   continuous with the last step, and switches to the other way when that closes it sooner by more
-   than `switch_s` (`closing_time`, the time-optimal rest-to-rest time of a double integrator with
-   rate and acceleration bounds): while the aircraft turns faster than the platform can, the
-   platform keeps turning its way (the rotation cue has the right sense, and the aircraft may lap
-   it); once the aircraft slows, the platform takes the way that catches up first.
+   continuous with the last step, and switches to the short way when both can catch the aircraft
+   and that one sooner by more than `switch_s` (`closing_time`: the time-optimal catch-up of a
+   double integrator with rate and acceleration bounds, the aircraft holding its rate): while the
+   aircraft turns faster than the platform can, the platform keeps turning its way (the rotation
+   cue keeps its sense rather than meeting the aircraft head on, and the aircraft may lap it);
+   once the aircraft slows, the platform takes the way that catches up first.
 4. **Relock** when the gap is below `lock_angle_rad` and the rate gap below `lock_rate_rad_s`
    (the law lands on the aircraft exactly up to the aircraft's own discretisation), the aircraft's
    sample being feasible: the output is the aircraft's again.
@@ -400,7 +401,10 @@ def _run(
             times[j] = closing_time(size, n[0] * sw[0] + n[1] * sw[1] + n[2] * sw[2], n[0] * tw[0] + n[1] * tw[1] + n[2] * tw[2], lo, hi,
                                     _along(a, n, am))  # fmt: skip
         cont, other = (0, 1) if d_short <= d_alt else (1, 0)
-        use = other if times[other] + switch_s < times[cont] else cont
+        # switch only to the short way, and only when the continuous way catches up too: while the
+        # aircraft outruns the platform the continuous way's time is infinite and the platform keeps
+        # turning the aircraft's way (the other way would meet it head on, against its rotation)
+        use = other if other == 0 and math.isfinite(times[cont]) and times[other] + switch_s < times[cont] else cont
         sgap[:] = e_short if use == 0 else e_alt
         closing[k] = times[use]
         # the minimum-time law along the gap for [k, k+1], against the capability at k+1

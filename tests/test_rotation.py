@@ -162,12 +162,18 @@ def test_a_roll_beyond_the_rig_is_caught_up_in_the_least_time_the_limits_allow()
     assert np.all(res.locked[t > gap.released_at_s + gap.closed_in_s])
 
 
-def test_the_platform_keeps_turning_the_aircraft_s_way_while_it_is_outrun():
-    t, quat, w, wd = _roll(150.0, 6.0)  # far more than a turn ahead: the aircraft laps the platform
+@pytest.mark.parametrize("peak_deg_s", [150.0, 28.0])
+def test_the_platform_keeps_turning_the_aircraft_s_way_while_it_is_outrun(peak_deg_s):
+    """Far beyond the rig (the aircraft laps the platform) or just beyond its 80 % share (about
+    27 deg/s of roll): the platform never rolls against the aircraft, which meeting it head on the
+    long way round would."""
+    t, quat, w, wd = _roll(peak_deg_s, 6.0)
     zero = np.zeros((len(t), 3))
     res = _run(quat, w, wd, _capability(zero, zero))
-    outrun = (t > 1.6) & (t < 7.5)
-    assert np.all(res.rate[outrun, 0] > 0.0)
+    assert not res.aircraft_feasible.all()
+    rolling = w[:, 0] > 0.0
+    assert np.all(res.rate[rolling, 0] >= 0.0)
+    assert res.locked[-1]
 
 
 def _plant_flight(t, quat, w, wd, pos, vel, controller: str = "dob-smc", unc: Uncertainty = Uncertainty()):

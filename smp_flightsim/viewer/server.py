@@ -309,10 +309,11 @@ class Viewer:
             self._ghost.position = pose.reference_position
             self._ghost.wxyz = pose.reference_wxyz
             aircraft = np.array([row[c] for c in CUE_QUAT])
-            self._aircraft.visible = bool(np.all(np.isfinite(aircraft)))
+            norm = float(np.linalg.norm(aircraft))
+            self._aircraft.visible = bool(np.isfinite(norm) and norm > 0.5)  # no aircraft for scenarios and the neutral pose
             if self._aircraft.visible:
                 self._aircraft.position = pose.reference_position
-                self._aircraft.wxyz = aircraft / np.linalg.norm(aircraft)
+                self._aircraft.wxyz = aircraft / norm
             for i in range(3):
                 self._carriages[i].position = pose.carriage_positions[i]
                 self._carriages[i].color = RED if pose.stage_flagged[i] else GREY
@@ -337,7 +338,7 @@ class Viewer:
         err = errors(self._table[k : k + 1])[0]
         lines = [f"**t = {row['time_s']:.2f} s** (row {k + 1} of {self._rows})", "", "| error | now | e_Max so far |", "|---|---|---|"]
         lines.append(f"| **attitude** | **{err[0]:.3f} deg** | **{self._emax[k, 0]:.3f} deg** |")
-        if np.isfinite(row[CUE_GAP]):
+        if np.isfinite(row[CUE_GAP]) and self._aircraft.visible:
             lines.append(f"| cue gap | {row[CUE_GAP]:.2f} deg | |")
         for i in range(1, len(ERROR_ROWS)):
             unit, scale = ("deg", 1.0) if i < 4 else ("mm", 1000.0)
