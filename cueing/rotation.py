@@ -37,9 +37,10 @@ Algorithm (`FeasibleRotation.run`, one compiled loop over the samples, streaming
    aircraft turns faster than the platform can, the platform keeps turning its way (the rotation
    cue keeps its sense rather than meeting the aircraft head on, and the aircraft may lap it);
    once the aircraft slows, the platform takes the way that catches up first.
-4. **Relock** when the gap is below `lock_angle_rad` and the rate gap below `lock_rate_rad_s`
-   (the law lands on the aircraft exactly up to the aircraft's own discretisation), the aircraft's
-   sample being feasible: the output is the aircraft's again.
+4. **Relock** when the gap is below `lock_angle_rad` and the step to the aircraft's rate is within
+   the acceleration bound (the law lands on the aircraft up to the aircraft's own discretisation:
+   JSBSim's rates and attitude disagree by a few ms), the aircraft's sample being feasible: the
+   output is the aircraft's again, the attitude snapping by at most `lock_angle_rad`.
 
 Why this is the best feasible reference: along a fixed axis (a roll, a loop) it is the
 time-optimal solution of reaching the aircraft under the rate and acceleration bounds (Zanasi et
@@ -96,7 +97,9 @@ class RotationCapability:
 class FeasibilityParams:
     """The stage's tuning. `rate_margin` and `accel_margin`: shares of the actuator limits left to
     the controller (the reference uses the rest); `switch_s`: how much sooner the other way round
-    must close the gap before the reference turns to it; the relock tolerances.
+    must close the gap before the reference turns to it; `lock_angle_rad`, how near the aircraft
+    the reference must come to be the aircraft's again (its rate must then be within one step's
+    acceleration of the aircraft's).
 
     The margins were measured on the SMP (`model.capability`) with DOB-SMC and I-SMC flying the
     fighter-roll, hard-loop, spin-entry and slow-roll maneuvers (uncertainty `none` seed 0, `rig`
@@ -109,16 +112,15 @@ class FeasibilityParams:
     accel_margin: float = 0.4
     switch_s: float = 0.25
     lock_angle_rad: float = 5e-4
-    lock_rate_rad_s: float = 5e-3
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.rate_margin < 1.0 and 0.0 <= self.accel_margin < 1.0):
             raise ValueError("rotation margins must lie in [0, 1)")
-        if not (self.switch_s >= 0.0 and self.lock_angle_rad > 0.0 and self.lock_rate_rad_s > 0.0):
-            raise ValueError("rotation switch_s must be >= 0 and the lock tolerances positive")
+        if not (self.switch_s >= 0.0 and self.lock_angle_rad > 0.0):
+            raise ValueError("rotation switch_s must be >= 0 and lock_angle_rad positive")
 
     def array(self) -> np.ndarray:
-        return np.array([self.rate_margin, self.accel_margin, self.switch_s, self.lock_angle_rad, self.lock_rate_rad_s])
+        return np.array([self.rate_margin, self.accel_margin, self.switch_s, self.lock_angle_rad])
 
 
 @dataclass(frozen=True)
@@ -283,7 +285,7 @@ def _run(
     will have."""
     vm = (1.0 - prm[0]) * vlim
     am = (1.0 - prm[1]) * alim
-    switch_s, lock_angle, lock_rate = prm[2], prm[3], prm[4]
+    switch_s, lock_angle = prm[2], prm[3]
     work = np.empty((14, 3))
     tw, ta, ua, u1, d2, tmp, e_short, e_alt, n, rel = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9]
     new_rate, mid, body, acc = work[10], work[11], work[12], work[13]
@@ -332,9 +334,8 @@ def _run(
                 if abs(ua[i] - su[i]) > am[i] * dt:
                     jump_ok = False
             lock = ok and jump_ok
-            if lock and st[13] == 0.0:  # relock only on reaching the aircraft
-                dr = math.sqrt((new_rate[0] - tw[0]) ** 2 + (new_rate[1] - tw[1]) ** 2 + (new_rate[2] - tw[2]) ** 2)
-                lock = dr < lock_rate and att.geodesic(new_q, q) < lock_angle
+            if lock and st[13] == 0.0:  # relock only on reaching the aircraft (its rate is within one step's acceleration: jump_ok)
+                lock = att.geodesic(new_q, q) < lock_angle
             if not lock:
                 sq[:] = new_q
                 sw[:] = new_rate
@@ -530,23 +531,25 @@ def _first_reachable(qr: np.ndarray, wr: np.ndarray, qa: np.ndarray, wa: np.ndar
 
 @dataclass(frozen=True)
 class CueGapSummary:
-    """The cue gap over a run: its maximum and RMS (deg), the time it spent above 1 deg (s), and
-    for the last time the aircraft outran the platform: when it came back within the capability
-    (`released_at_s`), how long the gap then took to close (`closed_in_s`) and the least time the
-    limits allowed (`limits_allow_s`: the first moment the aircraft, as it then flew, was within
-    reach of a time-optimal move at the reference's limits, `closing_time`); None when the gap did
-    not close or the aircraft never outran the platform."""
+    """The cue gap over a run: its maximum and RMS (deg), the time it spent above 1 deg (s), how
+    many times the reference left the aircraft (`episodes`), and for the episode with the largest
+    gap: when the aircraft came back within the capability for good (`released_at_s`), how long the
+    gap then took to close (`closed_in_s`) and the least time the limits allowed
+    (`limits_allow_s`: the first moment the aircraft, as it then flew, was within reach of a
+    time-optimal move at the reference's limits, `_first_reachable`); None when the gap did not
+    close by the end (or there was none)."""
 
     max_deg: float
     rms_deg: float
     above_1deg_s: float
+    episodes: int
     released_at_s: float | None
     closed_in_s: float | None
     limits_allow_s: float | None
 
-    def as_dict(self) -> dict[str, float | None]:
-        return {"max_deg": self.max_deg, "rms_deg": self.rms_deg, "above_1deg_s": self.above_1deg_s, "released_at_s": self.released_at_s,
-                "closed_in_s": self.closed_in_s, "limits_allow_s": self.limits_allow_s}  # fmt: skip
+    def as_dict(self) -> dict[str, float | int | None]:
+        return {"max_deg": self.max_deg, "rms_deg": self.rms_deg, "above_1deg_s": self.above_1deg_s, "episodes": self.episodes,
+                "released_at_s": self.released_at_s, "closed_in_s": self.closed_in_s, "limits_allow_s": self.limits_allow_s}  # fmt: skip
 
 
 def cue_gap_summary(time_s: np.ndarray, res: RotationResult, aircraft_quat: np.ndarray, aircraft_rate: np.ndarray,
@@ -554,19 +557,26 @@ def cue_gap_summary(time_s: np.ndarray, res: RotationResult, aircraft_quat: np.n
     """The figures of `CueGapSummary` from the stage's output `res` for the aircraft's samples
     (quaternions (n, 4), body rates (n, 3)) on the time grid time_s under `capability`."""
     deg = np.degrees(res.gap_rad)
-    dt = float(time_s[1] - time_s[0]) if len(time_s) > 1 else 0.0
+    n = len(deg)
+    dt = float(time_s[1] - time_s[0]) if n > 1 else 0.0
+    edges = np.diff(np.r_[0, (~res.locked).astype(np.int8), 0])
+    starts, stops = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]  # unlocked runs [start, stop)
     released = closed = allow = None
-    out = np.nonzero(~res.aircraft_feasible)[0]
-    if out.size and int(out[-1]) + 1 < len(time_s) and deg[int(out[-1]) + 1] > 0.0:
-        k = int(out[-1]) + 1  # the first sample after the aircraft last outran the platform
-        released = float(time_s[k])
-        relock = np.nonzero(res.locked[k:])[0]
-        closed = float(time_s[k + relock[0]] - time_s[k]) if relock.size else None
-        vm = (1.0 - params.rate_margin) * capability.rate_limit
-        am = (1.0 - params.accel_margin) * capability.accel_limit
-        first = _first_reachable(res.quat[k], res.rate[k], np.ascontiguousarray(aircraft_quat[k:]), np.ascontiguousarray(aircraft_rate[k:]),
-                                 np.ascontiguousarray(capability.actuator_map[k:]), np.ascontiguousarray(capability.actuator_offset[k:]), vm, am,
-                                 np.ascontiguousarray(time_s[k:]))  # fmt: skip
-        allow = float(first) if first >= 0.0 else None
-    return CueGapSummary(float(deg.max()) if len(deg) else 0.0, float(np.sqrt(np.mean(deg**2))) if len(deg) else 0.0,
-                         float(np.count_nonzero(deg > 1.0) * dt), released, closed, allow)  # fmt: skip
+    if starts.size:
+        worst = int(np.argmax([deg[a:b].max() for a, b in zip(starts, stops)]))
+        a, b = int(starts[worst]), int(stops[worst])
+        out = np.nonzero(~res.aircraft_feasible[a:b])[0]
+        k = a + (int(out[-1]) + 1 if out.size else 0)  # the aircraft within the capability from k on
+        if k < b or b < n:
+            released = float(time_s[min(k, n - 1)])
+            closed = float(time_s[b] - time_s[k]) if b < n else None
+            vm = (1.0 - params.rate_margin) * capability.rate_limit
+            am = (1.0 - params.accel_margin) * capability.accel_limit
+            c = np.ascontiguousarray
+            first = _first_reachable(res.quat[k], res.rate[k], c(aircraft_quat[k:]), c(aircraft_rate[k:]), c(capability.actuator_map[k:]),
+                                     c(capability.actuator_offset[k:]), vm, am, c(time_s[k:]))  # fmt: skip
+            allow = float(first) if first >= 0.0 else None
+            if closed is None:
+                released = allow = None
+    return CueGapSummary(float(deg.max()) if n else 0.0, float(np.sqrt(np.mean(deg**2))) if n else 0.0, float(np.count_nonzero(deg > 1.0) * dt),
+                         int(starts.size), released, closed, allow)  # fmt: skip

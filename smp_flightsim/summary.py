@@ -50,12 +50,14 @@ def render(summary: dict[str, Any]) -> str:
     if gap:
         line = (f"cue gap (aircraft -> platform reference): max {gap['max_deg']:.3g} deg, RMS {gap['rms_deg']:.3g} deg, "
                 f"above 1 deg for {gap['above_1deg_s']:.2f} s")  # fmt: skip
-        if gap.get("released_at_s") is None and gap["max_deg"] > 0.0:
-            line += "; the aircraft was still beyond the platform's reach at the end"
-        elif gap.get("released_at_s") is not None:
-            closed = "did not close by the end" if gap["closed_in_s"] is None else f"closed {gap['closed_in_s']:.2f} s later"
-            allow = "" if gap["limits_allow_s"] is None else f" (the limits allow {gap['limits_allow_s']:.2f} s)"
-            line += f"; the aircraft came back within the platform's reach at t = {gap['released_at_s']:.2f} s, the gap {closed}{allow}"
+        if gap["max_deg"] > 0.0:
+            line += f" in {gap['episodes']} episode{'s' if gap['episodes'] != 1 else ''}"
+            if gap["released_at_s"] is None:
+                line += "; the largest had not closed by the end"
+            else:
+                allow = "" if gap["limits_allow_s"] is None else f" (the limits allow {gap['limits_allow_s']:.2f} s)"
+                line += (f"; in the largest the aircraft came back within the platform's reach at t = {gap['released_at_s']:.2f} s "
+                         f"and the gap closed {gap['closed_in_s']:.2f} s later{allow}")  # fmt: skip
         lines.append(line)
     rates = summary.get("aircraft_rates")
     if rates:
