@@ -22,9 +22,11 @@ Algorithm (`FeasibleRotation.run`, one compiled loop over the samples, streaming
    exactly, and the acceleration is chosen by the discrete-time minimum-time law of Zanasi, Guarino
    Lo Bianco & Tonielli, "Nonlinear filters for the generation of smooth trajectories", Automatica
    36 (2000) 439-448 (the sliding surface sigma of their Eq. 20, the trapezoidal update of their
-   discrete model), on the gap relative to the aircraft, with the aircraft's own acceleration over
-   the step as feedforward: for a target moving at constant rate it brings gap and rate gap to
-   zero together in the minimum number of steps, with bang-bang acceleration and no overshoot.
+   discrete model): bang-bang on the reference while far from the aircraft, and on the last steps
+   relative to the aircraft, its acceleration fed forward; for a target moving at constant rate it
+   brings gap and rate gap to zero together in the minimum number of steps, without overshoot.
+   The acceleration is chosen at each sample for the step after it and reported with the sample,
+   so the controller's feedforward is what the reference will do.
    The rate gap across the axis is cancelled (deadbeat) with what acceleration is left.
    Constraints are enforced in actuator space: the new rate is scaled radially into the rate box
    (the rotation axis is kept), the step toward it into the acceleration box, and the cross-axis
@@ -132,10 +134,6 @@ class RotationState:
     next step, [18:21] and [21:30] the last actuator offset b and map A (row-major)."""
 
     values: np.ndarray = field(default_factory=lambda: np.zeros(STATE_SIZE))
-
-    @property
-    def locked(self) -> bool:
-        return bool(self.values[13])
 
 
 @dataclass(frozen=True)
@@ -567,16 +565,13 @@ def cue_gap_summary(time_s: np.ndarray, res: RotationResult, aircraft_quat: np.n
         a, b = int(starts[worst]), int(stops[worst])
         out = np.nonzero(~res.aircraft_feasible[a:b])[0]
         k = a + (int(out[-1]) + 1 if out.size else 0)  # the aircraft within the capability from k on
-        if k < b or b < n:
-            released = float(time_s[min(k, n - 1)])
-            closed = float(time_s[b] - time_s[k]) if b < n else None
+        if b < n:  # the gap closed (at b) before the end
+            released, closed = float(time_s[k]), float(time_s[b] - time_s[k])
             vm = (1.0 - params.rate_margin) * capability.rate_limit
             am = (1.0 - params.accel_margin) * capability.accel_limit
             c = np.ascontiguousarray
-            first = _first_reachable(res.quat[k], res.rate[k], c(aircraft_quat[k:]), c(aircraft_rate[k:]), c(capability.actuator_map[k:]),
-                                     c(capability.actuator_offset[k:]), vm, am, c(time_s[k:]))  # fmt: skip
+            first = _first_reachable(res.quat[k], res.rate[k], c(aircraft_quat[k:b + 1]), c(aircraft_rate[k:b + 1]), c(capability.actuator_map[k:b + 1]),
+                                     c(capability.actuator_offset[k:b + 1]), vm, am, c(time_s[k:b + 1]))  # fmt: skip
             allow = float(first) if first >= 0.0 else None
-            if closed is None:
-                released = allow = None
     return CueGapSummary(float(deg.max()) if n else 0.0, float(np.sqrt(np.mean(deg**2))) if n else 0.0, float(np.count_nonzero(deg > 1.0) * dt),
                          int(starts.size), released, closed, allow)  # fmt: skip
