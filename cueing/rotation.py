@@ -59,6 +59,7 @@ import numpy as np
 from numba import njit
 
 from smp_flightsim.model import attitude as att
+from smp_flightsim.model.linalg3 import solve3_into
 
 _TWO_PI = 2.0 * math.pi
 STATE_SIZE = 30
@@ -268,6 +269,113 @@ def _gap(q_ref: np.ndarray, q_target: np.ndarray, out: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a: np.ndarray, b: np.ndarray, vm: np.ndarray, am: np.ndarray,
+                switch_s: float, sgap: np.ndarray) -> tuple[float, float]:  # fmt: skip
+    """The gap from the reference (sq, base rate sw) to the aircraft (q, tw) into sgap, the way round
+    continuous with the last one (sgap on entry) or the short way when that catches up first;
+    returns the geodesic angle and the least time to close the gap the chosen way."""
+    e_short, e_alt, n = np.empty(3), np.empty(3), np.empty(3)
+    theta = _gap(sq, q, e_short)
+    if theta > 1e-12:
+        for i in range(3):
+            e_alt[i] = e_short[i] * (theta - _TWO_PI) / theta
+    else:
+        e_alt[:] = e_short
+    d_short = (e_short[0] - sgap[0]) ** 2 + (e_short[1] - sgap[1]) ** 2 + (e_short[2] - sgap[2]) ** 2
+    d_alt = (e_alt[0] - sgap[0]) ** 2 + (e_alt[1] - sgap[1]) ** 2 + (e_alt[2] - sgap[2]) ** 2
+    times = np.zeros(2)
+    for j in range(2):
+        e = e_short if j == 0 else e_alt
+        size = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+        if size > 1e-12:
+            for i in range(3):
+                n[i] = e[i] / size
+            lo, hi = _rate_range(a, b, tw, n, vm)
+            times[j] = closing_time(size, n[0] * sw[0] + n[1] * sw[1] + n[2] * sw[2], n[0] * tw[0] + n[1] * tw[1] + n[2] * tw[2], lo, hi,
+                                    _along(a, n, am))  # fmt: skip
+    cont, other = (0, 1) if d_short <= d_alt else (1, 0)
+    # switch only to the short way, and only when the continuous way catches up too: while the
+    # aircraft outruns the platform the continuous way's time is infinite and the platform keeps
+    # turning the aircraft's way (the other way would meet it head on, against its rotation)
+    use = other if other == 0 and math.isfinite(times[cont]) and times[other] + switch_s < times[cont] else cont
+    sgap[:] = e_short if use == 0 else e_alt
+    return theta, times[use]
+
+
+@njit(cache=True)
+def _law(sw: np.ndarray, su: np.ndarray, tw: np.ndarray, ta: np.ndarray, sgap: np.ndarray, a_next: np.ndarray, b_next: np.ndarray,
+         vm: np.ndarray, am: np.ndarray, dt: float, acc: np.ndarray) -> None:  # fmt: skip
+    """acc = the base-frame acceleration over the next step of a reference at rate sw (actuator
+    rates su) chasing the aircraft (rate tw, acceleration ta) across the gap sgap: the minimum-time
+    law along the gap, the rate gap across it cancelled with what is left, within the rate and
+    acceleration boxes of the capability a_next, b_next at the next sample."""
+    n, rel, u1, d2, tmp = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for i in range(3):
+        rel[i] = sw[i] - tw[i]  # the reference's rate relative to the aircraft's
+    theta = math.sqrt(sgap[0] ** 2 + sgap[1] ** 2 + sgap[2] ** 2)
+    if theta > 1e-12:
+        for i in range(3):
+            n[i] = sgap[i] / theta
+    else:
+        size = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
+        for i in range(3):
+            n[i] = -rel[i] / size if size > 0.0 else (1.0 if i == 0 else 0.0)
+    e_dot = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
+    u_max = _along(a_next, n, am)
+    sigma = _minimum_time_sigma(-theta, e_dot, u_max, dt)
+    ff_n = n[0] * ta[0] + n[1] * ta[1] + n[2] * ta[2]
+    # far from the aircraft bang-bang on the reference itself (the aircraft's acceleration would
+    # only slow the chase); on the last steps relative to the aircraft, its acceleration fed forward
+    acc_n = -u_max * (1.0 if sigma > 0 else -1.0) if abs(sigma) >= 1.0 else ff_n - u_max * sigma
+    # along the axis: radially into the rate box, the step into the acceleration box
+    for i in range(3):
+        tmp[i] = sw[i] + dt * acc_n * n[i]
+    _apply(a_next, tmp, u1)
+    s = 1.0
+    for i in range(3):
+        u1[i] -= b_next[i]
+        if abs(u1[i]) > vm[i]:
+            s = min(s, vm[i] / abs(u1[i]))
+    s2 = 1.0
+    for i in range(3):
+        u1[i] *= s
+        if abs(u1[i] - su[i]) > am[i] * dt:
+            s2 = min(s2, am[i] * dt / abs(u1[i] - su[i]))
+    for i in range(3):
+        u1[i] = s2 * (u1[i] - su[i])  # the step along the axis
+    # across the axis: cancel the rate gap with what is left of both boxes
+    for i in range(3):
+        tmp[i] = dt * (ta[i] - ff_n * n[i]) - (rel[i] - e_dot * n[i])
+    _apply(a_next, tmp, d2)
+    s3 = _fit(su, u1, vm, am * dt, d2)
+    for i in range(3):
+        tmp[i] = su[i] + u1[i] + s3 * d2[i] + b_next[i]
+    solve3_into(a_next, tmp, u1)
+    for i in range(3):
+        acc[i] = (u1[i] - sw[i]) / dt
+
+
+@njit(cache=True)
+def _hold(sw: np.ndarray, su: np.ndarray, ta: np.ndarray, a_next: np.ndarray, b_next: np.ndarray, vm: np.ndarray, am: np.ndarray,
+          dt: float, acc: np.ndarray) -> None:  # fmt: skip
+    """acc = the aircraft's acceleration ta for a reference locked on it (rate sw, actuator rates
+    su), cut to keep the next rate within the boxes: where the reference goes should the aircraft
+    leave the capability at the next sample."""
+    tmp, d = np.empty(3), np.empty(3)
+    for i in range(3):
+        tmp[i] = sw[i] + dt * ta[i]
+    _apply(a_next, tmp, d)
+    for i in range(3):
+        d[i] -= b_next[i] + su[i]
+    s = _fit(su, d, vm, am * dt)
+    for i in range(3):
+        tmp[i] = su[i] + s * d[i] + b_next[i]
+    solve3_into(a_next, tmp, d)
+    for i in range(3):
+        acc[i] = (d[i] - sw[i]) / dt
+
+
+@njit(cache=True)
 def _run(
     qa: np.ndarray, wa: np.ndarray, aa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt: float,
     prm: np.ndarray, st: np.ndarray, oq: np.ndarray, ow: np.ndarray, oa: np.ndarray, gap: np.ndarray, locked: np.ndarray,
@@ -278,18 +386,13 @@ def _run(
     Per sample k: the reference moves from k-1 with the acceleration chosen there (trapezoidal
     rate, Zanasi et al.'s discrete model); it is the aircraft's sample instead when that is within
     the capability and the reference was locked or has reached it; then the acceleration over
-    [k, k+1] is chosen (the aircraft's own when locked, the minimum-time law otherwise) and
-    reported with the sample, so the controller's feedforward is the acceleration the reference
-    will have."""
+    [k, k+1] is chosen (`_hold` when locked, `_law` otherwise) and reported with the sample, so
+    the controller's feedforward is the acceleration the reference will have."""
     vm = (1.0 - prm[0]) * vlim
     am = (1.0 - prm[1]) * alim
     switch_s, lock_angle = prm[2], prm[3]
-    work = np.empty((14, 3))
-    tw, ta, ua, u1, d2, tmp, e_short, e_alt, n, rel = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7], work[8], work[9]
-    new_rate, mid, body, acc = work[10], work[11], work[12], work[13]
-    new_q = np.empty(4)
-    r = np.empty((3, 3))
-    times = np.empty(2)
+    tw, ta, ua, tmp, new_rate, mid, body = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    new_q, r = np.empty(4), np.empty((3, 3))
     sq, sw, su, sgap, sacc, sb, sa = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18], st[18:21], st[21:30].reshape((3, 3))
     b_next, a_next = np.empty(3), np.empty((3, 3))
     for k in range(len(qa)):
@@ -319,7 +422,7 @@ def _run(
             for i in range(3):
                 su[i] = s * ua[i]
                 tmp[i] = su[i] + b[i]
-            sw[:] = np.linalg.solve(a, tmp)
+            solve3_into(a, tmp, sw)
             sgap[:] = 0.0
         else:
             for i in range(3):
@@ -327,12 +430,8 @@ def _run(
                 mid[i] = 0.5 * dt * (sw[i] + new_rate[i])
             att.rotate_inv_into(sq, mid, body)
             att.step_into(sq, body, new_q)
-            jump_ok = True
-            for i in range(3):
-                if abs(ua[i] - su[i]) > am[i] * dt:
-                    jump_ok = False
-            lock = ok and jump_ok
-            if lock and st[13] == 0.0:  # relock only on reaching the aircraft (its rate is within one step's acceleration: jump_ok)
+            lock = ok and _within(ua - su, am * dt)
+            if lock and st[13] == 0.0:  # relock only on reaching the aircraft (its rate within one step's acceleration)
                 lock = att.geodesic(new_q, q) < lock_angle
             if not lock:
                 sq[:] = new_q
@@ -361,98 +460,14 @@ def _run(
         if lock:
             ow[k] = wa[k]
             oa[k] = aa[k]
-            # should the aircraft leave the capability at k+1, the reference goes on from here with
-            # its acceleration, cut to keep the next rate within the boxes
-            for i in range(3):
-                tmp[i] = tw[i] + dt * ta[i]
-            _apply(a_next, tmp, d2)
-            for i in range(3):
-                d2[i] -= b_next[i] + su[i]
-            s3 = _fit(su, d2, vm, am * dt)
-            for i in range(3):
-                tmp[i] = su[i] + s3 * d2[i] + b_next[i]
-            acc[:] = np.linalg.solve(a_next, tmp)
-            for i in range(3):
-                sacc[i] = (acc[i] - sw[i]) / dt
+            _hold(sw, su, ta, a_next, b_next, vm, am, dt, sacc)
             gap[k] = 0.0
             closing[k] = 0.0
-            continue
-        att.rotate_inv_into(sq, sw, ow[k])
-        # the gap, the way round continuous with the last one or the one that closes it first
-        theta = _gap(sq, q, e_short)
-        gap[k] = theta
-        if theta > 1e-12:
-            for i in range(3):
-                e_alt[i] = e_short[i] * (theta - _TWO_PI) / theta
         else:
-            e_alt[:] = e_short
-        d_short = (e_short[0] - sgap[0]) ** 2 + (e_short[1] - sgap[1]) ** 2 + (e_short[2] - sgap[2]) ** 2
-        d_alt = (e_alt[0] - sgap[0]) ** 2 + (e_alt[1] - sgap[1]) ** 2 + (e_alt[2] - sgap[2]) ** 2
-        for j in range(2):
-            e = e_short if j == 0 else e_alt
-            size = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
-            if size <= 1e-12:
-                times[j] = 0.0
-                continue
-            for i in range(3):
-                n[i] = e[i] / size
-            lo, hi = _rate_range(a, b, tw, n, vm)
-            times[j] = closing_time(size, n[0] * sw[0] + n[1] * sw[1] + n[2] * sw[2], n[0] * tw[0] + n[1] * tw[1] + n[2] * tw[2], lo, hi,
-                                    _along(a, n, am))  # fmt: skip
-        cont, other = (0, 1) if d_short <= d_alt else (1, 0)
-        # switch only to the short way, and only when the continuous way catches up too: while the
-        # aircraft outruns the platform the continuous way's time is infinite and the platform keeps
-        # turning the aircraft's way (the other way would meet it head on, against its rotation)
-        use = other if other == 0 and math.isfinite(times[cont]) and times[other] + switch_s < times[cont] else cont
-        sgap[:] = e_short if use == 0 else e_alt
-        closing[k] = times[use]
-        # the minimum-time law along the gap for [k, k+1], against the capability at k+1
-        for i in range(3):
-            rel[i] = sw[i] - tw[i]  # the reference's rate relative to the aircraft's
-        theta = math.sqrt(sgap[0] ** 2 + sgap[1] ** 2 + sgap[2] ** 2)
-        if theta > 1e-12:
-            for i in range(3):
-                n[i] = sgap[i] / theta
-        else:
-            size = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
-            for i in range(3):
-                n[i] = -rel[i] / size if size > 0.0 else (1.0 if i == 0 else 0.0)
-        e_dot = n[0] * rel[0] + n[1] * rel[1] + n[2] * rel[2]
-        u_max = _along(a, n, am)
-        sigma = _minimum_time_sigma(-theta, e_dot, u_max, dt)
-        ff_n = n[0] * ta[0] + n[1] * ta[1] + n[2] * ta[2]
-        # far from the aircraft bang-bang on the reference itself (the aircraft's acceleration would
-        # only slow the chase); on the last steps relative to the aircraft, its acceleration fed forward
-        acc_n = -u_max * (1.0 if sigma > 0 else -1.0) if abs(sigma) >= 1.0 else ff_n - u_max * sigma
-        # along the axis: radially into the rate box, the step into the acceleration box
-        for i in range(3):
-            tmp[i] = sw[i] + dt * acc_n * n[i]
-        _apply(a_next, tmp, u1)
-        s = 1.0
-        for i in range(3):
-            u1[i] -= b_next[i]
-            if abs(u1[i]) > vm[i]:
-                s = min(s, vm[i] / abs(u1[i]))
-        s2 = 1.0
-        for i in range(3):
-            u1[i] *= s
-            if abs(u1[i] - su[i]) > am[i] * dt:
-                s2 = min(s2, am[i] * dt / abs(u1[i] - su[i]))
-        for i in range(3):
-            u1[i] = su[i] + s2 * (u1[i] - su[i])
-        # across the axis: cancel the rate gap with what is left of both boxes
-        for i in range(3):
-            tmp[i] = dt * (ta[i] - ff_n * n[i]) - (rel[i] - e_dot * n[i])
-        _apply(a_next, tmp, d2)
-        for i in range(3):
-            u1[i] -= su[i]
-        s3 = _fit(su, u1, vm, am * dt, d2)
-        for i in range(3):
-            tmp[i] = su[i] + u1[i] + s3 * d2[i] + b_next[i]
-        acc[:] = np.linalg.solve(a_next, tmp)
-        for i in range(3):
-            sacc[i] = (acc[i] - sw[i]) / dt
-        att.rotate_inv_into(sq, sacc, oa[k])
+            att.rotate_inv_into(sq, sw, ow[k])
+            gap[k], closing[k] = _choose_way(sq, sw, q, tw, a, b, vm, am, switch_s, sgap)
+            _law(sw, su, tw, ta, sgap, a_next, b_next, vm, am, dt, sacc)
+            att.rotate_inv_into(sq, sacc, oa[k])
 
 
 class FeasibleRotation:

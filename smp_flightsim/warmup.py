@@ -4,10 +4,10 @@ numba compiles each kernel on first use and caches it (`smp_flightsim.__init__`:
 per version of the source). Compiling what `launch.py fly` needs takes about 30 s on one core of
 the machines we run on, most of it numba's per-function work, which no optimisation level changes
 (measured: NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the terminal at once,
-splits most of the work over two processes, which compile disjoint halves (the plant; the
-controller, the log writer and the washout) into the shared cache side by side, then compiles the
-closed loop that joins them in this process (loading the rest), so the run itself only loads:
-about 25 s instead of 31 s on two cores. A marker in the cache folder records that it is done.
+splits most of the work over three processes, which compile disjoint parts (the plant; the
+controller, the log writer and the washout; the rotation stage) into the shared cache side by
+side, then compiles the closed loop that joins them in this process (loading the rest), so the
+run itself only loads. A marker in the cache folder records that it is done.
 Should a warm-up process fail, the run compiles as it goes, as numba always does.
 """
 
@@ -23,7 +23,7 @@ from typing import TextIO
 import numba
 import numpy as np
 
-GROUPS = ("plant", "control")
+GROUPS = ("plant", "control", "rotation")
 
 
 def _marker() -> Path:
@@ -61,7 +61,7 @@ def compile_group(group: str) -> None:
     """Compile (into the cache) one group of the main job's kernels by running them once."""
     if group == "plant":
         from smp_flightsim.flight import platform_limits
-        from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
+        from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
         from smp_flightsim.model.uncertainty import preset
 
         plant = SimulatedPlant(PlantParams(uncertainty=preset("rig")))
@@ -69,16 +69,17 @@ def compile_group(group: str) -> None:
         plant.advance(np.zeros(6), 2)
         plant.measure(np.empty(7), np.empty(6))
         platform_limits()
-        from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState, cue_gap_summary
-        from smp_flightsim.model.capability import rotation_capability
-        from smp_flightsim.model.plant import neutral_pose
+        from smp_flightsim.model.capability import rotation_capability  # shares the kinematics
 
-        mech = plant.params.mechanical
-        cap = rotation_capability(mech, np.tile(neutral_pose(mech)[0:3], (2, 1)), np.zeros((2, 3)))
-        quat, fast = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)), np.tile([3.0, 0.0, 0.0], (2, 1))
-        res = FeasibleRotation(FeasibilityParams(), 0.02).run(RotationState(), quat, fast, np.zeros((2, 3)), cap)
-        res.aircraft_feasible[0] = False
-        cue_gap_summary(np.array([0.0, 0.02]), res, quat, fast, cap, FeasibilityParams())
+        rotation_capability(plant.params.mechanical, np.tile(neutral_pose(plant.params.mechanical)[0:3], (2, 1)), np.zeros((2, 3)))
+    elif group == "rotation":
+        from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, cue_gap_summary
+
+        cap = RotationCapability(np.tile(np.eye(3), (3, 1, 1)), np.zeros((3, 3)), np.ones(3), np.ones(3))
+        quat, fast = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), np.array([[3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        res = FeasibleRotation(FeasibilityParams(), 0.02).run(RotationState(), quat, fast, np.zeros((3, 3)), cap)
+        res.locked[2] = True  # a gap that closes, so that the catch-up bound compiles too
+        cue_gap_summary(np.array([0.0, 0.02, 0.04]), res, quat, fast, cap, FeasibilityParams())
     elif group == "control":
         import tempfile
 

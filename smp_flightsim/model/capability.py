@@ -15,7 +15,8 @@ import numpy as np
 from numba import njit
 
 from cueing.rotation import RotationCapability
-from smp_flightsim.model.kinematics import Geometry, geometry, jacobian_parts_into, new_jacobian_parts, solve3_into, stage_positions
+from smp_flightsim.model.kinematics import Geometry, geometry, jacobian_parts_into, new_jacobian_parts, stage_positions
+from smp_flightsim.model.linalg3 import inv3_into, solve3_into
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -31,7 +32,7 @@ def _maps(g: Geometry, position: np.ndarray, velocity: np.ndarray, amap: np.ndar
         if not np.all(np.isfinite(q[0:3])):
             return False
         jacobian_parts_into(g, q, parts, p0, work)
-        amap[k] = np.linalg.inv(parts.wheel)
+        inv3_into(parts.wheel, amap[k])
         solve3_into(parts.m, velocity[k], qs)
         for i in range(3):
             c_qs[i] = parts.coupling[i, 0] * qs[0] + parts.coupling[i, 1] * qs[1] + parts.coupling[i, 2] * qs[2]

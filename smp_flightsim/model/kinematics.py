@@ -32,6 +32,7 @@ from numba import njit
 
 from smp_flightsim.compiled import inplace
 from smp_flightsim.model import attitude as att
+from smp_flightsim.model.linalg3 import inv3_into, matmul3_into, solve3_into
 from smp_flightsim.model.params import MechanicalParams
 
 _SQRT2 = np.sqrt(2.0)
@@ -88,51 +89,6 @@ def cockpit_position(g: Geometry, q: np.ndarray) -> np.ndarray:
 
 
 @inplace
-def _inv3_into(a: np.ndarray, out: np.ndarray) -> None:
-    """Inverse of a 3x3 matrix by cofactors into out (no LAPACK call)."""
-    out[0, 0] = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    out[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
-    out[0, 2] = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
-    out[1, 0] = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    out[1, 1] = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
-    out[1, 2] = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
-    out[2, 0] = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    out[2, 1] = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
-    out[2, 2] = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
-    det = a[0, 0] * out[0, 0] + a[0, 1] * out[1, 0] + a[0, 2] * out[2, 0]
-    for i in range(3):
-        for j in range(3):
-            out[i, j] /= det
-
-
-@inplace
-def _matmul3_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """out = a b for 3x3 matrices, written out (numba's @ calls BLAS, slow for 3x3)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
-
-
-@inplace
-def solve3_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """out = x with a x = b for a 3x3 a (Cramer's rule: no inverse); out may be b."""
-    b0, b1, b2 = b[0], b[1], b[2]
-    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    c01 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
-    c02 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
-    c10 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
-    c12 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
-    c20 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    c21 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
-    c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
-    det = a[0, 0] * c00 + a[0, 1] * c10 + a[0, 2] * c20
-    out[0] = (c00 * b0 + c01 * b1 + c02 * b2) / det
-    out[1] = (c10 * b0 + c11 * b1 + c12 * b2) / det
-    out[2] = (c20 * b0 + c21 * b1 + c22 * b2) / det
-
-
-@inplace
 def position_jacobian_into(g: Geometry, q: np.ndarray, p0: np.ndarray, m: np.ndarray, work: np.ndarray) -> None:
     """M(q) = dP0/dq1..3, Eq. (1a), exact (implicit differentiation of the circumcentre), into m
     (3, 3); work is (3, 3, 3) scratch.
@@ -150,8 +106,8 @@ def position_jacobian_into(g: Geometry, q: np.ndarray, p0: np.ndarray, m: np.nda
         a[i, 1] = 2.0 * dy
         a[i, 2] = -1.0
         b[i, i] = 2.0 * (dx * g.cos_a[i] + dy * g.sin_a[i])
-    _inv3_into(a, a_inv)
-    _matmul3_into(a_inv, b, m)  # rows: dcx/dq, dcy/dq, ds/dq
+    inv3_into(a, a_inv)
+    matmul3_into(a_inv, b, m)  # rows: dcx/dq, dcy/dq, ds/dq
     dz = p0[2] - g.wheel_height
     for j in range(3):
         m[2, j] = -m[2, j] / (2.0 * dz)
