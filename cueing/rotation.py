@@ -244,6 +244,12 @@ def _fit(u: np.ndarray, du: np.ndarray, vm: np.ndarray, dm: np.ndarray, extra: n
 
 
 @njit(cache=True)
+def _copy(src: np.ndarray, dst: np.ndarray) -> None:
+    for i in range(len(src)):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
 def _apply(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     for i in range(3):
         out[i] = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
@@ -274,31 +280,28 @@ def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a
     """The gap from the reference (sq, base rate sw) to the aircraft (q, tw) into sgap, the way round
     continuous with the last one (sgap on entry) or the short way when that catches up first;
     returns the geodesic angle and the least time to close the gap the chosen way."""
-    e_short, e_alt, n = np.empty(3), np.empty(3), np.empty(3)
-    theta = _gap(sq, q, e_short)
-    if theta > 1e-12:
-        for i in range(3):
-            e_alt[i] = e_short[i] * (theta - _TWO_PI) / theta
-    else:
-        e_alt[:] = e_short
-    d_short = (e_short[0] - sgap[0]) ** 2 + (e_short[1] - sgap[1]) ** 2 + (e_short[2] - sgap[2]) ** 2
-    d_alt = (e_alt[0] - sgap[0]) ** 2 + (e_alt[1] - sgap[1]) ** 2 + (e_alt[2] - sgap[2]) ** 2
-    times = np.zeros(2)
+    ways, n, times = np.empty((2, 3)), np.empty(3), np.zeros(2)  # [the short way, the long way]
+    theta = _gap(sq, q, ways[0])
+    dist = np.zeros(2)
+    for i in range(3):
+        ways[1, i] = ways[0, i] * (theta - _TWO_PI) / theta if theta > 1e-12 else ways[0, i]
+        for j in range(2):
+            dist[j] += (ways[j, i] - sgap[i]) ** 2
     for j in range(2):
-        e = e_short if j == 0 else e_alt
-        size = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
+        size = math.sqrt(ways[j, 0] ** 2 + ways[j, 1] ** 2 + ways[j, 2] ** 2)
         if size > 1e-12:
             for i in range(3):
-                n[i] = e[i] / size
+                n[i] = ways[j, i] / size
             lo, hi = _rate_range(a, b, tw, n, vm)
             times[j] = closing_time(size, n[0] * sw[0] + n[1] * sw[1] + n[2] * sw[2], n[0] * tw[0] + n[1] * tw[1] + n[2] * tw[2], lo, hi,
                                     _along(a, n, am))  # fmt: skip
-    cont, other = (0, 1) if d_short <= d_alt else (1, 0)
+    cont = 0 if dist[0] <= dist[1] else 1
     # switch only to the short way, and only when the continuous way catches up too: while the
     # aircraft outruns the platform the continuous way's time is infinite and the platform keeps
     # turning the aircraft's way (the other way would meet it head on, against its rotation)
-    use = other if other == 0 and math.isfinite(times[cont]) and times[other] + switch_s < times[cont] else cont
-    sgap[:] = e_short if use == 0 else e_alt
+    use = 0 if cont == 1 and times[1] < math.inf and times[0] + switch_s < times[1] else cont
+    for i in range(3):
+        sgap[i] = ways[use, i]
     return theta, times[use]
 
 
@@ -393,7 +396,7 @@ def _run(
     switch_s, lock_angle = prm[2], prm[3]
     tw, ta, ua, tmp, new_rate, mid, body = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     new_q, r = np.empty(4), np.empty((3, 3))
-    sq, sw, su, sgap, sacc, sb, sa = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18], st[18:21], st[21:30].reshape((3, 3))
+    sq, sw, su, sgap, sacc, sb, sa = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18], st[18:21], st[21:30]  # sa: A row-major
     b_next, a_next = np.empty(3), np.empty((3, 3))
     for k in range(len(qa)):
         a, b, q = amap[k], boff[k], qa[k]
@@ -403,18 +406,21 @@ def _run(
             ua[i] = a[i, 0] * tw[0] + a[i, 1] * tw[1] + a[i, 2] * tw[2] - b[i]
         _apply(a, ta, tmp)
         ok = _within(ua, vm) and _within(tmp, am)
-        demand[k, 0] = max(abs(ua[0]) / vlim[0], abs(ua[1]) / vlim[1], abs(ua[2]) / vlim[2])
-        demand[k, 1] = max(abs(tmp[0]) / alim[0], abs(tmp[1]) / alim[1], abs(tmp[2]) / alim[2])
+        demand[k, 0] = 0.0
+        demand[k, 1] = 0.0
+        for i in range(3):
+            demand[k, 0] = max(demand[k, 0], abs(ua[i]) / vlim[i])
+            demand[k, 1] = max(demand[k, 1], abs(tmp[i]) / alim[i])
         att.matrix_into(q, r)
         for i in range(3):
             axis_cap[k, i] = _along(a, r[:, i], vlim)
         # the reference at k
         if st[14] == 0.0:  # the first sample: on the aircraft, at the nearest feasible rate
             st[14] = 1.0
-            sb[:] = b
-            sa[:, :] = a
+            _copy(b, sb)
+            _copy(a.ravel(), sa)
             lock = ok
-            sq[:] = q
+            _copy(q, sq)
             s = 1.0
             for i in range(3):
                 if abs(ua[i]) > vm[i]:
@@ -423,49 +429,54 @@ def _run(
                 su[i] = s * ua[i]
                 tmp[i] = su[i] + b[i]
             solve3_into(a, tmp, sw)
-            sgap[:] = 0.0
+            sgap[0] = sgap[1] = sgap[2] = 0.0
         else:
             for i in range(3):
                 new_rate[i] = sw[i] + dt * sacc[i]
                 mid[i] = 0.5 * dt * (sw[i] + new_rate[i])
             att.rotate_inv_into(sq, mid, body)
             att.step_into(sq, body, new_q)
-            lock = ok and _within(ua - su, am * dt)
+            lock = ok
+            for i in range(3):
+                if abs(ua[i] - su[i]) > am[i] * dt:
+                    lock = False
             if lock and st[13] == 0.0:  # relock only on reaching the aircraft (its rate within one step's acceleration)
                 lock = att.geodesic(new_q, q) < lock_angle
             if not lock:
-                sq[:] = new_q
-                sw[:] = new_rate
+                _copy(new_q, sq)
+                _copy(new_rate, sw)
                 _apply(a, sw, su)
                 for i in range(3):
                     su[i] -= b[i]
         if lock:
-            sq[:] = q
-            sw[:] = tw
-            su[:] = ua
-            sgap[:] = 0.0
+            _copy(q, sq)
+            _copy(tw, sw)
+            _copy(ua, su)
+            sgap[0] = sgap[1] = sgap[2] = 0.0
         st[13] = 1.0 if lock else 0.0
         for i in range(3):  # the capability extrapolated to k+1, for the acceleration chosen now
             b_next[i] = 2.0 * b[i] - sb[i]
             for j in range(3):
-                a_next[i, j] = 2.0 * a[i, j] - sa[i, j]
-        sb[:] = b
-        sa[:, :] = a
+                a_next[i, j] = 2.0 * a[i, j] - sa[3 * i + j]
+        _copy(b, sb)
+        _copy(a.ravel(), sa)
         locked[k] = lock
         feasible[k] = ok
         if k > 0 and oq[k - 1, 0] * sq[0] + oq[k - 1, 1] * sq[1] + oq[k - 1, 2] * sq[2] + oq[k - 1, 3] * sq[3] < 0.0:
             for i in range(4):
                 sq[i] = -sq[i]
-        oq[k] = sq
+        _copy(sq, oq[k])
         if lock:
-            ow[k] = wa[k]
-            oa[k] = aa[k]
+            _copy(wa[k], ow[k])
+            _copy(aa[k], oa[k])
             _hold(sw, su, ta, a_next, b_next, vm, am, dt, sacc)
             gap[k] = 0.0
             closing[k] = 0.0
         else:
             att.rotate_inv_into(sq, sw, ow[k])
-            gap[k], closing[k] = _choose_way(sq, sw, q, tw, a, b, vm, am, switch_s, sgap)
+            theta, time_s = _choose_way(sq, sw, q, tw, a, b, vm, am, switch_s, sgap)
+            gap[k] = theta
+            closing[k] = time_s
             _law(sw, su, tw, ta, sgap, a_next, b_next, vm, am, dt, sacc)
             att.rotate_inv_into(sq, sacc, oa[k])
 
