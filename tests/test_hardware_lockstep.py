@@ -149,3 +149,20 @@ def test_a_dead_rig_in_lockstep_brings_the_controlled_stop():
     assert run.stop.reason is not None and "feedback lost" in run.stop.reason and not run.stop.confirmed
     assert run.stop.ramp_s <= 0.2 and 0 < len(run.table) < len(ref.pose)
     assert_within_limits(run.table)
+
+
+def test_a_fighter_roll_beyond_the_rig_flies_through_the_link_within_its_limits(tmp_path):
+    """The rig link flies the same feasible reference as the simulation: the aircraft's columns and
+    the cue gap in the rig's log, every set-point within the limits, tracking within 1 deg."""
+    spec = FlightSpec(resolve("fighter-roll"))
+    prepared = prepare(spec)
+    rig = Lockstep()
+    run, log, summary = fly_hardware_logged(spec, make_controller("dob-smc"), rig.config(), tmp_path / "hw.csv", prepared=prepared,
+                                            clock=rig.clock, transport=rig.transport)  # fmt: skip
+    rig.close()
+    assert run.stop.reason is None and summary["limit_rows"] == {}
+    back = read_run_log(log.path)
+    assert back.meta["summary"]["cue_gap"] == prepared[4].rotation.gap.as_dict()
+    np.testing.assert_allclose(back.data["cue_gap_deg"], np.degrees(prepared[4].rotation.result.gap_rad), rtol=0, atol=1e-12)
+    assert_within_limits(run.table)
+    assert emax_measured(back)["attitude"] < 1.0
