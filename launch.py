@@ -106,12 +106,15 @@ def _parser() -> argparse.ArgumentParser:
         "on SO(3) (pid, i-smc, i-smc-encoder, dob-smc) and the paper's forms on ZYX Euler angles (pid-euler, i-smc-euler, "
         "i-smc-encoder-euler, dob-smc-euler, dob-smc-printed). JSON shape: {table_iv: {step|sine: {ctrl: {roll|pitch|yaw: {rmse_deg, emax_deg}}}}, "
         "table_v: {position: {ctrl: {x|y|z: {rmse_m, emax_m}}}, coupled_rotation: {...}}, robustness: {scenario: {ctrl: {roll: ...}}}, "
-        "effort, lag_s, convergence_s, limit_steps, t1, ordering: {so3|euler: {scenario: {axis: {rmse, emax}}}}}.",
+        "effort, lag_s, convergence_s, limit_steps, t1, ordering: {so3|euler: {scenario: {axis: {rmse, emax}}}}, "
+        "and with --seeds N: seeds: {n, rows: {scenario: {ctrl: {axis: {rmse_median, rmse_worst, emax_median, emax_worst}}}}, ordering}}.",
     )
     pp.add_argument("--out", type=Path, default=Path("runs/paper"), metavar="DIR", help="figures and logs (default runs/paper)")
     pp.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the results as JSON")
     pp.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     pp.add_argument("--scenarios", default=None, metavar="A,B", help="only these scenarios (comma-separated; default all)")
+    pp.add_argument("--seeds", type=int, default=1, metavar="N",
+                    help="also fly seeds 1..N-1 and report RMSE and e_Max as the median and the worst of the N seeds (default 1)")
 
     r = sub.add_parser(
         "regress",
@@ -205,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
             from smp_flightsim.commands import paper
 
             names = [n for n in args.scenarios.split(",") if n] if args.scenarios else None
-            return paper.run(args.out, args.json, args.jobs, names)
+            return paper.run(args.out, args.json, args.jobs, names, args.seeds)
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

@@ -98,6 +98,21 @@ def run_pairs(pairs: list[tuple[Scenario, Controller[Any]]], jobs: int = 2, log_
     return {(sp.scenario.name, sp.controller.name): r for sp, r in zip(specs, results)}
 
 
+def _score_only(spec: RunSpec) -> RunScore:
+    return _run_and_score(spec)[0]
+
+
+def run_seeds(pairs: list[tuple[Scenario, Controller[Any]]], seeds: list[int], jobs: int = 2) -> dict[tuple[str, str], list[RunScore]]:
+    """The scores of every (scenario, controller) pair with each seed (unlogged), in `jobs`
+    processes; keyed by (scenario, controller) names, in the order of `seeds`."""
+    specs = [RunSpec(s, c, seed=k) for s, c in pairs for k in seeds]
+    scores = parallel_map(_score_only, specs, jobs)
+    out: dict[tuple[str, str], list[RunScore]] = {}
+    for sp, sc in zip(specs, scores):
+        out.setdefault((sp.scenario.name, sp.controller.name), []).append(sc)
+    return out
+
+
 def run_suite(
     scenarios: list[Scenario],
     controllers: list[Controller[Any] | str],

@@ -158,6 +158,47 @@ def render(rep: dict[str, Any]) -> str:
     return "\n\n".join(parts)
 
 
+def seed_rows(scores: dict[tuple[str, str], list[RunScore]]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """{scenario: {controller: {axis: {rmse_median, rmse_worst, emax_median, emax_worst}}}} over the
+    seeds of each pair, on the axes the paper reports (the commanded ones; the circle's X and Y and
+    its coupled rotation); units as `report` (m for x, y, z; deg for the rotations)."""
+    out: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
+    for (scen, ctrl), runs in scores.items():
+        axes = ("x", "y", "roll", "pitch", "yaw") if scen == "circle" else tuple(runs[0].convergence_s)
+        cells = {}
+        for a in axes:
+            r, e = np.array([s.errors[a].rmse for s in runs]), np.array([s.errors[a].emax for s in runs])
+            cells[a] = {"rmse_median": float(np.median(r)), "rmse_worst": float(r.max()), "emax_median": float(np.median(e)), "emax_worst": float(e.max())}
+        out.setdefault(scen, {})[ctrl] = cells
+    return out
+
+
+def seed_ordering(rows: dict[str, dict[str, dict[str, dict[str, float]]]], best: str, middle: str, worst: str) -> dict[str, dict[str, dict[str, bool]]]:
+    """Whether best < middle < worst holds for the median and for the worst seed of RMSE and e_Max,
+    on each scenario's axes in `seed_rows`."""
+    out: dict[str, dict[str, dict[str, bool]]] = {}
+    for scen, ctrls in rows.items():
+        if all(c in ctrls for c in (best, middle, worst)):
+            out[scen] = {a: {k: ctrls[best][a][k] < ctrls[middle][a][k] < ctrls[worst][a][k] for k in ctrls[best][a]} for a in ctrls[best]}
+    return out
+
+
+_SEED_PAPER = {"step-roll": TABLE_IV["step"], "sine-roll": TABLE_IV["sine"], "circle": TABLE_V_POSITION}
+
+
+def render_seeds(rows: dict[str, dict[str, dict[str, dict[str, float]]]], n_seeds: int) -> str:
+    """The seed statistics as a table, the paper's rig figures beside where it gives them."""
+    table = []
+    for scen, ctrls in rows.items():
+        for ctrl, axes in sorted(ctrls.items(), key=lambda kv: controller_order(kv[0])):
+            for a, c in axes.items():
+                paper = _SEED_PAPER.get(scen)
+                cell = _paper_cell(paper, ctrl, a) if paper is not None and a in next(iter(paper.values()), {}) else "-"
+                table.append([scen, ctrl, a, f"{_fmt(c['rmse_median'])}/{_fmt(c['rmse_worst'])}", f"{_fmt(c['emax_median'])}/{_fmt(c['emax_worst'])}", cell])
+    return _table(f"Over {n_seeds} seeds (0-{n_seeds - 1}): RMSE and e_Max as median/worst (m or deg; step after 30 s, robustness after 10 s); paper's rig RMSE/e_Max",
+                  ["scenario", "controller", "axis", "RMSE", "e_Max", "paper"], table)  # fmt: skip
+
+
 CONTROLLER_ORDER = ("pid", "i-smc", "i-smc-encoder", "dob-smc", "dob-smc-no-init", "pid-euler", "i-smc-euler", "i-smc-encoder-euler",
                     "dob-smc-euler", "dob-smc-printed")  # fmt: skip
 

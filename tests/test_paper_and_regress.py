@@ -21,10 +21,21 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_paper_writes_tables_figures_and_json(tmp_path):
     out = tmp_path / "paper"
-    r = _cli("paper", "--scenarios", "sine-roll,friction", "--out", str(out), "--json", str(tmp_path / "p.json"))
+    r = _cli("paper", "--scenarios", "sine-roll,friction", "--seeds", "2", "--out", str(out), "--json", str(tmp_path / "p.json"))
     assert r.returncode == 0, r.stderr
     assert "Table IV" in r.stdout and "0.65/1.54" in r.stdout  # the paper's sine DOB-SMC figures beside ours
+    assert "Over 2 seeds (0-1): RMSE and e_Max as median/worst" in r.stdout and "median and worst of 2 seeds" in r.stdout
     rep = json.loads((tmp_path / "p.json").read_text())
+    seeds = rep["seeds"]
+    assert seeds["n"] == 2 and set(seeds["rows"]) == {"sine-roll", "friction"}
+    for scen, ctrls in seeds["rows"].items():
+        for ctrl, axes in ctrls.items():
+            assert set(axes) == {"roll"}
+            c = axes["roll"]
+            assert c["rmse_median"] <= c["rmse_worst"] and c["emax_median"] <= c["emax_worst"]
+    seed0 = rep["table_iv"]["sine"]["dob-smc"]["roll"]["emax_deg"]  # the worst of the seeds includes seed 0's run
+    assert seed0 <= seeds["rows"]["sine-roll"]["dob-smc"]["roll"]["emax_worst"]
+    assert set(seeds["ordering"]) == {"so3", "euler"}
     for ctrl in ("pid", "i-smc", "dob-smc", "pid-euler", "i-smc-euler", "dob-smc-euler", "dob-smc-printed"):
         cell = rep["table_iv"]["sine"][ctrl]["roll"]
         assert set(cell) == {"rmse_deg", "emax_deg"} and cell["rmse_deg"] < cell["emax_deg"]

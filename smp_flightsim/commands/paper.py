@@ -9,9 +9,9 @@ from pathlib import Path
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
-from smp_flightsim.experiments import run_pairs
+from smp_flightsim.experiments import run_pairs, run_seeds
 from smp_flightsim.figures import write_figures
-from smp_flightsim.paper_report import ordering, render, report
+from smp_flightsim.paper_report import ordering, render, render_seeds, report, seed_ordering, seed_rows
 from smp_flightsim.scenario import suite
 from smp_flightsim.warmup import ensure_compiled
 
@@ -19,9 +19,13 @@ from smp_flightsim.warmup import ensure_compiled
 ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-smc-euler", "pid-euler")}
 
 
-def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None) -> int:
+def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None, seeds: int = 1) -> int:
+    """The suite with seed 0 (tables, figures, logs); with seeds > 1 also every pair with seeds
+    1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`)."""
     if jobs < 1:
         raise UserError("--jobs must be at least 1")
+    if seeds < 1:
+        raise UserError("--seeds must be at least 1")
     start = time.perf_counter()
     scenarios = {s.name: s for s in suite(scenario_names)}
     pairs = [(s, make_controller(c)) for s in scenarios.values() for c in PAPER_CONTROLLERS]
@@ -40,12 +44,21 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
     for family, names in ORDERINGS.items():
         print()
         print(render_ordering(rep["ordering"][family], " < ".join(names)))
+    if seeds > 1:
+        more = run_seeds(pairs, list(range(1, seeds)), jobs)
+        rows = seed_rows({key: [score] + more[key] for key, (score, _) in results.items()})
+        rep["seeds"] = {"n": seeds, "rows": rows, "ordering": {family: seed_ordering(rows, *names) for family, names in ORDERINGS.items()}}
+        print()
+        print(render_seeds(rows, seeds))
+        for family, names in ORDERINGS.items():
+            print()
+            print(render_ordering(rep["seeds"]["ordering"][family], " < ".join(names) + f", median and worst of {seeds} seeds"))
     figures = write_figures(results, out_dir)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(rep, indent=2) + "\n")
     wall = time.perf_counter() - start
-    print(f"\n{len(pairs)} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
+    print(f"\n{len(pairs) * seeds} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
     print(f"logs in {out_dir / 'logs'}" + (f"; JSON {json_path}" if json_path else ""))
     return 0
 
@@ -54,6 +67,6 @@ def render_ordering(order: dict[str, dict[str, dict[str, bool]]], names: str) ->
     lines = [f"Expected ordering {names} (RMSE and e_Max) on the commanded axes:"]
     for scen, axes in order.items():
         for axis, ok in axes.items():
-            verdict = "holds" if ok["rmse"] and ok["emax"] else "FAILS (" + ", ".join(k for k in ("rmse", "emax") if not ok[k]) + ")"
+            verdict = "holds" if all(ok.values()) else "FAILS (" + ", ".join(k for k, v in ok.items() if not v) + ")"
             lines.append(f"  {scen:17} {axis:5} {verdict}")
     return "\n".join(lines)
