@@ -132,6 +132,7 @@ def test_attitude_error_readout_shows(page, viewer):
     assert f"{now:.3f} deg" in row.inner_text()
     page.get_by_text("Attitude error (deg)").first.wait_for(state="attached", timeout=10000)  # the plot of it
     page.get_by_text("derived ZYX Euler").first.wait_for(state="attached", timeout=10000)
+    page.get_by_text("Cue gap (deg)").first.wait_for(state="attached", timeout=10000)
 
 
 def test_a_bad_log_is_reported_not_fatal(viewer, tmp_path, page):

@@ -123,3 +123,34 @@ def test_a_live_run_reads_out_as_its_log_does(tmp_path):
         assert viewer._emax[-1, 0] == log.data["att_err_deg"].max()
     finally:
         viewer.stop()
+
+
+def test_the_aircraft_is_drawn_beside_the_reference_only_when_the_log_has_one(tmp_path):
+    """A flight's log carries the aircraft's attitude and the cue gap: the viewer draws the aircraft's
+    axes at the reference and reads the gap out; a scenario's log has neither and shows neither."""
+    scenario = run_to_file(tmp_path / "scenario.csv")
+    t = np.arange(0.0, 6.0, 0.02)
+    p = np.interp(t, [0, 1, 1.3, 4, 4.3, 6], [0, 0, 150, 150, 0, 0])
+    q = Rotation.from_rotvec(np.outer(np.radians(np.cumsum(p) * 0.02), [1.0, 0, 0])).as_quat(scalar_first=True)
+    src = tmp_path / "fast.csv"
+    src.write_text("time_s,qw,qx,qy,qz,p_deg_s,q_deg_s,r_deg_s\n"
+                   + "".join(f"{a:.2f},{w:.17g},{x:.17g},{y:.17g},{z:.17g},{pd:.6g},0,0\n" for a, (w, x, y, z), pd in zip(t, q, p)))  # fmt: skip
+    from smp_flightsim.commands.replay import ReplayArgs, run as replay
+
+    assert replay(ReplayArgs(src, log=tmp_path / "flight.csv", uncertainty="none")) == 0
+    flight = read_run_log(tmp_path / "flight.csv")
+    viewer = Viewer(port=0, runs_dir=tmp_path)
+    try:
+        viewer.show_log(flight)
+        k = int(np.nanargmax(flight.data["cue_gap_deg"]))
+        pose = viewer.set_frame(k)
+        assert viewer._aircraft.visible and "| cue gap |" in viewer.status.content
+        wxyz = [flight.data[f"aircraft_q{a}"][k] for a in "wxyz"]
+        assert Rotation.from_quat(np.asarray(viewer._aircraft.wxyz), scalar_first=True).approx_equal(Rotation.from_quat(wxyz, scalar_first=True), atol=1e-9)
+        np.testing.assert_allclose(viewer._aircraft.position, pose.reference_position, atol=1e-9)  # (viser drops a 3e-18)
+        np.testing.assert_allclose(viewer.plot_gap.data[1], flight.data["cue_gap_deg"])
+        viewer.show_log(scenario)
+        viewer.set_frame(10)
+        assert not viewer._aircraft.visible and "cue gap" not in viewer.status.content
+    finally:
+        viewer.stop()
