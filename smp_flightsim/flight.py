@@ -11,7 +11,7 @@ rate drive the closed loop. The platform starts on the reference (pose and rate)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -277,12 +277,17 @@ def _fly_one(job: tuple[FlightSpec, Controller[Any], Any]) -> RunLog:
     return fly(spec, controller, prepared=prepared).log
 
 
-def fly_many(specs: list[FlightSpec], controllers: list[Controller[Any]], jobs: int = 2) -> dict[tuple[str, str], RunLog]:
-    """Every flight with every controller (JSBSim once per flight), in `jobs` processes; an
+def fly_many(specs: list[FlightSpec], controllers: list[Controller[Any]], jobs: int = 2, seeds: tuple[int, ...] = (0,)) -> dict[tuple[str, str], list[RunLog]]:
+    """Every flight with every controller and each seed (JSBSim once per flight), in `jobs`
+    processes; keyed by (maneuver, controller) names, the logs in the order of `seeds`. An
     Euler-form controller is left out of a flight through the vertical (`euler_singularity`)."""
-    work = [(spec, c, prepared) for spec in specs for prepared in [prepare(spec)] for c in controllers if not euler_singularity(c, prepared[4])]
+    work = [(replace(spec, seed=k), c, prepared) for spec in specs for prepared in [prepare(spec)] for c in controllers
+            if not euler_singularity(c, prepared[4]) for k in seeds]  # fmt: skip
     logs = parallel_map(_fly_one, work, jobs)
-    return {(spec.maneuver.name, c.name): log for (spec, c, _), log in zip(work, logs)}
+    out: dict[tuple[str, str], list[RunLog]] = {}
+    for (spec, c, _), log in zip(work, logs):
+        out.setdefault((spec.maneuver.name, c.name), []).append(log)
+    return out
 
 
 def fly_logged(

@@ -7,10 +7,16 @@ from pathlib import Path
 
 import pytest
 
+import dataclasses
+
+from aircraft.maneuver import resolve
 from smp_flightsim.commands import regress
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import make_controller
+from smp_flightsim.flight import FlightSpec
 from smp_flightsim.model.params import DobSmcGains
+from smp_flightsim.regress import SEEDS, compare, load_baseline
+from smp_flightsim.scenario import suite
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,3 +80,29 @@ def test_regress_bad_baseline_is_one_line_exit_2(tmp_path, content, message):
         path.write_text(content)
     r = _cli("regress", "--baseline", str(path), "--scenarios", "friction")
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_last_bit_change_of_a_flight_does_not_trip_regress_but_a_halved_gain_does():
+    """Regress over seeds: a 1e-12 change of the airspeed (which moves a flight's e_Max by up to
+    16 %, about the seeds' spread) stays in the band; halving DOB-SMC's c1 leaves it."""
+    controllers = [make_controller("dob-smc"), make_controller("i-smc")]
+    flight = resolve("dutch-roll").with_overrides(duration_s=20.0)
+    base = regress.measure(suite(["sine-roll"]), [FlightSpec(flight)], controllers, jobs=2)
+    nudged = dataclasses.replace(flight, airspeed_cas_m_s=flight.airspeed_cas_m_s * (1 + 1e-12))
+    again = regress.measure(suite(["sine-roll"]), [FlightSpec(nudged)], controllers, jobs=2)
+    assert again != base  # the nudge reaches the results
+    assert not [r for r in compare(base, again, 0.10) if r.failed]
+    weak = DobSmc(gains=dataclasses.replace(DobSmcGains(), c1=DobSmcGains().c1 / 2))
+    halved = regress.measure(suite(["sine-roll"]), [FlightSpec(flight)], [weak], jobs=2)
+    regressed = [r for r in compare(base, halved, 0.10) if r.verdict == "REGRESSED"]
+    assert {r.scenario for r in regressed} >= {"sine-roll"} and any(r.axis == "roll" for r in regressed)
+
+
+def test_the_committed_baseline_is_version_2_over_the_seeds_and_version_1_still_reads(tmp_path):
+    doc = json.loads(regress.default_baseline().read_text())
+    assert doc["version"] == 2 and doc["seeds"] == list(SEEDS)
+    cell = doc["emax"]["sine-roll"]["dob-smc"]["roll"]
+    assert set(cell) == {"median", "spread"} and cell["spread"] > 0
+    v1 = tmp_path / "v1.json"
+    v1.write_text(json.dumps({"format": "smp-flightsim-regress-baseline", "version": 1, "emax": {"friction": {"pid": {"roll": 0.7}}}}))
+    assert load_baseline(v1) == {"friction": {"pid": {"roll": {"median": 0.7, "spread": 0.0}}}}

@@ -11,10 +11,10 @@ from aircraft.maneuver import resolve
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
-from smp_flightsim.experiments import run_suite
+from smp_flightsim.experiments import run_seeds
 from smp_flightsim.flight import FlightSpec, fly_many
 from smp_flightsim.metrics import ALL_AXES, tracking_errors
-from smp_flightsim.regress import BaselineError, Table, compare, load_baseline, render, save_baseline
+from smp_flightsim.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
 from smp_flightsim.scenario import Scenario, suite
 from smp_flightsim.warmup import ensure_compiled
 
@@ -26,14 +26,15 @@ def default_baseline() -> Path:
 FLIGHTS = ("phugoid", "dutch-roll", "loop")
 
 
-def measure(scenarios: list[Scenario], flights: list[str], controllers: list[Controller[Any]], jobs: int) -> Table:
-    """e_Max per axis: scenarios over their metric windows, flights over the whole flight."""
+def measure(scenarios: list[Scenario], flights: list[FlightSpec], controllers: list[Controller[Any]], jobs: int) -> Table:
+    """e_Max per axis as its median and spread over `regress.SEEDS`: scenarios over their metric
+    windows, flights over the whole flight."""
     table: Table = {}
-    for (scen, ctrl), (score, _) in run_suite(scenarios, controllers, jobs).items():
-        table.setdefault(scen, {})[ctrl] = {a: score.errors[a].emax for a in ALL_AXES}
-    specs = [FlightSpec(resolve(f)) for f in flights]
-    for (name, ctrl), log in fly_many(specs, controllers, jobs).items():
-        table.setdefault(name, {})[ctrl] = {a: e.emax for a, e in tracking_errors(log).items()}
+    for (scen, ctrl), scores in run_seeds([(s, c) for s in scenarios for c in controllers], list(SEEDS), jobs).items():
+        table.setdefault(scen, {})[ctrl] = {a: cell([s.errors[a].emax for s in scores]) for a in ALL_AXES}
+    for (name, ctrl), logs in fly_many(flights, controllers, jobs, SEEDS).items():
+        errors = [tracking_errors(log) for log in logs]
+        table.setdefault(name, {})[ctrl] = {a: cell([e[a].emax for e in errors]) for a in ALL_AXES}
     return table
 
 
@@ -62,7 +63,7 @@ def run(
     names = scenario_names
     flights = list(FLIGHTS) if names is None else [n for n in names if n in FLIGHTS]
     scenarios = suite(None if names is None else [n for n in names if n not in FLIGHTS])
-    now = measure(scenarios, flights, controllers or [make_controller(c) for c in PAPER_CONTROLLERS], jobs)
+    now = measure(scenarios, [FlightSpec(resolve(f)) for f in flights], controllers or [make_controller(c) for c in PAPER_CONTROLLERS], jobs)
     if update:
         merged = {**old}
         for scen, ctrls in now.items():
@@ -73,5 +74,6 @@ def run(
     rows = compare(old, now, tolerance)
     print(render(rows))
     failed = [r for r in rows if r.failed]
-    print(f"\n{len(rows)} checks, {len(failed)} failed (tolerance {tolerance:.0%} plus floors of 0.01 deg / 0.1 mm); baseline {path}")
+    print(f"\n{len(rows)} checks (the median over seeds {', '.join(map(str, SEEDS))}), {len(failed)} failed (band: the baseline's seed spread, "
+          f"plus {tolerance:.0%} of its median, plus floors of 0.01 deg / 0.1 mm); baseline {path}")
     return 1 if failed else 0
