@@ -1,0 +1,1 @@
+"""Live telemetry: aircraft motion streamed from a running simulator (JSBSim, FlightGear)."""
