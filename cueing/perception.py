@@ -73,9 +73,10 @@ def response(num: np.ndarray, den: np.ndarray, omega_rad_s: np.ndarray) -> np.nd
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def _run(num: np.ndarray, den: np.ndarray, u: np.ndarray, dt_s: float) -> np.ndarray:
+def _discrete(num: np.ndarray, den: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of num(s) / den(s) held over dt_s (zero-order hold), for `scipy.signal.lfilter`."""
     bd, ad, _ = signal.cont2discrete((num, den), dt_s, method="zoh")
-    return signal.lfilter(np.ravel(bd), ad, u)
+    return np.ravel(bd), ad
 
 
 def _check(x: np.ndarray, dt_s: float, what: str) -> np.ndarray:
@@ -91,7 +92,7 @@ def perceived_rotation(omega_rad_s: np.ndarray, dt_s: float, params: CanalParams
     """(n, 3) the perceived angular velocity (rad/s, body axes) of the angular velocity (n, 3)
     sampled every dt_s, from rest."""
     w = _check(omega_rad_s, dt_s, "the angular velocity")
-    return np.column_stack([_run(*params.transfer(i), w[:, i], dt_s) for i in range(3)])
+    return np.column_stack([signal.lfilter(*_discrete(*params.transfer(i), dt_s), w[:, i]) for i in range(3)])
 
 
 def perceived_specific_force(force_m_s2: np.ndarray, dt_s: float, params: OtolithParams = OtolithParams()) -> np.ndarray:
@@ -99,8 +100,6 @@ def perceived_specific_force(force_m_s2: np.ndarray, dt_s: float, params: Otolit
     every dt_s; the filter starts in the steady state of the first sample (the pilot has sat in
     it), so a constant 1 g is perceived as K g from the start."""
     f = _check(force_m_s2, dt_s, "the specific force")
-    num, den = params.transfer()
-    bd, ad, _ = signal.cont2discrete((num, den), dt_s, method="zoh")
-    b, a = np.ravel(bd), ad
+    b, a = _discrete(*params.transfer(), dt_s)
     zi = signal.lfilter_zi(b, a)
     return np.column_stack([signal.lfilter(b, a, f[:, i], zi=zi * f[0, i])[0] for i in range(3)])

@@ -144,9 +144,7 @@ class RotationResult:
     quat (n, 4), rate (n, 3), accel (n, 3): the platform's attitude reference (body rates);
     gap_rad (n,): the cue gap, the geodesic angle between the aircraft and the reference;
     locked (n,): the reference was the aircraft's sample; aircraft_feasible (n,): the aircraft's
-    own motion was within the capability; closing_s (n,): the least time the limits allow to close
-    the gap from this sample if the aircraft kept its rate (0 when locked, inf when it turns faster
-    than the platform can); axis_capability_rad_s (n, 3): the largest rate the platform has about
+    own motion was within the capability; axis_capability_rad_s (n, 3): the largest rate the platform has about
     each of the aircraft's body axes (the full limits, no margin), at the sample's stage state;
     demand (n, 2): the share of the actuators' rate limit (with the translation's) and of their
     acceleration limit that following the aircraft exactly would take (1 = all of it)."""
@@ -157,7 +155,6 @@ class RotationResult:
     gap_rad: np.ndarray
     locked: np.ndarray
     aircraft_feasible: np.ndarray
-    closing_s: np.ndarray
     axis_capability_rad_s: np.ndarray
     demand: np.ndarray
     final_state: RotationState
@@ -244,6 +241,17 @@ def _fit(u: np.ndarray, du: np.ndarray, vm: np.ndarray, dm: np.ndarray, extra: n
 
 
 @njit(cache=True)
+def _scale_into(u: np.ndarray, limit: np.ndarray) -> None:
+    """Scale u in place, keeping its direction, until |u_i| <= limit_i for every i."""
+    s = 1.0
+    for i in range(3):
+        if abs(u[i]) > limit[i]:
+            s = min(s, limit[i] / abs(u[i]))
+    for i in range(3):
+        u[i] *= s
+
+
+@njit(cache=True)
 def _copy(src: np.ndarray, dst: np.ndarray) -> None:
     for i in range(len(src)):
         dst[i] = src[i]
@@ -276,10 +284,10 @@ def _gap(q_ref: np.ndarray, q_target: np.ndarray, out: np.ndarray) -> float:
 
 @njit(cache=True)
 def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a: np.ndarray, b: np.ndarray, vm: np.ndarray, am: np.ndarray,
-                switch_s: float, sgap: np.ndarray) -> tuple[float, float]:  # fmt: skip
+                switch_s: float, sgap: np.ndarray) -> float:  # fmt: skip
     """The gap from the reference (sq, base rate sw) to the aircraft (q, tw) into sgap, the way round
     continuous with the last one (sgap on entry) or the short way when that catches up first;
-    returns the geodesic angle and the least time to close the gap the chosen way."""
+    returns the geodesic angle."""
     ways, n, times = np.empty((2, 3)), np.empty(3), np.zeros(2)  # [the short way, the long way]
     theta = _gap(sq, q, ways[0])
     dist = np.zeros(2)
@@ -302,7 +310,7 @@ def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a
     use = 0 if cont == 1 and times[1] < math.inf and times[0] + switch_s < times[1] else cont
     for i in range(3):
         sgap[i] = ways[use, i]
-    return theta, times[use]
+    return theta
 
 
 @njit(cache=True)
@@ -334,14 +342,11 @@ def _law(sw: np.ndarray, su: np.ndarray, tw: np.ndarray, ta: np.ndarray, sgap: n
     for i in range(3):
         tmp[i] = sw[i] + dt * acc_n * n[i]
     _apply(a_next, tmp, u1)
-    s = 1.0
     for i in range(3):
         u1[i] -= b_next[i]
-        if abs(u1[i]) > vm[i]:
-            s = min(s, vm[i] / abs(u1[i]))
+    _scale_into(u1, vm)
     s2 = 1.0
     for i in range(3):
-        u1[i] *= s
         if abs(u1[i] - su[i]) > am[i] * dt:
             s2 = min(s2, am[i] * dt / abs(u1[i] - su[i]))
     for i in range(3):
@@ -382,7 +387,7 @@ def _hold(sw: np.ndarray, su: np.ndarray, ta: np.ndarray, a_next: np.ndarray, b_
 def _run(
     qa: np.ndarray, wa: np.ndarray, aa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt: float,
     prm: np.ndarray, st: np.ndarray, oq: np.ndarray, ow: np.ndarray, oa: np.ndarray, gap: np.ndarray, locked: np.ndarray,
-    feasible: np.ndarray, closing: np.ndarray, axis_cap: np.ndarray, demand: np.ndarray,
+    feasible: np.ndarray, axis_cap: np.ndarray, demand: np.ndarray,
 ) -> None:
     """The stage over the samples (module docstring); st (`STATE_SIZE`,) is read and updated.
 
@@ -421,12 +426,9 @@ def _run(
             _copy(a.ravel(), sa)
             lock = ok
             _copy(q, sq)
-            s = 1.0
+            _copy(ua, su)
+            _scale_into(su, vm)
             for i in range(3):
-                if abs(ua[i]) > vm[i]:
-                    s = min(s, vm[i] / abs(ua[i]))
-            for i in range(3):
-                su[i] = s * ua[i]
                 tmp[i] = su[i] + b[i]
             solve3_into(a, tmp, sw)
             sgap[0] = sgap[1] = sgap[2] = 0.0
@@ -471,12 +473,9 @@ def _run(
             _copy(aa[k], oa[k])
             _hold(sw, su, ta, a_next, b_next, vm, am, dt, sacc)
             gap[k] = 0.0
-            closing[k] = 0.0
         else:
             att.rotate_inv_into(sq, sw, ow[k])
-            theta, time_s = _choose_way(sq, sw, q, tw, a, b, vm, am, switch_s, sgap)
-            gap[k] = theta
-            closing[k] = time_s
+            gap[k] = _choose_way(sq, sw, q, tw, a, b, vm, am, switch_s, sgap)
             _law(sw, su, tw, ta, sgap, a_next, b_next, vm, am, dt, sacc)
             att.rotate_inv_into(sq, sacc, oa[k])
 
@@ -501,7 +500,7 @@ class FeasibleRotation:
         st = state.values.copy()
         c = np.ascontiguousarray
         out = (np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_),
-               np.empty(n), np.empty((n, 3)), np.empty((n, 2)))  # fmt: skip
+               np.empty((n, 3)), np.empty((n, 2)))  # fmt: skip
         _run(c(quat, dtype=np.float64), c(rate, dtype=np.float64), c(accel, dtype=np.float64), c(capability.actuator_map, dtype=np.float64),
              c(capability.actuator_offset, dtype=np.float64), c(capability.rate_limit, dtype=np.float64),
              c(capability.accel_limit, dtype=np.float64), self.dt_s, self._prm, st, *out)  # fmt: skip

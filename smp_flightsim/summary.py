@@ -16,6 +16,12 @@ from smp_flightsim.runlog import RunLog
 CUE_KEYS = ("cue_gap", "aircraft_rates", "drive_demand")  # the rotation stage's figures (`flight.cue_report`)
 
 
+def stored_cue(meta: dict[str, Any]) -> dict[str, Any]:
+    """The rotation stage's figures in a log's sidecar summary, from the run that made the log."""
+    stored = meta.get("summary") or {}
+    return {k: stored[k] for k in CUE_KEYS if k in stored}
+
+
 def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = MechanicalParams()) -> dict[str, Any]:
     """RMSE and e_Max per axis over t >= t_from_s, effort, and the limit hits recorded in the log."""
     errors = tracking_errors(log, t_from_s)
@@ -23,9 +29,7 @@ def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = Mecha
     effort = control_effort(log, min(10.0, duration / 2), mech.mass_kg * mech.gravity_m_s2)
     flags = log.data["limit_flags"].astype(int)
     rows_with = {f.name: int(((flags & int(f)) != 0).sum()) for f in LimitFlag}  # type: ignore[misc]
-    stored = log.meta.get("summary") or {}
-    cue = {k: stored[k] for k in CUE_KEYS if k in stored}  # the rotation stage's figures, from the run that made the log
-    return cue | {
+    return stored_cue(log.meta) | {
         "metric_from_s": t_from_s,
         "rmse": {a: e.rmse for a, e in errors.items()},
         "emax": {a: e.emax for a, e in errors.items()},

@@ -29,7 +29,7 @@ from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant,
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import CUE_COLUMNS, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
-from smp_flightsim.summary import CUE_KEYS, render, summarise
+from smp_flightsim.summary import render, stored_cue, summarise
 from smp_flightsim.warmup import ensure_compiled
 
 RUN_LOG = "runlog"
@@ -182,8 +182,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     initial = _initial_from_log(log, plant)
     out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
     new_meta = {"scenario": meta.get("scenario"), "maneuver": meta.get("maneuver"), "aircraft": meta.get("aircraft"), "replay_of": str(args.path)}
-    stored = meta.get("summary") or {}
-    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from, {k: stored[k] for k in CUE_KEYS if k in stored})
+    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from, stored_cue(meta))
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
     print(f"errors over t >= {t_from:g} s: RMSE / e_Max")
     print(f"{'axis':<8} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
