@@ -112,9 +112,21 @@ def _parser() -> argparse.ArgumentParser:
     pp.add_argument("--out", type=Path, default=Path("runs/paper"), metavar="DIR", help="figures and logs (default runs/paper)")
     pp.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the results as JSON")
     pp.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
-    pp.add_argument("--scenarios", default=None, metavar="A,B", help="only these scenarios (comma-separated; default all)")
+    pp.add_argument("--scenarios", default=None, metavar="A,B",
+                    help="only these scenarios or flights (comma-separated; default all, with the flights phugoid, dutch-roll, loop)")
     pp.add_argument("--seeds", type=int, default=1, metavar="N",
                     help="also fly seeds 1..N-1 and report RMSE and e_Max as the median and the worst of the N seeds (default 1)")
+
+    t = sub.add_parser(
+        "tune",
+        help="run again the procedure that chose the default DOB-SMC's gains: a grid over the training scenarios (about 5 min)",
+        description="Flies every point of control.tuning.GRID on the training scenarios (smp_flightsim/scenarios/training) with the "
+        "training seeds, ranks them by the documented cost (errors and torque chatter; out if a drive limit acts) and says whether "
+        "the shipped default (params.DOB_SMC_TUNED) is the winner.",
+    )
+    t.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    t.add_argument("--top", type=int, default=10, metavar="N", help="show the best N (default 10)")
+    t.add_argument("--seeds", type=int, default=5, metavar="N", help="use the first N training seeds (default all 5)")
 
     r = sub.add_parser(
         "regress",
@@ -209,6 +221,10 @@ def main(argv: list[str] | None = None) -> int:
 
             names = [n for n in args.scenarios.split(",") if n] if args.scenarios else None
             return paper.run(args.out, args.json, args.jobs, names, args.seeds)
+        if args.command == "tune":
+            from smp_flightsim.commands import tune
+
+            return tune.run(args.jobs, args.top, args.seeds)
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

@@ -3,7 +3,7 @@
 Keys (more may be added):
   fly_realtime_factor       simulated s per wall s of `fly` (60 s phugoid, DOB-SMC, 1 kHz plant, log written), median of 5
   pipeline_over_jsbsim      that wall time / JSBSim's own time for the same 60 s flight (c172x at 120 Hz, bare fdm.run())
-  controller_step_p50_us    observer + DOB-SMC, one control step, over 10000 calls (and p99)
+  controller_step_p50_us    estimator + DOB-SMC, one control step, over 10000 calls (and p99)
   plant_step_us             one 1 kHz plant step (rig preset), median over blocks of 1000 steps
   transport_delay_ms        per controller, reference -> platform response on sine-roll and the dutch roll (cross-correlation)
   paper_suite_s             wall time of `launch.py paper`

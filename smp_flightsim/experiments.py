@@ -12,7 +12,7 @@ from typing import Any, TypeVar
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
-from smp_flightsim.metrics import AxisError, Effort, control_effort, convergence_time, lag_s, tracking_errors
+from smp_flightsim.metrics import AxisError, Effort, control_effort, convergence_time, lag_s, torque_chatter, tracking_errors
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.runlog import RunLog, RunLogWriter
 from smp_flightsim.scenario import Scenario
@@ -33,6 +33,7 @@ class RunScore:
     convergence_s: dict[str, float | None]  # commanded axes
     lag_s: dict[str, float | None]  # commanded axes (None for a hold)
     limit_steps: int
+    chatter_n_m: float  # `metrics.torque_chatter` over t >= metric_from_s
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,7 @@ def score(scenario: Scenario, controller: str, log: RunLog, weight_n: float) -> 
         {a: convergence_time(log, a, CONVERGENCE_BAND[a]) for a in scenario.commanded_axes},
         {a: lag_s(log, a, scenario.metric_from_s) for a in scenario.commanded_axes},
         int(sum(log.meta["limit_counts"].values())),
+        torque_chatter(log, scenario.metric_from_s),
     )
 
 

@@ -117,6 +117,10 @@ def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
                      _lin(t_s, tr.time_s, tr.body_accel_rad_s2))  # fmt: skip
 
 
+# The flights `paper` and `regress` judge every controller on.
+SUITE_FLIGHTS = ("phugoid", "dutch-roll", "loop")
+
+
 @dataclass(frozen=True)
 class FlightSpec:
     maneuver: Maneuver

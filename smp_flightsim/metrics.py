@@ -69,6 +69,17 @@ def control_effort(log: RunLog, t_split_s: float, weight_n: float) -> Effort:
     return Effort(float(rot[early].sum()), float(rot[~early].sum()), float(tra[early].sum()), float(tra[~early].sum()))
 
 
+def torque_chatter(log: RunLog, t_from_s: float = 0.0) -> float:
+    """The RMS over control steps from t_from_s of the change of the rotational torque from one
+    step to the next, |u_rot,k - u_rot,k-1| (N m): the buzz a noisy or high-gain controller puts
+    into the cockpit, which tracking errors do not show."""
+    t = log.data["time_s"]
+    u = log.array(("u4", "u5", "u6"))[t >= t_from_s]
+    if len(u) < 2:
+        return 0.0
+    return float(np.sqrt(np.mean(np.sum(np.diff(u, axis=0) ** 2, axis=1))))
+
+
 def convergence_time(log: RunLog, axis: str, band: float) -> float | None:
     """First time after which |ref - pose| on `axis` stays within `band` (m or deg); None if never."""
     e = np.abs(axis_errors(log)[:, ALL_AXES.index(axis)])

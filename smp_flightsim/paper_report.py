@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from smp_flightsim.experiments import RunScore
-from smp_flightsim.metrics import finite_time_bound, reaching_time
-from smp_flightsim.model.params import DobSmcGains, MechanicalParams
+from smp_flightsim.metrics import finite_time_bound, reaching_time, tracking_errors
+from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.paper_values import (
     SINE_DELAY_S,
     STEP_CONVERGENCE_S,
@@ -34,13 +34,15 @@ def _cells(score: RunScore, axes: tuple[str, ...], unit: str) -> dict[str, dict[
     return {a: {f"rmse_{unit}": score.errors[a].rmse, f"emax_{unit}": score.errors[a].emax} for a in axes}
 
 
-def t1_rows(results: Results, mech: MechanicalParams = MechanicalParams(), gains: DobSmcGains = DobSmcGains()) -> list[dict[str, Any]]:
-    """Theorem 1's bound T1 beside the measured reaching time, for the DOB-SMC runs of step-roll."""
+def t1_rows(results: Results, mech: MechanicalParams = MechanicalParams()) -> list[dict[str, Any]]:
+    """Theorem 1's bound T1 beside the measured reaching time, for the DOB-SMC runs of step-roll
+    (each with its own k1 and p, from its log's sidecar)."""
     rows = []
-    k1, p = gains.k1.orientation, gains.p.orientation
     for (scen, ctrl), (_, log) in results.items():
         if scen != "step-roll" or not ctrl.startswith("dob-smc"):
             continue
+        gains = log.meta["controller"]["gains"]
+        k1, p = gains["k1"]["orientation"], gains["p"]["orientation"]
         cols = ("sigma4", "sigma5", "sigma6")
         sigma0 = log.array(cols)[0]
         if np.any(np.isnan(sigma0)):
@@ -183,10 +185,29 @@ def seed_ordering(rows: dict[str, dict[str, dict[str, dict[str, float]]]], best:
     return out
 
 
+# The dutch roll is judged over its first 50 s, while it oscillates (as in the issue that set the goal).
+FLIGHT_WINDOW_S = {"dutch-roll": 50.0}
+FLIGHT_AXES = ("attitude", "x", "y", "z")
+
+
+def flight_rows(logs: dict[tuple[str, str], list[RunLog]]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """`seed_rows` for flights: {flight: {controller: {axis: ...}}} over each pair's seeds, on the
+    attitude (geodesic angle, deg) and X, Y, Z (m), over `FLIGHT_WINDOW_S` or the whole flight."""
+    out: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
+    for (name, ctrl), runs in logs.items():
+        errs = [tracking_errors(log, 0.0, FLIGHT_WINDOW_S.get(name, math.inf)) for log in runs]
+        cells = {}
+        for a in FLIGHT_AXES:
+            r, e = np.array([x[a].rmse for x in errs]), np.array([x[a].emax for x in errs])
+            cells[a] = {"rmse_median": float(np.median(r)), "rmse_worst": float(r.max()), "emax_median": float(np.median(e)), "emax_worst": float(e.max())}
+        out.setdefault(name, {})[ctrl] = cells
+    return out
+
+
 _SEED_PAPER = {"step-roll": TABLE_IV["step"], "sine-roll": TABLE_IV["sine"], "circle": TABLE_V_POSITION}
 
 
-def render_seeds(rows: dict[str, dict[str, dict[str, dict[str, float]]]], n_seeds: int) -> str:
+def render_seeds(rows: dict[str, dict[str, dict[str, dict[str, float]]]], n_seeds: int, title: str | None = None) -> str:
     """The seed statistics as a table, the paper's rig figures beside where it gives them."""
     table = []
     for scen, ctrls in rows.items():
@@ -195,11 +216,11 @@ def render_seeds(rows: dict[str, dict[str, dict[str, dict[str, float]]]], n_seed
                 paper = _SEED_PAPER.get(scen)
                 cell = _paper_cell(paper, ctrl, a) if paper is not None and a in next(iter(paper.values()), {}) else "-"
                 table.append([scen, ctrl, a, f"{_fmt(c['rmse_median'])}/{_fmt(c['rmse_worst'])}", f"{_fmt(c['emax_median'])}/{_fmt(c['emax_worst'])}", cell])
-    return _table(f"Over {n_seeds} seeds (0-{n_seeds - 1}): RMSE and e_Max as median/worst (m or deg; step after 30 s, robustness after 10 s); paper's rig RMSE/e_Max",
-                  ["scenario", "controller", "axis", "RMSE", "e_Max", "paper"], table)  # fmt: skip
+    title = title or f"Over {n_seeds} seeds (0-{n_seeds - 1}): RMSE and e_Max as median/worst (m or deg; step after 30 s, robustness after 10 s); paper's rig RMSE/e_Max"
+    return _table(title, ["scenario", "controller", "axis", "RMSE", "e_Max", "paper"], table)
 
 
-CONTROLLER_ORDER = ("pid", "i-smc", "i-smc-encoder", "dob-smc", "dob-smc-no-init", "pid-euler", "i-smc-euler", "i-smc-encoder-euler",
+CONTROLLER_ORDER = ("pid", "i-smc", "i-smc-encoder", "dob-smc-levant", "dob-smc", "dob-smc-no-init", "pid-euler", "i-smc-euler", "i-smc-encoder-euler",
                     "dob-smc-euler", "dob-smc-printed")  # fmt: skip
 
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler
+from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler, DobSmcLevant
+from smp_flightsim.control.estimator import STATE_SIZE as EST_SIZE
 from smp_flightsim.control.interface import Measurement, ReferenceSample
 from smp_flightsim.control.ismc import Ismc, IsmcEuler
 from smp_flightsim.control.observer import ObserverParams
@@ -53,7 +54,7 @@ def test_every_controller_holds_the_weight_at_rest(name):
 
 @pytest.mark.parametrize(
     ("controller", "integral"),
-    [(DobSmc(), slice(25, 31)), (Ismc(), slice(0, 6)), (CascadePid(), slice(0, 6)), (DobSmcEuler(), slice(30, 36)), (IsmcEuler(), slice(6, 12)),
+    [(DobSmc(), slice(EST_SIZE, EST_SIZE + 6)), (DobSmcLevant(), slice(25, 31)), (Ismc(), slice(0, 6)), (CascadePid(), slice(0, 6)), (DobSmcEuler(), slice(30, 36)), (IsmcEuler(), slice(6, 12)),
      (CascadePidEuler(), slice(6, 12))],  # fmt: skip
 )
 def test_integral_frozen_while_drives_saturate(controller, integral):
@@ -66,10 +67,10 @@ def test_integral_frozen_while_drives_saturate(controller, integral):
 
 def test_sigma_starts_at_zero_when_initialised():
     log = run_scenario(RunSpec(SCENARIOS["step-roll"], DobSmc()))
-    # zero but for round-off of the attitude estimate's renormalisation, raised by the observer's 2/3 and 1/2 powers
+    # the integral starts for the estimate the first step makes of the first sample
     assert np.allclose([log.data[f"sigma{i}"][0] for i in range(1, 7)], 0.0, atol=1e-6)
     log = run_scenario(RunSpec(SCENARIOS["step-roll"], DobSmc(init_sigma_zero=False)))
-    assert log.data["sigma4"][0] == pytest.approx(3.2 * math.radians(60), rel=1e-3)  # c1 e0, e0 seen through the AHRS
+    assert log.data["sigma4"][0] == pytest.approx(DobSmc().gains.c1 * math.radians(60), rel=1e-3)  # c1 e0, e0 seen through the AHRS
 
 
 def test_consistent_forms_reject_time_varying_slip_better_than_printed():
@@ -185,7 +186,7 @@ def test_unknown_controller_and_form():
     with pytest.raises(ValueError, match="form"):
         DobSmcEuler(form="other")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="printed observer is the Euler form's"):
-        DobSmc(observer=ObserverParams.printed())
+        DobSmcLevant(observer=ObserverParams.printed())
 
 
 @pytest.mark.parametrize("name", ["dob-smc", "dob-smc-euler", "dob-smc-printed"])

@@ -14,7 +14,6 @@ from smp_flightsim.commands import regress
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.flight import FlightSpec
-from smp_flightsim.model.params import DobSmcGains
 from smp_flightsim.regress import SEEDS, compare, load_baseline
 from smp_flightsim.scenario import suite
 
@@ -48,7 +47,7 @@ def test_paper_writes_tables_figures_and_json(tmp_path):
     assert rep["robustness"]["friction"]["dob-smc"]["roll"]["emax_deg"] > 0
     assert set(rep["ordering"]) == {"so3", "euler"} and "sine-roll" in rep["ordering"]["euler"]
     assert (out / "fig5.png").stat().st_size > 10_000 and (out / "fig7.png").exists()
-    assert len(list((out / "logs").glob("*.csv"))) == 18  # 2 scenarios x 9 controllers (both families)
+    assert len(list((out / "logs").glob("*.csv"))) == 20  # 2 scenarios x 10 controllers (both families)
 
 
 def test_regress_passes_against_the_committed_baseline():
@@ -58,7 +57,7 @@ def test_regress_passes_against_the_committed_baseline():
 
 
 def test_regress_fails_when_the_controller_is_weakened(capsys):
-    weak = DobSmc(gains=DobSmcGains(c1=1.0, rho_d=0.0))  # same name, weaker surface and no robust term
+    weak = DobSmc(gains=dataclasses.replace(DobSmc().gains, c1=1.0, rho_d=0.0))  # same name, weaker surface and no robust term
     status = regress.run(None, False, 0.10, ["robust-kinematic"], [weak, make_controller("pid")], jobs=1)
     out = capsys.readouterr().out
     assert status == 1 and "REGRESSED" in out
@@ -84,18 +83,22 @@ def test_regress_bad_baseline_is_one_line_exit_2(tmp_path, content, message):
 
 def test_a_last_bit_change_of_a_flight_does_not_trip_regress_but_a_halved_gain_does():
     """Regress over seeds: a 1e-12 change of the airspeed (which moves a flight's e_Max by up to
-    16 %, about the seeds' spread) stays in the band; halving DOB-SMC's c1 leaves it."""
+    16 %, about the seeds' spread) stays in the band; halving DOB-SMC's reaching gain k1 leaves it
+    on Fig. 6b's torque step, which that gain rejects (measured: e_Max median 0.035 -> 0.10 deg).
+    Halving c1 is no loss there or on the sine, which sit at the AHRS bias's floor."""
     controllers = [make_controller("dob-smc"), make_controller("i-smc")]
     flight = resolve("dutch-roll").with_overrides(duration_s=20.0)
-    base = regress.measure(suite(["sine-roll"]), [FlightSpec(flight)], controllers, jobs=2)
+    scenarios = suite(["robust-dynamic"])
+    base = regress.measure(scenarios, [FlightSpec(flight)], controllers, jobs=2)
     nudged = dataclasses.replace(flight, airspeed_cas_m_s=flight.airspeed_cas_m_s * (1 + 1e-12))
-    again = regress.measure(suite(["sine-roll"]), [FlightSpec(nudged)], controllers, jobs=2)
+    again = regress.measure(scenarios, [FlightSpec(nudged)], controllers, jobs=2)
     assert again != base  # the nudge reaches the results
     assert not [r for r in compare(base, again, 0.10) if r.failed]
-    weak = DobSmc(gains=dataclasses.replace(DobSmcGains(), c1=DobSmcGains().c1 / 2))
-    halved = regress.measure(suite(["sine-roll"]), [FlightSpec(flight)], [weak], jobs=2)
+    gains = DobSmc().gains
+    weak = DobSmc(gains=dataclasses.replace(gains, k1=dataclasses.replace(gains.k1, position=gains.k1.position / 2, orientation=gains.k1.orientation / 2)))
+    halved = regress.measure(scenarios, [], [weak], jobs=2)
     regressed = [r for r in compare(base, halved, 0.10) if r.verdict == "REGRESSED"]
-    assert {r.scenario for r in regressed} >= {"sine-roll"} and any(r.axis == "roll" for r in regressed)
+    assert any(r.scenario == "robust-dynamic" and r.axis == "roll" for r in regressed)
 
 
 def test_the_committed_baseline_is_version_2_over_the_seeds_and_version_1_still_reads(tmp_path):

@@ -6,12 +6,15 @@ import json
 import time
 from pathlib import Path
 
+from aircraft.maneuver import resolve
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_pairs, run_seeds
 from smp_flightsim.figures import write_figures
-from smp_flightsim.paper_report import ordering, render, render_seeds, report, seed_ordering, seed_rows
+from smp_flightsim.flight import SUITE_FLIGHTS as FLIGHTS
+from smp_flightsim.flight import FlightSpec, fly_many
+from smp_flightsim.paper_report import flight_rows, ordering, render, render_seeds, report, seed_ordering, seed_rows
 from smp_flightsim.scenario import suite
 from smp_flightsim.warmup import ensure_compiled
 
@@ -21,13 +24,15 @@ ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-s
 
 def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None, seeds: int = 1) -> int:
     """The suite with seed 0 (tables, figures, logs); with seeds > 1 also every pair with seeds
-    1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`)."""
+    1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`). The
+    flights (`FLIGHTS`, or those named among scenario_names) fly with seeds 0 .. seeds - 1."""
     if jobs < 1:
         raise UserError("--jobs must be at least 1")
     if seeds < 1:
         raise UserError("--seeds must be at least 1")
     start = time.perf_counter()
-    scenarios = {s.name: s for s in suite(scenario_names)}
+    flights = list(FLIGHTS) if scenario_names is None else [n for n in scenario_names if n in FLIGHTS]
+    scenarios = {s.name: s for s in suite(None if scenario_names is None else [n for n in scenario_names if n not in FLIGHTS])}
     pairs = [(s, make_controller(c)) for s in scenarios.values() for c in PAPER_CONTROLLERS]
     if "step-roll" in scenarios:
         # Theorem 1's reaching phase only exists when the integral does not start at sigma(0) = 0.
@@ -38,6 +43,7 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
         raise UserError(f"cannot create {out_dir}: {exc.strerror}") from None
     ensure_compiled()
     results = run_pairs(pairs, jobs, log_dir=out_dir / "logs")
+    runs = len(pairs) * seeds
     rep = report(results)
     rep["ordering"] = {family: ordering(results, *names) for family, names in ORDERINGS.items()}
     print(render(rep))
@@ -53,12 +59,23 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
         for family, names in ORDERINGS.items():
             print()
             print(render_ordering(rep["seeds"]["ordering"][family], " < ".join(names) + f", median and worst of {seeds} seeds"))
+    if flights:
+        logs = fly_many([FlightSpec(resolve(f)) for f in flights], [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
+        frows = flight_rows(logs)
+        rep["flights"] = {"n": seeds, "rows": frows, "ordering": {family: seed_ordering(frows, *names) for family, names in ORDERINGS.items()}}
+        print()
+        print(render_seeds(frows, seeds, f"Flights (rig preset) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
+                                         "(attitude: the angle to the reference, deg; x, y, z in m; dutch roll over its first 50 s)"))  # fmt: skip
+        for family, names in ORDERINGS.items():
+            print()
+            print(render_ordering(rep["flights"]["ordering"][family], " < ".join(names) + f" on the flights, median and worst of {seeds} seed(s)"))
+        runs += sum(len(v) for v in logs.values())
     figures = write_figures(results, out_dir)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(rep, indent=2) + "\n")
     wall = time.perf_counter() - start
-    print(f"\n{len(pairs) * seeds} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
+    print(f"\n{runs} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
     print(f"logs in {out_dir / 'logs'}" + (f"; JSON {json_path}" if json_path else ""))
     return 0
 

@@ -12,6 +12,7 @@ from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.experiments import run_seeds
+from smp_flightsim.flight import SUITE_FLIGHTS as FLIGHTS
 from smp_flightsim.flight import FlightSpec, fly_many
 from smp_flightsim.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
@@ -21,9 +22,6 @@ from smp_flightsim.warmup import ensure_compiled
 
 def default_baseline() -> Path:
     return Path(str(resources.files("smp_flightsim.baselines") / "regress.json"))
-
-
-FLIGHTS = ("phugoid", "dutch-roll", "loop")
 
 
 def measure(scenarios: list[Scenario], flights: list[FlightSpec], controllers: list[Controller[Any]], jobs: int) -> Table:

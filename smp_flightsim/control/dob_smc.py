@@ -1,8 +1,7 @@
 """Sliding-mode control based on the disturbance observer (DOB-SMC), Eqs. (5)-(6).
 
-**On SO(3)** (`dob-smc`, the default). With e, e_dot, a_ff of `so3` (attitude error e_R = log(R^T
-R_d), body frame), the encoder-implied twist J q_dot and the observer of Eq. (3) on SO(3)
-(`observer.observer_so3_update`, Delta_K_hat the body-frame slip):
+**On SO(3).** With e, e_dot, a_ff of `so3` (attitude error e_R = log(R^T R_d), body frame), the
+encoder-implied twist J q_dot and an estimate of the slip Delta_K_hat (body frame) and its rate:
 
     e_dot_hat = [v_d, R^T R_d omega_d] - J q_dot - Delta_K_hat          (Eq. 6a, consistent form)
     sigma     = e_dot_hat + c1 e + c2 int(e)                             (Eq. 5)
@@ -18,6 +17,14 @@ because the latter vanishes again at 180 deg (the controller would stop pushing 
 cockpit) and saturates the gain beyond 90 deg; the log map grows with the angle and, with the
 hysteresis of `attitude.error_hysteresis_into`, takes the short way round without chattering.
 
+Two estimates feed it:
+- `dob-smc` (the default): the Kalman filter of `control.estimator`, which fuses the AHRS attitude,
+  the gyro and the encoders into the attitude R (in place of the AHRS's), J q_dot + Delta_K_hat and
+  Delta_K_hat_dot, with the sensors' delays compensated. Gains by the procedure of
+  `control.tuning` (`params.DOB_SMC_TUNED`), rho_D as below.
+- `dob-smc-levant`: the paper's observer, Eq. (3) on SO(3) (`observer.observer_so3_update`), on
+  the AHRS attitude, with Table III's gains.
+
 **The paper's Euler form** (`dob-smc-euler`: consistent form, corrected observer; `dob-smc-printed`:
 Eqs. 3, 5, 6 as printed) on x = [X, Y, Z, roll, pitch, yaw] through `euler_form`. With
 e = x_d - x and e_dot_hat = x_d_dot - J q_dot - Delta_K_hat:
@@ -31,7 +38,7 @@ The consistent form is the one for which Theorem 1's argument holds and the only
 slip which changes or steps (NOTES.md 1). The printed form is steadier under sensor noise, since
 its sigma does not contain the noisy estimate.
 
-The SO(3) form keeps Table III's gains but for rho_D, which Theorem 1 needs above |Delta_D|
+`dob-smc-levant` keeps Table III's gains but for rho_D, which Theorem 1 needs above |Delta_D|
 through every attitude it flies (`params.RHO_D_ALL_ATTITUDES`: 5 N m against Table III's 3).
 g is the nominal weight. The integral is frozen while any drive saturates (conditional
 integration, no wind-up). With `init_sigma_zero` the integral starts so that sigma(0) = 0, which
@@ -41,9 +48,10 @@ machines SVML's: they differ in the last bit now and then.
 The command's Delta_K_hat is logged as body rates for both families (the Euler forms' estimate,
 an Euler rate, turned by E); sigma is in each form's own coordinates.
 
-State layouts (flat float64): SO(3): z0 (7: P0_hat, q_hat), z1 (6), z2 (6), q_prev (6),
-int(e) (6), h (1). Euler: previous measured and reference angles (3 + 3, for continuity), z0 (6),
-z1 (6), z2 (6), q_prev (6), int(e) (6).
+State layouts (flat float64): `dob-smc`: the estimator's (`estimator.STATE_SIZE`), int(e) (6),
+h (1); `dob-smc-levant`: z0 (7: P0_hat, q_hat), z1 (6), z2 (6), q_prev (6), int(e) (6), h (1);
+Euler: previous measured and reference angles (3 + 3, for continuity), z0 (6), z1 (6), z2 (6),
+q_prev (6), int(e) (6).
 """
 
 from __future__ import annotations
@@ -56,17 +64,23 @@ from numba import njit
 
 from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
+from smp_flightsim.control.estimator import STATE_SIZE as EST_SIZE
+from smp_flightsim.control.estimator import EstimatorParams, estimator_init, estimator_update
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import ObserverParams, encoder_motion, encoder_twist, observer_so3_update, observer_update
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import Geometry
-from smp_flightsim.model.params import RHO_D_ALL_ATTITUDES, DobSmcGains, MechanicalParams
+from smp_flightsim.model.params import DOB_SMC_TUNED, RHO_D_ALL_ATTITUDES, DobSmcGains, MechanicalParams
 
 Form = Literal["consistent", "printed"]
 KIND_SO3 = 0
+KIND_LEVANT = 4
 KIND_EULER = 10
+
+
+_OBSERVER_GAINS = ("lambda0", "lambda1", "lambda2", "lipschitz")  # Table III's Eq. (3) gains, not the estimator's
 
 
 def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero: bool) -> np.ndarray:
@@ -75,15 +89,45 @@ def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero:
 
 @dataclass(frozen=True)
 class DobSmc(KernelController):
-    """DOB-SMC on SO(3) with Table III gains (position / orientation) but rho_D sized for every
-    attitude (`params.RHO_D_ALL_ATTITUDES`), and the corrected observer."""
+    """DOB-SMC on SO(3) on the Kalman filter's estimate (`control.estimator`): the attitude, rate
+    and slip come from the fusion of the AHRS, the gyro and the encoders. Gains and the
+    estimator's jerk density from `control.tuning` (`params.DOB_SMC_TUNED`)."""
+
+    gains: DobSmcGains = field(default_factory=DOB_SMC_TUNED.gains)
+    estimator: EstimatorParams = field(default_factory=lambda: EstimatorParams.from_models(jerk_density=DOB_SMC_TUNED.jerk_density))
+    init_sigma_zero: bool = True
+    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
+    name: str = "dob-smc"
+    kind: ClassVar[int] = KIND_SO3
+    state_size: ClassVar[int] = EST_SIZE + 7
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
+
+    def kernel_params(self) -> np.ndarray:
+        g = self.gains
+        return np.concatenate([[g.c1], g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), [g.rho_d, so3.HYSTERESIS, float(self.init_sigma_zero)],
+                               self.estimator.as_array()])  # fmt: skip
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
+                "init_sigma_zero": self.init_sigma_zero, "gains": {k: v for k, v in asdict(self.gains).items() if k not in _OBSERVER_GAINS},
+                "estimator": self.estimator.describe()}  # fmt: skip
+
+    def with_gains(self, **changes: Any) -> DobSmc:
+        """A copy with some gains changed (e.g. for tuning studies)."""
+        return replace(self, gains=replace(self.gains, **changes))
+
+
+@dataclass(frozen=True)
+class DobSmcLevant(KernelController):
+    """DOB-SMC on SO(3) with the paper's observer (Eq. 3, corrected) on the AHRS attitude, Table
+    III gains but rho_D sized for every attitude (`params.RHO_D_ALL_ATTITUDES`)."""
 
     gains: DobSmcGains = field(default_factory=lambda: DobSmcGains(rho_d=RHO_D_ALL_ATTITUDES))
     observer: ObserverParams = field(default_factory=ObserverParams)
     init_sigma_zero: bool = True
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
-    name: str = "dob-smc"
-    kind: ClassVar[int] = KIND_SO3
+    name: str = "dob-smc-levant"
+    kind: ClassVar[int] = KIND_LEVANT
     state_size: ClassVar[int] = 32
     reports: ClassVar[tuple[bool, bool]] = (True, True)
 
@@ -99,7 +143,7 @@ class DobSmc(KernelController):
         return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
                 "init_sigma_zero": self.init_sigma_zero, "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
 
-    def with_gains(self, **changes: Any) -> DobSmc:
+    def with_gains(self, **changes: Any) -> DobSmcLevant:
         """A copy with some Table III gains changed (e.g. for tuning studies)."""
         return replace(self, gains=replace(self.gains, **changes))
 
@@ -137,11 +181,56 @@ class DobSmcEuler(KernelController):
 
 
 @njit(cache=True)
-def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
-    """One step of the SO(3) DOB-SMC (module docstring): st advanced in place, out (18,) = u,
-    Delta_K_hat, sigma."""
+def _sliding_command(b: Inertia, prm: np.ndarray, e: np.ndarray, ed: np.ndarray, a_ff: np.ndarray, dk_rate: np.ndarray, w_hat: np.ndarray,
+                     integral: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
+    """Eqs. (5)-(6) on SO(3) (module docstring) from the errors: out[0:6] = u, out[12:18] = sigma."""
     c1, c2, k1, p, rho = prm[0], prm[1:7], prm[7:13], prm[13:19], prm[19]
+    sigma = ed + c1 * e + c2 * integral
+    u = np.empty(6)
+    so3.inverse_dynamics(b, a_ff + c1 * ed + c2 * e - dk_rate, w_hat[3:6], u)
+    sgn = np.sign(sigma)
+    out[0:6] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
+    out[12:18] = sigma
+
+
+@njit(cache=True)
+def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+                qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of the default DOB-SMC: the estimator fuses the sample, Eqs. (5)-(6) act on its
+    estimate (out (18,) = u, Delta_K_hat, sigma)."""
+    est = st[0:EST_SIZE]
+    integral = st[EST_SIZE : EST_SIZE + 6]
+    pose_hat, w_hat, dk, dk_rate = np.empty(7), np.empty(6), np.empty(6), np.empty(6)
+    estimator_update(geo, prm[22:], est, pose, rate, q, qd, dt, pose_hat, w_hat, dk, dk_rate)
+    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+    st[EST_SIZE + 6] = so3.tracking_errors(pose_hat, w_hat, rpose, rrate, racc, st[EST_SIZE + 6], prm[20], e, ed, a_ff)
+    _sliding_command(b, prm, e, ed, a_ff, dk_rate, w_hat, integral, out)
+    out[6:12] = dk
+    if not limited:
+        integral += e * dt
+
+
+@njit(cache=True)
+def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    """The state before the first step: the estimator's priors, and sigma(0) = 0 if asked, for the
+    estimate the first step will make of this sample."""
+    st[:] = 0.0
+    estimator_init(prm[22:], st[0:EST_SIZE], pose, q)
+    st[EST_SIZE + 6] = so3.initial_memory(pose, rpose)
+    if prm[21] > 0.5:
+        pose_hat, w_hat, dk, dk_rate = np.empty(7), np.empty(6), np.empty(6), np.empty(6)
+        estimator_update(geo, prm[22:], st[0:EST_SIZE].copy(), pose, rate, q, qd, 0.0, pose_hat, w_hat, dk, dk_rate)
+        e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+        so3.tracking_errors(pose_hat, w_hat, rpose, rrate, racc, st[EST_SIZE + 6], prm[20], e, ed, a_ff)
+        st[EST_SIZE : EST_SIZE + 6] = -(ed + prm[0] * e) / prm[1:7]
+
+
+@njit(cache=True)
+def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of the SO(3) DOB-SMC with the paper's observer (module docstring): st advanced in
+    place, out (18,) = u, Delta_K_hat, sigma."""
     obs = prm[20:26]
     z0, z1, z2, q_prev, integral = st[0:7], st[7:13], st[13:19], st[19:25], st[25:31]
     jqd, dpose = encoder_motion(geo, q_prev, q, qd, pose[3:7])
@@ -149,21 +238,15 @@ def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
     e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
     w_hat = jqd + z1
     st[31] = so3.tracking_errors(pose, w_hat, rpose, rrate, racc, st[31], prm[26], e, ed, a_ff)  # ed: e_dot_hat
-    sigma = ed + c1 * e + c2 * integral
-    acc = a_ff + c1 * ed + c2 * e - z2
-    u = np.empty(6)
-    so3.inverse_dynamics(b, acc, w_hat[3:6], u)
-    sgn = np.sign(sigma)
-    out[0:6] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
+    _sliding_command(b, prm, e, ed, a_ff, z2, w_hat, integral, out)
     out[6:12] = z1
-    out[12:18] = sigma
     if not limited:
         integral += e * dt
     q_prev[:] = q
 
 
 @njit(cache=True)
-def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+def levant_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
              qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked."""
     st[:] = 0.0

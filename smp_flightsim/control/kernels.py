@@ -26,6 +26,7 @@ from smp_flightsim.model.kinematics import Geometry
 OUT_SIZE = 18
 KERNELS: dict[int, tuple[Any, Any]] = {  # kind: (step, init)
     dob_smc.KIND_SO3: (dob_smc.so3_step, dob_smc.so3_init),
+    dob_smc.KIND_LEVANT: (dob_smc.levant_step, dob_smc.levant_init),
     ismc.KIND_SO3: (ismc.so3_step, ismc.so3_init),
     pid.KIND_SO3: (pid.so3_step, pid.so3_init),
     computed_torque.KIND: (computed_torque.step, computed_torque.init),

@@ -12,13 +12,14 @@ from collections.abc import Callable
 from typing import Any
 
 from smp_flightsim.control.computed_torque import ComputedTorquePD
-from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler
+from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler, DobSmcLevant
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.ismc import Ismc, IsmcEuler
 from smp_flightsim.control.pid import CascadePid, CascadePidEuler
 
 FACTORIES: dict[str, Callable[[], Controller[Any]]] = {
     "dob-smc": DobSmc,
+    "dob-smc-levant": DobSmcLevant,
     "i-smc": Ismc,
     "i-smc-encoder": lambda: Ismc(rate_source="encoder", name="i-smc-encoder"),
     "pid": CascadePid,
@@ -29,7 +30,7 @@ FACTORIES: dict[str, Callable[[], Controller[Any]]] = {
     "i-smc-encoder-euler": lambda: IsmcEuler(rate_source="encoder", name="i-smc-encoder-euler"),
     "pid-euler": CascadePidEuler,
 }
-SO3_PAPER_CONTROLLERS = ("pid", "i-smc", "i-smc-encoder", "dob-smc")
+SO3_PAPER_CONTROLLERS = ("pid", "i-smc", "i-smc-encoder", "dob-smc-levant", "dob-smc")
 EULER_PAPER_CONTROLLERS = ("pid-euler", "i-smc-euler", "i-smc-encoder-euler", "dob-smc-euler", "dob-smc-printed")
 PAPER_CONTROLLERS = SO3_PAPER_CONTROLLERS + EULER_PAPER_CONTROLLERS
 

@@ -151,6 +151,31 @@ RHO_D_ALL_ATTITUDES = 5.0
 
 
 @dataclass(frozen=True)
+class DobSmcTuning:
+    """The default DOB-SMC's tuning as a point of `control.tuning.GRID`: c1, c2 and k1 as
+    multiples of Table III's (position, orientation) values, and its estimator's jerk density
+    (rad^2/s^5); p and rho_D as `DobSmcGains` / `RHO_D_ALL_ATTITUDES`."""
+
+    c1: float
+    c2_scale: float
+    k1_scale: float
+    jerk_density: float
+
+    def gains(self) -> DobSmcGains:
+        t3 = DobSmcGains()
+        return DobSmcGains(
+            c1=self.c1,
+            c2=AxisGains(t3.c2.position * self.c2_scale, t3.c2.orientation * self.c2_scale),
+            k1=AxisGains(t3.k1.position * self.k1_scale, t3.k1.orientation * self.k1_scale),
+            rho_d=RHO_D_ALL_ATTITUDES,
+        )
+
+
+# Chosen by `control.tuning` (`launch.py tune`): the lowest cost over the training set.
+DOB_SMC_TUNED = DobSmcTuning(c1=25.0, c2_scale=15.0, k1_scale=9.0, jerk_density=0.01)
+
+
+@dataclass(frozen=True)
 class IsmcGains:
     """Table III, integral sliding-mode control (Eqs. 15-16)."""
 

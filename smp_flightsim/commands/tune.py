@@ -1,0 +1,44 @@
+"""`launch.py tune`: the procedure that chose the default DOB-SMC's gains (`control.tuning`), run again."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from smp_flightsim.commands.errors import UserError
+from smp_flightsim.control import tuning
+from smp_flightsim.model.params import DOB_SMC_TUNED
+from smp_flightsim.warmup import ensure_compiled
+
+
+def run(jobs: int, top: int, n_seeds: int) -> int:
+    """Rank the grid over the training set; say whether the shipped default is still the winner."""
+    if jobs < 1:
+        raise UserError("--jobs must be at least 1")
+    if top < 1:
+        raise UserError("--top must be at least 1")
+    if not 1 <= n_seeds <= len(tuning.TRAINING_SEEDS):
+        raise UserError(f"--seeds must lie in 1..{len(tuning.TRAINING_SEEDS)}")
+    seeds = tuning.TRAINING_SEEDS[:n_seeds]
+    candidates = tuning.grid()
+    names = [s.name for s in tuning.training_scenarios()]
+    print(f"{len(candidates)} candidates x {len(names)} training scenarios x seeds {', '.join(map(str, seeds))}: "
+          f"{len(candidates) * len(names) * len(seeds)} runs", flush=True)  # fmt: skip
+    ensure_compiled()
+    start = time.perf_counter()
+    ranked = tuning.tune(candidates, seeds, jobs)
+    print(f"\n{'rank':>4}  {'cost':>9}  {'c1':>5}  {'c2 x':>5}  {'k1 x':>5}  {'jerk':>6}")
+    for i, (cost, c) in enumerate(ranked[:top], 1):
+        mark = "  <- shipped" if c == DOB_SMC_TUNED else ""
+        print(f"{i:4d}  {cost:9.3f}  {c.c1:5g}  {c.c2_scale:5g}  {c.k1_scale:5g}  {c.jerk_density:6g}{mark}")
+    out = sum(1 for cost, _ in ranked if math.isinf(cost))
+    print(f"({out} of {len(ranked)} candidates out: a drive limit acted)")
+    rank = next((i for i, (_, c) in enumerate(ranked, 1) if c == DOB_SMC_TUNED), None)
+    if rank == 1:
+        print(f"\nthe shipped default {DOB_SMC_TUNED} is the winner")
+    elif rank is None:
+        print(f"\nthe shipped default {DOB_SMC_TUNED} is not a point of the grid")
+    else:
+        print(f"\nthe shipped default {DOB_SMC_TUNED} ranks {rank}; the winner is {ranked[0][1]}")
+    print(f"wall time {time.perf_counter() - start:.0f} s with {jobs} processes")
+    return 0
