@@ -9,6 +9,12 @@ on the rig preset, with seeds `TRAINING_SEEDS` (`paper --seeds` and `regress` us
 multiples of Table III's (position, orientation) values, and the estimator's jerk density
 (`estimator.EstimatorParams`); p and rho_D stay (Table III's p, rho_D from Theorem 1's condition,
 `params.RHO_D_ALL_ATTITUDES`). Every candidate flies every training scenario with every seed.
+The grid's top ends are bounds, not guesses: c1 <= 25 1/s keeps c1 tau <= 0.25 rad of phase at the
+sliding surface's bandwidth for the zero-order hold's delay tau = 10 ms (half the 50 Hz period),
+leaving margin for delays the simulation does not have (the cost alone keeps falling as c1
+grows); c2 up to 15 x Table III's keeps the surface s^2 + c1 s + c2 without oscillation at c1 = 25
+(c2 = 135 <= c1^2 / 4 for the position). An earlier grid with this cost (c1 5-18, c2 1-6 x,
+k1 1-9 x, jerk 0.01-10) had its winner at c1 18, c2 6 x, k1 9 x, jerk 0.01, inside this one.
 
 **Cost** (lower is better): the sum over (scenario, commanded axis) of ln(median RMSE) +
 ln(median e_Max) + ln(worst e_Max) + ln(median torque chatter), so that a relative gain weighs the
