@@ -26,7 +26,7 @@ from smp_flightsim.model.kinematics import geometry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import KinematicStep, Uncertainty, preset, rotational_deg
-from smp_flightsim.reference import Hold, sample
+from smp_flightsim.reference import sample
 from smp_flightsim.scenario import builtin_scenarios
 
 DT = 0.02

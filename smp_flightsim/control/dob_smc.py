@@ -195,7 +195,7 @@ def _sliding_command(b: Inertia, prm: np.ndarray, e: np.ndarray, ed: np.ndarray,
 
 @njit(cache=True)
 def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-                qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
     """One step of the default DOB-SMC: the estimator fuses the sample, Eqs. (5)-(6) act on its
     estimate (out (18,) = u, Delta_K_hat, sigma)."""
     est = st[0:EST_SIZE]
@@ -212,7 +212,7 @@ def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
 
 @njit(cache=True)
 def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+             qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: the estimator's priors, and sigma(0) = 0 if asked, for the
     estimate the first step will make of this sample."""
     st[:] = 0.0
@@ -228,7 +228,7 @@ def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
 
 @njit(cache=True)
 def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+                qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
     """One step of the SO(3) DOB-SMC with the paper's observer (module docstring): st advanced in
     place, out (18,) = u, Delta_K_hat, sigma."""
     obs = prm[20:26]
@@ -247,7 +247,7 @@ def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose
 
 @njit(cache=True)
 def levant_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-             qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked."""
     st[:] = 0.0
     st[0:7] = pose
