@@ -119,9 +119,9 @@ def _parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser(
         "tune",
-        help="run again the procedure that chose the default DOB-SMC's gains: a grid over the training scenarios (about 5 min)",
+        help="run again the procedure that chose the default DOB-SMC's gains: a grid over the training scenarios (about 4 min)",
         description="Flies every point of control.tuning.GRID on the training scenarios (smp_flightsim/scenarios/training) with the "
-        "training seeds, ranks them by the documented cost (errors and torque chatter; out if a drive limit acts) and says whether "
+        "training seeds, ranks them by the documented cost (errors and torque chatter; out if a limit acts while a run is judged) and says whether "
         "the shipped default (params.DOB_SMC_TUNED) is the winner.",
     )
     t.add_argument("--jobs", type=int, default=2, help="processes (default 2)")

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.loop import SimConfig, run_metadata, simulate
@@ -32,7 +34,8 @@ class RunScore:
     effort: Effort  # split at metric_from_s (or 10 s when the window starts at 0)
     convergence_s: dict[str, float | None]  # commanded axes
     lag_s: dict[str, float | None]  # commanded axes (None for a hold)
-    limit_steps: int
+    limit_steps: int  # plant steps during which a limit acted, over the whole run
+    limit_steps_judged: int  # control steps with a limit flag over t >= metric_from_s
     chatter_n_m: float  # `metrics.torque_chatter` over t >= metric_from_s
 
 
@@ -75,6 +78,7 @@ def score(scenario: Scenario, controller: str, log: RunLog, weight_n: float) -> 
         {a: convergence_time(log, a, CONVERGENCE_BAND[a]) for a in scenario.commanded_axes},
         {a: lag_s(log, a, scenario.metric_from_s) for a in scenario.commanded_axes},
         int(sum(log.meta["limit_counts"].values())),
+        int(np.count_nonzero(log.data["limit_flags"][log.data["time_s"] >= scenario.metric_from_s])),
         torque_chatter(log, scenario.metric_from_s),
     )
 

@@ -49,7 +49,7 @@ def test_gain_converges_to_the_riccati_steady_state():
     p = np.diag([prm[0] ** 2, prm[5] ** 2, prm[6] ** 2, prm[7] ** 2])
     for _ in range(20000):
         k = covariance_step(prm, p, DT)
-    f, h, q = transition(DT), measurement_matrix(), process_noise(prm, DT)
+    f, h, q = transition(DT), measurement_matrix(prm[9] - prm[8]), process_noise(prm, DT)
     r = np.diag([prm[0] ** 2, prm[1] ** 2])
     prior = scipy.linalg.solve_discrete_are(f.T, h.T, q, r)
     k_ss = prior @ h.T @ np.linalg.inv(h @ prior @ h.T + r)
@@ -102,7 +102,8 @@ def _closed_loop(controller, scenario_name: str, seed: int, uncertainty: Uncerta
     plant.measure(pose, rate)
     state = controller.initial_state(Measurement(0.0, pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), 0), ref.at(0))
     # the estimator on the same samples, beside the controller's own, for its outputs
-    est, geo, prm = np.zeros(STATE_SIZE), geometry(params.mechanical), EstimatorParams.from_models().as_array()
+    design = controller.estimator if isinstance(controller, DobSmc) else DobSmc().estimator  # the default's filter
+    est, geo, prm = np.zeros(STATE_SIZE), geometry(params.mechanical), design.as_array()
     estimator_init(prm, est, pose, b.enc_pos)
     e_pose, e_twist, e_slip, e_slip_rate = np.empty(7), np.empty(6), np.empty(6), np.empty(6)
     out = {k: [] for k in ("ahrs", "est", "gyro", "rate", "slip", "bias_hat")}
@@ -150,12 +151,12 @@ def test_estimate_beats_each_sensor_against_the_truth(seed):
 
 
 def test_slip_and_gyro_bias_are_told_apart():
-    """Held still with noise-free sensors but a gyro bias, and a constant slip of (2, -3, 1) deg/s:
-    the slip estimate finds the slip (the attitude drifts with it) and the bias estimate the gyro's
-    bias (the gyro sees slip plus bias)."""
+    """Through a 60 deg roll step and the hold after it, with noise-free sensors but a gyro bias and
+    a constant slip of (2, -3, 1) deg/s: the slip estimate finds the slip (the attitude drifts with
+    it) and the bias estimate the gyro's bias (the gyro sees slip plus bias)."""
     sensors = SensorParams(imu_angle_noise_rad=0.0, imu_rate_noise_rad_s=0.0, imu_angle_bias_rad=0.0, imu_rate_bias_rad_s=math.radians(0.05))
     slip = KinematicStep(value=rotational_deg(2.0, -3.0, 1.0))
     res = _closed_loop(DobSmc(), "step-roll", 3, Uncertainty((slip,), "slip"), sensors)
     late = slice(2000, None)  # after 40 s
     assert np.max(np.abs(res["slip"][late])) < math.radians(0.02)  # under 1 % of the slip (measured: 0.0097 deg/s)
-    assert np.allclose(res["bias_hat"][-1], res["bias"][3:6], atol=0.3 * np.max(np.abs(res["bias"][3:6])))
+    assert np.all(np.abs(res["bias_hat"][late] - res["bias"][3:6]) < math.radians(1e-3))

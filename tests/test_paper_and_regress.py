@@ -12,6 +12,7 @@ import dataclasses
 from aircraft.maneuver import resolve
 from smp_flightsim.commands import regress
 from smp_flightsim.control.dob_smc import DobSmc
+from smp_flightsim.control.pid import CascadePid
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.flight import FlightSpec
 from smp_flightsim.regress import SEEDS, compare, load_baseline
@@ -83,22 +84,23 @@ def test_regress_bad_baseline_is_one_line_exit_2(tmp_path, content, message):
 
 def test_a_last_bit_change_of_a_flight_does_not_trip_regress_but_a_halved_gain_does():
     """Regress over seeds: a 1e-12 change of the airspeed (which moves a flight's e_Max by up to
-    16 %, about the seeds' spread) stays in the band; halving DOB-SMC's reaching gain k1 leaves it
-    on Fig. 6b's torque step, which that gain rejects (measured: e_Max median 0.035 -> 0.10 deg).
-    Halving c1 is no loss there or on the sine, which sit at the AHRS bias's floor."""
-    controllers = [make_controller("dob-smc"), make_controller("i-smc")]
+    16 %, about the seeds' spread) stays in the band; halving the cascade PID's outer gain k1p
+    leaves it on the sine. (Halving any one of the default DOB-SMC's gains, or all of them, is no
+    loss regress can see: its errors sit at the AHRS bias's floor, within the seeds' spread;
+    measured on robust-kinematic, robust-dynamic, friction and the sine.)"""
+    controllers = [make_controller("pid"), make_controller("dob-smc")]
     flight = resolve("dutch-roll").with_overrides(duration_s=20.0)
-    scenarios = suite(["robust-dynamic"])
+    scenarios = suite(["sine-roll"])
     base = regress.measure(scenarios, [FlightSpec(flight)], controllers, jobs=2)
     nudged = dataclasses.replace(flight, airspeed_cas_m_s=flight.airspeed_cas_m_s * (1 + 1e-12))
     again = regress.measure(scenarios, [FlightSpec(nudged)], controllers, jobs=2)
     assert again != base  # the nudge reaches the results
     assert not [r for r in compare(base, again, 0.10) if r.failed]
-    gains = DobSmc().gains
-    weak = DobSmc(gains=dataclasses.replace(gains, k1=dataclasses.replace(gains.k1, position=gains.k1.position / 2, orientation=gains.k1.orientation / 2)))
+    gains = CascadePid().gains
+    weak = CascadePid(gains=dataclasses.replace(gains, k1p=dataclasses.replace(gains.k1p, position=gains.k1p.position / 2, orientation=gains.k1p.orientation / 2)))
     halved = regress.measure(scenarios, [], [weak], jobs=2)
     regressed = [r for r in compare(base, halved, 0.10) if r.verdict == "REGRESSED"]
-    assert any(r.scenario == "robust-dynamic" and r.axis == "roll" for r in regressed)
+    assert any(r.scenario == "sine-roll" and r.axis == "roll" for r in regressed)
 
 
 def test_the_committed_baseline_is_version_2_over_the_seeds_and_version_1_still_reads(tmp_path):

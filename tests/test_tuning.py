@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_the_training_set_is_not_the_test_set():
     names = {s.name for s in tuning.training_scenarios()}
-    assert len(names) == 7
+    assert len(names) == 8
     assert not names & (set(builtin_scenarios()) | set(SUITE_FLIGHTS))
     assert not set(tuning.TRAINING_SEEDS) & (set(range(10)) | set(SEEDS))  # `paper --seeds 10` and regress
 
@@ -33,10 +33,11 @@ def test_the_shipped_default_is_a_grid_point():
 
 
 def _score(name: str, rmse: float, emax: float, chatter: float, limit_steps: int = 0) -> RunScore:
-    return RunScore(name, "c", {"roll": AxisError(rmse, emax)}, Effort(0, 0, 0, 0), {"roll": None}, {"roll": None}, limit_steps, chatter)
+    return RunScore(name, "c", {"roll": AxisError(rmse, emax)}, Effort(0, 0, 0, 0), {"roll": None}, {"roll": None}, 10 + limit_steps, limit_steps, chatter)
 
 
-def test_cost_is_the_documented_sum_and_a_limit_hit_rules_a_candidate_out():
+def test_cost_is_the_documented_sum_and_a_limit_hit_while_judged_rules_a_candidate_out():
+    """Limit hits before the judged window (a step's start) count for nothing, one inside it rules out."""
     scen = [dataclasses.replace(tuning.training_scenarios()[0], commanded_axes=("roll",))]
     scores = {scen[0].name: [_score(scen[0].name, 0.1, 0.2, 4.0), _score(scen[0].name, 0.3, 0.5, 8.0), _score(scen[0].name, 0.2, 0.4, 6.0)]}
     expected = math.log(0.2) + math.log(0.4) + math.log(0.5) + math.log(6.0)

@@ -32,7 +32,7 @@ def run(jobs: int, top: int, n_seeds: int) -> int:
         mark = "  <- shipped" if c == DOB_SMC_TUNED else ""
         print(f"{i:4d}  {cost:9.3f}  {c.c1:5g}  {c.c2_scale:5g}  {c.k1_scale:5g}  {c.jerk_density:6g}{mark}")
     out = sum(1 for cost, _ in ranked if math.isinf(cost))
-    print(f"({out} of {len(ranked)} candidates out: a drive limit acted)")
+    print(f"({out} of {len(ranked)} candidates out: a limit acted while a run was judged)")
     rank = next((i for i, (_, c) in enumerate(ranked, 1) if c == DOB_SMC_TUNED), None)
     if rank == 1:
         print(f"\nthe shipped default {DOB_SMC_TUNED} is the winner")

@@ -94,7 +94,7 @@ class DobSmc(KernelController):
     estimator's jerk density from `control.tuning` (`params.DOB_SMC_TUNED`)."""
 
     gains: DobSmcGains = field(default_factory=DOB_SMC_TUNED.gains)
-    estimator: EstimatorParams = field(default_factory=lambda: EstimatorParams.from_models(jerk_density=DOB_SMC_TUNED.jerk_density))
+    estimator: EstimatorParams = field(default_factory=EstimatorParams.from_models)
     init_sigma_zero: bool = True
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "dob-smc"

@@ -19,14 +19,17 @@ into R_hat after each update, so no Euler angle is involved):
     s is an integrated random walk (white jerk of density `jerk_density`, for slip that follows
     the wheels' motion) plus a random walk (density `slip_density`, the rig's random contact slip:
     2 sigma^2 / tau of its Ornstein-Uhlenbeck model); b_g a slow random walk (`bias_density`).
-    Measurements: delta_theta (variance sigma_a^2) and s + b_g (variance sigma_g^2).
+    Measurements: delta_theta (variance sigma_a^2) and s + b_g (variance sigma_g^2), each as
+    predicted for the AHRS's delay (below), so H = [[1, -lag, 0, 0], [0, 1, -lag, 1]].
 
 The three axes share one covariance and gain: the sensor noise is isotropic, and the coupling of
 the axes through the rotating error frame (-omega x delta_theta) is of second order in the
 correction (dropped). The covariance starts from the stated priors and is propagated with the
 filter, so the gain is the time-varying Kalman gain from the first sample and converges to the
-steady state (the discrete algebraic Riccati equation's, checked by a test). The noise densities
-come from `SensorParams` and the rig preset (`EstimatorParams.from_models`).
+steady state (the discrete algebraic Riccati equation's, checked by a test). Before the first
+sample the attitude correction's prior is wide (0.1 rad), so that the first AHRS sample, on which
+the estimate starts, counts once. The noise densities come from `SensorParams` and the rig preset
+(`EstimatorParams.from_models`).
 
 What no sensor sees: the AHRS's constant attitude bias (the AHRS is the only absolute attitude
 reference, so the estimate carries that bias and so does every controller's tracking), and slip
@@ -38,7 +41,10 @@ age of its held 100 Hz sample and its low-pass filter); both follow from `Sensor
 filter's estimate lives on the encoders' time: the AHRS attitude is compared with the estimate
 turned back by omega_hat (tau_a - tau_e), the gyro with the rate that much earlier, and the output
 is predicted forward by tau_e to the control instant (the pose by the estimated twist, the rate by
-the encoder-derived angular acceleration). Measured on the simulated rig: 11.8 ms and 4.7 ms.
+the encoder-derived angular acceleration); lag = tau_a - tau_e. At the default rates: 11.8 ms and 4.8 ms
+(`from_models` for 50 Hz control on the 1 kHz plant; a test checks them against the simulated
+sensors; a run at another control rate or with other sensors keeps the default controller's
+values unless it is given its own `EstimatorParams.from_models`).
 
 State layout (flat float64, 39): q_hat (4), s (3), s_dot (3), b_g (3), P (4 x 4, 16), q_prev (6),
 the previous encoder body rate (3), started flag (1).
@@ -56,10 +62,12 @@ from numba import njit
 from smp_flightsim.control.observer import encoder_motion
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.kinematics import Geometry
+from smp_flightsim.model.params import DOB_SMC_TUNED
 from smp_flightsim.model.sensors import SensorParams, lowpass_alpha
 from smp_flightsim.model.uncertainty import RandomSlip, Uncertainty, preset
 
 STATE_SIZE = 39
+ATTITUDE_PRIOR_RAD = 0.1  # std of the attitude correction before the first sample
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,7 @@ class EstimatorParams:
     angle_noise_rad: float = math.radians(0.02)
     rate_noise_rad_s: float = math.radians(0.1)
     slip_density: float = 2.0 * math.radians(0.3) ** 2 / 2.0
-    jerk_density: float = 1e-4
+    jerk_density: float = DOB_SMC_TUNED.jerk_density
     bias_density: float = 1e-10
     slip_std0_rad_s: float = math.radians(0.5)
     slip_rate_std0_rad_s2: float = math.radians(1.0)
@@ -91,16 +99,16 @@ class EstimatorParams:
     def from_models(
         sensors: SensorParams = SensorParams(),
         uncertainty: Uncertainty | None = None,
-        jerk_density: float = 1e-4,
+        jerk_density: float = DOB_SMC_TUNED.jerk_density,
         control_rate_hz: float = 50.0,
         plant_rate_hz: float = 1000.0,
     ) -> EstimatorParams:
         """The filter for the documented sensors and the slip of an uncertainty model (default the
         rig preset): the AHRS noise and gyro-bias prior from `sensors`, the random slip's density
-        2 sigma^2 / tau from its `RandomSlip` (a floor of (0.05 deg/s)^2/s where it has none), the
+        2 sigma^2 / tau from its `RandomSlip` (at least (0.05 deg/s)^2/s), the
         delays from the sensors' filters and the AHRS sample's mean age at the control instants
         (its sample at a control instant is taken just after the controller reads); jerk_density
-        is the design choice left (`params.DOB_SMC_TUNED`)."""
+        is the design choice left (default `params.DOB_SMC_TUNED`'s)."""
         unc = preset("rig") if uncertainty is None else uncertainty
         rs = unc.get(RandomSlip)
         sd = 2.0 * max(rs.std[3:6]) ** 2 / rs.correlation_time_s if rs else 0.0
@@ -156,11 +164,14 @@ def process_noise(prm: np.ndarray, dt: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def measurement_matrix() -> np.ndarray:
-    """H (2x4): the AHRS sees delta_theta, the gyro minus the encoders sees s + b_g."""
+def measurement_matrix(lag: float) -> np.ndarray:
+    """H (2x4): the AHRS sees delta_theta turned back by lag (s) of the slip, the gyro minus the
+    encoders s + b_g lag earlier (its slip rate's share)."""
     h = np.zeros((2, 4))
     h[0, 0] = 1.0
+    h[0, 1] = -lag
     h[1, 1] = 1.0
+    h[1, 2] = -lag
     h[1, 3] = 1.0
     return h
 
@@ -169,7 +180,7 @@ def measurement_matrix() -> np.ndarray:
 def covariance_step(prm: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
     """One predict-update of the shared covariance p (4x4) in place; returns the gain K (4x2)."""
     f = transition(dt)
-    h = measurement_matrix()
+    h = measurement_matrix(prm[9] - prm[8])
     pp = f @ p @ f.T + process_noise(prm, dt)
     r = np.zeros((2, 2))
     r[0, 0] = prm[0] ** 2
@@ -187,7 +198,7 @@ def estimator_init(prm: np.ndarray, st: np.ndarray, pose: np.ndarray, q: np.ndar
     st[:] = 0.0
     st[0:4] = pose[3:7]
     p = np.zeros((4, 4))
-    p[0, 0] = prm[0] ** 2
+    p[0, 0] = ATTITUDE_PRIOR_RAD**2
     p[1, 1] = prm[5] ** 2
     p[2, 2] = prm[6] ** 2
     p[3, 3] = prm[7] ** 2

@@ -1,20 +1,21 @@
 """The one procedure that chooses the default DOB-SMC's gains and its estimator's jerk density.
 
 **Training set**, disjoint from what the product is judged on: the scenarios in
-`smp_flightsim/scenarios/training/` (steps, slip and torque steps, sines on three axes, a fast yaw
-sine, translation, friction with less inertia; none is a paper experiment or a flight), every one
-on the rig preset, with seeds `TRAINING_SEEDS` (`paper --seeds` and `regress` use seeds from 0).
+`smp_flightsim/scenarios/training/` (a hold, a yaw step with friction and more inertia, slip and
+torque steps, sines on three axes, a fast yaw sine, translation, friction with less inertia;
+none is a paper experiment or a flight), every one on the rig preset, with seeds
+`TRAINING_SEEDS` (`paper --seeds` and `regress` use seeds from 0).
 
 **Grid** (`GRID`): c1 (shared by position and orientation, as in Table III), c2 and k1 as
 multiples of Table III's (position, orientation) values, and the estimator's jerk density
 (`estimator.EstimatorParams`); p and rho_D stay (Table III's p, rho_D from Theorem 1's condition,
 `params.RHO_D_ALL_ATTITUDES`). Every candidate flies every training scenario with every seed.
-The grid's top ends are bounds, not guesses: c1 <= 25 1/s keeps c1 tau <= 0.25 rad of phase at the
-sliding surface's bandwidth for the zero-order hold's delay tau = 10 ms (half the 50 Hz period),
-leaving margin for delays the simulation does not have (the cost alone keeps falling as c1
-grows); c2 up to 15 x Table III's keeps the surface s^2 + c1 s + c2 without oscillation at c1 = 25
-(c2 = 135 <= c1^2 / 4 for the position). An earlier grid with this cost (c1 5-18, c2 1-6 x,
-k1 1-9 x, jerk 0.01-10) had its winner at c1 18, c2 6 x, k1 9 x, jerk 0.01, inside this one.
+c1 stops at 25 1/s: c1 tau <= 0.25 rad of phase at the sliding surface's bandwidth for the
+zero-order hold's delay tau = 10 ms (half the 50 Hz period), leaving margin for delays the
+simulation does not have. The winner (`params.DOB_SMC_TUNED`, c1 12, c2 15 x, k1 27 x, jerk 0.01)
+sits at the grid's top for c2 and k1; the cost there is flat (the best ten within 1.2 of about
+-171), and larger gains were not tried: c2 = 15 x already makes the surface's poles complex for
+c1 < 23 (c2 > c1^2 / 4 for the position), and k1 = 27 x Table III's is 108 N m per (rad/s)^p.
 
 **Cost** (lower is better): the sum over (scenario, commanded axis) of ln(median RMSE) +
 ln(median e_Max) + ln(worst e_Max) + ln(median torque chatter), so that a relative gain weighs the
@@ -23,7 +24,11 @@ same on every axis and scenario and the worst seed counts as much as the typical
 means that gains which double it must cut each of the three errors by a fifth (2^(1/3)) to pay
 for it. Without it the cost keeps falling as gains grow (measured: c1 = 25 with 27 x Table III's
 k1 won, with the same step and sine errors as Table III's gains, 0.028 deg, at four times the
-chatter, 31 against 8 N m). A candidate under which any drive limit acts is out. The candidate of lowest cost is
+chatter, 31 against 8 N m). A candidate is out if a limit acts while a run is judged (from its
+scenario's metric_from_s): a step may saturate the drives at its start, as it does under every
+gain, but not the hold after it, and a reference followed from t = 0 never. Without the step the
+training set chose a weak reaching gain (k1 3 x) that recovers slowly after a saturated step
+(measured on the paper's 30 deg friction and inertia steps: e_Max 0.32 deg against 0.034 with 9 x). The candidate of lowest cost is
 `params.DOB_SMC_TUNED`; `launch.py tune` runs the procedure again and says whether the shipped
 default is still its winner.
 """
@@ -71,10 +76,10 @@ def training_scenarios() -> list[Scenario]:
 
 def cost(scores: dict[str, list[RunScore]], scenarios: list[Scenario]) -> float:
     """The module docstring's cost of one candidate from its scores per scenario name (over seeds);
-    infinite when a drive limit acted in any run (gains the rig cannot deliver)."""
+    infinite when a limit acted in any run's judged window (gains the rig cannot deliver)."""
     total = 0.0
     for s in scenarios:
-        if any(r.limit_steps for r in scores[s.name]):
+        if any(r.limit_steps_judged for r in scores[s.name]):
             return math.inf
         for axis in s.commanded_axes:
             rmse = [r.errors[axis].rmse for r in scores[s.name]]

@@ -172,7 +172,7 @@ class DobSmcTuning:
 
 
 # Chosen by `control.tuning` (`launch.py tune`): the lowest cost over the training set.
-DOB_SMC_TUNED = DobSmcTuning(c1=25.0, c2_scale=15.0, k1_scale=9.0, jerk_density=0.01)
+DOB_SMC_TUNED = DobSmcTuning(c1=12.0, c2_scale=15.0, k1_scale=27.0, jerk_density=0.01)
 
 
 @dataclass(frozen=True)
