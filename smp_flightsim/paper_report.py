@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from smp_flightsim.experiments import RunScore
-from smp_flightsim.metrics import finite_time_bound, reaching_time, tracking_errors
+from smp_flightsim.metrics import AxisError, finite_time_bound, reaching_time, tracking_errors
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.paper_values import (
     SINE_DELAY_S,
@@ -160,6 +160,12 @@ def render(rep: dict[str, Any]) -> str:
     return "\n\n".join(parts)
 
 
+def _seed_cell(errors: list[AxisError]) -> dict[str, float]:
+    """One axis's RMSE and e_Max over the seeds: median and worst."""
+    r, e = np.array([x.rmse for x in errors]), np.array([x.emax for x in errors])
+    return {"rmse_median": float(np.median(r)), "rmse_worst": float(r.max()), "emax_median": float(np.median(e)), "emax_worst": float(e.max())}
+
+
 def seed_rows(scores: dict[tuple[str, str], list[RunScore]]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
     """{scenario: {controller: {axis: {rmse_median, rmse_worst, emax_median, emax_worst}}}} over the
     seeds of each pair, on the axes the paper reports (the commanded ones; the circle's X and Y and
@@ -167,11 +173,7 @@ def seed_rows(scores: dict[tuple[str, str], list[RunScore]]) -> dict[str, dict[s
     out: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
     for (scen, ctrl), runs in scores.items():
         axes = ("x", "y", "roll", "pitch", "yaw") if scen == "circle" else tuple(runs[0].convergence_s)
-        cells = {}
-        for a in axes:
-            r, e = np.array([s.errors[a].rmse for s in runs]), np.array([s.errors[a].emax for s in runs])
-            cells[a] = {"rmse_median": float(np.median(r)), "rmse_worst": float(r.max()), "emax_median": float(np.median(e)), "emax_worst": float(e.max())}
-        out.setdefault(scen, {})[ctrl] = cells
+        out.setdefault(scen, {})[ctrl] = {a: _seed_cell([s.errors[a] for s in runs]) for a in axes}
     return out
 
 
@@ -196,11 +198,7 @@ def flight_rows(logs: dict[tuple[str, str], list[RunLog]]) -> dict[str, dict[str
     out: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
     for (name, ctrl), runs in logs.items():
         errs = [tracking_errors(log, 0.0, FLIGHT_WINDOW_S.get(name, math.inf)) for log in runs]
-        cells = {}
-        for a in FLIGHT_AXES:
-            r, e = np.array([x[a].rmse for x in errs]), np.array([x[a].emax for x in errs])
-            cells[a] = {"rmse_median": float(np.median(r)), "rmse_worst": float(r.max()), "emax_median": float(np.median(e)), "emax_worst": float(e.max())}
-        out.setdefault(name, {})[ctrl] = cells
+        out.setdefault(name, {})[ctrl] = {a: _seed_cell([x[a] for x in errs]) for a in FLIGHT_AXES}
     return out
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from aircraft.maneuver import resolve
 from smp_flightsim.commands.errors import UserError
@@ -53,22 +54,13 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
     if seeds > 1:
         more = run_seeds(pairs, list(range(1, seeds)), jobs)
         rows = seed_rows({key: [score] + more[key] for key, (score, _) in results.items()})
-        rep["seeds"] = {"n": seeds, "rows": rows, "ordering": {family: seed_ordering(rows, *names) for family, names in ORDERINGS.items()}}
-        print()
-        print(render_seeds(rows, seeds))
-        for family, names in ORDERINGS.items():
-            print()
-            print(render_ordering(rep["seeds"]["ordering"][family], " < ".join(names) + f", median and worst of {seeds} seeds"))
+        rep["seeds"] = _seed_section(rows, seeds, None, f", median and worst of {seeds} seeds")
     if flights:
         logs = fly_many([FlightSpec(resolve(f)) for f in flights], [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
         frows = flight_rows(logs)
-        rep["flights"] = {"n": seeds, "rows": frows, "ordering": {family: seed_ordering(frows, *names) for family, names in ORDERINGS.items()}}
-        print()
-        print(render_seeds(frows, seeds, f"Flights (rig preset) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
-                                         "(attitude: the angle to the reference, deg; x, y, z in m; dutch roll over its first 50 s)"))  # fmt: skip
-        for family, names in ORDERINGS.items():
-            print()
-            print(render_ordering(rep["flights"]["ordering"][family], " < ".join(names) + f" on the flights, median and worst of {seeds} seed(s)"))
+        title = (f"Flights (rig preset) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
+                 "(attitude: the angle to the reference, deg; x, y, z in m; dutch roll over its first 50 s)")  # fmt: skip
+        rep["flights"] = _seed_section(frows, seeds, title, f" on the flights, median and worst of {seeds} seed(s)")
         runs += sum(len(v) for v in logs.values())
     figures = write_figures(results, out_dir)
     if json_path is not None:
@@ -78,6 +70,17 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
     print(f"\n{runs} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
     print(f"logs in {out_dir / 'logs'}" + (f"; JSON {json_path}" if json_path else ""))
     return 0
+
+
+def _seed_section(rows: dict[str, Any], seeds: int, title: str | None, suffix: str) -> dict[str, Any]:
+    """Print seed rows and the ordering check of each family on them; the report's section."""
+    section = {"n": seeds, "rows": rows, "ordering": {family: seed_ordering(rows, *names) for family, names in ORDERINGS.items()}}
+    print()
+    print(render_seeds(rows, seeds, title))
+    for family, names in ORDERINGS.items():
+        print()
+        print(render_ordering(section["ordering"][family], " < ".join(names) + suffix))
+    return section
 
 
 def render_ordering(order: dict[str, dict[str, dict[str, bool]]], names: str) -> str:

@@ -56,7 +56,7 @@ q_prev (6), int(e) (6).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -83,8 +83,13 @@ KIND_EULER = 10
 _OBSERVER_GAINS = ("lambda0", "lambda1", "lambda2", "lipschitz")  # Table III's Eq. (3) gains, not the estimator's
 
 
+def _sliding_gains(g: DobSmcGains) -> np.ndarray:
+    """[c1, c2 (6), k1 (6), p (6), rho_D]: the first 20 entries of every DOB-SMC kernel's params (`_sliding_command`)."""
+    return np.concatenate([[g.c1], g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), [g.rho_d]])
+
+
 def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero: bool) -> np.ndarray:
-    return np.concatenate([[g.c1], g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), [g.rho_d], o.as_array(), [flag, float(init_sigma_zero)]])
+    return np.concatenate([_sliding_gains(g), o.as_array(), [flag, float(init_sigma_zero)]])
 
 
 @dataclass(frozen=True)
@@ -103,18 +108,12 @@ class DobSmc(KernelController):
     reports: ClassVar[tuple[bool, bool]] = (True, True)
 
     def kernel_params(self) -> np.ndarray:
-        g = self.gains
-        return np.concatenate([[g.c1], g.c2.per_axis(), g.k1.per_axis(), g.p.per_axis(), [g.rho_d, so3.HYSTERESIS, float(self.init_sigma_zero)],
-                               self.estimator.as_array()])  # fmt: skip
+        return np.concatenate([_sliding_gains(self.gains), [so3.HYSTERESIS, float(self.init_sigma_zero)], self.estimator.as_array()])
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
                 "init_sigma_zero": self.init_sigma_zero, "gains": {k: v for k, v in asdict(self.gains).items() if k not in _OBSERVER_GAINS},
                 "estimator": self.estimator.describe()}  # fmt: skip
-
-    def with_gains(self, **changes: Any) -> DobSmc:
-        """A copy with some gains changed (e.g. for tuning studies)."""
-        return replace(self, gains=replace(self.gains, **changes))
 
 
 @dataclass(frozen=True)
@@ -142,10 +141,6 @@ class DobSmcLevant(KernelController):
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
                 "init_sigma_zero": self.init_sigma_zero, "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
-
-    def with_gains(self, **changes: Any) -> DobSmcLevant:
-        """A copy with some Table III gains changed (e.g. for tuning studies)."""
-        return replace(self, gains=replace(self.gains, **changes))
 
 
 @dataclass(frozen=True)
