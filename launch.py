@@ -56,6 +56,30 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
     f.add_argument("--no-pace", action="store_true", help="with --view: do not slow the run to real time")
 
+    lv = sub.add_parser(
+        "live",
+        help="follow a running simulator's net-FDM telemetry (JSBSim, FlightGear) in real time, or fly JSBSim here from the browser (--pilot)",
+        description="Listens on UDP for FlightGear net-FDM packets (version 24, 408 bytes; JSBSim: <output type=\"FLIGHTGEAR\" protocol=\"UDP\" "
+        "port=\"PORT\" rate=\"60\"/>) at 20 to 240 Hz; washout and rotation stage on the stream, the controller at 50 Hz on the simulated "
+        "plant paced to the wall clock. Bad packets are dropped and counted; when telemetry stops the platform holds, then parks; it "
+        "resumes with a ramp. Ctrl-C or SIGTERM parks the platform and closes the log as complete.",
+    )
+    lv.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to listen on (default 127.0.0.1:5500)")
+    lv.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
+    lv.add_argument("--plant", choices=("sim", "hardware"), default="sim", help="sim: the simulated plant paced to the wall clock; hardware: the rig over UDP")
+    lv.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address, with --plant hardware")
+    lv.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig", help="the simulated plant's uncertainty (default rig)")
+    lv.add_argument("--seed", type=int, default=0)
+    lv.add_argument("--log", type=Path, default=None, metavar="PATH", help="run log CSV (default runs/live-<controller>-<time>.csv)")
+    lv.add_argument("--duration", type=float, default=None, metavar="S", help="park and end after S seconds (default: until Ctrl-C)")
+    lview = lv.add_mutually_exclusive_group()
+    lview.add_argument("--view", action="store_true", help="watch the platform live in the browser")
+    lview.add_argument("--no-view", action="store_true", help="no viewer (the default, as for fly)")
+    lv.add_argument("--pilot", action="store_true", help="run JSBSim here in real time, flown from the viewer's Pilot controls (opens the viewer)")
+    lv.add_argument("--aircraft", default="c172x", metavar="NAME", help="with --pilot: any aircraft shipped with JSBSim (default c172x)")
+    lv.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1)")
+    lv.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
+
     e = sub.add_parser(
         "emulate-hardware",
         help="the simulated rig behind the UDP hardware protocol, in real time (for fly --plant hardware)",
@@ -192,6 +216,13 @@ def main(argv: list[str] | None = None) -> int:
                     washout_file=args.washout,
                     washout_scale=scale,  # type: ignore[arg-type]
                 )
+            )
+        if args.command == "live":
+            from smp_flightsim.commands import live
+
+            return live.run(
+                live.LiveArgs(args.listen, args.controller, args.uncertainty, args.seed, args.log, args.duration, args.view, args.host,
+                              args.port, args.pilot, args.aircraft, args.plant, args.hardware)  # fmt: skip
             )
         if args.command == "emulate-hardware":
             from smp_flightsim.commands import emulate

@@ -23,7 +23,7 @@ import numpy as np
 from numba import literally, njit
 
 from smp_flightsim import __version__
-from smp_flightsim.control.interface import Controller, KernelController, Measurement
+from smp_flightsim.control.interface import Controller, KernelController, Measurement, ReferenceSample
 from smp_flightsim.control.kernels import OUT_SIZE, controller_step, literal_entry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, advance_reserved, neutral_pose
 from smp_flightsim.model.sensors import assemble_measurement
@@ -85,6 +85,51 @@ def _segment(
     return k1, 0, flags
 
 
+class ClosedLoop:
+    """The simulated closed loop, flown a stretch of control steps at a time (`fly`): `simulate`
+    flies a whole reference through it in segments, the live loop one control period at a time.
+    TypeError for a controller without a compiled kernel."""
+
+    def __init__(self, controller: Controller[Any], plant_params: PlantParams, control_rate_hz: float, seed: int, initial: InitialState,
+                 first_reference: ReferenceSample) -> None:  # fmt: skip
+        if not isinstance(controller, KernelController):
+            raise TypeError(f"the simulated loop flies compiled controllers (control.interface.KernelController); {type(controller).__name__} is not one")
+        self.controller = controller
+        self.n_sub = substeps(plant_params.plant_rate_hz, control_rate_hz)
+        self.dt_s = self.n_sub / plant_params.plant_rate_hz
+        self.plant = SimulatedPlant(plant_params, seed=seed)
+        self.plant.reset(initial)
+        b = self.plant.buffers
+        self._pose, self._rate = np.empty(7), np.empty(6)
+        self.plant.measure(self._pose, self._rate)
+        meas = Measurement(0.0, self._pose.copy(), self._rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), 0)
+        self._st = controller.initial_state(meas, first_reference).values
+        self._out = np.full(OUT_SIZE, np.nan)
+        self._motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
+        self._rows_per = self.plant.rows_per_advance(self.n_sub)
+        self._flags = 0
+        self._entry: Any = None
+        self.steps = 0  # control steps flown
+
+    def fly(self, table: np.ndarray, near: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray) -> FloatingPointError | None:
+        """One control step per row of table (its time and reference cells filled; the reference
+        absolute, C-contiguous rows), writing the rest of each row; near (2, 3) is `record`'s Euler
+        memory, carried from call to call. On a non-finite command or a diverged plant the rows
+        before it are written (`steps` counts them) and the error is returned."""
+        c, p = self.controller, self.plant
+        n = len(table)
+        noise, first = p.reserve(n, self.n_sub)
+        pk, uk, sk, b, w, u_buf, ou_on = p.kernel_args
+        geo, inertia = c.model
+        args = (0, n, table, AT, near, ref_pose, ref_rate, ref_accel, self.dt_s, geo, inertia, c.params_array, self._st, pk, uk, sk, b, w,
+                ou_on, u_buf, p.dt_s, self.n_sub, noise, first, self._rows_per, self._flags, self._motor_factor, self._pose, self._rate,
+                self._out)  # fmt: skip
+        self._entry = self._entry or literal_entry(_segment, c.kind, args)
+        k_end, bad, self._flags = self._entry(c.kind, *args)
+        self.steps += k_end
+        return _failure(bad, c, float(table[k_end, 0])) if bad else None
+
+
 def simulate(
     controller: Controller[Any],
     reference: ReferenceTrajectory,
@@ -101,42 +146,27 @@ def simulate(
     """
     if not isinstance(controller, KernelController):
         raise TypeError(f"simulate flies compiled controllers (control.interface.KernelController); {type(controller).__name__} is not one")
-    n_sub = substeps(plant_params.plant_rate_hz, config.control_rate_hz)
-    dt_c = n_sub / plant_params.plant_rate_hz
+    dt_c = substeps(plant_params.plant_rate_hz, config.control_rate_hz) / plant_params.plant_rate_hz
     n = int(math.floor(config.duration_s / dt_c + 1e-9))
     t = np.arange(n) * dt_c
-    plant = SimulatedPlant(plant_params, seed=config.seed)
-    plant.reset(initial)
     ref = sample(reference, t, neutral_pose(plant_params.mechanical))
     table, near = reference_table(t, ref.pose, ref.rate, ref.accel, ref.cue)
-    b = plant.buffers
-    pose, rate = np.empty(7), np.empty(6)
-    plant.measure(pose, rate)
-    state = controller.initial_state(Measurement(0.0, pose.copy(), rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), 0), ref.at(0))
-    st = state.values
-    pk, uk, sk, _, w, u_buf, ou_on = plant.kernel_args
-    geo, inertia = controller.model
-    out = np.full(OUT_SIZE, np.nan)
-    motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
-    rows_per = plant.rows_per_advance(n_sub)
-    flags, k, entry = 0, 0, None
+    loop = ClosedLoop(controller, plant_params, config.control_rate_hz, config.seed, initial, ref.at(0))
+    k = 0
     while k < n:
         k1 = min(n, k + SEGMENT_STEPS)
-        noise, first = plant.reserve(k1 - k, n_sub)
-        args = (k, k1, table, AT, near, ref.pose, ref.rate, ref.accel, dt_c, geo, inertia, controller.params_array, st, pk, uk, sk, b, w,
-                ou_on, u_buf, plant.dt_s, n_sub, noise, first, rows_per, flags, motor_factor, pose, rate, out)  # fmt: skip
-        entry = entry or literal_entry(_segment, controller.kind, args)
-        k_end, bad, flags = entry(controller.kind, *args)
+        failure = loop.fly(table[k:k1], near, ref.pose[k:k1], ref.rate[k:k1], ref.accel[k:k1])
+        k_end = loop.steps
         for row in table[k:k_end]:
             if log is not None:
                 log.write(row)
             if on_row is not None:
                 on_row(row)
-        if bad:
-            raise _failure(bad, controller, float(t[k_end]))
+        if failure is not None:
+            raise failure
         k = k_end
     meta = run_metadata(controller, plant_params, config)
-    meta["limit_counts"] = plant.limit_counts()
+    meta["limit_counts"] = loop.plant.limit_counts()
     return RunLog(log.path if log else None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
 
 

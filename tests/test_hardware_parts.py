@@ -24,7 +24,7 @@ from smp_flightsim.model.dynamics import inertia
 from smp_flightsim.model.kinematics import geometry, jacobian, stage_positions
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag, PlantParams, neutral_pose
-from smp_flightsim.reference import SampledReference, from_euler
+from smp_flightsim.reference import from_euler
 
 MECH = MechanicalParams()
 DT = 0.02
@@ -157,15 +157,16 @@ def test_v1_rigs_are_refused_flights_near_the_vertical():
     euler[:, 4] = np.radians(86.0) * np.sin(0.5 * math.pi * t / t[-1])  # up to 86 deg pitch
     pose, rate, accel = from_euler(euler, np.zeros((200, 6)), np.zeros((200, 6)))
     pose[:, 0:3] += neutral_pose(MECH)[0:3]
-    why = v1_refusal(SampledReference(pose, rate, accel), None, DT)
+    why = v1_refusal(pose[:, 3:7], None, DT)
     assert why is not None and "protocol version 1" in why and "pitch 86.0 deg at t = 3.98 s" in why and "\n" not in why
     assert math.degrees(att.EULER_MARGIN_RAD) == pytest.approx(5.0)
     low = pose.copy()
     low[:, 3:7] = from_euler(euler * 84.0 / 86.0, np.zeros((200, 6)), np.zeros((200, 6)))[0][:, 3:7]
-    assert v1_refusal(SampledReference(low, rate, accel), None, DT) is None
+    assert v1_refusal(low[:, 3:7], None, DT) is None
     # the approach counts too: from lying on the back (pitch -90) to level
     move = Approach.plan(_pose((0.0, -math.pi / 2, 0.0)), low[0], HardwareConfig(("127.0.0.1", 1)))
-    assert "approach" in (v1_refusal(SampledReference(low, rate, accel), move, DT) or "")
+    assert "approach" in (v1_refusal(low[:, 3:7], move, DT) or "")
+    assert "not known in advance" in (v1_refusal(None, None, DT) or "")  # a live flight
 
 
 def _sock() -> socket.socket:

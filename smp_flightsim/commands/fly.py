@@ -178,7 +178,13 @@ def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], 
         run, log, summary = fly_hardware_logged(spec, controller, config, path, prepared=prepared)
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
-    if log.rows:
+    return report_hardware(run, summary, path)
+
+
+def report_hardware(run: Any, summary: dict[str, Any], path: Path) -> int:
+    """Print a rig run's errors, loop timing, link counts and stop; 0 when it completed, 1 when
+    it was stopped early."""
+    if run.table.shape[0]:
         print(render(summary))
     if (warn := cue_warning(summary)) is not None:
         print(f"warning: {warn}", file=sys.stderr)

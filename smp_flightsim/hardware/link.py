@@ -69,7 +69,7 @@ from smp_flightsim.hardware.setpoints import VelocityIntegrator
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.plant import LimitFlag, neutral_pose
 from smp_flightsim.reference import SampledReference
-from smp_flightsim.runlog.columns import INDEX
+from smp_flightsim.runlog.columns import COLUMNS, INDEX
 from smp_flightsim.runlog.rows import AT, record, reference_table
 
 _SPIN_NS = 300_000
@@ -247,14 +247,54 @@ class Approach:
         return out
 
 
-def v1_refusal(reference: SampledReference, approach: Approach | None, dt_s: float) -> str | None:
+class ReferenceFeed(Protocol):
+    """The reference period by period: `start` is where the rig is brought before the flight,
+    `row(k)` period k's sample and its log row (time and reference cells filled; the loop writes
+    the rest), None once the flight is over; `attitudes` every attitude the flight will ask for
+    when that is known in advance (a version-1 rig's check), else None (such a flight is refused
+    on a version-1 rig). `commanded(now_ns)` is called once period k's command has gone out."""
+
+    def start(self) -> ReferenceSample: ...
+
+    def row(self, k: int) -> tuple[ReferenceSample, np.ndarray] | None: ...
+
+    def attitudes(self) -> np.ndarray | None: ...
+
+    def commanded(self, now_ns: int) -> None: ...
+
+
+class SampledFeed:
+    """A `ReferenceFeed` over a reference sampled in advance, one sample per period dt_s."""
+
+    def __init__(self, reference: SampledReference, dt_s: float) -> None:
+        self.reference = reference
+        n = reference.pose.shape[0]
+        self.table, _ = reference_table(np.arange(n) * dt_s, reference.pose, reference.rate, reference.accel, reference.cue)
+
+    def start(self) -> ReferenceSample:
+        return self.reference.at(0)
+
+    def row(self, k: int) -> tuple[ReferenceSample, np.ndarray] | None:
+        return (self.reference.at(k), self.table[k]) if k < len(self.table) else None
+
+    def attitudes(self) -> np.ndarray:
+        return self.reference.pose[:, 3:7]
+
+    def commanded(self, now_ns: int) -> None:
+        pass
+
+
+def v1_refusal(attitudes: np.ndarray | None, approach: Approach | None, dt_s: float) -> str | None:
     """Why a version-1 rig must not fly this (its Euler-angle feedback is singular at pitch
-    +/-90 deg), or None: the reference or the approach comes within `attitude.EULER_MARGIN_RAD` of it."""
+    +/-90 deg), or None: the reference's attitudes (n, 4) or the approach come within
+    `attitude.EULER_MARGIN_RAD` of it, or the attitudes are not known in advance (None: a live flight)."""
     limit = math.pi / 2 - att.EULER_MARGIN_RAD
     why = "the rig speaks protocol version 1 (ZYX Euler-angle attitude, singular at pitch +/-90 deg)"
     if approach is not None and (p := att.nearest_vertical(approach.attitudes(200))[1]) >= limit:
         return f"{why} and the approach to the flight's start passes pitch {math.degrees(p):.1f} deg (limit {math.degrees(limit):g}): refused"
-    k, p = att.nearest_vertical(reference.pose[:, 3:7])
+    if attitudes is None:
+        return f"{why} and this flight's attitudes are not known in advance (a live flight may pass the vertical): refused"
+    k, p = att.nearest_vertical(attitudes)
     if p >= limit:
         return f"{why} and this flight reaches pitch {math.degrees(p):.1f} deg at t = {k * dt_s:.2f} s (limit {math.degrees(limit):g}): refused"
     return None
@@ -422,20 +462,22 @@ def _stop_requests() -> tuple[Callable[[], str | None], Callable[[], None]]:
 
 def fly_hardware(
     controller: Controller[Any],
-    reference: SampledReference,
+    reference: SampledReference | ReferenceFeed,
     config: HardwareConfig,
     on_row: Callable[[np.ndarray], None] | None = None,
     clock: Callable[[int], Clock] = RealtimeClock,
     transport: Transport | None = None,
+    stop_requests: Callable[[], str | None] | None = None,
 ) -> HardwareRun:
-    """Fly `reference` (absolute, one sample per control period) on the rig; never raises for the
-    rig's sake: a run that ends early comes back with `stop.reason` set. `clock` makes the loop's
-    clock from the period (ns) when the session starts; `transport` stands in for the UDP socket."""
-    _warm_up(controller, reference, config)
-    n = reference.pose.shape[0]
+    """Fly `reference` (absolute, one sample per control period, or a `ReferenceFeed` that makes
+    them as the flight goes) on the rig; never raises for the rig's sake: a run that ends early
+    comes back with `stop.reason` set. `clock` makes the loop's clock from the period (ns) when the
+    session starts; `transport` stands in for the UDP socket. `stop_requests` replaces the
+    SIGINT / SIGTERM handlers the loop installs (a reason stops the run at once)."""
     dt = 1.0 / config.control_rate_hz
-    table, near = reference_table(np.arange(n) * dt, reference.pose, reference.rate, reference.accel, reference.cue)
-    flown: list[int] = []
+    feed = SampledFeed(reference, dt) if isinstance(reference, SampledReference) else reference
+    _warm_up(controller, feed.start(), config)
+    flown: list[np.ndarray] = []
     with contextlib.ExitStack() as cleanup:
         realtime = realtime_priority() if config.realtime_priority else None
         if realtime is not None:
@@ -444,27 +486,31 @@ def fly_hardware(
             cleanup.callback(gc.enable)
         gc.collect()
         gc.disable()  # a cyclic collection can pause the loop for milliseconds; the loop makes no cycles
-        poll_stop, restore = _stop_requests()
-        cleanup.callback(restore)
-        session = _Session(config, poll_stop, clock, transport)
+        if stop_requests is None:
+            stop_requests, restore = _stop_requests()
+            cleanup.callback(restore)
+        session = _Session(config, stop_requests, clock, transport)
         cleanup.callback(session.endpoint.close)
         reason, at_s, approach_s = None, -1.0, 0.0
         try:
             session.connect()
+            start = feed.start()
             if session.version == 1:
                 origin = session.filter.measure(0.0, 0).pose
-                if (why := v1_refusal(reference, Approach.plan(origin, reference.pose[0], config), dt)) is not None:
+                if (why := v1_refusal(feed.attitudes(), Approach.plan(origin, start.pose, config), dt)) is not None:
                     raise HardwareAbort(why)
             session.enable()
-            approach_s, state, integrator = _approach(session, controller, reference.at(0))
+            approach_s, state, integrator = _approach(session, controller, start)
+            near = np.tile(att.euler_series(np.ascontiguousarray(start.pose[None, 3:7]), np.zeros(3))[0], (2, 1))
             k, periods = 0, 1
-            while k < n:
-                rk = reference.at(k)
+            while (got := feed.row(k)) is not None:
+                rk, row = got
                 meas, cmd, state, flags, qa = session.control_period(controller, state, integrator, rk, k * dt, periods * dt)
-                _log_row(table[k], near, meas, cmd, flags | meas.limit_flags, qa)
-                flown.append(k)
+                feed.commanded(session.clock.now_ns())
+                _log_row(row, near, meas, cmd, flags | meas.limit_flags, qa)
+                flown.append(row)
                 if on_row is not None:
-                    on_row(table[k])
+                    on_row(row)
                 at_s = k * dt
                 periods = session.wait_and_check()
                 k += periods
@@ -476,7 +522,8 @@ def fly_hardware(
         stop = session.controlled_stop(reason, at_s)
     loop = session.clock.stats.summary() | {"realtime_priority": realtime is not None}
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
-    return HardwareRun(table[flown], stop, loop, link, approach_s, session.version)
+    table = np.array(flown) if flown else np.zeros((0, len(COLUMNS)))
+    return HardwareRun(table, stop, loop, link, approach_s, session.version)
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:
@@ -498,11 +545,10 @@ def _approach(session: _Session, controller: Controller[Any], start: ReferenceSa
     return t, state, integrator
 
 
-def _warm_up(controller: Controller[Any], reference: SampledReference, config: HardwareConfig) -> None:
+def _warm_up(controller: Controller[Any], ref: ReferenceSample, config: HardwareConfig) -> None:
     """Run every compiled function of a control period once before the clock starts (loading
     numba's cache on first use takes seconds, which would trip both watchdogs)."""
     mech = config.safety.mechanical
-    ref = reference.at(0)
     f = FeedbackFilter(mech)
     q = np.zeros(6)
     q[0:3] = 0.5 * (mech.stage_min_m + mech.stage_max_m)
@@ -518,6 +564,6 @@ def _warm_up(controller: Controller[Any], reference: SampledReference, config: H
     move = Approach.plan(tilted, ref.pose, config)
     if move is not None:
         move.at(0.5 * move.duration_s)
-    v1_refusal(SampledReference(reference.pose[:2], reference.rate[:2], reference.accel[:2]), move, 1.0)
-    table, near = reference_table(np.zeros(1), reference.pose[:1], reference.rate[:1], reference.accel[:1])
+    v1_refusal(np.tile(ref.pose[3:7], (2, 1)), move, 1.0)
+    table, near = reference_table(np.zeros(1), ref.pose[None, :], ref.rate[None, :], ref.accel[None, :])
     _log_row(table[0], near, meas, cmd, 0, np.nan_to_num(rates))

@@ -16,7 +16,7 @@ from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
 from smp_flightsim.hardware.endpoint import Transport
-from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, fly_hardware
+from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, ReferenceFeed, fly_hardware
 from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.reference import SampledReference, sample
@@ -44,7 +44,7 @@ def fly_hardware_logged(
 
 def fly_reference_logged(
     controller: Controller[Any],
-    reference: SampledReference,
+    reference: SampledReference | ReferenceFeed,
     config: HardwareConfig,
     path: Path,
     meta: dict[str, Any] | None = None,
@@ -52,11 +52,14 @@ def fly_reference_logged(
     clock: Callable[[int], Clock] = RealtimeClock,
     transport: Transport | None = None,
     cue: dict[str, Any] | None = None,
+    stop_requests: Callable[[], str | None] | None = None,
+    more_summary: Callable[[], dict[str, Any]] = dict,
 ) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
-    """Fly `reference` (absolute, one sample per control period) on the rig and write the run log
-    at `path`, with `meta` in the sidecar and the rotation stage's figures `cue` in its summary
-    (`flight.cue_report`); marked aborted, with the reason, when the run stopped early. `clock`
-    and `transport` as for `fly_hardware`. OSError when the log cannot be written."""
+    """Fly `reference` (absolute, one sample per control period, or a feed that makes them as it
+    goes) on the rig and write the run log at `path`, with `meta` in the sidecar and the rotation
+    stage's figures `cue` and what `more_summary()` gives after the run in its summary
+    (`flight.cue_report`); marked aborted, with the reason, when the run stopped early. `clock`,
+    `transport` and `stop_requests` as for `fly_hardware`. OSError when the log cannot be written."""
     meta = {
         "software_version": __version__,
         "controller": controller.describe(),
@@ -64,7 +67,7 @@ def fly_reference_logged(
         "hardware": {"rig": config.rig_text, "soft_stage_limits_m": [config.safety.soft_min_m, config.safety.soft_max_m],
                      "watchdog_cycles": config.safety.watchdog_cycles},
         "control_rate_hz": config.control_rate_hz,
-        "duration_s": reference.pose.shape[0] / config.control_rate_hz,
+        "duration_s": reference.pose.shape[0] / config.control_rate_hz if isinstance(reference, SampledReference) else None,
     } | (meta or {})  # fmt: skip
     with RunLogWriter(path, meta) as writer:
         rows = LogThread(writer)  # disk writes off the real-time thread
@@ -75,7 +78,7 @@ def fly_reference_logged(
                 on_row(r)
 
         try:
-            run = fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport)
+            run = fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport, stop_requests=stop_requests)
         finally:
             rows.close()
         log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
@@ -85,6 +88,6 @@ def fly_reference_logged(
             "protocol_version": run.protocol,
             "stop": run.stop.as_dict(),
             "approach_s": run.approach_s,
-        }
+        } | more_summary()
         writer.close("aborted" if run.stop.reason else "complete", reason=run.stop.reason, summary=summary)
     return run, log, summary

@@ -1,0 +1,293 @@
+"""`launch.py live`: follow a running simulator's net-FDM telemetry in real time on the simulated
+plant (or fly JSBSim here from the browser with `--pilot`), logging the run as it goes."""
+
+from __future__ import annotations
+
+import math
+import queue
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cueing.washout import WashoutParams
+from smp_flightsim import __version__
+from smp_flightsim.commands.errors import UserError
+from smp_flightsim.control.registry import make_controller
+from smp_flightsim.flight import platform_limits
+from smp_flightsim.hardware.link import RealtimeClock
+from smp_flightsim.hardware.log_thread import LogThread
+from smp_flightsim.live.cueing import LiveCueing, LiveParams
+from smp_flightsim.live.run import LiveFeed, LiveResult, SteppedClock, fly_live, percentiles_ms, write_telemetry_csv
+from smp_flightsim.live.telemetry import ScriptedTelemetry, UdpTelemetry
+from smp_flightsim.model.plant import PlantParams
+from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.runlog import RunLog, RunLogWriter, default_log_path
+from smp_flightsim.summary import render, summarise
+from smp_flightsim.warmup import ensure_compiled
+
+CONTROL_RATE_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class LiveArgs:
+    listen: str = "127.0.0.1:5500"
+    controller: str = "dob-smc"
+    uncertainty: str = "rig"
+    seed: int = 0
+    log: Path | None = None
+    duration_s: float | None = None
+    view: bool = False
+    host: str = "127.0.0.1"
+    port: int = 8080
+    pilot: bool = False
+    aircraft: str = "c172x"
+    plant: str = "sim"
+    hardware: str | None = None
+    runs_dir: Path = Path("runs")
+
+
+def telemetry_path(log: Path) -> Path:
+    """Where a live run's accepted packets are kept: LOG's name with .telemetry.csv."""
+    return log.with_name(log.stem + ".telemetry.csv")
+
+
+class _Signals:
+    """SIGINT / SIGTERM: the first parks the platform, a second stops at once."""
+
+    def __init__(self) -> None:
+        self.got: list[str] = []
+        self._previous = {s: signal.signal(s, self._on) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _on(self, signum: int, _frame: Any) -> None:
+        self.got.append(f"interrupted by {signal.Signals(signum).name}")
+
+    def park(self, _t: float) -> str | None:
+        return self.got[0] if self.got else None
+
+    def now(self) -> str | None:
+        return f"{self.got[1]} while parking: stopped where it was" if len(self.got) > 1 else None
+
+    def restore(self) -> None:
+        for s, h in self._previous.items():
+            signal.signal(s, h)
+
+
+class _ViewFeed:
+    """Rows to the viewer from a thread of its own (drawing must not delay the control period)."""
+
+    def __init__(self, viewer: Any) -> None:
+        self._q: queue.SimpleQueue[np.ndarray | None] = queue.SimpleQueue()
+        self._viewer = viewer
+        self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
+        self._thread.start()
+
+    def put(self, row: np.ndarray) -> None:
+        self._q.put(row.copy())
+
+    def _run(self) -> None:
+        while (row := self._q.get()) is not None:
+            self._viewer.append_row(row)
+
+    def close(self) -> None:
+        self._q.put(None)
+        self._thread.join(timeout=5.0)
+
+
+def _warm_up(controller_name: str, plant: PlantParams, cueing_args: tuple[Any, ...]) -> None:
+    """Fly a few periods on simulated time so that every compiled function is loaded before the
+    real-time clock starts."""
+    clock = SteppedClock(round(1e9 / CONTROL_RATE_HZ))
+    n = [0]
+
+    def enough() -> str | None:
+        n[0] += 1
+        return "warm" if n[0] > 3 else None
+
+    fly_live(make_controller(controller_name), ScriptedTelemetry([], clock.now_ns), LiveCueing(*cueing_args), plant, clock, stop_now=enough)
+
+
+def _hardware_config(args: LiveArgs) -> Any:
+    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant)."""
+    if args.plant == "sim":
+        if args.hardware is not None:
+            raise UserError("--hardware HOST:PORT needs --plant hardware")
+        return None
+    if args.hardware is None:
+        raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
+    if args.view or args.pilot:
+        raise UserError(f"{'--pilot' if args.pilot else '--view'} is not available with --plant hardware (the viewer would share the real-time "
+                        "loop's process); open the log with `launch.py view` afterwards")  # fmt: skip
+    from smp_flightsim.hardware.endpoint import parse_address
+    from smp_flightsim.hardware.link import HardwareConfig
+
+    try:
+        return HardwareConfig(parse_address(args.hardware), control_rate_hz=CONTROL_RATE_HZ)
+    except ValueError as exc:
+        raise UserError(f"--hardware: {exc}") from None
+
+
+def run(args: LiveArgs) -> int:
+    from smp_flightsim.hardware.endpoint import parse_address
+
+    try:
+        listen = parse_address(args.listen)
+    except ValueError as exc:
+        raise UserError(f"--listen: {exc}") from None
+    try:
+        controller = make_controller(args.controller)
+        uncertainty = preset(args.uncertainty)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
+        raise UserError("--duration must be a positive number of seconds")
+    hardware = _hardware_config(args)
+    plant = PlantParams(uncertainty=uncertainty)
+    cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), platform_limits(), LiveParams())
+    ensure_compiled()
+    _warm_up(args.controller, plant, cueing_args)
+    try:
+        telemetry = UdpTelemetry(listen)
+    except OSError as exc:
+        raise UserError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
+    path = args.log or default_log_path(args.runs_dir, f"live-{'pilot-' + args.aircraft + '-' if args.pilot else ''}{controller.name}")
+    meta = {"scenario": None, "maneuver": "live", "aircraft": args.aircraft if args.pilot else None,
+            "live": {"listen": f"{telemetry.address[0]}:{telemetry.address[1]}", "pilot": args.pilot, "params": asdict(LiveParams()),
+                     "telemetry_csv": telemetry_path(path).name}}  # fmt: skip
+    cleanup: list[Callable[[], None]] = [telemetry.close]
+    view = None
+    try:
+        if args.view or args.pilot:
+            from smp_flightsim.viewer.live import start_viewer
+
+            viewer = start_viewer(args.host, args.port, args.runs_dir)
+            cleanup.append(viewer.stop)
+            viewer.begin_live(f"live ({controller.name})")
+            view = _ViewFeed(viewer)
+            cleanup.insert(0, view.close)
+            if args.pilot:
+                cleanup.insert(0, _start_pilot(viewer, args.aircraft, telemetry.address).stop)
+        cueing = LiveCueing(*cueing_args)
+        rig = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
+        print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {rig}"
+              f"{'' if hardware else f', uncertainty {args.uncertainty!r}'}; Ctrl-C parks the platform and ends the run "
+              "(a second Ctrl-C stops at once)", flush=True)  # fmt: skip
+        signals = _Signals()
+        try:
+            return (_fly_hardware if hardware else _fly_sim)(args, controller, telemetry, cueing, plant, hardware, path, meta, view, signals)
+        finally:
+            signals.restore()
+    finally:
+        for f in cleanup:
+            f()
+
+
+class _Rows:
+    """Each flown row to the log (and the viewer), and the supervisor's mode changes to the terminal."""
+
+    def __init__(self, cueing: LiveCueing, view: _ViewFeed | None, log: LogThread | None = None) -> None:
+        self.cueing, self.view, self.log, self.shown = cueing, view, log, 0
+
+    def __call__(self, row: np.ndarray) -> None:
+        if self.log is not None:
+            self.log.put(row)
+        if self.view is not None:
+            self.view.put(row)
+        while self.shown < len(self.cueing.events):
+            e = self.cueing.events[self.shown]
+            print(f"t = {e.t_s:7.2f} s  {e.mode.name.lower():<8}  {e.reason}", flush=True)
+            self.shown += 1
+
+
+def _should_stop(args: LiveArgs, signals: _Signals) -> Callable[[float], str | None]:
+    d = args.duration_s
+    return lambda t: signals.park(t) or ("the --duration elapsed" if d is not None and t >= d else None)
+
+
+def _live_summary(cueing: LiveCueing, telemetry: UdpTelemetry, latency_ms: list[float] | np.ndarray, ended: str) -> dict[str, Any]:
+    return {"live": {"events": [e.as_dict() for e in cueing.events], "telemetry": telemetry.counts(),
+                     "input_to_command_ms": percentiles_ms(np.asarray(latency_ms)), "ended": ended}}  # fmt: skip
+
+
+def _print_live(summary: dict[str, Any]) -> None:
+    live = summary["live"]
+    tel, lat = live["telemetry"], live["input_to_command_ms"]
+    dropped = {k: v for k, v in tel.items() if k not in ("accepted", "sender_changes") and v}
+    print(f"telemetry: {tel['accepted']} packets used, {sum(dropped.values())} dropped"
+          + (f" ({', '.join(f'{k} {v}' for k, v in dropped.items())})" if dropped else "")
+          + (f"; the sender changed {tel['sender_changes']} times (after a park)" if tel["sender_changes"] else ""))  # fmt: skip
+    if lat["n"]:
+        print(f"packet arrival -> command: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, max {lat['max']:.1f} ms")
+
+
+def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
+             meta: dict[str, Any], view: _ViewFeed | None, signals: _Signals) -> int:  # fmt: skip
+    meta = {"software_version": __version__, "controller": controller.describe(), "plant": "sim", "uncertainty": plant.uncertainty.describe(),
+            "sensors": asdict(plant.sensors), "seed": args.seed, "control_rate_hz": CONTROL_RATE_HZ, "plant_rate_hz": plant.plant_rate_hz,
+            "duration_s": None} | meta  # fmt: skip
+    try:
+        writer = RunLogWriter(path, meta)
+    except OSError as exc:
+        raise UserError(f"cannot write the log {path}: {exc}") from None
+    log_rows = LogThread(writer)
+    start = time.perf_counter()
+    result: LiveResult | None = None
+    try:
+        result = fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed,
+                          _Rows(cueing, view, log_rows), _should_stop(args, signals), signals.now)  # fmt: skip
+    finally:
+        try:
+            log_rows.close()
+        finally:
+            if result is None:
+                writer.close("aborted", reason="the live loop failed")
+    summary = (summarise(RunLog(path, writer.meta, result.log.data)) if result.log.rows else {}) | {
+        "limit_counts": result.log.meta["limit_counts"], "loop": _finite(result.loop)} | _live_summary(
+        cueing, telemetry, result.input_to_command_ms, result.stop_reason)  # fmt: skip
+    writer.close("complete", reason=result.stop_reason, summary=summary)
+    write_telemetry_csv(telemetry_path(path), result.packets)
+    if result.log.rows and result.telemetry["accepted"]:
+        print(render(summary))
+    _print_live(summary)
+    lp = result.loop
+    print(f"loop: {lp['periods']} periods, {lp['missed_deadlines']} missed deadlines (each flown late, none skipped); "
+          f"{result.log.rows / CONTROL_RATE_HZ:.1f} s flown in {time.perf_counter() - start:.1f} s; ended: {result.stop_reason}")  # fmt: skip
+    print(f"log {path} (telemetry {telemetry_path(path)})")
+    return 0
+
+
+def _fly_hardware(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
+                  meta: dict[str, Any], view: _ViewFeed | None, signals: _Signals) -> int:  # fmt: skip
+    from smp_flightsim.commands.fly import report_hardware
+    from smp_flightsim.hardware.run import fly_reference_logged
+
+    feed = LiveFeed(cueing, telemetry, time.monotonic_ns, _should_stop(args, signals))
+    ended = lambda: cueing.park_requested or "the rig's loop stopped"  # noqa: E731
+    try:
+        run, _, summary = fly_reference_logged(controller, feed, config, path, meta, _Rows(cueing, view), stop_requests=signals.now,
+                                               more_summary=lambda: _live_summary(cueing, telemetry, feed.latency_ms, ended()))  # fmt: skip
+    except OSError as exc:
+        raise UserError(f"cannot write the log {path}: {exc}") from None
+    write_telemetry_csv(telemetry_path(path), feed.packet_table())
+    _print_live(summary)
+    print(f"telemetry {telemetry_path(path)}")
+    return report_hardware(run, summary, path)
+
+
+def _finite(d: dict[str, Any]) -> dict[str, Any]:
+    """NaN and infinities as None (the sidecar is strict JSON)."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+
+def _start_pilot(viewer: Any, aircraft: str, address: tuple[str, int]) -> Any:
+    from smp_flightsim.live.pilot_loop import PilotThread
+
+    try:
+        return PilotThread(viewer, aircraft, address)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None

@@ -1,0 +1,59 @@
+"""`live --pilot`: the pilot's JSBSim flown in real time in a thread of its own, its samples sent
+as net-FDM datagrams to the live loop's own UDP port (so they pass the same gate as any
+simulator's), its controls on the viewer's Pilot panel.
+
+A Reset puts the aircraft back at its start, behind where it flew: the gate takes those packets
+for old ones ("reordered"), the platform holds and parks as on any loss, the gate is released,
+and the motion resumes on the new flight with the usual ramp. A Trim restarts the aircraft level
+where it is; its attitude steps and the rotation stage (`cueing.rotation`) turns the platform
+there within the drives' limits.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from typing import Any
+
+from smp_flightsim.live.netfdm import encode
+from smp_flightsim.live.pilot import Pilot
+from smp_flightsim.viewer.pilot_panel import add_pilot_panel
+
+STEP_S = 0.02
+
+
+class PilotThread:
+    """The pilot flying while the run lasts; ValueError (one line) for an unknown aircraft or one
+    that does not trim."""
+
+    def __init__(self, viewer: Any, aircraft: str, address: tuple[str, int]) -> None:
+        self.pilot = Pilot(aircraft)
+        self.address = address
+        self.panel = add_pilot_panel(viewer.server.gui, self.pilot.set_controls, self.pilot.trim, self.pilot.reset, self.pilot.controls)
+        self.panel.set_status(f"flying the **{aircraft}**: move the stick; Trim levels it where it is, Reset starts again")
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="pilot", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            due = time.monotonic()
+            while not self._stop.is_set():
+                due += STEP_S
+                try:
+                    for s in self.pilot.advance(STEP_S):
+                        sock.sendto(encode(s), self.address)
+                except ValueError as exc:  # a diverged flight: nothing is sent until Reset
+                    self.panel.set_status(f"**{exc}**")
+                    time.sleep(STEP_S)
+                    continue
+                left = due - time.monotonic()
+                if left > 0:
+                    time.sleep(left)
+                else:
+                    due = time.monotonic()  # fell behind (a stall): fly on from now, do not race to catch up
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)

@@ -1,0 +1,203 @@
+"""Flying live on the simulated plant: telemetry -> `cueing.LiveCueing` -> the controller and the
+plant (`loop.ClosedLoop`), one control period at a time, paced by a clock, logged as it goes.
+
+The clock (`hardware.link.Clock`) is the only time: `RealtimeClock` paces the run to the wall
+clock (`launch.py live`), a simulated clock steps it as fast as it computes (tests), and the
+telemetry's arrival times are read on the same clock. A period whose deadline was missed is still
+flown (the plant is simulated: it cannot skip time), right after, with the telemetry polled once.
+
+What a run records besides its rows (sidecar summary `live`): the supervisor's mode changes with
+their reasons, the telemetry gate's counts, the latency from each packet's arrival to the first
+command computed with it (p50 / p99 / max), the loop's timing, and every accepted packet as a
+simple flight CSV beside the log (`telemetry_path`; `launch.py replay` flies it offline).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from smp_flightsim.control.interface import Controller, ReferenceSample
+from smp_flightsim.hardware.link import Clock
+from smp_flightsim.live.cueing import LiveCueing
+from smp_flightsim.live.telemetry import Arrival
+from smp_flightsim.loop import ClosedLoop
+from smp_flightsim.model import attitude as att
+from smp_flightsim.model.plant import InitialState, PlantParams
+from smp_flightsim.runlog import COLUMNS, INDEX, RunLog
+from smp_flightsim.runlog.columns import REF_POSE_COLUMNS
+from smp_flightsim.runlog.rows import reference_table
+
+_REF_EULER = [INDEX[c] for c in REF_POSE_COLUMNS[3:6]]
+TELEMETRY_COLUMNS = ("time_s", "qw", "qx", "qy", "qz", "p_deg_s", "q_deg_s", "r_deg_s", "fx_m_s2", "fy_m_s2", "fz_m_s2")
+
+
+class TelemetrySource(Protocol):
+    """Accepted packets (`telemetry.UdpTelemetry`, or a scripted stream in tests)."""
+
+    def poll(self) -> list[Arrival]: ...
+
+    def release(self) -> None: ...
+
+    def counts(self) -> dict[str, int]: ...
+
+
+@dataclass
+class LiveResult:
+    log: RunLog
+    events: list[dict[str, Any]]
+    telemetry: dict[str, int]
+    input_to_command_ms: np.ndarray  # per accepted packet
+    loop: dict[str, Any]
+    stop_reason: str
+    packets: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TELEMETRY_COLUMNS))))  # `TELEMETRY_COLUMNS`, SI but rates in deg/s
+
+
+def percentiles_ms(x: np.ndarray) -> dict[str, float | int | None]:
+    """n, p50, p99 and max of latencies (ms); None without any."""
+    if not x.size:
+        return {"n": 0, "p50": None, "p99": None, "max": None}
+    return {"n": int(x.size), "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
+
+
+def _packet_row(t_s: float, a: Arrival) -> list[float]:
+    s = a.sample
+    return [t_s, *s.quaternion(), *np.degrees(s.body_rates_rad_s()), *s.specific_force_body_m_s2]
+
+
+def write_telemetry_csv(path: Path, packets: np.ndarray) -> None:
+    """The accepted packets as a simple flight CSV (`aircraft.flightlog`)."""
+    np.savetxt(path, packets, delimiter=",", header=",".join(TELEMETRY_COLUMNS), comments="", fmt="%.9g")
+
+
+class LiveFeed:
+    """The live reference period by period, as the rig's loop takes it (`hardware.link.ReferenceFeed`)
+    and `fly_live` does: `row(k)` polls the telemetry, steps the cueing to period k (every period
+    in between too: the filters' step is one period) and gives the reference with its log row
+    (time and reference cells filled), or None once a park request (`should_stop(t)` gives a
+    reason) has parked the platform. `now_ns` is the clock the packets' arrivals are read on;
+    period 0 is when `row(0)` is called. `commanded(now_ns)`, called when period k's command has
+    gone out, records each packet's arrival-to-command latency (of those that arrived after the
+    period before period 0)."""
+
+    def __init__(self, cueing: LiveCueing, source: TelemetrySource, now_ns: Callable[[], int],
+                 should_stop: Callable[[float], str | None] = lambda t: None) -> None:  # fmt: skip
+        self.cueing, self.source, self.now_ns, self.should_stop = cueing, source, now_ns, should_stop
+        self.t0_ns = 0
+        self.latency_ms: list[float] = []
+        self.packets: list[list[float]] = []
+        self._k = -1
+        self._fresh: list[Arrival] = []
+        self._ref_near = np.zeros(3)
+
+    def start(self) -> ReferenceSample:
+        """The park pose, where the platform waits for telemetry."""
+        pose = self.cueing.neutral.copy()
+        pose[3:7] = (1.0, 0.0, 0.0, 0.0)
+        return ReferenceSample(pose, np.zeros(6), np.zeros(6))
+
+    def attitudes(self) -> None:
+        """Unknown in advance (a live flight goes where the aircraft goes)."""
+
+    def row(self, k: int) -> tuple[ReferenceSample, np.ndarray] | None:
+        dt, c = self.cueing.dt_s, self.cueing
+        if k == 0:
+            self.t0_ns = self.now_ns()
+        if c.released:
+            self.source.release()
+            c.released = False
+        if (why := self.should_stop(k * dt)) is not None:
+            c.request_park(why)
+        if c.finished:
+            return None
+        self._fresh = self.source.poll()
+        arrivals = self._fresh
+        while self._k < k:
+            self._k += 1
+            ref = c.step(arrivals, self._k * dt, self.t0_ns)
+            arrivals = []
+        s = ref.sample
+        table, _ = reference_table(np.array([k * dt]), s.pose[None, :], s.rate[None, :], s.accel[None, :], ref.cue[None, :])
+        e = np.empty(3)
+        att.euler_into(s.pose[3:7], self._ref_near, e)
+        self._ref_near[:] = e
+        table[0, _REF_EULER] = np.degrees(e)
+        return s, table[0]
+
+    def commanded(self, now_ns: int) -> None:
+        # packets that waited for the flight to start (the rig's connect and approach) are not a latency of the loop
+        self.latency_ms += [(now_ns - a.arrival_ns) * 1e-6 for a in self._fresh if a.arrival_ns >= self.t0_ns - round(self.cueing.dt_s * 1e9)]
+        self.packets += [_packet_row((a.arrival_ns - self.t0_ns) * 1e-9, a) for a in self._fresh]
+        self._fresh = []
+
+    def packet_table(self) -> np.ndarray:
+        """The accepted packets (`TELEMETRY_COLUMNS`)."""
+        return np.array(self.packets) if self.packets else np.zeros((0, len(TELEMETRY_COLUMNS)))
+
+
+def fly_live(
+    controller: Controller[Any],
+    source: TelemetrySource,
+    cueing: LiveCueing,
+    plant: PlantParams,
+    clock: Clock,
+    seed: int = 0,
+    on_row: Callable[[np.ndarray], None] | None = None,
+    should_stop: Callable[[float], str | None] = lambda t: None,
+    stop_now: Callable[[], str | None] = lambda: None,
+) -> LiveResult:
+    """Fly the telemetry from `source` on the simulated plant until a park request
+    (`should_stop(t)` returns a reason) has parked the platform, or `stop_now()` returns one (then
+    it stops where it is). Rows go to `on_row` as they are flown (log units). FloatingPointError if
+    the controller or the plant fails (rows up to it were given to on_row)."""
+    feed = LiveFeed(cueing, source, clock.now_ns, should_stop)
+    dt = cueing.dt_s
+    loop = ClosedLoop(controller, plant, 1.0 / dt, seed, InitialState(tuple(feed.start().pose)), feed.start())
+    near = np.zeros((2, 3))
+    rows: list[np.ndarray] = []
+    k, pending = 0, 1  # periods due now (more than one after a missed deadline: the plant cannot skip time)
+    while True:
+        if (got := feed.row(k)) is None:
+            stop = cueing.park_requested or ""
+            break
+        s, row = got
+        if (failure := loop.fly(row[None, :], near, s.pose[None, :], s.rate[None, :], s.accel[None, :])) is not None:
+            raise failure
+        feed.commanded(clock.now_ns())
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+        k, pending = k + 1, pending - 1
+        if pending == 0:
+            if (why := stop_now()) is not None:
+                stop = why
+                break
+            pending = clock.wait()
+    data = np.array(rows)
+    meta = {"plant": "sim", "limit_counts": loop.plant.limit_counts()}
+    log = RunLog(None, meta, {c: data[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
+    return LiveResult(log, [e.as_dict() for e in cueing.events], source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop,
+                      feed.packet_table())  # fmt: skip
+
+
+class SteppedClock:
+    """Simulated time for `fly_live`: `wait` advances one period at once (no real time passes)."""
+
+    def __init__(self, period_ns: int) -> None:
+        from smp_flightsim.hardware.link import LoopStats
+
+        self.period_ns = period_ns
+        self.next_ns = period_ns
+        self.stats = LoopStats(period_ns)
+
+    def now_ns(self) -> int:
+        return self.next_ns - self.period_ns
+
+    def wait(self) -> int:
+        self.next_ns += self.period_ns
+        self.stats.lateness_ns.append(0)
+        return 1

@@ -1,0 +1,193 @@
+"""Telemetry in: net-FDM datagrams, checked before anything uses them.
+
+`TelemetryGate` (no clock, no socket) decides for each datagram whether it is used, and counts
+every one it drops by reason:
+- "size", "version", "non-finite", "implausible": `netfdm.decode`'s reasons;
+- "duplicate": byte for byte one of the last `DUPLICATE_HISTORY` packets accepted (a frozen or
+  paused sender repeats its packet: repeats do not count as telemetry, so a paused simulator
+  parks the platform);
+- "reordered": older than the newest packet accepted. A net-FDM packet has no sequence number
+  and JSBSim writes a constant time stamp (`cur_time` 1234567890), so age is judged from the
+  flight itself: a flying aircraft moves along its velocity, and a packet whose position lies
+  behind the newest accepted one along that velocity (by more than `REORDER_TOLERANCE_M`) was
+  sent before it: it arrived late, after a newer packet. Below `ORDER_MIN_SPEED_M_S` the order
+  cannot be judged and packets are taken as they come (an aircraft that does not move gives the
+  same cue either way). A packet that is delayed without being overtaken cannot be told from
+  one sent late; the live loop's loss timer (`supervisor`) bounds what a silent gap does.
+- "other-sender": from another address than the sender the gate is locked to: the first sender
+  whose packet is accepted; `release` (the live loop calls it once the platform is parked after a
+  loss) lets the next sender, e.g. a restarted simulator, take over.
+
+`UdpTelemetry` is the socket: a thread receives datagrams, stamps their arrival on the monotonic
+clock and offers them to its gate; `poll` hands the accepted ones over.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from smp_flightsim.live.netfdm import NetFdmSample, PacketError, decode
+
+Address = tuple[str, int]
+DUPLICATE_HISTORY = 16
+REORDER_TOLERANCE_M = 1e-3
+ORDER_MIN_SPEED_M_S = 1.0
+EARTH_RADIUS_M = 6_371_000.0
+DROP_REASONS = ("size", "version", "non-finite", "implausible", "duplicate", "reordered", "other-sender")
+
+
+class Arrival(NamedTuple):
+    """An accepted packet: when it arrived (ns, the receiver's monotonic clock) and what it says."""
+
+    arrival_ns: int
+    sample: NetFdmSample
+
+
+def _north_east_down_m(s: NetFdmSample, ref: NetFdmSample) -> np.ndarray:
+    """s's position relative to ref's (m, NED, the local flat-earth approximation: packets a
+    fraction of a second apart are metres apart)."""
+    d_lon = math.remainder(s.longitude_rad - ref.longitude_rad, 2.0 * math.pi)
+    return np.array([(s.latitude_rad - ref.latitude_rad) * EARTH_RADIUS_M, d_lon * EARTH_RADIUS_M * math.cos(ref.latitude_rad),
+                     ref.altitude_m - s.altitude_m])  # fmt: skip
+
+
+def _velocity_ned_m_s(s: NetFdmSample) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(s.quaternion(), scalar_first=True).apply(np.asarray(s.velocity_body_m_s))
+
+
+class TelemetryGate:
+    """Which datagrams the live loop uses (module docstring); `counts` per reason and "accepted"."""
+
+    def __init__(self) -> None:
+        self.counts = dict.fromkeys(("accepted", *DROP_REASONS), 0)
+        self.sender: Address | None = None
+        self.sender_changes = 0
+        self._previous_sender: Address | None = None
+        self._recent: deque[bytes] = deque(maxlen=DUPLICATE_HISTORY)
+        self._last: NetFdmSample | None = None
+        self._last_velocity = np.zeros(3)
+
+    def offer(self, data: bytes, sender: Address, arrival_ns: int) -> Arrival | None:
+        """The packet as an `Arrival` if it is used, else None (counted under its reason)."""
+        if self.sender is not None and sender != self.sender:
+            return self._drop("other-sender")
+        try:
+            s = decode(data)
+        except PacketError as exc:
+            return self._drop(exc.reason)
+        if data in self._recent:
+            return self._drop("duplicate")
+        if self._last is not None and self.sender is not None and float(np.linalg.norm(self._last_velocity)) >= ORDER_MIN_SPEED_M_S:
+            along = float(_north_east_down_m(s, self._last) @ self._last_velocity) / float(np.linalg.norm(self._last_velocity))
+            if along < -REORDER_TOLERANCE_M:
+                return self._drop("reordered")
+        if self.sender is None:
+            if self._previous_sender is not None and sender != self._previous_sender:
+                self.sender_changes += 1
+            self.sender = self._previous_sender = sender
+        self._recent.append(bytes(data))
+        self._last, self._last_velocity = s, _velocity_ned_m_s(s)
+        self.counts["accepted"] += 1
+        return Arrival(arrival_ns, s)
+
+    def release(self) -> None:
+        """Let the next sender's packets in (the platform is parked; a new simulator may take over),
+        judging their order afresh."""
+        self.sender, self._last = None, None
+
+    def dropped(self) -> int:
+        return sum(self.counts[r] for r in DROP_REASONS)
+
+    def _drop(self, reason: str) -> None:
+        self.counts[reason] += 1
+
+
+class UdpTelemetry:
+    """Net-FDM over UDP on `listen` (host, port; port 0: any free one, see `address`). OSError
+    when the address cannot be bound."""
+
+    def __init__(self, listen: Address) -> None:
+        self.gate = TelemetryGate()
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._sock.bind(listen)
+        except OSError:
+            self._sock.close()
+            raise
+        self._sock.settimeout(0.1)
+        self.address: Address = self._sock.getsockname()
+        self._lock = threading.Lock()
+        self._ready: list[Arrival] = []
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._receive, name="telemetry", daemon=True)
+        self._thread.start()
+
+    def _receive(self) -> None:
+        while not self._closed.is_set():
+            try:
+                data, sender = self._sock.recvfrom(2048)
+            except TimeoutError:
+                continue
+            except OSError:
+                if self._closed.is_set():
+                    return
+                continue
+            now = time.monotonic_ns()
+            with self._lock:
+                got = self.gate.offer(data, sender, now)
+                if got is not None:
+                    self._ready.append(got)
+
+    def poll(self) -> list[Arrival]:
+        """The packets accepted since the last poll, oldest first."""
+        with self._lock:
+            out, self._ready = self._ready, []
+        return out
+
+    def release(self) -> None:
+        with self._lock:
+            self.gate.release()
+
+    def counts(self) -> dict[str, int]:
+        with self._lock:
+            return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes}
+
+    def close(self) -> None:
+        self._closed.set()
+        self._sock.close()
+        self._thread.join(timeout=1.0)
+
+
+class ScriptedTelemetry:
+    """Datagrams with given arrival times (ns, on `now`'s clock), offered to a gate as `now()`
+    passes them: a sender on simulated time, for tests and the bench."""
+
+    def __init__(self, datagrams: list[tuple[int, bytes, Address]], now: Callable[[], int]) -> None:
+        self.gate = TelemetryGate()
+        self._pending = deque(sorted(datagrams, key=lambda d: d[0]))
+        self._now = now
+
+    def poll(self) -> list[Arrival]:
+        out: list[Arrival] = []
+        now = self._now()
+        while self._pending and self._pending[0][0] <= now:
+            t, data, sender = self._pending.popleft()
+            if (got := self.gate.offer(data, sender, t)) is not None:
+                out.append(got)
+        return out
+
+    def release(self) -> None:
+        self.gate.release()
+
+    def counts(self) -> dict[str, int]:
+        return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes}
