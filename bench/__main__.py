@@ -10,6 +10,9 @@ Keys (more may be added):
   solve_ivp_ratio           the same closed loop with scipy's solve_ivp between control steps, wall time / ours, same accuracy
   loop_jitter_p99_ms, missed_deadlines   the 50 Hz hardware loop over 60 s of phugoid against the emulator (bench.hardware_loop;
                             lateness after each deadline, p50/max too); None with --quick
+  live_input_to_command_ms  `launch.py live` fed 60 Hz net-FDM for 20 s (10 with --quick): packet arrival -> the first command
+                            computed with it, p50 / p99 / max (bench.live_latency)
+  live_motion_delay_ms      the same run: the aircraft's roll as sent -> the platform's true roll, p50 / p99 / max
 """
 
 from __future__ import annotations
@@ -158,13 +161,14 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no paper suite (for a look, not for the record)")
     args = ap.parse_args()
-    from bench import hardware_loop
+    from bench import hardware_loop, live_latency
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
     # first, on a quiet machine: right after the paper suite's parallel burst of runs and writes,
     # this VM stalls whole processes for tens of milliseconds now and then
     loop = None if args.quick else hardware_loop.measure(60.0)
+    live = live_latency.measure(10.0 if args.quick else 20.0)
     factor, fly_wall = fly_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
@@ -183,15 +187,20 @@ def main() -> int:
         "missed_deadlines": None if loop is None else loop["missed_deadlines"],
         "loop_jitter_p50_ms": None if loop is None else loop["jitter_p50_ms"],
         "loop_jitter_max_ms": None if loop is None else loop["jitter_max_ms"],
+        "live_input_to_command_ms": {k: live["live_input_to_command_ms"][k] for k in ("p50", "p99", "max")},
+        "live_motion_delay_ms": {k: live["live_motion_delay_ms"][k] for k in ("p50", "p99", "max")},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
     }
     targets = {"fly_realtime_factor": (">=", 200), "pipeline_over_jsbsim": ("<=", 5), "controller_step_p99_us": ("<=", 100),
-               "loop_jitter_p99_ms": ("<=", 1), "missed_deadlines": ("<=", 0)}  # fmt: skip
+               "loop_jitter_p99_ms": ("<=", 1), "missed_deadlines": ("<=", 0), "live_input_to_command_ms.p99": ("<=", 20),
+               "live_motion_delay_ms.p99": ("<=", 50)}  # fmt: skip
     print(f"{'key':<26} {'value':>14}  target")
     for key, value in res.items():
         if isinstance(value, dict):
             for sub, v in value.items():
-                print(f"{key + '.' + sub:<26} {json.dumps(v):>14}  {'<= 50 (dob-smc)' if sub == 'dob-smc' else ''}")
+                t = targets.get(f"{key}.{sub}")
+                mark = "<= 50 (dob-smc)" if sub == "dob-smc" else ("" if t is None else f"{t[0]} {t[1]}")
+                print(f"{key + '.' + sub:<26} {(f'{v:.3f}' if isinstance(v, float) else json.dumps(v)):>14}  {mark}")
             continue
         shown = f"{value:.3f}" if isinstance(value, float) else str(value)
         t = targets.get(key)

@@ -23,8 +23,8 @@ from smp_flightsim.flight import platform_limits
 from smp_flightsim.hardware.link import RealtimeClock
 from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.live.cueing import LiveCueing, LiveParams
-from smp_flightsim.live.run import LiveFeed, LiveResult, SteppedClock, fly_live, percentiles_ms, write_telemetry_csv
-from smp_flightsim.live.telemetry import ScriptedTelemetry, UdpTelemetry
+from smp_flightsim.live.run import LiveFeed, LiveResult, fly_live, percentiles_ms, warm_up, write_telemetry_csv
+from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import RunLog, RunLogWriter, default_log_path
@@ -99,19 +99,6 @@ class _ViewFeed:
         self._thread.join(timeout=5.0)
 
 
-def _warm_up(controller_name: str, plant: PlantParams, cueing_args: tuple[Any, ...]) -> None:
-    """Fly a few periods on simulated time so that every compiled function is loaded before the
-    real-time clock starts."""
-    clock = SteppedClock(round(1e9 / CONTROL_RATE_HZ))
-    n = [0]
-
-    def enough() -> str | None:
-        n[0] += 1
-        return "warm" if n[0] > 3 else None
-
-    fly_live(make_controller(controller_name), ScriptedTelemetry([], clock.now_ns), LiveCueing(*cueing_args), plant, clock, stop_now=enough)
-
-
 def _hardware_config(args: LiveArgs) -> Any:
     """The link's `HardwareConfig` for --plant hardware (None for the simulated plant)."""
     if args.plant == "sim":
@@ -150,7 +137,7 @@ def run(args: LiveArgs) -> int:
     plant = PlantParams(uncertainty=uncertainty)
     cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), platform_limits(), LiveParams())
     ensure_compiled()
-    _warm_up(args.controller, plant, cueing_args)
+    warm_up(make_controller(args.controller), plant, LiveCueing(*cueing_args))
     try:
         telemetry = UdpTelemetry(listen)
     except OSError as exc:
@@ -209,18 +196,22 @@ def _should_stop(args: LiveArgs, signals: _Signals) -> Callable[[float], str | N
     return lambda t: signals.park(t) or ("the --duration elapsed" if d is not None and t >= d else None)
 
 
-def _live_summary(cueing: LiveCueing, telemetry: UdpTelemetry, latency_ms: list[float] | np.ndarray, ended: str) -> dict[str, Any]:
+def _live_summary(cueing: LiveCueing, telemetry: UdpTelemetry, feed: LiveFeed, ended: str) -> dict[str, Any]:
+    """The live part of the summary; `clock_zero_monotonic_ns`: period 0 on the monotonic clock
+    (row times are seconds after it)."""
     return {"live": {"events": [e.as_dict() for e in cueing.events], "telemetry": telemetry.counts(),
-                     "input_to_command_ms": percentiles_ms(np.asarray(latency_ms)), "ended": ended}}  # fmt: skip
+                     "input_to_command_ms": percentiles_ms(np.asarray(feed.latency_ms)), "clock_zero_monotonic_ns": feed.t0_ns,
+                     "ended": ended}}  # fmt: skip
 
 
 def _print_live(summary: dict[str, Any]) -> None:
     live = summary["live"]
     tel, lat = live["telemetry"], live["input_to_command_ms"]
-    dropped = {k: v for k, v in tel.items() if k not in ("accepted", "sender_changes") and v}
+    dropped = {k: v for k, v in tel.items() if k not in ("accepted", "sender_changes", "jumps") and v}
     print(f"telemetry: {tel['accepted']} packets used, {sum(dropped.values())} dropped"
           + (f" ({', '.join(f'{k} {v}' for k, v in dropped.items())})" if dropped else "")
-          + (f"; the sender changed {tel['sender_changes']} times (after a park)" if tel["sender_changes"] else ""))  # fmt: skip
+          + (f"; the sender changed {tel['sender_changes']} times (after a park)" if tel["sender_changes"] else "")
+          + (f"; the aircraft jumped back {tel['jumps']} times (a reset or trim: followed)" if tel["jumps"] else ""))  # fmt: skip
     if lat["n"]:
         print(f"packet arrival -> command: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, max {lat['max']:.1f} ms")
 
@@ -247,8 +238,8 @@ def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: L
             if result is None:
                 writer.close("aborted", reason="the live loop failed")
     summary = (summarise(RunLog(path, writer.meta, result.log.data)) if result.log.rows else {}) | {
-        "limit_counts": result.log.meta["limit_counts"], "loop": _finite(result.loop)} | _live_summary(
-        cueing, telemetry, result.input_to_command_ms, result.stop_reason)  # fmt: skip
+        "limit_counts": result.log.meta["limit_counts"], "loop": _finite(result.loop)} | _live_summary(cueing, telemetry, result.feed,
+                                                                                                      result.stop_reason)  # fmt: skip
     writer.close("complete", reason=result.stop_reason, summary=summary)
     write_telemetry_csv(telemetry_path(path), result.packets)
     if result.log.rows and result.telemetry["accepted"]:
@@ -270,7 +261,7 @@ def _fly_hardware(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cuei
     ended = lambda: cueing.park_requested or "the rig's loop stopped"  # noqa: E731
     try:
         run, _, summary = fly_reference_logged(controller, feed, config, path, meta, _Rows(cueing, view), stop_requests=signals.now,
-                                               more_summary=lambda: _live_summary(cueing, telemetry, feed.latency_ms, ended()))  # fmt: skip
+                                               more_summary=lambda: _live_summary(cueing, telemetry, feed, ended()))  # fmt: skip
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
     write_telemetry_csv(telemetry_path(path), feed.packet_table())

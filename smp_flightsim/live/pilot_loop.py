@@ -2,11 +2,10 @@
 as net-FDM datagrams to the live loop's own UDP port (so they pass the same gate as any
 simulator's), its controls on the viewer's Pilot panel.
 
-A Reset puts the aircraft back at its start, behind where it flew: the gate takes those packets
-for old ones ("reordered"), the platform holds and parks as on any loss, the gate is released,
-and the motion resumes on the new flight with the usual ramp. A Trim restarts the aircraft level
-where it is; its attitude steps and the rotation stage (`cueing.rotation`) turns the platform
-there within the drives' limits.
+A Reset puts the aircraft back at its start, behind where it flew: the gate drops the first
+packets as late ones, then takes the new track (`telemetry.REJOIN_PACKETS`). A Trim restarts the
+aircraft level where it is. Either way the aircraft's attitude steps and the rotation stage
+(`cueing.rotation`) turns the platform there within the drives' limits.
 """
 
 from __future__ import annotations

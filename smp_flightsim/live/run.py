@@ -15,7 +15,7 @@ simple flight CSV beside the log (`telemetry_path`; `launch.py replay` flies it 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -54,7 +54,12 @@ class LiveResult:
     input_to_command_ms: np.ndarray  # per accepted packet
     loop: dict[str, Any]
     stop_reason: str
-    packets: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TELEMETRY_COLUMNS))))  # `TELEMETRY_COLUMNS`, SI but rates in deg/s
+    feed: LiveFeed
+
+    @property
+    def packets(self) -> np.ndarray:
+        """The accepted packets (`TELEMETRY_COLUMNS`: SI, but rates in deg/s)."""
+        return self.feed.packet_table()
 
 
 def percentiles_ms(x: np.ndarray) -> dict[str, float | int | None]:
@@ -180,8 +185,7 @@ def fly_live(
     data = np.array(rows)
     meta = {"plant": "sim", "limit_counts": loop.plant.limit_counts()}
     log = RunLog(None, meta, {c: data[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
-    return LiveResult(log, [e.as_dict() for e in cueing.events], source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop,
-                      feed.packet_table())  # fmt: skip
+    return LiveResult(log, [e.as_dict() for e in cueing.events], source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop, feed)
 
 
 class SteppedClock:
@@ -201,3 +205,16 @@ class SteppedClock:
         self.next_ns += self.period_ns
         self.stats.lateness_ns.append(0)
         return 1
+
+
+def warm_up(controller: Controller[Any], plant: PlantParams, cueing: LiveCueing) -> None:
+    """Fly 4 s of a scripted roll on simulated time through every mode of the supervisor (waiting,
+    resuming, live, hold, parking), so that every compiled function of a live period is loaded
+    (or compiled, on the first run of a version: seconds) before a real-time clock starts."""
+    from smp_flightsim.live.netfdm import encode
+    from smp_flightsim.live.sender import sine_roll_samples
+    from smp_flightsim.live.telemetry import ScriptedTelemetry
+
+    clock = SteppedClock(round(cueing.dt_s * 1e9))
+    stream = [(round((t + 0.1) * 1e9), encode(s), ("127.0.0.1", 1)) for t, s in sine_roll_samples(3.0, 60.0, 10.0, 0.3)]
+    fly_live(controller, ScriptedTelemetry(stream, clock.now_ns), cueing, plant, clock, should_stop=lambda t: "warm" if t >= 4.0 else None)

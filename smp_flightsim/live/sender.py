@@ -41,6 +41,23 @@ def netfdm_samples(tr: FlightTrajectory, rate_hz: float) -> list[tuple[float, Ne
     return out
 
 
+def sine_roll_samples(seconds: float, rate_hz: float, amplitude_deg: float, frequency_hz: float, speed_m_s: float = 60.0) -> list[tuple[float, NetFdmSample]]:
+    """An aircraft rolling amplitude sin(2 pi f t) in wings-level-on-average flight north at
+    speed_m_s (no turn, no climb: the specific force is gravity's, -g R^T e_down), every 1 / rate_hz s."""
+    from scipy.spatial.transform import Rotation
+
+    out = []
+    w, a = 2 * math.pi * frequency_hz, math.radians(amplitude_deg)
+    for k in range(int(seconds * rate_hz)):
+        t = k / rate_hz
+        phi, phid = a * math.sin(w * t), a * w * math.cos(w * t)
+        f = -9.80665 * Rotation.from_euler("ZYX", [0.0, 0.0, phi]).inv().apply([0.0, 0.0, 1.0])
+        lat = LATITUDE0_RAD + speed_m_s * t / EARTH_RADIUS_M
+        out.append((t, NetFdmSample(LONGITUDE0_RAD, lat, 1000.0, (phi, 0.0, 0.0), (phid, 0.0, 0.0), 0.0, 0.0, speed_m_s, (speed_m_s, 0.0, 0.0),
+                                    tuple(f))))  # type: ignore[arg-type]  # fmt: skip
+    return out
+
+
 def send_realtime(samples: list[tuple[float, NetFdmSample]], address: tuple[str, int], start_ns: int) -> list[int]:
     """Send each sample's packet over UDP to address at start_ns + its time (monotonic clock);
     the send times (ns)."""

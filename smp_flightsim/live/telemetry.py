@@ -12,8 +12,11 @@ every one it drops by reason:
   behind the newest accepted one along that velocity (by more than `REORDER_TOLERANCE_M`) was
   sent before it: it arrived late, after a newer packet. Below `ORDER_MIN_SPEED_M_S` the order
   cannot be judged and packets are taken as they come (an aircraft that does not move gives the
-  same cue either way). A packet that is delayed without being overtaken cannot be told from
-  one sent late; the live loop's loss timer (`supervisor`) bounds what a silent gap does.
+  same cue either way). A sender that jumps back (JSBSim's trim and FlightGear's reset put the
+  aircraft back where it started) sends packets behind the newest accepted one but each ahead of
+  the one before: after `REJOIN_PACKETS` such packets in a row the gate takes the new track
+  (counted in "jumps"; late packets are scattered among newer ones and never line up so). A
+  packet that is delayed without being overtaken cannot be told from one sent late; the live loop's loss timer (`supervisor`) bounds what a silent gap does.
 - "other-sender": from another address than the sender the gate is locked to: the first sender
   whose packet is accepted; `release` (the live loop calls it once the platform is parked after a
   loss) lets the next sender, e.g. a restarted simulator, take over.
@@ -40,6 +43,7 @@ Address = tuple[str, int]
 DUPLICATE_HISTORY = 16
 REORDER_TOLERANCE_M = 1e-3
 ORDER_MIN_SPEED_M_S = 1.0
+REJOIN_PACKETS = 5
 EARTH_RADIUS_M = 6_371_000.0
 DROP_REASONS = ("size", "version", "non-finite", "implausible", "duplicate", "reordered", "other-sender")
 
@@ -59,6 +63,14 @@ def _north_east_down_m(s: NetFdmSample, ref: NetFdmSample) -> np.ndarray:
                      ref.altitude_m - s.altitude_m])  # fmt: skip
 
 
+def _behind(s: NetFdmSample, ref: NetFdmSample) -> bool:
+    """Whether s lies behind ref along ref's velocity (by more than `REORDER_TOLERANCE_M`); False
+    when ref moves slower than `ORDER_MIN_SPEED_M_S` (no order to judge)."""
+    v = _velocity_ned_m_s(ref)
+    speed = float(np.linalg.norm(v))
+    return speed >= ORDER_MIN_SPEED_M_S and float(_north_east_down_m(s, ref) @ v) / speed < -REORDER_TOLERANCE_M
+
+
 def _velocity_ned_m_s(s: NetFdmSample) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
@@ -75,7 +87,8 @@ class TelemetryGate:
         self._previous_sender: Address | None = None
         self._recent: deque[bytes] = deque(maxlen=DUPLICATE_HISTORY)
         self._last: NetFdmSample | None = None
-        self._last_velocity = np.zeros(3)
+        self._behind: list[NetFdmSample] = []  # packets behind the newest, each ahead of the one before (a jump back?)
+        self.jumps = 0
 
     def offer(self, data: bytes, sender: Address, arrival_ns: int) -> Arrival | None:
         """The packet as an `Arrival` if it is used, else None (counted under its reason)."""
@@ -87,23 +100,25 @@ class TelemetryGate:
             return self._drop(exc.reason)
         if data in self._recent:
             return self._drop("duplicate")
-        if self._last is not None and self.sender is not None and float(np.linalg.norm(self._last_velocity)) >= ORDER_MIN_SPEED_M_S:
-            along = float(_north_east_down_m(s, self._last) @ self._last_velocity) / float(np.linalg.norm(self._last_velocity))
-            if along < -REORDER_TOLERANCE_M:
+        if self._last is not None and self.sender is not None and _behind(s, self._last):
+            self._behind = [*self._behind, s] if not self._behind or not _behind(s, self._behind[-1]) else [s]
+            if len(self._behind) < REJOIN_PACKETS:
                 return self._drop("reordered")
+            self.jumps += 1
+        self._behind = []
         if self.sender is None:
             if self._previous_sender is not None and sender != self._previous_sender:
                 self.sender_changes += 1
             self.sender = self._previous_sender = sender
         self._recent.append(bytes(data))
-        self._last, self._last_velocity = s, _velocity_ned_m_s(s)
+        self._last = s
         self.counts["accepted"] += 1
         return Arrival(arrival_ns, s)
 
     def release(self) -> None:
         """Let the next sender's packets in (the platform is parked; a new simulator may take over),
         judging their order afresh."""
-        self.sender, self._last = None, None
+        self.sender, self._last, self._behind = None, None, []
 
     def dropped(self) -> int:
         return sum(self.counts[r] for r in DROP_REASONS)
@@ -160,7 +175,7 @@ class UdpTelemetry:
 
     def counts(self) -> dict[str, int]:
         with self._lock:
-            return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes}
+            return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes, "jumps": self.gate.jumps}
 
     def close(self) -> None:
         self._closed.set()
@@ -190,4 +205,4 @@ class ScriptedTelemetry:
         self.gate.release()
 
     def counts(self) -> dict[str, int]:
-        return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes}
+        return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes, "jumps": self.gate.jumps}
