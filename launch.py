@@ -64,7 +64,7 @@ def _parser() -> argparse.ArgumentParser:
         "plant paced to the wall clock. Bad packets are dropped and counted; when telemetry stops the platform holds, then parks; it "
         "resumes with a ramp. Ctrl-C or SIGTERM parks the platform and closes the log as complete.",
     )
-    lv.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to listen on (default 127.0.0.1:5500)")
+    lv.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to listen on (default 127.0.0.1:5500; port 0: any free one, printed)")
     lv.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
     lv.add_argument("--plant", choices=("sim", "hardware"), default="sim", help="sim: the simulated plant paced to the wall clock; hardware: the rig over UDP")
     lv.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address, with --plant hardware")
@@ -79,6 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     lv.add_argument("--aircraft", default="c172x", metavar="NAME", help="with --pilot: any aircraft shipped with JSBSim (default c172x)")
     lv.add_argument("--host", default="127.0.0.1", help="viewer address (default 127.0.0.1)")
     lv.add_argument("--port", type=int, default=8080, help="viewer port (default 8080; the next free one if busy)")
+    lv.add_argument("--runs", type=Path, default=Path("runs"), metavar="DIR", help="the viewer's runs folder and where logs go by default (default runs/)")
 
     e = sub.add_parser(
         "emulate-hardware",
@@ -222,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return live.run(
                 live.LiveArgs(args.listen, args.controller, args.uncertainty, args.seed, args.log, args.duration, args.view, args.host,
-                              args.port, args.pilot, args.aircraft, args.plant, args.hardware)  # fmt: skip
+                              args.port, args.pilot, args.aircraft, args.plant, args.hardware, args.runs)  # fmt: skip
             )
         if args.command == "emulate-hardware":
             from smp_flightsim.commands import emulate

@@ -161,13 +161,20 @@ def heading_rad(body_to_ned: np.ndarray) -> float:
     return math.atan2(ahead[1], ahead[0])
 
 
+def platform_quaternion(quat: np.ndarray, yaw0_rad: float) -> np.ndarray:
+    """(n, 4) the platform's attitudes R_d = F Rz(psi_0)^T R_ac F of the aircraft's quaternions
+    (n, 4) (w, x, y, z, body -> NED): with t = q_z(psi_0)* q_ac, conjugating by F (a half turn
+    about x) keeps w and x and turns y and z over: q_d = (t_w, t_x, -t_y, -t_z). Sign-continuous
+    when quat is."""
+    c, s = math.cos(0.5 * yaw0_rad), math.sin(0.5 * yaw0_rad)  # q_z(psi_0)* = (c, 0, 0, -s)
+    w, x, y, z = (np.asarray(quat, dtype=np.float64)[:, i] for i in range(4))
+    return np.column_stack([c * w + s * z, c * x + s * y, -(c * y - s * x), -(c * z - s * w)])
+
+
 def platform_attitude(body_to_ned: np.ndarray, yaw0_rad: float) -> np.ndarray:
-    """(n, 4) the platform's attitude quaternions R_d = F Rz(psi_0)^T R_ac F of the aircraft's
-    (n, 3, 3), sign-continuous (module docstring)."""
-    c, s = math.cos(yaw0_rad), math.sin(yaw0_rad)
-    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz(psi_0)^T
-    r = _FLIP[:, None] * (turn @ body_to_ned) * _FLIP[None, :]
-    return quaternions_from_matrices(r)
+    """(n, 4) the platform's attitude quaternions of the aircraft's (n, 3, 3) (`platform_quaternion`),
+    sign-continuous (module docstring)."""
+    return platform_quaternion(quaternions_from_matrices(body_to_ned), yaw0_rad)
 
 
 @dataclass(frozen=True)

@@ -163,3 +163,19 @@ def test_filter_design_is_scipy_signals(omega_n, zeta, omega_b, dt):
     assert np.array_equal(ad, ad2) and np.array_equal(bd[:, 0], bd2)
     f = translation_filter(omega_n, zeta, omega_b, dt)
     assert np.array_equal(f.a, ad2) and np.array_equal(f.b, bd2)
+
+
+def test_the_platform_quaternion_is_the_frame_change_of_the_aircraft_attitude():
+    """q_d = (t_w, t_x, -t_y, -t_z), t = q_z(psi_0)* q_ac, is R_d = F Rz(psi_0)^T R_ac F."""
+    from scipy.spatial.transform import Rotation
+
+    from cueing.washout import platform_attitude, platform_quaternion
+
+    r = Rotation.random(200, random_state=3)
+    flip = np.diag([1.0, -1.0, -1.0])
+    for yaw0 in (0.0, 0.7, -2.9):
+        c, s = np.cos(yaw0), np.sin(yaw0)
+        turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        expected = Rotation.from_matrix(flip @ turn @ r.as_matrix() @ flip)
+        for got in (platform_attitude(r.as_matrix(), yaw0), platform_quaternion(r.as_quat(scalar_first=True), yaw0)):
+            assert (expected.inv() * Rotation.from_quat(got, scalar_first=True)).magnitude().max() < 1e-12

@@ -123,7 +123,7 @@ def run(args: LiveArgs) -> int:
     from smp_flightsim.hardware.endpoint import parse_address
 
     try:
-        listen = parse_address(args.listen)
+        listen = parse_address(args.listen, any_port=True)
     except ValueError as exc:
         raise UserError(f"--listen: {exc}") from None
     try:

@@ -16,6 +16,8 @@ def _row(csv: Path) -> tuple[str, ...]:
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             raise ValueError("not a run-log sidecar")
     except FileNotFoundError:
+        if csv.name.endswith(".telemetry.csv"):
+            return (csv.stem, "live telemetry", "-", "-", "-", "replay flies it")
         return (csv.stem, "-", "-", "-", "-", "no sidecar")
     except (OSError, ValueError) as exc:
         return (csv.stem, "-", "-", "-", "-", f"bad sidecar ({type(exc).__name__})")

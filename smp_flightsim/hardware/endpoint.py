@@ -46,22 +46,23 @@ class _Sequenced(Protocol):
 P = TypeVar("P", bound=_Sequenced)
 
 
-def resolve(host: str, port: int) -> Address:
-    """(IPv4 address, port) of host:port; ValueError with the reason when it does not resolve."""
-    if not 0 < port < 65536:
-        raise ValueError(f"port must be 1..65535, got {port}")
+def resolve(host: str, port: int, any_port: bool = False) -> Address:
+    """(IPv4 address, port) of host:port; ValueError with the reason when it does not resolve.
+    Port 0 (any free one, for an address to listen on) only with any_port."""
+    if not (0 if any_port else 1) <= port < 65536:
+        raise ValueError(f"port must be {0 if any_port else 1}..65535, got {port}")
     try:
         return socket.gethostbyname(host), port
     except OSError as exc:
         raise ValueError(f"cannot resolve {host!r}: {exc}") from None
 
 
-def parse_address(text: str) -> Address:
-    """HOST:PORT -> (IPv4 address, port); ValueError naming what is wrong."""
+def parse_address(text: str, any_port: bool = False) -> Address:
+    """HOST:PORT -> (IPv4 address, port); ValueError naming what is wrong (`resolve`)."""
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit():
         raise ValueError(f"expected HOST:PORT, got {text!r}")
-    return resolve(host, int(port))
+    return resolve(host, int(port), any_port)
 
 
 class Endpoint(Generic[P]):

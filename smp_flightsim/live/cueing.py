@@ -46,7 +46,7 @@ import numpy as np
 
 from cueing.limits import TranslationLimits
 from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState
-from cueing.washout import CueSample, Washout, WashoutParams, WashoutState, heading_rad, platform_attitude
+from cueing.washout import CueSample, Washout, WashoutParams, WashoutState, heading_rad, platform_quaternion
 from smp_flightsim.control.interface import ReferenceSample
 from smp_flightsim.hardware.link import minimum_jerk
 from smp_flightsim.live.telemetry import Arrival
@@ -312,9 +312,7 @@ class LiveCueing:
         rot, self._rstate = self.rotation.step(self._rstate, out.pose[3:7], out.rate[3:6], out.accel[3:6], cap)
         pose = np.concatenate([position, rot.quat[0]])
         if known is not None:
-            r = np.empty((3, 3))
-            att.matrix_into(known.quat, r)
-            q_ac = platform_attitude(r[None], self._wstate.yaw0_rad)[0]
+            q_ac = platform_quaternion(known.quat[None, :], self._wstate.yaw0_rad)[0]
             cue[0:4] = q_ac if float(q_ac @ rot.quat[0]) >= 0.0 else -q_ac
             cue[4:7] = _FLIP * known.rate
             cue[7] = att.geodesic(rot.quat[0], q_ac)

@@ -38,6 +38,7 @@ from typing import NamedTuple
 import numpy as np
 
 from smp_flightsim.live.netfdm import NetFdmSample, PacketError, decode
+from smp_flightsim.model import attitude as att
 
 Address = tuple[str, int]
 DUPLICATE_HISTORY = 16
@@ -72,9 +73,9 @@ def _behind(s: NetFdmSample, ref: NetFdmSample) -> bool:
 
 
 def _velocity_ned_m_s(s: NetFdmSample) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat(s.quaternion(), scalar_first=True).apply(np.asarray(s.velocity_body_m_s))
+    out = np.empty(3)
+    att.rotate_into(s.quaternion(), np.asarray(s.velocity_body_m_s, dtype=np.float64), out)
+    return out
 
 
 class TelemetryGate:
