@@ -14,8 +14,10 @@ leaving the rest to the controller's corrections.
 
 Algorithm (`FeasibleRotation.run`, one compiled loop over the samples, streaming-safe):
 1. **Locked**: while the aircraft's sample is inside the capability (its rate, its acceleration,
-   and the change of actuator rates from the previous output), the output is the aircraft's
-   sample exactly: attitude, rate and acceleration.
+   and the change of actuator rates from the previous output) and its attitude is within
+   `jump_angle_rad` of where the previous output's motion leads, the output is the aircraft's
+   sample exactly: attitude, rate and acceleration. An attitude that steps (bad data, a
+   simulator's reset or trim) unlocks the stage, which then goes after it within the limits.
 2. **Tracking at the limits** otherwise: the reference (R_r, Omega_r) is a double integrator on
    SO(3) steered toward the aircraft along the rotation between them (the gap e, base frame,
    R_a = exp(e) R_r). Along the gap's axis n the gap obeys d(theta)/dt = n . (Omega_a - Omega_r)
@@ -102,7 +104,9 @@ class FeasibilityParams:
     the controller (the reference uses the rest); `switch_s`: how much sooner the other way round
     must close the gap before the reference turns to it; `lock_angle_rad`, how near the aircraft
     the reference must come to be the aircraft's again (its rate must then be within one step's
-    acceleration of the aircraft's).
+    acceleration of the aircraft's); `jump_angle_rad`, how far the aircraft's attitude may lie
+    from where the locked reference's motion leads in one step before the stage takes it for a
+    step and unlocks (an aircraft's own motion lands well within 0.1 deg of it).
 
     The margins were measured on the SMP (`model.capability`) with DOB-SMC and I-SMC flying the
     fighter-roll, hard-loop, spin-entry and slow-roll maneuvers (uncertainty `none` seed 0, `rig`
@@ -115,15 +119,16 @@ class FeasibilityParams:
     accel_margin: float = 0.4
     switch_s: float = 0.25
     lock_angle_rad: float = 5e-4
+    jump_angle_rad: float = math.radians(2.0)
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.rate_margin < 1.0 and 0.0 <= self.accel_margin < 1.0):
             raise ValueError("rotation margins must lie in [0, 1)")
-        if not (self.switch_s >= 0.0 and self.lock_angle_rad > 0.0):
-            raise ValueError("rotation switch_s must be >= 0 and lock_angle_rad positive")
+        if not (self.switch_s >= 0.0 and self.lock_angle_rad > 0.0 and self.jump_angle_rad > self.lock_angle_rad):
+            raise ValueError("rotation switch_s must be >= 0, lock_angle_rad positive and jump_angle_rad above it")
 
     def array(self) -> np.ndarray:
-        return np.array([self.rate_margin, self.accel_margin, self.switch_s, self.lock_angle_rad])
+        return np.array([self.rate_margin, self.accel_margin, self.switch_s, self.lock_angle_rad, self.jump_angle_rad])
 
 
 @dataclass(frozen=True)
@@ -398,7 +403,7 @@ def _run(
     the controller's feedforward is the acceleration the reference will have."""
     vm = (1.0 - prm[0]) * vlim
     am = (1.0 - prm[1]) * alim
-    switch_s, lock_angle = prm[2], prm[3]
+    switch_s, lock_angle, jump_angle = prm[2], prm[3], prm[4]
     tw, ta, ua, tmp, new_rate, mid, body = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     new_q, r = np.empty(4), np.empty((3, 3))
     sq, sw, su, sgap, sacc, sb, sa = st[0:4], st[4:7], st[7:10], st[10:13], st[15:18], st[18:21], st[21:30]  # sa: A row-major
@@ -444,6 +449,8 @@ def _run(
                     lock = False
             if lock and st[13] == 0.0:  # relock only on reaching the aircraft (its rate within one step's acceleration)
                 lock = att.geodesic(new_q, q) < lock_angle
+            elif lock and att.geodesic(new_q, q) > jump_angle:  # the aircraft's attitude stepped (bad data, a reset): go after it within the limits
+                lock = False
             if not lock:
                 _copy(new_q, sq)
                 _copy(new_rate, sw)

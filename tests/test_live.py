@@ -28,7 +28,6 @@ from smp_flightsim.runlog import RunLogWriter, read_run_log
 SENDER = ("127.0.0.1", 5000)
 LEAD_S = 1.0  # the sender starts 1 s into the run
 DT_NS = 20_000_000
-LIMITS = MechanicalParams().joint_rate_limits()
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +57,16 @@ def _modes(cueing):
     return [e.mode for e in cueing.events]
 
 
-def _joint_rates_within_limits(res):
-    q = res.log.array([f"q{i}dot_m_s" for i in (1, 2, 3)] + [f"q{i}dot_rad_s" for i in (4, 5, 6)])
-    return float(np.max(np.abs(q) / LIMITS))
+def _no_limit_acted(res) -> bool:
+    """No joint rate, stage end or motor limit acted in any row (the plant clamps the joints at their
+    limits, so the rates alone could not tell)."""
+    return int(np.bitwise_or.reduce(res.log.data["limit_flags"].astype(int))) == 0
+
+
+def _platform_accel_rad_s2(res) -> np.ndarray:
+    """The platform's body angular acceleration (rad/s^2) from its logged rates, per period."""
+    w = np.radians(res.log.array(["p_deg_s", "q_deg_s", "r_deg_s"]))
+    return np.linalg.norm(np.diff(w, axis=0), axis=1) / 0.02
 
 
 # --- the gate ----------------------------------------------------------------------------------
@@ -132,7 +138,7 @@ def test_fuzz_two_hundred_malformed_packets_in_a_flight_none_crashes_or_moves_th
     assert {r: res.telemetry[r] for r in DROP_REASONS} == expect
     assert res.telemetry["accepted"] == len(good)
     assert np.all(np.isfinite(res.log.array(["ref_qw", "ref_qx", "u1", "u4", "att_err_deg"])))
-    assert _joint_rates_within_limits(res) <= 1.0 + 1e-9 and int(np.bitwise_or.reduce(res.log.data["limit_flags"].astype(int))) == 0
+    assert _no_limit_acted(res)
     assert Mode.HOLD not in _modes(cueing)  # the bad packets never interrupted the good stream
 
 
@@ -174,14 +180,12 @@ def test_telemetry_loss_holds_then_parks_smoothly_and_resumes_with_a_ramp(slow_r
     assert abs(d["roll_deg"][k]) < 0.5 and abs(d["pitch_deg"][k]) < 0.5 and abs(d["yaw_deg"][k]) < 0.5
     assert np.all(np.abs(res.log.array(["p_deg_s", "q_deg_s", "r_deg_s"])[k]) < 0.5)
     # never a jump: the platform's body acceleration (from its rates) stays within what the wheels give the reference
-    w = np.radians(res.log.array(["p_deg_s", "q_deg_s", "r_deg_s"]))
-    alpha = np.linalg.norm(np.diff(w, axis=0), axis=1) / 0.02
     around = (t[1:] > hold.t_s - 0.2) & (t[1:] < resume.t_s + 5.0)
-    assert float(alpha[around].max()) < 8.0, "the park or the resume jerked the platform"
+    assert float(_platform_accel_rad_s2(res)[around].max()) < 8.0, "the park or the resume jerked the platform"
     ref_w = np.radians(res.log.array(["ref_p_deg_s", "ref_q_deg_s", "ref_r_deg_s"]))
     ramp = (t > resume.t_s) & (t < ev[6].t_s)
     assert float(np.linalg.norm(np.diff(ref_w[ramp], axis=0), axis=1).max()) / 0.02 < 8.0
-    assert _joint_rates_within_limits(res) <= 1.0 + 1e-9
+    assert _no_limit_acted(res)
     assert float(d["att_err_deg"].max()) < 1.0
     assert res.telemetry["accepted"] > 0 and res.stop_reason == "the test's end"
 
@@ -211,3 +215,82 @@ def test_a_live_run_log_replays_and_its_telemetry_flies_offline(slow_roll, tmp_p
     assert replay(ReplayArgs(tel, log=tmp_path / "offline.csv", uncertainty="rig")) == 0
     offline = read_run_log(tmp_path / "offline.csv")
     assert offline.rows > 400 and float(offline.data["att_err_deg"].max()) < 1.0
+
+
+def _stepped(datagrams, at_s, roll_rad):
+    """The stream with the aircraft's roll stepped by roll_rad from at_s (s of flight) on."""
+    from smp_flightsim.live.netfdm import decode
+
+    out = []
+    for t, data, sender in datagrams:
+        if t >= round((at_s + LEAD_S) * 1e9):
+            s = decode(data)
+            data = encode(replace(s, euler_rad=(math.remainder(s.euler_rad[0] + roll_rad, 2 * math.pi), *s.euler_rad[1:])))
+        out.append((t, data, sender))
+    return out
+
+
+def test_an_attitude_that_jumps_is_blended_to_not_followed_in_a_step(slow_roll):
+    """A simulator's reset or trim, or bad data that passes the gate: the aircraft's roll steps by 30 deg."""
+    tr, _, _ = slow_roll
+    res, cueing = _fly(_stepped(_datagrams(tr, 60.0)[:900], 8.0, math.radians(30.0)), 13.0)
+    jump = next(e for e in cueing.events if "jumped" in e.reason)
+    assert jump.mode == Mode.RESUMING and jump.t_s == pytest.approx(LEAD_S + 8.0, abs=0.05) and "30.0 deg" in jump.reason
+    assert [e.mode for e in cueing.events][:4] == [Mode.RESUMING, Mode.LIVE, Mode.RESUMING, Mode.LIVE]
+    assert _no_limit_acted(res) and float(_platform_accel_rad_s2(res).max()) < 8.0
+    t = res.log.data["time_s"]
+    after = t > cueing.events[3].t_s
+    assert float(res.log.data["att_err_deg"][after].max()) < 0.5  # following the aircraft (stepped) again
+
+
+def test_the_rotation_stage_itself_never_steps_with_the_aircrafts_attitude():
+    """Defence in depth, offline too (an outside flight log with a glitch): a locked stage whose
+    aircraft steps by 30 deg unlocks and goes after it within its limits."""
+    from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState
+    from smp_flightsim.model.capability import rotation_capability
+    from smp_flightsim.model.plant import neutral_pose
+
+    n = 200
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    quat[100:] = [math.cos(math.radians(15.0)), math.sin(math.radians(15.0)), 0.0, 0.0]  # a 30 deg roll step
+    mech = MechanicalParams()
+    cap = rotation_capability(mech, np.tile(neutral_pose(mech)[0:3], (n, 1)), np.zeros((n, 3)))
+    res = FeasibleRotation(FeasibilityParams(), 0.02).run(RotationState(), quat, np.zeros((n, 3)), np.zeros((n, 3)), cap)
+    assert not res.locked[100] and res.locked[:100].all() and res.locked[-1]
+    steps = np.degrees([2.0 * math.acos(min(1.0, abs(float(a @ b)))) for a, b in zip(res.quat[:-1], res.quat[1:])])
+    assert steps.max() < 1.0 and np.degrees(res.gap_rad[-1]) < 0.1
+
+
+def test_a_park_after_the_aircraft_outran_the_platform_ends_only_at_the_park_pose():
+    """The fighter roll (faster than the platform turns): a park requested mid-roll ends when the
+    reference, not only its input, is level and still."""
+    spec = FlightSpec(resolve("fighter-roll"))
+    tr = prepare(spec)[0]
+    res, cueing = _fly(_datagrams(tr, 60.0), LEAD_S + 4.0)
+    parked = cueing.events[-1]
+    assert parked.mode == Mode.PARKED and cueing.finished
+    d = res.log.data
+    k = int(np.searchsorted(d["time_s"], parked.t_s))
+    q = res.log.array(["ref_qw", "ref_qx", "ref_qy", "ref_qz"])[k]
+    assert np.degrees(2.0 * math.acos(min(1.0, abs(q[0])))) <= 0.5
+    assert np.all(np.abs(res.log.array(["ref_p_deg_s", "ref_q_deg_s", "ref_r_deg_s"])[k]) <= 0.5)
+    assert _no_limit_acted(res)
+
+
+def test_bursts_of_packets_read_together_do_not_blow_up_the_acceleration_estimate():
+    from smp_flightsim.live.cueing import AircraftTrack
+
+    track = AircraftTrack(LiveParams())
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for k in range(30):  # a steady 60 Hz roll at 10 deg/s^2
+        track.update(k / 60.0, q, np.array([math.radians(10.0) * k / 60.0, 0.0, 0.0]), np.zeros(3))
+    for j in range(60):  # a stall: 60 packets read within 60 us
+        k = 30 + j
+        track.update(0.5 + 0.5 + j * 1e-6, q, np.array([math.radians(10.0) * k / 60.0, 0.0, 0.0]), np.zeros(3))
+        assert float(np.linalg.norm(track.at(1.0 + j * 1e-6).accel)) <= LiveParams().accel_max_rad_s2
+    assert track.period_s() == pytest.approx(1 / 60.0, rel=0.05)
+
+
+def test_a_park_request_before_the_first_period_ends_the_run_without_a_row():
+    res, cueing = _fly([], 0.0)
+    assert res.log.rows == 0 and cueing.finished

@@ -83,7 +83,8 @@ def test_the_stick_in_the_browser_banks_the_aircraft_and_the_platform_follows(tm
     assert proc.returncode == 0, err
     meta = json.loads(sidecar_path(log).read_text())
     assert meta["status"] == "complete" and meta["reason"] == "interrupted by SIGTERM" and meta["live"]["pilot"]
-    assert [e["mode"] for e in meta["summary"]["live"]["events"]][:2] == ["resuming", "live"]
+    modes = [e["mode"] for e in meta["summary"]["live"]["events"]]
+    assert modes[0] == "resuming" and "live" in modes and modes[-2:] == ["parking", "parked"]
     run = read_run_log(log)
     known = np.isfinite(run.data["aircraft_qw"])
     cue = Rotation.from_quat(run.array(["aircraft_qw", "aircraft_qx", "aircraft_qy", "aircraft_qz"])[known], scalar_first=True)

@@ -103,11 +103,14 @@ def test_a_jsbsim_process_streams_to_live_the_log_replays_and_tracks_within_1_5x
         telemetry.close()
     assert res.stop_reason == "the sender ended", res.stop_reason
     assert res.telemetry["accepted"] >= 600, res.telemetry
-    modes = [e.mode for e in cueing.events]
-    assert modes[:2] == [Mode.RESUMING, Mode.LIVE] and modes[-1] == Mode.PARKED, cueing.events  # the sender's end: hold, park
+    ev = cueing.events
+    live_at = next(i for i, e in enumerate(ev) if e.mode == Mode.LIVE)
+    # JSBSim's trim at 0.5 s of its flight steps the attitude: the supervisor blends to it (a second resume) before it is live
+    assert ev[0].mode == Mode.RESUMING and all(e.mode == Mode.RESUMING and "jumped" in e.reason for e in ev[1:live_at]), ev
+    assert [e.mode for e in ev[live_at:]][-2:] == [Mode.PARKING, Mode.PARKED], ev  # the sender's end: hold, park
     assert res.telemetry["accepted"] >= 600 and res.telemetry["accepted"] + sum(res.telemetry[k] for k in ("size", "version", "non-finite")) <= 725
     # the platform banked with the aircraft
-    live = (res.log.data["time_s"] > cueing.events[1].t_s) & (res.log.data["time_s"] < cueing.events[2].t_s)
+    live = (res.log.data["time_s"] > ev[live_at].t_s) & (res.log.data["time_s"] < ev[live_at + 1].t_s)
     assert float(np.max(res.log.data["roll_deg"][live])) > 30.0
     log = read_run_log(path)
     assert log.rows == res.log.rows and replay(ReplayArgs(path)) == 0
@@ -148,7 +151,7 @@ def test_the_command_follows_a_stream_and_sigterm_parks_and_closes_the_log_as_co
     live = meta["summary"]["live"]
     assert live["telemetry"]["accepted"] >= 250 and [e["mode"] for e in live["events"]][-2:] == ["parking", "parked"]
     lat = live["input_to_command_ms"]
-    assert lat["n"] == live["telemetry"]["accepted"] and 0.0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    assert 0 < lat["n"] <= live["telemetry"]["accepted"] and 0.0 < lat["p50"] <= lat["p99"] <= lat["max"]  # not those that waited for period 0
     assert np.loadtxt(log.with_name("live.telemetry.csv"), delimiter=",", skiprows=1).shape == (live["telemetry"]["accepted"], 11)
     assert read_run_log(log).rows > 250
 

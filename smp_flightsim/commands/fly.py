@@ -85,27 +85,29 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _hardware_config(args: FlyArgs) -> Any:
-    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant)."""
-    if args.plant == "sim":
-        if args.hardware is not None:
+def hardware_config(plant: str, hardware: str | None, viewer_option: str | None) -> Any:
+    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant);
+    `viewer_option`, the option that asked for the viewer (refused with the rig), if any."""
+    if plant == "sim":
+        if hardware is not None:
             raise UserError("--hardware HOST:PORT needs --plant hardware")
         return None
-    if args.hardware is None:
+    if hardware is None:
         raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
-    if args.view:
-        raise UserError("--view is not available with --plant hardware (the viewer would share the real-time loop's process); open the log with `launch.py view` afterwards")
+    if viewer_option is not None:
+        raise UserError(f"{viewer_option} is not available with --plant hardware (the viewer would share the real-time loop's process); "
+                        "open the log with `launch.py view` afterwards")  # fmt: skip
     from smp_flightsim.hardware.endpoint import parse_address
     from smp_flightsim.hardware.link import HardwareConfig
 
     try:
-        return HardwareConfig(parse_address(args.hardware))
+        return HardwareConfig(parse_address(hardware))
     except ValueError as exc:
         raise UserError(f"--hardware: {exc}") from None
 
 
 def run(args: FlyArgs) -> int:
-    hardware = _hardware_config(args)
+    hardware = hardware_config(args.plant, args.hardware, "--view" if args.view else None)
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
         controller = make_controller(args.controller)

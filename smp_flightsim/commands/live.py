@@ -3,10 +3,9 @@ plant (or fly JSBSim here from the browser with `--pilot`), logging the run as i
 
 from __future__ import annotations
 
+import contextlib
 import math
-import queue
 import signal
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -23,7 +22,7 @@ from smp_flightsim.flight import platform_limits
 from smp_flightsim.hardware.link import RealtimeClock
 from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.live.cueing import LiveCueing, LiveParams
-from smp_flightsim.live.run import LiveFeed, LiveResult, fly_live, percentiles_ms, warm_up, write_telemetry_csv
+from smp_flightsim.live.run import LiveFeed, LiveResult, TelemetryCsv, fly_live, percentiles_ms, warm_up
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
@@ -58,10 +57,12 @@ def telemetry_path(log: Path) -> Path:
 
 
 class _Signals:
-    """SIGINT / SIGTERM: the first parks the platform, a second stops at once."""
+    """SIGINT / SIGTERM: the first parks the platform (before the flight has begun, e.g. during the
+    rig's connect and approach, it stops the run), a second stops it at once."""
 
-    def __init__(self) -> None:
+    def __init__(self, flying: Callable[[], bool]) -> None:
         self.got: list[str] = []
+        self.flying = flying
         self._previous = {s: signal.signal(s, self._on) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def _on(self, signum: int, _frame: Any) -> None:
@@ -71,55 +72,36 @@ class _Signals:
         return self.got[0] if self.got else None
 
     def now(self) -> str | None:
-        return f"{self.got[1]} while parking: stopped where it was" if len(self.got) > 1 else None
+        if len(self.got) > 1:
+            return f"{self.got[1]} while parking: stopped where it was"
+        return f"{self.got[0]} before the flight began" if self.got and not self.flying() else None
 
     def restore(self) -> None:
         for s, h in self._previous.items():
             signal.signal(s, h)
 
 
-class _ViewFeed:
-    """Rows to the viewer from a thread of its own (drawing must not delay the control period)."""
+class _Rows:
+    """What is done with each flown row off the real-time thread (`LogThread`): the log (on the
+    simulated plant; the rig's loop writes its own), the viewer, and the supervisor's mode changes
+    printed as they happen."""
 
-    def __init__(self, viewer: Any) -> None:
-        self._q: queue.SimpleQueue[np.ndarray | None] = queue.SimpleQueue()
-        self._viewer = viewer
-        self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
-        self._thread.start()
+    def __init__(self, cueing: LiveCueing, viewer: Any | None, writer: RunLogWriter | None) -> None:
+        self.cueing, self.viewer, self.writer, self.shown = cueing, viewer, writer, 0
 
-    def put(self, row: np.ndarray) -> None:
-        self._q.put(row.copy())
-
-    def _run(self) -> None:
-        while (row := self._q.get()) is not None:
-            self._viewer.append_row(row)
-
-    def close(self) -> None:
-        self._q.put(None)
-        self._thread.join(timeout=5.0)
-
-
-def _hardware_config(args: LiveArgs) -> Any:
-    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant)."""
-    if args.plant == "sim":
-        if args.hardware is not None:
-            raise UserError("--hardware HOST:PORT needs --plant hardware")
-        return None
-    if args.hardware is None:
-        raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
-    if args.view or args.pilot:
-        raise UserError(f"{'--pilot' if args.pilot else '--view'} is not available with --plant hardware (the viewer would share the real-time "
-                        "loop's process); open the log with `launch.py view` afterwards")  # fmt: skip
-    from smp_flightsim.hardware.endpoint import parse_address
-    from smp_flightsim.hardware.link import HardwareConfig
-
-    try:
-        return HardwareConfig(parse_address(args.hardware), control_rate_hz=CONTROL_RATE_HZ)
-    except ValueError as exc:
-        raise UserError(f"--hardware: {exc}") from None
+    def __call__(self, row: np.ndarray) -> None:
+        if self.writer is not None:
+            self.writer.write(row)
+        if self.viewer is not None:
+            self.viewer.append_row(row)
+        while self.shown < len(self.cueing.events):
+            e = self.cueing.events[self.shown]
+            print(f"t = {e.t_s:7.2f} s  {e.mode.name.lower():<8}  {e.reason}", flush=True)
+            self.shown += 1
 
 
 def run(args: LiveArgs) -> int:
+    from smp_flightsim.commands.fly import hardware_config
     from smp_flightsim.hardware.endpoint import parse_address
 
     try:
@@ -133,62 +115,46 @@ def run(args: LiveArgs) -> int:
         raise UserError(str(exc)) from None
     if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
         raise UserError("--duration must be a positive number of seconds")
-    hardware = _hardware_config(args)
+    hardware = hardware_config(args.plant, args.hardware, "--pilot" if args.pilot else "--view" if args.view else None)
     plant = PlantParams(uncertainty=uncertainty)
     cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), platform_limits(), LiveParams())
     ensure_compiled()
     warm_up(make_controller(args.controller), plant, LiveCueing(*cueing_args))
-    try:
-        telemetry = UdpTelemetry(listen)
-    except OSError as exc:
-        raise UserError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
     path = args.log or default_log_path(args.runs_dir, f"live-{'pilot-' + args.aircraft + '-' if args.pilot else ''}{controller.name}")
-    meta = {"scenario": None, "maneuver": "live", "aircraft": args.aircraft if args.pilot else None,
-            "live": {"listen": f"{telemetry.address[0]}:{telemetry.address[1]}", "pilot": args.pilot, "params": asdict(LiveParams()),
-                     "telemetry_csv": telemetry_path(path).name}}  # fmt: skip
-    cleanup: list[Callable[[], None]] = [telemetry.close]
-    view = None
-    try:
+    with contextlib.ExitStack() as cleanup:
+        try:
+            telemetry = UdpTelemetry(listen)
+        except OSError as exc:
+            raise UserError(f"cannot listen on {args.listen}: {exc.strerror or exc}") from None
+        cleanup.callback(telemetry.close)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            packets = TelemetryCsv(telemetry_path(path))
+        except OSError as exc:
+            raise UserError(f"cannot write {telemetry_path(path)}: {exc.strerror or exc}") from None
+        cleanup.callback(packets.close)
+        meta = {"scenario": None, "maneuver": "live", "aircraft": args.aircraft if args.pilot else None,
+                "live": {"listen": f"{telemetry.address[0]}:{telemetry.address[1]}", "pilot": args.pilot, "params": asdict(LiveParams()),
+                         "telemetry_csv": telemetry_path(path).name}}  # fmt: skip
+        viewer = None
         if args.view or args.pilot:
             from smp_flightsim.viewer.live import start_viewer
 
             viewer = start_viewer(args.host, args.port, args.runs_dir)
-            cleanup.append(viewer.stop)
+            cleanup.callback(viewer.stop)
             viewer.begin_live(f"live ({controller.name})")
-            view = _ViewFeed(viewer)
-            cleanup.insert(0, view.close)
             if args.pilot:
-                cleanup.insert(0, _start_pilot(viewer, args.aircraft, telemetry.address).stop)
+                cleanup.callback(_start_pilot(viewer, args.aircraft, telemetry.address).stop)
         cueing = LiveCueing(*cueing_args)
         rig = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
         print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {rig}"
               f"{'' if hardware else f', uncertainty {args.uncertainty!r}'}; Ctrl-C parks the platform and ends the run "
               "(a second Ctrl-C stops at once)", flush=True)  # fmt: skip
-        signals = _Signals()
-        try:
-            return (_fly_hardware if hardware else _fly_sim)(args, controller, telemetry, cueing, plant, hardware, path, meta, view, signals)
-        finally:
-            signals.restore()
-    finally:
-        for f in cleanup:
-            f()
-
-
-class _Rows:
-    """Each flown row to the log (and the viewer), and the supervisor's mode changes to the terminal."""
-
-    def __init__(self, cueing: LiveCueing, view: _ViewFeed | None, log: LogThread | None = None) -> None:
-        self.cueing, self.view, self.log, self.shown = cueing, view, log, 0
-
-    def __call__(self, row: np.ndarray) -> None:
-        if self.log is not None:
-            self.log.put(row)
-        if self.view is not None:
-            self.view.put(row)
-        while self.shown < len(self.cueing.events):
-            e = self.cueing.events[self.shown]
-            print(f"t = {e.t_s:7.2f} s  {e.mode.name.lower():<8}  {e.reason}", flush=True)
-            self.shown += 1
+        packet_rows = LogThread(packets.write, name="telemetry-csv")
+        cleanup.callback(packet_rows.close)
+        fly = _fly_hardware if hardware else _fly_sim
+        return fly(args, controller, telemetry, cueing, plant, hardware, path, meta, viewer, packet_rows.put)
+    raise AssertionError("unreachable")
 
 
 def _should_stop(args: LiveArgs, signals: _Signals) -> Callable[[float], str | None]:
@@ -217,7 +183,8 @@ def _print_live(summary: dict[str, Any]) -> None:
 
 
 def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
-             meta: dict[str, Any], view: _ViewFeed | None, signals: _Signals) -> int:  # fmt: skip
+             meta: dict[str, Any], viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
+    """On the simulated plant: exit 0 when it ended parked, 1 when a second signal stopped it where it was."""
     meta = {"software_version": __version__, "controller": controller.describe(), "plant": "sim", "uncertainty": plant.uncertainty.describe(),
             "sensors": asdict(plant.sensors), "seed": args.seed, "control_rate_hz": CONTROL_RATE_HZ, "plant_rate_hz": plant.plant_rate_hz,
             "duration_s": None} | meta  # fmt: skip
@@ -225,23 +192,27 @@ def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: L
         writer = RunLogWriter(path, meta)
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
-    log_rows = LogThread(writer)
-    start = time.perf_counter()
+    rows = LogThread(_Rows(cueing, viewer, writer))
     result: LiveResult | None = None
+    start = time.perf_counter()
+    signals = _Signals(lambda: True)
     try:
-        result = fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed,
-                          _Rows(cueing, view, log_rows), _should_stop(args, signals), signals.now)  # fmt: skip
+        result = fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed, rows.put,
+                          _should_stop(args, signals), signals.now, on_packet)  # fmt: skip
+    except FloatingPointError as exc:
+        raise UserError(f"the live run failed: {exc}; log {path}") from None
     finally:
+        signals.restore()
         try:
-            log_rows.close()
+            rows.close()
         finally:
             if result is None:
-                writer.close("aborted", reason="the live loop failed")
+                writer.close("aborted", reason="the live loop failed (see the error)")
+    parked = cueing.finished
     summary = (summarise(RunLog(path, writer.meta, result.log.data)) if result.log.rows else {}) | {
         "limit_counts": result.log.meta["limit_counts"], "loop": _finite(result.loop)} | _live_summary(cueing, telemetry, result.feed,
                                                                                                       result.stop_reason)  # fmt: skip
-    writer.close("complete", reason=result.stop_reason, summary=summary)
-    write_telemetry_csv(telemetry_path(path), result.packets)
+    writer.close("complete" if parked else "aborted", reason=result.stop_reason, summary=summary)
     if result.log.rows and result.telemetry["accepted"]:
         print(render(summary))
     _print_live(summary)
@@ -249,22 +220,34 @@ def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: L
     print(f"loop: {lp['periods']} periods, {lp['missed_deadlines']} missed deadlines (each flown late, none skipped); "
           f"{result.log.rows / CONTROL_RATE_HZ:.1f} s flown in {time.perf_counter() - start:.1f} s; ended: {result.stop_reason}")  # fmt: skip
     print(f"log {path} (telemetry {telemetry_path(path)})")
-    return 0
+    return 0 if parked else 1
 
 
 def _fly_hardware(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
-                  meta: dict[str, Any], view: _ViewFeed | None, signals: _Signals) -> int:  # fmt: skip
+                  meta: dict[str, Any], _viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
+    """On the rig: `commands.fly.report_hardware`'s exit status."""
     from smp_flightsim.commands.fly import report_hardware
     from smp_flightsim.hardware.run import fly_reference_logged
 
-    feed = LiveFeed(cueing, telemetry, time.monotonic_ns, _should_stop(args, signals))
+    started: list[bool] = []
+    signals = _Signals(lambda: bool(started))
+    feed = LiveFeed(cueing, telemetry, time.monotonic_ns, _should_stop(args, signals), on_packet)
+    rows = LogThread(_Rows(cueing, None, None), name="live-events")
+
+    def on_row(row: np.ndarray) -> None:
+        if not started:
+            started.append(True)
+        rows.put(row)
+
     ended = lambda: cueing.park_requested or "the rig's loop stopped"  # noqa: E731
     try:
-        run, _, summary = fly_reference_logged(controller, feed, config, path, meta, _Rows(cueing, view), stop_requests=signals.now,
+        run, _, summary = fly_reference_logged(controller, feed, config, path, meta, on_row, stop_requests=signals.now,
                                                more_summary=lambda: _live_summary(cueing, telemetry, feed, ended()))  # fmt: skip
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
-    write_telemetry_csv(telemetry_path(path), feed.packet_table())
+    finally:
+        signals.restore()
+        rows.close()
     _print_live(summary)
     print(f"telemetry {telemetry_path(path)}")
     return report_hardware(run, summary, path)

@@ -70,7 +70,7 @@ def fly_reference_logged(
         "duration_s": reference.pose.shape[0] / config.control_rate_hz if isinstance(reference, SampledReference) else None,
     } | (meta or {})  # fmt: skip
     with RunLogWriter(path, meta) as writer:
-        rows = LogThread(writer)  # disk writes off the real-time thread
+        rows = LogThread(writer.write)  # disk writes off the real-time thread
 
         def row(r: np.ndarray) -> None:
             rows.put(r)

@@ -21,11 +21,15 @@ Per control period at time t (s, the live loop's clock; packets' arrival times o
    - PARKING: after `hold_s` of hold, a minimum-jerk move along the geodesic to the park attitude
      (zero rate and acceleration at both ends, peak rate `move_rate_rad_s`, at least
      `move_min_s`), still through the rotation stage.
-   - PARKED: at the park pose. The telemetry gate is released (a restarted simulator may take over).
-   - RESUMING: `resume_packets` packets in a row after a loss (or at the start): the input blends
-     from where it was to the live aircraft, q = q_from exp(w log(q_from^-1 q_aircraft(t))) and
-     the inertial acceleration w a_aircraft, w rising by the minimum-jerk law over
-     max(`move_min_s`, 1.875 angle / `move_rate_rad_s`): never a jump. Then LIVE.
+   - PARKED: once the input's move is over and the reference is at the park pose and still
+     (`parked_*`; the rotation stage may still be on its way when the aircraft outran the
+     platform). The telemetry gate is released (a restarted simulator may take over).
+   - RESUMING: `resume_packets` packets in a row after a loss (or at the start), or a packet whose
+     attitude lies more than `jump_angle_rad` from where the track predicted it (a simulator's
+     reset or trim, bad data): the input blends from where it was to the live aircraft by decaying
+     the offset between them, q = q_aircraft(t) exp((1 - w) phi_0), phi_0 = log(q_aircraft(t0)^-1
+     q_from), and the inertial acceleration w a_aircraft, w rising by the minimum-jerk law over
+     max(`move_min_s`, 1.875 |phi_0| / `move_rate_rad_s`). Then LIVE.
    A park request (Ctrl-C, SIGTERM) moves to PARKING from any mode and ignores telemetry after it.
 3. **Washout** (`cueing.washout`, translation high-passed, attitude one to one) and **the
    rotation stage** (`cueing.rotation`, with the capability at the washout's stage positions) on
@@ -58,6 +62,7 @@ from smp_flightsim.reference import CUE_WIDTH
 
 GRAVITY_M_S2 = 9.80665
 PERIOD_HISTORY = 15  # arrival intervals the sender's period is the median of
+MIN_INTERVAL_S = 1.0 / 500.0  # arrival intervals below this are packets read together (a stall), not the sender's period
 _DOWN = np.array([0.0, 0.0, 1.0])
 _FLIP = np.array([1.0, -1.0, -1.0])  # aircraft body rates -> the platform's (washout module docstring)
 
@@ -73,18 +78,28 @@ class Mode(IntEnum):
 
 @dataclass(frozen=True)
 class LiveParams:
-    """The supervisor's and the track's settings (s, rad/s)."""
+    """The supervisor's and the track's settings (s, rad, rad/s, m): `jump_angle_rad`, how far a
+    packet's attitude may lie from where the track predicted it before the supervisor blends to it
+    as after a loss (a reset, a trim, bad data); `accel_max_rad_s2` bounds the estimated body
+    acceleration (an aircraft's stays well below); `parked_*`, how near the park pose and how
+    still the platform's reference must be for the park to be over."""
 
     loss_timeout_s: float = 0.25
     hold_s: float = 1.0
     resume_packets: int = 10
     move_rate_rad_s: float = math.radians(30.0)
     move_min_s: float = 2.0
-    extrapolate_max_s: float = 0.1
+    extrapolate_max_s: float = 0.25
+    jump_angle_rad: float = math.radians(2.0)
+    accel_max_rad_s2: float = 20.0
+    parked_angle_rad: float = math.radians(0.5)
+    parked_rate_rad_s: float = math.radians(0.5)
+    parked_offset_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not (self.loss_timeout_s > 0 and self.hold_s >= 0 and self.resume_packets >= 1 and self.move_rate_rad_s > 0 and self.move_min_s > 0
-                and self.extrapolate_max_s >= 0):  # fmt: skip
+                and self.extrapolate_max_s >= 0 and self.jump_angle_rad > 0 and self.accel_max_rad_s2 > 0 and self.parked_angle_rad > 0
+                and self.parked_rate_rad_s > 0 and self.parked_offset_m > 0):  # fmt: skip
             raise ValueError("live parameters: timeouts, rates and times must be positive (hold and extrapolation may be 0)")
 
 
@@ -112,21 +127,27 @@ class AircraftTrack:
         """The sender's period: the median of the recent arrival intervals (None before two packets)."""
         return float(np.median(self._intervals)) if self._intervals else None
 
-    def update(self, t_s: float, quat: np.ndarray, rate: np.ndarray, force: np.ndarray) -> None:
-        """A packet that arrived at t_s. The body acceleration is the change of rate over the
-        sender's periods since the last packet (its median period times the whole number of
-        periods the arrival interval spans: arrival jitter and two packets read at once do not
-        scale it)."""
+    def update(self, t_s: float, quat: np.ndarray, rate: np.ndarray, force: np.ndarray) -> float:
+        """A packet that arrived at t_s; returns how far (rad) its attitude lies from where the
+        track predicted it (0 for the first). The body acceleration is the change of rate over
+        the sender's periods since the last packet: its median period (intervals under
+        `MIN_INTERVAL_S`, packets read together after a stall, left out) times the whole number
+        of periods the interval spans, at least `MIN_INTERVAL_S`; bounded by `accel_max_rad_s2`."""
+        deviation = 0.0
         if self.last_s is not None:
+            deviation = att.geodesic(self.at(t_s).quat, quat)
             gap = t_s - self.last_s
-            self._intervals.append(gap)
-            period = self.period_s() or gap
-            dt = max(round(gap / period), 1) * period if period > 0 else gap
-            if dt > 0:
-                self._accel = (rate - self._rate) / dt
+            if gap >= MIN_INTERVAL_S:
+                self._intervals.append(gap)
+            period = self.period_s() or max(gap, MIN_INTERVAL_S)
+            dt = max(max(round(gap / period), 1) * period, MIN_INTERVAL_S)
+            accel = (rate - self._rate) / dt
+            norm = float(np.linalg.norm(accel))
+            self._accel = accel if norm <= self.params.accel_max_rad_s2 else accel * (self.params.accel_max_rad_s2 / norm)
         if float(quat @ self._quat) < 0.0:
             quat = -quat
         self.last_s, self._quat, self._rate, self._force = t_s, quat, rate, force
+        return deviation
 
     def at(self, t_s: float) -> AircraftNow:
         """The aircraft at t_s (after the newest packet): carried forward by its rate and
@@ -172,7 +193,7 @@ class _Move:
     t0_s: float
     duration_s: float
     q_from: np.ndarray
-    phi: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the park move's fixed rotation
+    phi: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the park move's rotation, or the resume's offset phi_0
 
 
 class LiveCueing:
@@ -197,6 +218,7 @@ class LiveCueing:
         self._input_rate = np.zeros(3)
         self._move: _Move | None = None
         self._last_t = 0.0
+        self._out = (self.neutral.copy(), np.zeros(6))  # the last reference: pose, twist
 
     @property
     def finished(self) -> bool:
@@ -210,29 +232,42 @@ class LiveCueing:
             if self.mode not in (Mode.WAITING, Mode.PARKED, Mode.PARKING):
                 self._start_park(self._last_t, f"park requested: {reason}")
 
+    def _at_park(self) -> bool:
+        """Whether the last reference is at the park pose and still (the rotation stage may still
+        be on its way after the input's move has ended, when the aircraft outran the platform)."""
+        p, (pose, rate) = self.params, self._out
+        return (att.geodesic(pose[3:7], np.array([1.0, 0.0, 0.0, 0.0])) <= p.parked_angle_rad and float(np.linalg.norm(rate[3:6])) <= p.parked_rate_rad_s
+                and float(np.linalg.norm(pose[0:3] - self.neutral[0:3])) <= p.parked_offset_m)  # fmt: skip
+
     def _change(self, t_s: float, mode: Mode, reason: str) -> None:
         self.mode = mode
         self.events.append(ModeChange(t_s, mode, reason))
 
     def _start_park(self, t_s: float, reason: str) -> None:
         phi = _geodesic_step(self._input, self._park_quat)
-        angle = float(np.linalg.norm(phi))
-        self._move = _Move(t_s, max(self.params.move_min_s, 1.875 * angle / self.params.move_rate_rad_s), self._input.copy(), phi)
+        self._move = _Move(t_s, self._move_s(float(np.linalg.norm(phi))), self._input.copy(), phi)
         self._change(t_s, Mode.PARKING, reason)
 
-    def _start_resume(self, t_s: float, aircraft: AircraftNow) -> None:
-        angle = att.geodesic(self._input, aircraft.quat)
-        self._move = _Move(t_s, max(self.params.move_min_s, 1.875 * angle / self.params.move_rate_rad_s), self._input.copy())
-        self._change(t_s, Mode.RESUMING, f"telemetry: {self._healthy} packets in a row; blending to the aircraft over {self._move.duration_s:.1f} s")
+    def _move_s(self, angle_rad: float) -> float:
+        """A park or resume move's duration for a rotation of angle_rad (minimum-jerk: peak rate 1.875 angle / T)."""
+        return max(self.params.move_min_s, 1.875 * angle_rad / self.params.move_rate_rad_s)
+
+    def _start_resume(self, t_s: float, aircraft: AircraftNow, why: str) -> None:
+        """Blend from the input now to the aircraft: the offset phi_0 = log(q_ac(t0)* q_from) is
+        decayed, q = q_ac(t) exp((1 - w) phi_0), so the blend never changes its way round."""
+        phi0 = _geodesic_step(aircraft.quat, self._input)
+        self._move = _Move(t_s, self._move_s(float(np.linalg.norm(phi0))), self._input.copy(), phi0)
+        self._change(t_s, Mode.RESUMING, f"{why}; blending to the aircraft over {self._move.duration_s:.1f} s")
 
     def _supervise(self, arrivals: list[Arrival], t_s: float, t0_ns: int) -> None:
         p = self.params
+        jumped = 0.0
         for a in arrivals:
             ta = (a.arrival_ns - t0_ns) * 1e-9
             gap = math.inf if self.track.last_s is None else ta - self.track.last_s
             self._healthy = self._healthy + 1 if gap <= p.loss_timeout_s else 1
             s = a.sample
-            self.track.update(ta, s.quaternion(), s.body_rates_rad_s(), np.asarray(s.specific_force_body_m_s2, dtype=np.float64))
+            jumped = max(jumped, self.track.update(ta, s.quaternion(), s.body_rates_rad_s(), np.asarray(s.specific_force_body_m_s2, dtype=np.float64)))
         since = math.inf if self.track.last_s is None else t_s - self.track.last_s
         live = since <= p.loss_timeout_s
         if not live:
@@ -247,15 +282,17 @@ class LiveCueing:
             self._wstate = WashoutState(np.zeros((3, self.washout.filt.order)), yaw0)
             self._park_quat = np.array([math.cos(0.5 * yaw0), 0.0, 0.0, math.sin(0.5 * yaw0)])  # Rz(psi_0): the platform level
             self._input = self._park_quat.copy()
-            self._start_resume(t_s, first)
+            self._start_resume(t_s, first, f"telemetry: {self._healthy} packets in a row")
+        elif m in (Mode.LIVE, Mode.RESUMING) and live and jumped > p.jump_angle_rad:
+            self._start_resume(t_s, self.track.at(t_s), f"the aircraft's attitude jumped {math.degrees(jumped):.1f} deg (a reset, a trim or bad data)")
         elif m in (Mode.LIVE, Mode.RESUMING) and not live:
             self._move = None
             self._change(t_s, Mode.HOLD, f"telemetry lost: no valid packet for {since * 1e3:.0f} ms (limit {p.loss_timeout_s * 1e3:.0f} ms)")
         elif m in (Mode.HOLD, Mode.PARKING, Mode.PARKED) and ready:
-            self._start_resume(t_s, self.track.at(t_s))
+            self._start_resume(t_s, self.track.at(t_s), f"telemetry: {self._healthy} packets in a row")
         elif m == Mode.HOLD and t_s - self.events[-1].t_s >= p.hold_s:
             self._start_park(t_s, f"telemetry still lost after {p.hold_s:g} s of hold: parking")
-        elif m == Mode.PARKING and self._move is not None and t_s - self._move.t0_s >= self._move.duration_s:
+        elif m == Mode.PARKING and self._move is not None and t_s - self._move.t0_s >= self._move.duration_s and self._at_park():
             self._move = None
             self._change(t_s, Mode.PARKED, "parked")
             self.released = True
@@ -283,7 +320,7 @@ class LiveCueing:
             q = self._park_quat.copy()
         elif m == Mode.RESUMING and self._move is not None and known is not None:
             w = minimum_jerk(self._move.duration_s, t_s - self._move.t0_s)[0]
-            att.step_into(self._move.q_from, w * _geodesic_step(self._move.q_from, known.quat), q)
+            att.step_into(known.quat, (1.0 - w) * self._move.phi, q)
             rate = _geodesic_step(self._input, q) / dt
             accel = (rate - self._input_rate) / dt
             r = np.empty((3, 3))
@@ -311,11 +348,12 @@ class LiveCueing:
         cap = rotation_capability(self.mech, position[None, :], out.rate[None, 0:3])
         rot, self._rstate = self.rotation.step(self._rstate, out.pose[3:7], out.rate[3:6], out.accel[3:6], cap)
         pose = np.concatenate([position, rot.quat[0]])
+        rate = np.concatenate([out.rate[0:3], rot.rate[0]])
+        self._out = (pose, rate)
         if known is not None:
             q_ac = platform_quaternion(known.quat[None, :], self._wstate.yaw0_rad)[0]
             cue[0:4] = q_ac if float(q_ac @ rot.quat[0]) >= 0.0 else -q_ac
             cue[4:7] = _FLIP * known.rate
             cue[7] = att.geodesic(rot.quat[0], q_ac)
-        return LiveReference(ReferenceSample(pose, np.concatenate([out.rate[0:3], rot.rate[0]]), np.concatenate([out.accel[0:3], rot.accel[0]])),
-                             cue, self.mode)  # fmt: skip
+        return LiveReference(ReferenceSample(pose, rate, np.concatenate([out.accel[0:3], rot.accel[0]])), cue, self.mode)
 

@@ -4,12 +4,12 @@ plant (`loop.ClosedLoop`), one control period at a time, paced by a clock, logge
 The clock (`hardware.link.Clock`) is the only time: `RealtimeClock` paces the run to the wall
 clock (`launch.py live`), a simulated clock steps it as fast as it computes (tests), and the
 telemetry's arrival times are read on the same clock. A period whose deadline was missed is still
-flown (the plant is simulated: it cannot skip time), right after, with the telemetry polled once.
+flown (the plant is simulated: it cannot skip time), right after.
 
 What a run records besides its rows (sidecar summary `live`): the supervisor's mode changes with
 their reasons, the telemetry gate's counts, the latency from each packet's arrival to the first
-command computed with it (p50 / p99 / max), the loop's timing, and every accepted packet as a
-simple flight CSV beside the log (`telemetry_path`; `launch.py replay` flies it offline).
+command computed with it (p50 / p99 / max), the loop's timing, and every packet used as a simple
+flight CSV beside the log (`TelemetryCsv`; `launch.py replay` flies it offline).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from smp_flightsim.control.interface import Controller, ReferenceSample
-from smp_flightsim.hardware.link import Clock
+from smp_flightsim.hardware.link import Clock, LoopStats
 from smp_flightsim.live.cueing import LiveCueing
 from smp_flightsim.live.telemetry import Arrival
 from smp_flightsim.loop import ClosedLoop
@@ -49,9 +49,8 @@ class TelemetrySource(Protocol):
 @dataclass
 class LiveResult:
     log: RunLog
-    events: list[dict[str, Any]]
     telemetry: dict[str, int]
-    input_to_command_ms: np.ndarray  # per accepted packet
+    input_to_command_ms: np.ndarray  # per packet that arrived after the period before period 0
     loop: dict[str, Any]
     stop_reason: str
     feed: LiveFeed
@@ -75,8 +74,35 @@ def _packet_row(t_s: float, a: Arrival) -> list[float]:
 
 
 def write_telemetry_csv(path: Path, packets: np.ndarray) -> None:
-    """The accepted packets as a simple flight CSV (`aircraft.flightlog`)."""
-    np.savetxt(path, packets, delimiter=",", header=",".join(TELEMETRY_COLUMNS), comments="", fmt="%.9g")
+    """The accepted packets as a simple flight CSV (`aircraft.flightlog`), all at once."""
+    with TelemetryCsv(path) as out:
+        for p in packets:
+            out.write(p)
+
+
+class TelemetryCsv:
+    """The accepted packets as a simple flight CSV, a row at a time (flushed every 60), so a run
+    that dies keeps what it got. OSError when it cannot be written."""
+
+    def __init__(self, path: Path) -> None:
+        self._file = open(path, "w")
+        self._file.write(",".join(TELEMETRY_COLUMNS) + "\n")
+        self._n = 0
+
+    def write(self, packet: np.ndarray) -> None:
+        self._file.write(",".join(repr(float(v)) for v in packet) + "\n")
+        self._n += 1
+        if self._n % 60 == 0:
+            self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> TelemetryCsv:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
 
 
 class LiveFeed:
@@ -87,11 +113,11 @@ class LiveFeed:
     reason) has parked the platform. `now_ns` is the clock the packets' arrivals are read on;
     period 0 is when `row(0)` is called. `commanded(now_ns)`, called when period k's command has
     gone out, records each packet's arrival-to-command latency (of those that arrived after the
-    period before period 0)."""
+    period before period 0) and the packets (`packets`, and `on_packet` with each)."""
 
     def __init__(self, cueing: LiveCueing, source: TelemetrySource, now_ns: Callable[[], int],
-                 should_stop: Callable[[float], str | None] = lambda t: None) -> None:  # fmt: skip
-        self.cueing, self.source, self.now_ns, self.should_stop = cueing, source, now_ns, should_stop
+                 should_stop: Callable[[float], str | None] = lambda t: None, on_packet: Callable[[np.ndarray], None] | None = None) -> None:  # fmt: skip
+        self.cueing, self.source, self.now_ns, self.should_stop, self.on_packet = cueing, source, now_ns, should_stop, on_packet
         self.t0_ns = 0
         self.latency_ms: list[float] = []
         self.packets: list[list[float]] = []
@@ -136,7 +162,10 @@ class LiveFeed:
     def commanded(self, now_ns: int) -> None:
         # packets that waited for the flight to start (the rig's connect and approach) are not a latency of the loop
         self.latency_ms += [(now_ns - a.arrival_ns) * 1e-6 for a in self._fresh if a.arrival_ns >= self.t0_ns - round(self.cueing.dt_s * 1e9)]
-        self.packets += [_packet_row((a.arrival_ns - self.t0_ns) * 1e-9, a) for a in self._fresh]
+        for a in self._fresh:
+            self.packets.append(_packet_row((a.arrival_ns - self.t0_ns) * 1e-9, a))
+            if self.on_packet is not None:
+                self.on_packet(np.asarray(self.packets[-1]))
         self._fresh = []
 
     def packet_table(self) -> np.ndarray:
@@ -154,12 +183,14 @@ def fly_live(
     on_row: Callable[[np.ndarray], None] | None = None,
     should_stop: Callable[[float], str | None] = lambda t: None,
     stop_now: Callable[[], str | None] = lambda: None,
+    on_packet: Callable[[np.ndarray], None] | None = None,
 ) -> LiveResult:
     """Fly the telemetry from `source` on the simulated plant until a park request
     (`should_stop(t)` returns a reason) has parked the platform, or `stop_now()` returns one (then
-    it stops where it is). Rows go to `on_row` as they are flown (log units). FloatingPointError if
-    the controller or the plant fails (rows up to it were given to on_row)."""
-    feed = LiveFeed(cueing, source, clock.now_ns, should_stop)
+    it stops where it is). Rows go to `on_row` as they are flown (log units), the packets used to
+    `on_packet` (`TELEMETRY_COLUMNS`). FloatingPointError if the controller or the plant fails
+    (rows up to it were given to on_row)."""
+    feed = LiveFeed(cueing, source, clock.now_ns, should_stop, on_packet)
     dt = cueing.dt_s
     loop = ClosedLoop(controller, plant, 1.0 / dt, seed, InitialState(tuple(feed.start().pose)), feed.start())
     near = np.zeros((2, 3))
@@ -182,18 +213,16 @@ def fly_live(
                 stop = why
                 break
             pending = clock.wait()
-    data = np.array(rows)
+    data = np.array(rows).reshape(-1, len(COLUMNS))
     meta = {"plant": "sim", "limit_counts": loop.plant.limit_counts()}
     log = RunLog(None, meta, {c: data[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
-    return LiveResult(log, [e.as_dict() for e in cueing.events], source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop, feed)
+    return LiveResult(log, source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop, feed)
 
 
 class SteppedClock:
     """Simulated time for `fly_live`: `wait` advances one period at once (no real time passes)."""
 
     def __init__(self, period_ns: int) -> None:
-        from smp_flightsim.hardware.link import LoopStats
-
         self.period_ns = period_ns
         self.next_ns = period_ns
         self.stats = LoopStats(period_ns)

@@ -13,9 +13,11 @@ every one it drops by reason:
   sent before it: it arrived late, after a newer packet. Below `ORDER_MIN_SPEED_M_S` the order
   cannot be judged and packets are taken as they come (an aircraft that does not move gives the
   same cue either way). A sender that jumps back (JSBSim's trim and FlightGear's reset put the
-  aircraft back where it started) sends packets behind the newest accepted one but each ahead of
-  the one before: after `REJOIN_PACKETS` such packets in a row the gate takes the new track
-  (counted in "jumps"; late packets are scattered among newer ones and never line up so). A
+  aircraft back where it started) sends packets far behind the newest accepted one (more than
+  `REJOIN_BEHIND_S` of its travel) but each ahead of the one before: after `REJOIN_PACKETS` such
+  packets in a row the gate takes the new track (counted in "jumps"; late packets lie within a
+  few packets' travel). Whatever its attitude does then is for the supervisor (`cueing`), which
+  blends to an attitude that jumps. A
   packet that is delayed without being overtaken cannot be told from one sent late; the live loop's loss timer (`supervisor`) bounds what a silent gap does.
 - "other-sender": from another address than the sender the gate is locked to: the first sender
   whose packet is accepted; `release` (the live loop calls it once the platform is parked after a
@@ -45,6 +47,7 @@ DUPLICATE_HISTORY = 16
 REORDER_TOLERANCE_M = 1e-3
 ORDER_MIN_SPEED_M_S = 1.0
 REJOIN_PACKETS = 5
+REJOIN_BEHIND_S = 0.25  # of the aircraft's travel
 EARTH_RADIUS_M = 6_371_000.0
 DROP_REASONS = ("size", "version", "non-finite", "implausible", "duplicate", "reordered", "other-sender")
 
@@ -64,12 +67,13 @@ def _north_east_down_m(s: NetFdmSample, ref: NetFdmSample) -> np.ndarray:
                      ref.altitude_m - s.altitude_m])  # fmt: skip
 
 
-def _behind(s: NetFdmSample, ref: NetFdmSample) -> bool:
-    """Whether s lies behind ref along ref's velocity (by more than `REORDER_TOLERANCE_M`); False
-    when ref moves slower than `ORDER_MIN_SPEED_M_S` (no order to judge)."""
+def _behind_m(s: NetFdmSample, ref: NetFdmSample) -> float:
+    """How far s lies behind ref along ref's velocity (m), when by more than `REORDER_TOLERANCE_M`;
+    else 0 (also when ref moves slower than `ORDER_MIN_SPEED_M_S`: no order to judge)."""
     v = _velocity_ned_m_s(ref)
     speed = float(np.linalg.norm(v))
-    return speed >= ORDER_MIN_SPEED_M_S and float(_north_east_down_m(s, ref) @ v) / speed < -REORDER_TOLERANCE_M
+    back = -float(_north_east_down_m(s, ref) @ v) / speed if speed >= ORDER_MIN_SPEED_M_S else 0.0
+    return back if back > REORDER_TOLERANCE_M else 0.0
 
 
 def _velocity_ned_m_s(s: NetFdmSample) -> np.ndarray:
@@ -101,8 +105,9 @@ class TelemetryGate:
             return self._drop(exc.reason)
         if data in self._recent:
             return self._drop("duplicate")
-        if self._last is not None and self.sender is not None and _behind(s, self._last):
-            self._behind = [*self._behind, s] if not self._behind or not _behind(s, self._behind[-1]) else [s]
+        if self._last is not None and self.sender is not None and (back := _behind_m(s, self._last)) > 0.0:
+            far = back > REJOIN_BEHIND_S * float(np.linalg.norm(_velocity_ned_m_s(self._last)))
+            self._behind = [*self._behind, s] if far and self._behind and _behind_m(s, self._behind[-1]) <= 0.0 else ([s] if far else [])
             if len(self._behind) < REJOIN_PACKETS:
                 return self._drop("reordered")
             self.jumps += 1
@@ -180,8 +185,8 @@ class UdpTelemetry:
 
     def close(self) -> None:
         self._closed.set()
+        self._thread.join(timeout=1.0)  # it wakes within its 0.1 s receive timeout
         self._sock.close()
-        self._thread.join(timeout=1.0)
 
 
 class ScriptedTelemetry:
