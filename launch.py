@@ -222,8 +222,9 @@ def main(argv: list[str] | None = None) -> int:
             from smp_flightsim.commands import live
 
             return live.run(
-                live.LiveArgs(args.listen, args.controller, args.uncertainty, args.seed, args.log, args.duration, args.view, args.host,
-                              args.port, args.pilot, args.aircraft, args.plant, args.hardware, args.runs)  # fmt: skip
+                live.LiveArgs(listen=args.listen, controller=args.controller, uncertainty=args.uncertainty, seed=args.seed, log=args.log,
+                              duration_s=args.duration, view=args.view, host=args.host, port=args.port, pilot=args.pilot,
+                              aircraft=args.aircraft, plant=args.plant, hardware=args.hardware, runs_dir=args.runs)  # fmt: skip
             )
         if args.command == "emulate-hardware":
             from smp_flightsim.commands import emulate

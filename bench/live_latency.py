@@ -41,13 +41,8 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _stats(x: np.ndarray) -> dict[str, float | int | None]:
-    if not x.size:
-        return {"n": 0, "p50": None, "p99": None, "max": None}
-    return {"n": int(x.size), "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
-
-
 def measure(seconds: float = 20.0, rate_hz: float = 60.0) -> dict[str, Any]:
+    from smp_flightsim.live.run import percentiles_ms
     from smp_flightsim.live.sender import send_realtime, sine_roll_samples
     from smp_flightsim.runlog import read_run_log
 
@@ -84,7 +79,7 @@ def measure(seconds: float = 20.0, rate_hz: float = 60.0) -> dict[str, Any]:
     x = np.arcsin(np.clip(roll / a, -1.0, 1.0))
     back = np.where(np.cos(phase) > 0, x, np.pi - x)
     tau = (phase - back + np.pi) % (2 * np.pi) - np.pi
-    return {"live_input_to_command_ms": s["input_to_command_ms"], "live_motion_delay_ms": _stats(1e3 * tau / w),
+    return {"live_input_to_command_ms": s["input_to_command_ms"], "live_motion_delay_ms": percentiles_ms(1e3 * tau / w),
             "packets": s["telemetry"]["accepted"], "rate_hz": rate_hz, "loop": run.meta["summary"]["loop"]}  # fmt: skip
 
 

@@ -144,8 +144,6 @@ def simulate(
     `on_row` receives each finished row (log units), in bursts of `SEGMENT_STEPS` rows after the
     compiled loop has flown them. TypeError for a controller without a compiled kernel.
     """
-    if not isinstance(controller, KernelController):
-        raise TypeError(f"simulate flies compiled controllers (control.interface.KernelController); {type(controller).__name__} is not one")
     dt_c = substeps(plant_params.plant_rate_hz, config.control_rate_hz) / plant_params.plant_rate_hz
     n = int(math.floor(config.duration_s / dt_c + 1e-9))
     t = np.arange(n) * dt_c

@@ -220,6 +220,12 @@ class LiveCueing:
         self._last_t = 0.0
         self._out = (self.neutral.copy(), np.zeros(6))  # the last reference: pose, twist
 
+    def park_sample(self) -> ReferenceSample:
+        """The park pose (neutral position, level, facing the base's X), at rest."""
+        pose = self.neutral.copy()
+        pose[3:7] = (1.0, 0.0, 0.0, 0.0)
+        return ReferenceSample(pose, np.zeros(6), np.zeros(6))
+
     @property
     def finished(self) -> bool:
         """Parked after a park request."""
@@ -337,9 +343,7 @@ class LiveCueing:
         self._supervise(arrivals, t_s, t0_ns)
         cue = np.full(CUE_WIDTH, np.nan)
         if self._wstate is None:  # WAITING: hold the park pose
-            pose = self.neutral.copy()
-            pose[3:7] = (1.0, 0.0, 0.0, 0.0)
-            return LiveReference(ReferenceSample(pose, np.zeros(6), np.zeros(6)), cue, self.mode)
+            return LiveReference(self.park_sample(), cue, self.mode)
         sample, q_in, known = self._chain_input(t_s)
         self._input_rate = sample.body_rates_rad_s.copy()
         self._input = q_in if float(q_in @ self._input) >= 0.0 else -q_in

@@ -127,9 +127,7 @@ class LiveFeed:
 
     def start(self) -> ReferenceSample:
         """The park pose, where the platform waits for telemetry."""
-        pose = self.cueing.neutral.copy()
-        pose[3:7] = (1.0, 0.0, 0.0, 0.0)
-        return ReferenceSample(pose, np.zeros(6), np.zeros(6))
+        return self.cueing.park_sample()
 
     def attitudes(self) -> None:
         """Unknown in advance (a live flight goes where the aircraft goes)."""

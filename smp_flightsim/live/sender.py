@@ -9,10 +9,10 @@ import numpy as np
 
 from aircraft.trajectory import FlightTrajectory
 from smp_flightsim.live.netfdm import NetFdmSample
+from smp_flightsim.live.telemetry import EARTH_RADIUS_M
 from smp_flightsim.model import attitude as att
 
 LATITUDE0_RAD, LONGITUDE0_RAD = math.radians(47.0), math.radians(8.0)
-EARTH_RADIUS_M = 6_371_000.0
 
 
 def netfdm_samples(tr: FlightTrajectory, rate_hz: float) -> list[tuple[float, NetFdmSample]]:

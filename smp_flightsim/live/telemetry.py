@@ -129,6 +129,10 @@ class TelemetryGate:
     def dropped(self) -> int:
         return sum(self.counts[r] for r in DROP_REASONS)
 
+    def report(self) -> dict[str, int]:
+        """The counts, the sender changes and the jumps back followed."""
+        return dict(self.counts) | {"sender_changes": self.sender_changes, "jumps": self.jumps}
+
     def _drop(self, reason: str) -> None:
         self.counts[reason] += 1
 
@@ -181,7 +185,7 @@ class UdpTelemetry:
 
     def counts(self) -> dict[str, int]:
         with self._lock:
-            return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes, "jumps": self.gate.jumps}
+            return self.gate.report()
 
     def close(self) -> None:
         self._closed.set()
@@ -211,4 +215,4 @@ class ScriptedTelemetry:
         self.gate.release()
 
     def counts(self) -> dict[str, int]:
-        return dict(self.gate.counts) | {"sender_changes": self.gate.sender_changes, "jumps": self.gate.jumps}
+        return self.gate.report()
