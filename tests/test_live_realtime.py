@@ -38,7 +38,10 @@ from smp_flightsim.runlog import RunLogWriter, read_run_log, sidecar_path
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = [sys.executable, str(ROOT / "launch.py")]
 
-# a c172x trimmed at altitude banking right (to about 45 deg) for the last 9 s of 12
+# a c172x trimmed at altitude banking right (to about 45 deg) for the last 9 s of 12, the aileron moved as a hand moves it
+# (JSBSim's FG_RAMP over 0.3 s; instantaneous steps of the aircraft's roll acceleration reach a causal reference up to a
+# packet late, which the offline fly, interpolating between samples, does not see: with them the ratio below measured
+# 1.11-1.48 over three runs, see the README)
 ROLL_SCRIPT = """<?xml version="1.0" encoding="UTF-8"?>
 <runscript name="smp-flightsim live test: a bank to the right">
   <use aircraft="c172x" initialize="reset01"/>
@@ -56,11 +59,11 @@ ROLL_SCRIPT = """<?xml version="1.0" encoding="UTF-8"?>
     </event>
     <event name="Roll right">
       <condition>simulation/sim-time-sec ge 3.0</condition>
-      <set name="fcs/aileron-cmd-norm" value="0.15"/>
+      <set name="fcs/aileron-cmd-norm" value="0.15" action="FG_RAMP" tc="0.3"/>
     </event>
     <event name="Ease off">
       <condition>simulation/sim-time-sec ge 5.0</condition>
-      <set name="fcs/aileron-cmd-norm" value="-0.15"/>
+      <set name="fcs/aileron-cmd-norm" value="-0.15" action="FG_RAMP" tc="0.3"/>
     </event>
   </run>
 </runscript>
@@ -118,7 +121,10 @@ def test_a_jsbsim_process_streams_to_live_the_log_replays_and_tracks_within_1_5x
     tel = tmp_path / "live.telemetry.csv"
     write_telemetry_csv(tel, res.packets)
     assert replay(ReplayArgs(tel, log=tmp_path / "offline.csv", uncertainty="rig")) == 0
-    offline = float(read_run_log(tmp_path / "offline.csv").data["att_err_deg"].max())
+    # over the same stretch: the live run's following (after JSBSim's trim and the blend) on the offline run's time axis
+    od = read_run_log(tmp_path / "offline.csv").data
+    t_off = od["time_s"] + float(res.packets[0, 0])  # the offline run starts at the first packet
+    offline = float(od["att_err_deg"][(t_off > ev[live_at].t_s) & (t_off < ev[live_at + 1].t_s)].max())
     online = float(res.log.data["att_err_deg"][live].max())
     assert online <= 1.5 * offline, f"live e_Max {online:.4f} deg, offline {offline:.4f} deg"
 
