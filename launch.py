@@ -61,7 +61,7 @@ def _parser() -> argparse.ArgumentParser:
         help="follow a running simulator's net-FDM telemetry (JSBSim, FlightGear) in real time, or fly JSBSim here from the browser (--pilot)",
         description="Listens on UDP for FlightGear net-FDM packets (version 24, 408 bytes; JSBSim: <output type=\"FLIGHTGEAR\" protocol=\"UDP\" "
         "port=\"PORT\" rate=\"60\"/>) at 20 to 240 Hz; washout and rotation stage on the stream, the controller at 50 Hz on the simulated "
-        "plant paced to the wall clock. Bad packets are dropped and counted; when telemetry stops the platform holds, then parks; it "
+        "plant paced to the wall clock or on the rig. Bad packets are dropped and counted; when telemetry stops the platform holds, then parks; it "
         "resumes with a ramp. Ctrl-C or SIGTERM parks the platform and closes the log as complete.",
     )
     lv.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to listen on (default 127.0.0.1:5500; port 0: any free one, printed)")

@@ -167,6 +167,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--listen" in bad.stderr
     hw = subprocess.run([*LAUNCH, "live", "--plant", "hardware"], capture_output=True, text=True, cwd=ROOT)
     assert hw.returncode == 2 and "--hardware HOST:PORT" in hw.stderr
+    euler = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9", "--controller", "dob-smc-euler"],
+                           capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert euler.returncode == 2 and "refused" in euler.stderr and euler.stderr.strip().count("\n") == 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))
         taken = subprocess.run([*LAUNCH, "live", "--listen", f"127.0.0.1:{busy.getsockname()[1]}", "--log", str(tmp_path / "x.csv")],

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -116,6 +117,12 @@ def run(args: LiveArgs) -> int:
     if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
         raise UserError("--duration must be a positive number of seconds")
     hardware = hardware_config(args.plant, args.hardware, "--pilot" if args.pilot else "--view" if args.view else None)
+    if getattr(controller, "euler_form", False):
+        why = (f"{controller.name} is one of the paper's forms on ZYX Euler angles, singular at pitch +/-90 deg, and a live flight may "
+               "pass there (the SO(3) controllers are not: dob-smc)")  # fmt: skip
+        if hardware is not None:
+            raise UserError(f"refused: {why}; on the rig that would turn the cockpit over")
+        print(f"warning: {why}", file=sys.stderr)
     plant = PlantParams(uncertainty=uncertainty)
     cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), platform_limits(), LiveParams())
     ensure_compiled()
