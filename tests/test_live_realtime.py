@@ -174,7 +174,8 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
         busy.bind(("127.0.0.1", 0))
         taken = subprocess.run([*LAUNCH, "live", "--listen", f"127.0.0.1:{busy.getsockname()[1]}", "--log", str(tmp_path / "x.csv")],
                                capture_output=True, text=True, cwd=ROOT, timeout=300)  # fmt: skip
-    assert taken.returncode == 2 and "cannot listen on" in taken.stderr and taken.stderr.strip().count("\n") == 0
+    # after the first run's compile notice (on a fresh machine), one line, no traceback
+    assert taken.returncode == 2 and taken.stderr.strip().splitlines()[-1].startswith("error: cannot listen on") and "Traceback" not in taken.stderr
 
 
 def test_live_on_the_rig_through_the_emulator_parks_then_stops_the_drives(tmp_path):
