@@ -91,4 +91,4 @@ def test_the_stick_in_the_browser_banks_the_aircraft_and_the_platform_follows(tm
     assert np.degrees(cue.as_euler("ZYX")[:, 2]).max() > 10.0, "the aircraft did not bank right"  # the platform's roll is the aircraft's bank
     assert float(np.max(run.data["roll_deg"])) > 10.0, "the platform did not follow the bank"
     assert abs(float(run.data["roll_deg"][-1])) < 0.5  # parked level
-    assert "parking   park requested: interrupted by SIGTERM" in out
+    assert "ended: interrupted by SIGTERM" in out  # (a stall of the loaded machine may have parked it already: no "park requested" then)

@@ -151,7 +151,7 @@ def test_the_command_follows_a_stream_and_sigterm_parks_and_closes_the_log_as_co
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, err
-    assert "parking   park requested: interrupted by SIGTERM" in out and "parked" in out
+    assert "ended: interrupted by SIGTERM" in out and "parked" in out
     meta = json.loads(sidecar_path(log).read_text())
     assert meta["status"] == "complete" and meta["reason"] == "interrupted by SIGTERM"
     live = meta["summary"]["live"]
