@@ -110,7 +110,9 @@ class LiveFeed:
     and `fly_live` does: `row(k)` polls the telemetry, steps the cueing to period k (every period
     in between too: the filters' step is one period) and gives the reference with its log row
     (time and reference cells filled), or None once a park request (`should_stop(t)` gives a
-    reason) has parked the platform. `now_ns` is the clock the packets' arrivals are read on;
+    reason) has parked the platform. Period k is given the packets that had arrived by its instant
+    t0 + k dt, whenever the loop gets to it (late after a stall, or waking late): the reference is
+    what was known at its time, so the loop's timing does not change it. `now_ns` is the clock the packets' arrivals are read on;
     period 0 is when `row(0)` is called. `commanded(now_ns)`, called when period k's command has
     gone out, records each packet's arrival-to-command latency (of those that arrived after the
     period before period 0) and the packets (`packets`, and `on_packet` with each)."""
@@ -122,7 +124,8 @@ class LiveFeed:
         self.latency_ms: list[float] = []
         self.packets: list[list[float]] = []
         self._k = -1
-        self._fresh: list[Arrival] = []
+        self._pending: list[Arrival] = []  # polled, not yet given to a period
+        self._fresh: list[Arrival] = []  # given to the periods of the last `row`
         self._ref_near = np.zeros(3)
 
     def start(self) -> ReferenceSample:
@@ -143,12 +146,16 @@ class LiveFeed:
             c.request_park(why)
         if c.finished:
             return None
-        self._fresh = self.source.poll()
-        arrivals = self._fresh
+        self._pending += self.source.poll()
+        period_ns = round(dt * 1e9)
+        self._fresh = []
         while self._k < k:
             self._k += 1
+            due = self.t0_ns + self._k * period_ns  # the period's instant: what had arrived by then, however late the loop runs
+            arrivals = [a for a in self._pending if a.arrival_ns <= due]
+            self._pending = self._pending[len(arrivals) :]
             ref = c.step(arrivals, self._k * dt, self.t0_ns)
-            arrivals = []
+            self._fresh += arrivals
         s = ref.sample
         table, _ = reference_table(np.array([k * dt]), s.pose[None, :], s.rate[None, :], s.accel[None, :], ref.cue[None, :])
         e = np.empty(3)

@@ -23,14 +23,17 @@ every one it drops by reason:
   whose packet is accepted; `release` (the live loop calls it once the platform is parked after a
   loss) lets the next sender, e.g. a restarted simulator, take over.
 
-`UdpTelemetry` is the socket: a thread receives datagrams, stamps their arrival on the monotonic
-clock and offers them to its gate; `poll` hands the accepted ones over.
+`UdpTelemetry` is the socket: a thread receives datagrams, takes their arrival time from the
+kernel's stamp (on Linux; the thread's own reading otherwise) on the monotonic clock and offers
+them to its gate; `poll` hands the accepted ones over.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
+import struct
 import threading
 import time
 from collections import deque
@@ -49,6 +52,7 @@ ORDER_MIN_SPEED_M_S = 1.0
 REJOIN_PACKETS = 5
 REJOIN_BEHIND_S = 0.25  # of the aircraft's travel
 EARTH_RADIUS_M = 6_371_000.0
+_SO_TIMESTAMPNS = 35  # Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS); Python's socket module does not name it
 DROP_REASONS = ("size", "version", "non-finite", "implausible", "duplicate", "reordered", "other-sender")
 
 
@@ -150,6 +154,8 @@ class UdpTelemetry:
             self._sock.close()
             raise
         self._sock.settimeout(0.1)
+        with contextlib.suppress(OSError):  # Linux: the kernel stamps each datagram's arrival
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
         self.address: Address = self._sock.getsockname()
         self._lock = threading.Lock()
         self._ready: list[Arrival] = []
@@ -160,7 +166,7 @@ class UdpTelemetry:
     def _receive(self) -> None:
         while not self._closed.is_set():
             try:
-                data, sender = self._sock.recvfrom(2048)
+                data, anc, _, sender = self._sock.recvmsg(2048, socket.CMSG_SPACE(16))
             except TimeoutError:
                 continue
             except OSError:
@@ -169,9 +175,20 @@ class UdpTelemetry:
                 continue
             now = time.monotonic_ns()
             with self._lock:
-                got = self.gate.offer(data, sender, now)
+                got = self.gate.offer(data, sender, min(now, self._kernel_stamp(anc, now)))
                 if got is not None:
                     self._ready.append(got)
+
+    def _kernel_stamp(self, ancillary: list[tuple[int, int, bytes]], now_ns: int) -> int:
+        """The kernel's receive time of a datagram on the monotonic clock (it stamps it on the
+        wall clock, `SO_TIMESTAMPNS`: moved over by the two clocks' offset now), or now_ns when
+        there is none. A receiver thread that the machine's load keeps waiting would otherwise
+        stamp packets late and bunched."""
+        for level, kind, raw in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(raw) >= 16:
+                sec, nsec = struct.unpack("qq", raw[:16])
+                return sec * 1_000_000_000 + nsec - (time.time_ns() - now_ns)
+        return now_ns
 
     def poll(self) -> list[Arrival]:
         """The packets accepted since the last poll, oldest first."""
