@@ -182,3 +182,39 @@ def test_noise_rows_are_the_generator_stream_in_order():
     rng = np.random.default_rng(3)
     want = [rng.standard_normal((n, 6)) for n in (1, 20, 3, 5, 1, 23)]
     assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+
+
+def _torque_pulse(unc: Uncertainty, n_sub: int, periods: int = 6) -> np.ndarray:
+    """The true roll rate after each advance of n_sub plant steps: held for 20 steps, then a
+    100 N m roll torque for 20 steps, then held again."""
+    plant = SimulatedPlant(PlantParams(uncertainty=unc, sensors=SensorParams.ideal()), seed=0)
+    rates = []
+    for k in range(periods * 20 // n_sub):
+        u = HOLD_Z + (np.array([0, 0, 0, 100.0, 0, 0]) if 20 <= k * n_sub < 40 else 0.0)
+        plant.advance(u, n_sub)
+        rates.append(plant.buffers.xd[3])
+    return np.array(rates)
+
+
+@pytest.mark.parametrize("delay_ms", [3, 20, 47])
+def test_a_control_delay_shifts_the_response_by_whole_plant_steps(delay_ms):
+    """The force commanded at step s acts from step s + d: the roll rate with the delay is the
+    undelayed one d steps later, also for delays longer than a control period (20 steps)."""
+    from smp_flightsim.model.uncertainty import ControlDelay
+
+    plain = _torque_pulse(Uncertainty(), 1, 8)
+    delayed = _torque_pulse(Uncertainty((ControlDelay(delay_s=delay_ms / 1000),)), 1, 8)
+    d = delay_ms
+    assert np.abs(plain).max() > 1e-3
+    np.testing.assert_allclose(delayed[d:], plain[: len(plain) - d], rtol=0, atol=1e-12)
+    assert np.all(np.abs(delayed[: 20 + d]) < 1e-12)  # nothing before the pulse comes through
+
+
+def test_a_zero_control_delay_is_the_plant_without_one_bit_for_bit():
+    from smp_flightsim.model.uncertainty import ControlDelay
+
+    a = _torque_pulse(preset("rig"), 20)
+    b = _torque_pulse(preset("rig") + ControlDelay(delay_s=0.0), 20)
+    assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match="delay_s must lie in"):
+        ControlDelay(delay_s=-0.001)

@@ -151,6 +151,8 @@ class PlantBuffers(NamedTuple):
     enc_vel: np.ndarray  # (6,) filtered encoder rate
     imu: np.ndarray  # (7,) filtered AHRS [quaternion, p, q, r]
     imu_bias: np.ndarray  # (6,) [attitude rotation vector, rates]
+    u_ring: np.ndarray  # (delay rows, 6) the commands of the last plant steps (`ControlDelay`), by step modulo its rows
+    u_primed: np.ndarray  # (1,) int64, 0 until the first command has filled u_ring
 
 
 @inplace
@@ -267,6 +269,7 @@ def advance(
     imu_row: int,
 ) -> int:
     """Integrate n_steps plant steps of h seconds with u held; returns the OR of the limit bits.
+    The force that acts is u as commanded `ControlDelay` steps before (`PlantBuffers.u_ring`).
 
     noise (rows, 6) holds standard normal draws of the caller's seeded generator: the random slip
     uses rows ou_row .. ou_row + n_steps - 1 (ou_row < 0: the slip has no random part), the AHRS
@@ -279,15 +282,26 @@ def advance(
     hh, c = 0.5 * h, h / 6.0
     kx, kv, kq, kdk, ktw = w.kx, w.kv, w.kq, w.kdk, w.ktw
     jacobian_parts_into(pk.geo, q, w.parts, w.p0, w.jac)  # then kept at the state's q: each step ends with it
+    ring, n_ring = b.u_ring, b.u_ring.shape[0]
+    if b.u_primed[0] == 0:
+        for r in range(n_ring):
+            for i in range(6):
+                ring[r, i] = u[i]
+        b.u_primed[0] = 1
+    ua = ring[0]
     for s in range(n_steps):
         t = b.step[0] * h
-        _derivative(pk, uk, w, t, x, v, q, u, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
+        slot = b.step[0] % n_ring
+        for i in range(6):
+            ring[slot, i] = u[i]
+        ua = ring[(b.step[0] - unc_mod.delay_steps(uk, t, h) + n_ring) % n_ring]
+        _derivative(pk, uk, w, t, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
         if b.step[0] % sk.imu_div == 0:
             ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
             imu_row += 1
-        _stage_derivative(pk, uk, w, t + hh, x, v, q, u, b.ou, hh, kx[0], kv[0], kq[0], kdk[0], ktw[0], kx[1], kv[1], kq[1], kdk[1], ktw[1])
-        _stage_derivative(pk, uk, w, t + hh, x, v, q, u, b.ou, hh, kx[1], kv[1], kq[1], kdk[1], ktw[1], kx[2], kv[2], kq[2], kdk[2], ktw[2])
-        _stage_derivative(pk, uk, w, t + h, x, v, q, u, b.ou, h, kx[2], kv[2], kq[2], kdk[2], ktw[2], kx[3], kv[3], kq[3], kdk[3], ktw[3])
+        _stage_derivative(pk, uk, w, t + hh, x, v, q, ua, b.ou, hh, kx[0], kv[0], kq[0], kdk[0], ktw[0], kx[1], kv[1], kq[1], kdk[1], ktw[1])
+        _stage_derivative(pk, uk, w, t + hh, x, v, q, ua, b.ou, hh, kx[1], kv[1], kq[1], kdk[1], ktw[1], kx[2], kv[2], kq[2], kdk[2], ktw[2])
+        _stage_derivative(pk, uk, w, t + h, x, v, q, ua, b.ou, h, kx[2], kv[2], kq[2], kdk[2], ktw[2], kx[3], kv[3], kq[3], kdk[3], ktw[3])
         for i in range(7):
             x[i] += c * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
         att.normalize(x[3:7])
@@ -322,7 +336,7 @@ def advance(
             b.enc_vel[i] += sk.enc_alpha * ((enc[i] - b.enc_prev[i]) / h - b.enc_vel[i])
             b.enc_prev[i] = enc[i]
         b.step[0] += 1
-    _derivative(pk, uk, w, b.step[0] * h, x, v, q, u, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
+    _derivative(pk, uk, w, b.step[0] * h, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
     for i in range(6):
         b.xd[i] = ktw[0, i]
         b.dk[i] = kdk[0, i]
@@ -394,6 +408,7 @@ class SimulatedPlant:
         self.buffers = PlantBuffers(
             np.zeros(1, dtype=np.int64), z(7), z(6), z(6), z(6), z(6), z(6), z(6),
             np.zeros(N_LIMIT_BITS, dtype=np.int64), z(6), z(6), z(6), z(7), z(6),
+            z((unc_mod.delay_buffer_rows(params.uncertainty, self.dt_s), 6)), np.zeros(1, dtype=np.int64),
         )  # fmt: skip
         self.reset(InitialState())
         self._fixed = (self._pk, self._uk, self._sk, self.buffers, self._work, self._u)  # advance's leading arguments
@@ -430,6 +445,7 @@ class SimulatedPlant:
         for arr in (b.dk, b.ou):
             arr[:] = 0.0
         b.flag_count[:] = 0
+        b.u_primed[0] = 0
         enc = quantise(self._sk, q)
         b.enc_prev[:] = enc
         b.enc_pos[:] = enc

@@ -163,6 +163,23 @@ class EccentricMass(_Scheduled):
     offset_body_m: Vec3 = (0.0, 0.0, 0.0)
 
 
+@dataclass(frozen=True)
+class ControlDelay(_Scheduled):
+    """A transport delay between the controller and the drives (computation, the fieldbus, the
+    servo amplifiers): the force commanded at time t acts from t + delay_s, rounded to whole
+    plant steps. Before the first command has come through, the first command acts (the loop is
+    taken to have run before t = 0). The controllers' own delay compensation does not know it."""
+
+    delay_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (0.0 <= self.delay_s <= MAX_DELAY_S):
+            raise ValueError(f"ControlDelay.delay_s must lie in [0, {MAX_DELAY_S}] s")
+
+
+MAX_DELAY_S = 1.0
+
 Component = (
     KinematicStep
     | WheelSlip
@@ -174,6 +191,7 @@ Component = (
     | CoulombFriction
     | InertiaMismatch
     | EccentricMass
+    | ControlDelay
 )
 COMPONENT_TYPES: dict[str, type] = {
     cls.__name__: cls
@@ -188,6 +206,7 @@ COMPONENT_TYPES: dict[str, type] = {
         CoulombFriction,
         InertiaMismatch,
         EccentricMass,
+        ControlDelay,
     )
 }
 
@@ -345,6 +364,8 @@ class UncertaintyKernel(NamedTuple):
     com_offset: np.ndarray  # (3,) m, body axes
     com_win: np.ndarray
     no_com_offset: np.ndarray  # (3,) zeros, the offset outside com_win
+    delay_s: float  # the control delay (`ControlDelay`)
+    delay_win: np.ndarray
 
 
 _OFF = np.array([math.inf, math.inf])
@@ -376,6 +397,7 @@ def kernel(unc: Uncertainty) -> UncertaintyKernel:
     im = unc.get(InertiaMismatch)
     d_inertia = np.array([im.mass_kg, im.axial_kg_m2, im.transverse_kg_m2]) if im else np.zeros(3)
     d_inertia_win = im.window() if im else _OFF.copy()
+    delay = unc.get(ControlDelay)
     return UncertaintyKernel(
         k_step, k_win, slip, slip_win,
         amp, scalar(TimeVaryingSlip, "frequency_hz", 0.0), scalar(TimeVaryingSlip, "phase_rad", 0.0), sine_win,
@@ -383,6 +405,7 @@ def kernel(unc: Uncertainty) -> UncertaintyKernel:
         float(flat[0]), flat_win, float(coup[0]), coup_win,
         d_step, d_win, fric, scalar(CoulombFriction, "smoothing_rate", 1e-3), fric_win,
         d_inertia, d_inertia_win, com, com_win, np.zeros(3),
+        float(delay.delay_s) if delay else 0.0, delay.window() if delay else _OFF.copy(),
     )  # fmt: skip
 
 
@@ -458,6 +481,18 @@ def true_inertia(k: UncertaintyKernel, nominal: Inertia, t: float) -> Inertia:
             nominal.gravity,
         )
     return nominal
+
+
+@inplace
+def delay_steps(k: UncertaintyKernel, t: float, h: float) -> int:
+    """The control delay at time t in whole plant steps of h seconds (0 outside its window)."""
+    return int(k.delay_s / h + 0.5) if _on(k.delay_win, t) else 0
+
+
+def delay_buffer_rows(unc: Uncertainty, h: float) -> int:
+    """Rows of the plant's command history: the longest delay in plant steps, plus one."""
+    delay = unc.get(ControlDelay)
+    return (int(delay.delay_s / h + 0.5) if delay else 0) + 1
 
 
 @inplace
