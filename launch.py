@@ -153,6 +153,22 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--top", type=int, default=10, metavar="N", help="show the best N (default 10)")
     t.add_argument("--seeds", type=int, default=5, metavar="N", help="use the first N training seeds (default all 5)")
 
+    c = sub.add_parser(
+        "campaign",
+        help="a Monte Carlo campaign: maneuvers and scenarios x controllers x samples of the rig's uncertainty (local pool or Dask)",
+        description="Flies every case x controller x sample of a campaign file (docs/campaign-format.md; examples in campaigns/) and writes "
+        "samples.csv, summary.json, report.txt and a PNG per case in --out. With --sample, --case and --controller it flies that one sample "
+        "again and writes its run log.",
+    )
+    c.add_argument("file", type=Path, metavar="FILE.toml", help="the campaign file")
+    c.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default runs/campaign-<name>-<time>)")
+    c.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler (e.g. tcp://127.0.0.1:8786)")
+    c.add_argument("--jobs", type=int, default=None, metavar="N", help="local processes (default: every core)")
+    c.add_argument("--sample", type=int, default=None, metavar="I", help="fly sample I again (with --case and --controller) and log it")
+    c.add_argument("--case", default=None, metavar="NAME", help="with --sample: the maneuver or scenario")
+    c.add_argument("--controller", default=None, metavar="C", help="with --sample: the controller")
+    c.add_argument("--log", type=Path, default=None, metavar="PATH", help="with --sample: the run log (default runs/campaign-<name>-<case>-<controller>-sample<I>.csv)")
+
     r = sub.add_parser(
         "regress",
         help="e_Max of the regression suite against the committed baseline (exit 0 ok, 1 regressed, 2 bad input)",
@@ -258,6 +274,10 @@ def main(argv: list[str] | None = None) -> int:
             from smp_flightsim.commands import tune
 
             return tune.run(args.jobs, args.top, args.seeds)
+        if args.command == "campaign":
+            from smp_flightsim.commands import campaign
+
+            return campaign.run(campaign.CampaignArgs(args.file, args.out, args.dask, args.jobs, args.sample, args.case, args.controller, args.log))
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

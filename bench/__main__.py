@@ -13,6 +13,9 @@ Keys (more may be added):
   live_input_to_command_ms  `launch.py live` fed 60 Hz net-FDM for 20 s (10 with --quick): packet arrival -> the first command
                             computed with it, p50 / p99 / max (bench.live_latency)
   live_motion_delay_ms      the same run: the aircraft's roll as sent -> the platform's true roll, p50 / p99 / max
+  campaign_sim_min_per_wall_min   a 100-sample campaign of 60 s phugoid flights on every core (bench.campaign_throughput;
+                            30 samples with --quick), and campaign_scaling_2_over_1: 1 process / 2 processes, the same tasks;
+                            campaign_dask_sim_min_per_wall_min: the same on a 2-worker LocalCluster (None with --quick)
 """
 
 from __future__ import annotations
@@ -161,7 +164,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no paper suite (for a look, not for the record)")
     args = ap.parse_args()
-    from bench import hardware_loop, live_latency
+    from bench import campaign_throughput, hardware_loop, live_latency
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
@@ -172,6 +175,7 @@ def main() -> int:
     factor, fly_wall = fly_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
+    campaign = campaign_throughput.measure(30 if args.quick else 100, dask=not args.quick)
     res: dict[str, Any] = {
         "fly_realtime_factor": factor,
         "fly_wall_s": fly_wall,
@@ -181,6 +185,9 @@ def main() -> int:
         "controller_step_p99_us": p99,
         "plant_step_us": plant_step(repeats * 4),
         "transport_delay_ms": transport_delays(),
+        "campaign_sim_min_per_wall_min": campaign["campaign_sim_min_per_wall_min"],
+        "campaign_scaling_2_over_1": campaign["campaign_scaling_2_over_1"],
+        "campaign_dask_sim_min_per_wall_min": campaign["campaign_dask_sim_min_per_wall_min"],
         "paper_suite_s": None if args.quick else paper_suite(),
         "solve_ivp_ratio": solve_ivp_ratio(),
         "loop_jitter_p99_ms": None if loop is None else loop["jitter_p99_ms"],
@@ -193,7 +200,8 @@ def main() -> int:
     }
     targets = {"fly_realtime_factor": (">=", 200), "pipeline_over_jsbsim": ("<=", 5), "controller_step_p99_us": ("<=", 100),
                "loop_jitter_p99_ms": ("<=", 1), "missed_deadlines": ("<=", 0), "live_input_to_command_ms.p99": ("<=", 20),
-               "live_motion_delay_ms.p99": ("<=", 50)}  # fmt: skip
+               "live_motion_delay_ms.p99": ("<=", 50), "campaign_sim_min_per_wall_min": (">=", 1000),
+               "campaign_scaling_2_over_1": (">=", 1.8)}  # fmt: skip
     print(f"{'key':<26} {'value':>14}  target")
     for key, value in res.items():
         if isinstance(value, dict):

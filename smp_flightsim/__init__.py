@@ -17,6 +17,9 @@ def source_digest() -> str:
     return digest.hexdigest()[:16]
 
 
+SOURCE_DIGEST = source_digest()  # of the source this process imported (a later edit on disk does not change it)
+
+
 def _numba_cache_dir() -> str:
     """A numba cache folder keyed by `source_digest`.
 
@@ -25,7 +28,7 @@ def _numba_cache_dir() -> str:
     Keying the folder on all of the package's source makes any edit recompile everything once.
     """
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "smp-flightsim" / "numba"
-    return str(base / source_digest())
+    return str(base / SOURCE_DIGEST)
 
 
 if "NUMBA_CACHE_DIR" not in os.environ:

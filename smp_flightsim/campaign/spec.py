@@ -1,0 +1,354 @@
+"""Campaign files: what a Monte Carlo campaign flies, with which controllers, and how each sample
+draws the rig's uncertainty (the format: docs/campaign-format.md).
+
+A sample i draws every parameter of `CATALOGUE` from its own generator,
+`numpy.random.default_rng(SeedSequence([seed, i]))`, in the catalogue's order, whether the file
+declares it or not, so that declaring one more parameter does not change the others' draws; a
+draw is the distribution's inverse CDF (scipy.stats) at a uniform number. The same sample index
+gives the same rig (drawn values and plant seed) to every case and controller: controllers are
+compared on common random numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from aircraft.maneuver import Maneuver, ManeuverError, resolve
+from smp_flightsim.control.registry import FACTORIES
+from smp_flightsim.model.sensors import SensorParams
+from smp_flightsim.model.uncertainty import (
+    PRESETS,
+    ControlDelay,
+    CouplingError,
+    CoulombFriction,
+    EccentricMass,
+    EllipsoidalSphere,
+    InertiaMismatch,
+    RandomSlip,
+    Uncertainty,
+    WheelSlip,
+)
+from smp_flightsim.scenario import Scenario, ScenarioError, load_scenario, suite
+
+
+class CampaignError(ValueError):
+    """A campaign file that cannot be used; one line naming the file and what is wrong."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One uncertainty parameter a campaign can draw: `name` is its key (its unit in the name),
+    `target` the uncertainty component or "sensors", `field` the field it sets, `entries` the
+    labels of its independently drawn entries (none for a scalar), `into` where they go in a
+    6-vector field (None: the field has exactly the entries), `si` the factor from the file's
+    unit, and [low, high] the values allowed (file units)."""
+
+    name: str
+    target: type | str
+    field: str
+    entries: tuple[str, ...]
+    into: slice | None
+    si: float
+    low: float
+    high: float
+    doc: str
+
+    @property
+    def size(self) -> int:
+        return max(1, len(self.entries))
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return tuple(f"{self.name}_{e}" for e in self.entries) if self.entries else (self.name,)
+
+
+ROT = ("roll", "pitch", "yaw")
+DEG = math.pi / 180.0
+CATALOGUE: tuple[Parameter, ...] = (
+    Parameter("wheel_slip", WheelSlip, "fraction", ("1", "2", "3"), None, 1.0, 0.0, 0.5, "slip of each wheel, fraction of its rate"),
+    Parameter("sphere_flattening", EllipsoidalSphere, "flattening", (), None, 1.0, 0.0, 0.2, "the sphere's flattening, fraction of its radius"),
+    Parameter("coupling_error", CouplingError, "fraction", (), None, 1.0, -0.5, 0.5, "error of the translation-rotation coupling C, fraction"),
+    Parameter("random_slip_deg_s", RandomSlip, "std", ROT, slice(3, 6), DEG, 0.0, 20.0, "random slip's standard deviation per body axis"),
+    Parameter("random_slip_correlation_s", RandomSlip, "correlation_time_s", (), None, 1.0, 0.01, 100.0, "random slip's correlation time"),
+    Parameter("friction_n_m", CoulombFriction, "torque", ROT, slice(3, 6), 1.0, 0.0, 50.0, "Coulomb friction torque per body axis"),
+    Parameter("inertia_axial_kg_m2", InertiaMismatch, "axial_kg_m2", (), None, 1.0, -20.0, 50.0, "axial inertia beyond Table I's"),
+    Parameter("inertia_transverse_kg_m2", InertiaMismatch, "transverse_kg_m2", (), None, 1.0, -20.0, 50.0, "transverse inertia beyond Table I's"),
+    Parameter("mass_kg", InertiaMismatch, "mass_kg", (), None, 1.0, -50.0, 150.0, "mass beyond Table I's"),
+    Parameter("com_offset_mm", EccentricMass, "offset_body_m", ("x", "y", "z"), None, 1e-3, -20.0, 20.0, "centre of mass offset, body axes"),
+    Parameter("imu_angle_noise_deg", "sensors", "imu_angle_noise_rad", (), None, DEG, 0.0, 1.0, "AHRS angle noise per sample (std)"),
+    Parameter("imu_rate_noise_deg_s", "sensors", "imu_rate_noise_rad_s", (), None, DEG, 0.0, 5.0, "AHRS rate noise per sample (std)"),
+    Parameter("imu_angle_bias_deg", "sensors", "imu_angle_bias_rad", (), None, DEG, 0.0, 1.0, "std of the AHRS's per-run angle bias"),
+    Parameter("imu_rate_bias_deg_s", "sensors", "imu_rate_bias_rad_s", (), None, DEG, 0.0, 2.0, "std of the AHRS's per-run rate bias"),
+    Parameter("control_delay_ms", ControlDelay, "delay_s", (), None, 1e-3, 0.0, 100.0, "transport delay controller -> drives"),
+)  # fmt: skip
+BY_NAME = {p.name: p for p in CATALOGUE}
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """`fixed` (value), `uniform` (low, high) or `normal` (mean, std, optionally truncated to
+    [low, high]), in the parameter's file unit."""
+
+    kind: str
+    value: float = 0.0
+    mean: float = 0.0
+    std: float = 0.0
+    low: float = -math.inf
+    high: float = math.inf
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        """The inverse CDF at the uniform numbers u."""
+        if self.kind == "fixed":
+            return np.full(u.shape, self.value)
+        if self.kind == "uniform":
+            return np.asarray(stats.uniform(loc=self.low, scale=self.high - self.low).ppf(u))
+        if math.isinf(self.low) and math.isinf(self.high):
+            return np.asarray(stats.norm(loc=self.mean, scale=self.std).ppf(u))
+        a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
+        return np.asarray(stats.truncnorm(a, b, loc=self.mean, scale=self.std).ppf(u))
+
+    def describe(self) -> dict[str, Any]:
+        keys = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}[self.kind]
+        return {"distribution": self.kind} | {k: getattr(self, k) for k in keys if math.isfinite(getattr(self, k))}
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A parsed campaign file (see the module docstring and docs/campaign-format.md)."""
+
+    name: str
+    description: str
+    source: str  # the file, as given
+    maneuvers: tuple[Maneuver, ...]
+    scenarios: tuple[Scenario, ...]
+    controllers: tuple[str, ...]
+    samples: int
+    seed: int
+    uncertainty: str  # the preset the maneuvers' samples start from (a scenario starts from its own)
+    parameters: dict[str, Distribution]  # in the catalogue's order
+    duration_s: float | None = None  # caps each maneuver's flight
+    control_rate_hz: float = 50.0
+    plant_rate_hz: float = 1000.0
+    worst: int = 3  # worst samples listed per case and controller
+
+    @property
+    def case_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.maneuvers) + tuple(s.name for s in self.scenarios)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The drawn values' columns, in the catalogue's order."""
+        return tuple(c for p in CATALOGUE if p.name in self.parameters for c in p.columns)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.name, "description": self.description, "file": self.source, "seed": self.seed, "samples": self.samples,
+            "maneuvers": [m.name for m in self.maneuvers], "scenarios": [s.name for s in self.scenarios],
+            "controllers": list(self.controllers), "uncertainty": self.uncertainty, "duration_s": self.duration_s,
+            "control_rate_hz": self.control_rate_hz, "plant_rate_hz": self.plant_rate_hz,
+            "parameters": {k: d.describe() for k, d in self.parameters.items()},
+        }  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One draw of the rig: its index, the plant's noise seed and the declared parameters' values
+    (file units, by column)."""
+
+    index: int
+    plant_seed: int
+    values: dict[str, float]
+
+
+def draw(campaign: Campaign, index: int) -> Sample:
+    """Sample `index` of the campaign (module docstring)."""
+    rng = np.random.default_rng(np.random.SeedSequence([campaign.seed, index]))
+    plant_seed = int(rng.integers(0, 2**31 - 1))
+    values: dict[str, float] = {}
+    for p in CATALOGUE:
+        u = rng.random(p.size)
+        dist = campaign.parameters.get(p.name)
+        if dist is not None:
+            values.update(zip(p.columns, (float(v) for v in dist.ppf(u))))
+    return Sample(index, plant_seed, values)
+
+
+def apply(sample: Sample, base: Uncertainty, sensors: SensorParams = SensorParams()) -> tuple[Uncertainty, SensorParams]:
+    """The uncertainty and sensors of one sample: each drawn parameter replaces its field in the
+    base's component of its kind (the base's other fields and window kept; a component the base
+    lacks starts from its defaults)."""
+    unc, sens = base, sensors
+    for p in CATALOGUE:
+        if p.columns[0] not in sample.values:
+            continue
+        drawn = [sample.values[c] * p.si for c in p.columns]
+        if p.target == "sensors":
+            sens = replace(sens, **{p.field: drawn[0]})
+            continue
+        current = unc.get(p.target)  # type: ignore[arg-type]
+        component = current if current is not None else p.target()  # type: ignore[operator]
+        old = getattr(component, p.field)
+        if p.into is not None:
+            new: Any = list(old)
+            new[p.into] = drawn
+            new = tuple(new)
+        else:
+            new = tuple(drawn) if p.entries else drawn[0]
+        unc = unc.replacing(replace(component, **{p.field: new}))
+    return Uncertainty(unc.components, f"{base.name}+sample"), sens
+
+
+# --- the file --------------------------------------------------------------------------------------
+
+_KEYS = {"name", "description", "seed", "samples", "controllers", "maneuvers", "scenarios", "uncertainty", "duration_s",
+         "control_rate_hz", "plant_rate_hz", "worst", "parameters"}  # fmt: skip
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _distribution(p: Parameter, d: Any) -> Distribution:
+    where = f"parameters.{p.name}"
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} must be a table such as {{ distribution = \"uniform\", low = {p.low:g}, high = {p.high:g} }}")
+    kind = d.get("distribution")
+    allowed = {"fixed": {"value"}, "uniform": {"low", "high"}, "normal": {"mean", "std", "low", "high"}}
+    if kind not in allowed:
+        raise ValueError(f"{where}.distribution must be fixed, uniform or normal, got {kind!r}")
+    unknown = set(d) - allowed[kind] - {"distribution"}
+    if unknown:
+        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} in {where} (a {kind} distribution takes {', '.join(sorted(allowed[kind]))})")
+    needed = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std")}[kind]
+    for key in needed:
+        if key not in d:
+            raise ValueError(f"{where}: a {kind} distribution needs {key}")
+    for key, v in d.items():
+        if key != "distribution" and not _number(v):
+            raise ValueError(f"{where}.{key} must be a finite number")
+    dist = Distribution(kind, **{k: float(v) for k, v in d.items() if k != "distribution"})
+    span = f"[{p.low:g}, {p.high:g}]"
+    if kind == "fixed":
+        lo = hi = dist.value
+    elif kind == "uniform":
+        if not dist.low < dist.high:
+            raise ValueError(f"{where}: low must be below high")
+        lo, hi = dist.low, dist.high
+    else:
+        if not dist.std > 0:
+            raise ValueError(f"{where}: std must be positive")
+        if not dist.low < dist.high:
+            raise ValueError(f"{where}: low must be below high")
+        lo, hi = dist.low, dist.high
+        if (math.isinf(lo) and p.low > -math.inf) or (math.isinf(hi) and p.high < math.inf):
+            raise ValueError(f"{where}: {p.name} must lie in {span}, so a normal distribution needs low and high within it (it is truncated there)")
+    if lo < p.low or hi > p.high:
+        raise ValueError(f"{where}: {p.name} must lie in {span} ({p.doc}), this distribution reaches [{lo:g}, {hi:g}]")
+    return dist
+
+
+def _names(d: dict[str, Any], key: str) -> list[str]:
+    v = d.get(key, [])
+    if not (isinstance(v, list) and all(isinstance(x, str) and x for x in v)):
+        raise ValueError(f"{key} must be a list of names")
+    if len(set(v)) != len(v):
+        raise ValueError(f"{key} names one twice")
+    return list(v)
+
+
+def _relative(name: str, folder: Path) -> str:
+    """A file named in the campaign is relative to the campaign file's folder."""
+    if name.endswith(".toml") and not Path(name).is_absolute():
+        return str(folder / name)
+    return name
+
+
+def campaign_from_dict(d: dict[str, Any], source: str, folder: Path = Path(".")) -> Campaign:
+    """A `Campaign` from parsed TOML; ValueError naming the offending key."""
+    unknown = set(d) - _KEYS
+    if unknown:
+        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(_KEYS))})")
+    for key in ("name", "samples", "controllers"):
+        if key not in d:
+            raise ValueError(f"missing key {key!r}")
+    samples, seed, worst = d["samples"], d.get("seed", 0), d.get("worst", 3)
+    if not (isinstance(samples, int) and not isinstance(samples, bool) and 1 <= samples <= 1_000_000):
+        raise ValueError("samples must be a whole number from 1 to 1000000")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        raise ValueError("seed must be a whole number >= 0")
+    if not (isinstance(worst, int) and not isinstance(worst, bool) and 0 <= worst <= 100):
+        raise ValueError("worst must be a whole number from 0 to 100")
+    controllers = _names(d, "controllers")
+    if not controllers:
+        raise ValueError("controllers must name at least one controller")
+    bad = [c for c in controllers if c not in FACTORIES]
+    if bad:
+        raise ValueError(f"unknown controller(s) {', '.join(bad)}; choose from {', '.join(FACTORIES)}")
+    base = d.get("uncertainty", "rig")
+    if base not in PRESETS:
+        raise ValueError(f"uncertainty must be a preset: {', '.join(PRESETS)}; got {base!r}")
+    duration = d.get("duration_s")
+    if duration is not None and not (_number(duration) and 0 < duration <= 3600):
+        raise ValueError("duration_s must be a number of seconds in (0, 3600]")
+    maneuvers = []
+    for name in _names(d, "maneuvers"):
+        try:
+            m = resolve(_relative(name, folder))
+            maneuvers.append(m if duration is None else m.with_overrides(duration_s=min(float(duration), m.duration_s)))
+        except (ManeuverError, OSError) as exc:
+            raise ValueError(f"maneuvers: {exc}") from None
+    scenarios = []
+    for name in _names(d, "scenarios"):
+        try:
+            scenarios.append(load_scenario(_relative(name, folder)) if name.endswith(".toml") else suite([name])[0])
+        except ScenarioError as exc:
+            raise ValueError(f"scenarios: {exc}") from None
+    if not maneuvers and not scenarios:
+        raise ValueError("a campaign needs maneuvers or scenarios to fly")
+    names = [m.name for m in maneuvers] + [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise ValueError(f"two cases share a name: {', '.join(sorted({n for n in names if names.count(n) > 1}))}")
+    params = d.get("parameters", {})
+    if not isinstance(params, dict):
+        raise ValueError("[parameters] must be a table of distributions")
+    unknown = [k for k in params if k not in BY_NAME]
+    if unknown:
+        raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; choose from {', '.join(BY_NAME)}")
+    rates = {}
+    for key in ("control_rate_hz", "plant_rate_hz"):
+        v = d.get(key, {"control_rate_hz": 50.0, "plant_rate_hz": 1000.0}[key])
+        if not (_number(v) and v > 0):
+            raise ValueError(f"{key} must be a positive number")
+        rates[key] = float(v)
+    if rates["plant_rate_hz"] % rates["control_rate_hz"] != 0:
+        raise ValueError("plant_rate_hz must be a whole multiple of control_rate_hz")
+    return Campaign(
+        name=str(d["name"]), description=str(d.get("description", "")), source=source, maneuvers=tuple(maneuvers),
+        scenarios=tuple(scenarios), controllers=tuple(controllers), samples=samples, seed=seed, uncertainty=base,
+        parameters={p.name: _distribution(p, params[p.name]) for p in CATALOGUE if p.name in params},
+        duration_s=None if duration is None else float(duration), worst=worst, **rates,
+    )  # fmt: skip
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Load a campaign file; `CampaignError` naming the file (and the line, for TOML syntax)."""
+    path = Path(path)
+    try:
+        d = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise CampaignError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise CampaignError(f"{path}: not a text file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"{path}: {exc}") from None
+    try:
+        return campaign_from_dict(d, str(path), path.parent)
+    except ValueError as exc:
+        raise CampaignError(f"{path}: {exc}") from None
