@@ -210,6 +210,47 @@ def test_a_control_delay_shifts_the_response_by_whole_plant_steps(delay_ms):
     assert np.all(np.abs(delayed[: 20 + d]) < 1e-12)  # nothing before the pulse comes through
 
 
+def _states(plant: SimulatedPlant, commands: list[np.ndarray], n_sub: int) -> np.ndarray:
+    """The whole state (pose, twist, joints) after each advance of n_sub steps under commands."""
+    out = []
+    for u in commands:
+        plant.advance(u, n_sub)
+        b = plant.buffers
+        out.append(np.concatenate([b.x, b.v, b.q, b.xd]))
+    return np.array(out)
+
+
+def test_a_control_delay_in_whole_periods_is_the_command_sequence_shifted_and_reset_starts_it_again():
+    """With a delay of two control periods (40 steps) and advances of 20 steps, the whole state is
+    that of the undelayed plant given the first command twice more, then the sequence; reset
+    primes the history again with the next first command (the platform does not drop)."""
+    from smp_flightsim.model.uncertainty import ControlDelay
+
+    rng = np.random.default_rng(4)
+    cmds = [HOLD_Z + np.concatenate([rng.normal(0, 300, 3), rng.normal(0, 30, 3)]) for _ in range(12)]
+    sens = SensorParams.ideal()
+    delayed = SimulatedPlant(PlantParams(uncertainty=Uncertainty((ControlDelay(delay_s=0.040),)), sensors=sens), seed=0)
+    plain = SimulatedPlant(PlantParams(sensors=sens), seed=0)
+    np.testing.assert_array_equal(_states(delayed, cmds, 20), _states(plain, [cmds[0], cmds[0]] + cmds[:-2], 20))
+    delayed.reset(InitialState())
+    plain.reset(InitialState())
+    again = [HOLD_Z] + cmds[:5]
+    np.testing.assert_array_equal(_states(delayed, again, 20), _states(plain, [HOLD_Z, HOLD_Z] + again[:-2], 20))
+
+
+def test_a_control_delay_acts_only_in_its_window():
+    """Judged at the time the force acts: before start_s the plant is the undelayed one, bit for bit."""
+    from smp_flightsim.model.uncertainty import ControlDelay
+
+    rng = np.random.default_rng(5)
+    cmds = [HOLD_Z + np.concatenate([rng.normal(0, 300, 3), rng.normal(0, 30, 3)]) for _ in range(10)]
+    sens = SensorParams.ideal()
+    late = _states(SimulatedPlant(PlantParams(uncertainty=Uncertainty((ControlDelay(start_s=0.1, delay_s=0.02),)), sensors=sens)), cmds, 20)
+    plain = _states(SimulatedPlant(PlantParams(sensors=sens)), cmds, 20)
+    np.testing.assert_array_equal(late[:5], plain[:5])  # t < 0.1 s
+    assert not np.array_equal(late[5:], plain[5:])
+
+
 def test_a_zero_control_delay_is_the_plant_without_one_bit_for_bit():
     from smp_flightsim.model.uncertainty import ControlDelay
 

@@ -61,7 +61,7 @@ from smp_flightsim.hardware.protocol import (
 from smp_flightsim.model.dynamics import inertia
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
-from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.model.uncertainty import ControlDelay, preset
 
 
 @dataclass(frozen=True)
@@ -108,6 +108,9 @@ class EmulatorParams:
             raise ValueError("servo_bandwidth_rad_s must be positive")
         if self.protocol not in VERSIONS:
             raise ValueError(f"--protocol must be one of {', '.join(str(v) for v in sorted(VERSIONS))}, got {self.protocol}")
+        if self.plant.uncertainty.get(ControlDelay) is not None:
+            # the emulator's plant is driven by its own 1 kHz drive servo, which a ControlDelay would delay inside the drive loop
+            raise ValueError("a ControlDelay does not apply to the emulated rig: the link's delay is the emulator's --delay-ms")
 
 
 _MAX_CATCH_UP_STEPS = 20

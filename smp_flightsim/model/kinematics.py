@@ -98,7 +98,9 @@ def position_jacobian_into(g: Geometry, q: np.ndarray, p0: np.ndarray, m: np.nda
     A_i = [2 (c - q_i u_i)^T, -1], and dZ/dq_j = -(ds/dq_j) / (2 (Z - h)).
     """
     a, b, a_inv = work[0], work[1], work[2]
-    b[:, :] = 0.0
+    for i in range(3):
+        for j in range(3):  # a loop, not b[:, :] = 0.0 (a call of memset)
+            b[i, j] = 0.0
     for i in range(3):
         dx = p0[0] - q[i] * g.cos_a[i]
         dy = p0[1] - q[i] * g.sin_a[i]

@@ -192,28 +192,45 @@ class PlantWork(NamedTuple):
     ahrs: np.ndarray  # (11,) AHRS scratch
     enc: np.ndarray  # (6,) encoder reading
     tmp: np.ndarray  # (3,) scratch of the uncertainty terms
+    parts_q: np.ndarray  # (3,) the stage positions `parts` was computed at (by `_parts_at`)
 
 
 def new_work() -> PlantWork:
     """Uninitialised scratch for one plant."""
     e = np.empty
     parts = JacobianParts(*e((4, 3, 3)))
-    return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6), e(3))
+    return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6), e(3), e(3))
 
 
 @inplace
-def _derivative(
-    pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray, u: np.ndarray,
-    ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray, tw: np.ndarray,
+def _parts_at(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np.ndarray, jac: np.ndarray, parts_q: np.ndarray) -> None:
+    """`jacobian_parts_into` at the stage positions q[0:3] unless parts already holds them, computed
+    at parts_q equal to q[0:3] bit for bit (the stages often stand still between RK4 stages and
+    steps: J's blocks depend on the stages alone); parts_q is updated."""
+    for i in range(3):
+        a, b = q[i], parts_q[i]
+        if a != b or (a == 0.0 and math.copysign(1.0, a) != math.copysign(1.0, b)):  # NaN: recomputed
+            jacobian_parts_into(g, q, parts, p0, jac)
+            for j in range(3):
+                parts_q[j] = q[j]
+            return
+
+
+@inplace
+def _rhs(
+    pk: PlantKernel, uk: UncertaintyKernel, parts: JacobianParts, forces: np.ndarray, tmp: np.ndarray, t: float, x: np.ndarray,
+    v: np.ndarray, q: np.ndarray, u: np.ndarray, ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray,
+    tw: np.ndarray, qd_known: bool,
 ) -> None:
-    """xd (7,), vd, qd, dk, tw (6,) = the pose derivative, v_dot, q_dot (saturated), Delta_K and the
-    true twist at time t (s) in state (x, v, q) under u; w.parts must hold J's blocks at this q.
-    (The RK4 stage and the output rows are arrays, not indices: numba specialises a call on every
-    distinct integer or boolean constant, which compiled this function four times over.)"""
-    parts, quat = w.parts, x[3:7]
-    joint_rates_into(parts, quat, v, qd)
-    _saturate(pk, q, qd)
-    unc_mod.kinematic_into(uk, t, quat, qd, parts, ou, dk, w.tmp)
+    """`_derivative` on the scratch it needs (parts, forces, tmp) rather than the whole `PlantWork`:
+    a compiled call copies every array of its tuple arguments, and the step makes four of these
+    calls. qd_known: qd already holds the saturated J^-1 v at this state (bit for bit what
+    joint_rates_into and _saturate would give), so they are skipped."""
+    quat = x[3:7]
+    if not qd_known:
+        joint_rates_into(parts, quat, v, qd)
+        _saturate(pk, q, qd)
+    unc_mod.kinematic_into(uk, t, quat, qd, parts, ou, dk, tmp)
     pose_rates_into(parts, quat, qd, tw)
     for i in range(6):
         tw[i] += dk[i]
@@ -225,9 +242,10 @@ def _derivative(
     xd[5] = 0.5 * (qw * wy - qx * wz + qz * wx)
     xd[6] = 0.5 * (qw * wz + qx * wy - qy * wx)
     b = unc_mod.true_inertia(uk, pk.nominal, t)
-    gyro, dd = w.forces[0], w.forces[1]
+    gyro, dd = forces[0], forces[1]
     gyroscopic_into(b, tw[3:6], gyro[3:6])
-    gravity_torque_into(b, quat, uk.com_offset if unc_mod.com_offset_on(uk, t) else uk.no_com_offset, gyro[0:3])
+    com = uk.vec[unc_mod.COM_OFFSET, 0:3] if unc_mod.com_offset_on(uk, t) else uk.vec[unc_mod.NO_COM_OFFSET, 0:3]
+    gravity_torque_into(b, quat, com, gyro[0:3])
     unc_mod.dynamic_into(uk, t, tw, dd)
     mg = b.mass * b.gravity
     vd[0] = (u[0] - dd[0]) / b.mass
@@ -239,19 +257,15 @@ def _derivative(
 
 
 @inplace
-def _stage_derivative(pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray,
-                      u: np.ndarray, ou: np.ndarray, a: float, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray,
-                      tw: np.ndarray, nxd: np.ndarray, nvd: np.ndarray, nqd: np.ndarray, ndk: np.ndarray, ntw: np.ndarray) -> None:  # fmt: skip
-    """The next RK4 stage: the state (x, v, q) + a (xd, vd, qd) into w.sx, sv, sq (its quaternion
-    renormalised), J's blocks there, and its derivatives into nxd ... ntw at time t."""
-    for i in range(7):
-        w.sx[i] = x[i] + a * xd[i]
-    att.normalize(w.sx[3:7])
-    for i in range(6):
-        w.sv[i] = v[i] + a * vd[i]
-        w.sq[i] = q[i] + a * qd[i]
-    jacobian_parts_into(pk.geo, w.sq, w.parts, w.p0, w.jac)
-    _derivative(pk, uk, w, t, w.sx, w.sv, w.sq, u, ou, nxd, nvd, nqd, ndk, ntw)
+def _derivative(
+    pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray, u: np.ndarray,
+    ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray, tw: np.ndarray,
+) -> None:
+    """xd (7,), vd, qd, dk, tw (6,) = the pose derivative, v_dot, q_dot (saturated), Delta_K and the
+    true twist at time t (s) in state (x, v, q) under u; w.parts must hold J's blocks at this q.
+    (The RK4 stage and the output rows are arrays, not indices: numba specialises a call on every
+    distinct integer or boolean constant, which compiled this function four times over.)"""
+    _rhs(pk, uk, w.parts, w.forces, w.tmp, t, x, v, q, u, ou, xd, vd, qd, dk, tw, False)
 
 
 @inplace
@@ -278,10 +292,15 @@ def advance(
     mask_all = 0
     ou_a = np.exp(-h / uk.ou_tau_s)
     ou_b = np.sqrt(1.0 - ou_a * ou_a)
+    ou_std = uk.vec[unc_mod.OU_STD]
     x, v, q = b.x, b.v, b.q
     hh, c = 0.5 * h, h / 6.0
     kx, kv, kq, kdk, ktw = w.kx, w.kv, w.kq, w.kdk, w.ktw
+    sx, sv, sq, parts = w.sx, w.sv, w.sq, w.parts
+    qd_valid = False  # b.qd holds the saturated J^-1 v of the current state (set at a step's end)
     jacobian_parts_into(pk.geo, q, w.parts, w.p0, w.jac)  # then kept at the state's q: each step ends with it
+    for i in range(3):
+        w.parts_q[i] = q[i]
     ring, n_ring = b.u_ring, b.u_ring.shape[0]
     if b.u_primed[0] == 0:
         for r in range(n_ring):
@@ -295,13 +314,23 @@ def advance(
         for i in range(6):
             ring[slot, i] = u[i]
         ua = ring[(b.step[0] - unc_mod.delay_steps(uk, t, h) + n_ring) % n_ring]
-        _derivative(pk, uk, w, t, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
+        if qd_valid:  # b.qd is the saturated J^-1 v at this very state (the previous step's end)
+            for i in range(6):
+                kq[0, i] = b.qd[i]
+        _rhs(pk, uk, parts, w.forces, w.tmp, t, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0], qd_valid)
         if b.step[0] % sk.imu_div == 0:
             ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
             imu_row += 1
-        _stage_derivative(pk, uk, w, t + hh, x, v, q, ua, b.ou, hh, kx[0], kv[0], kq[0], kdk[0], ktw[0], kx[1], kv[1], kq[1], kdk[1], ktw[1])
-        _stage_derivative(pk, uk, w, t + hh, x, v, q, ua, b.ou, hh, kx[1], kv[1], kq[1], kdk[1], ktw[1], kx[2], kv[2], kq[2], kdk[2], ktw[2])
-        _stage_derivative(pk, uk, w, t + h, x, v, q, ua, b.ou, h, kx[2], kv[2], kq[2], kdk[2], ktw[2], kx[3], kv[3], kq[3], kdk[3], ktw[3])
+        for st in range(1, 4):  # the next RK4 stages: the state + a k[st - 1], its quaternion renormalised, J's blocks there
+            a = h if st == 3 else hh
+            for i in range(7):
+                sx[i] = x[i] + a * kx[st - 1, i]
+            att.normalize(sx[3:7])
+            for i in range(6):
+                sv[i] = v[i] + a * kv[st - 1, i]
+                sq[i] = q[i] + a * kq[st - 1, i]
+            _parts_at(pk.geo, sq, parts, w.p0, w.jac, w.parts_q)
+            _rhs(pk, uk, parts, w.forces, w.tmp, t + a, sx, sv, sq, ua, b.ou, kx[st], kv[st], kq[st], kdk[st], ktw[st], False)
         for i in range(7):
             x[i] += c * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
         att.normalize(x[3:7])
@@ -316,19 +345,20 @@ def advance(
             elif q[i] > pk.stage_max:
                 q[i] = pk.stage_max
                 mask |= 1 << (6 + i)
-        jacobian_parts_into(pk.geo, q, w.parts, w.p0, w.jac)
+        _parts_at(pk.geo, q, parts, w.p0, w.jac, w.parts_q)
         joint_rates_into(w.parts, x[3:7], v, b.qd)
         sat = _saturate(pk, q, b.qd)
         if sat != 0:
             pose_rates_into(w.parts, x[3:7], b.qd, v)
+        qd_valid = sat == 0  # else v moved: J^-1 v is no longer b.qd bit for bit
         mask |= sat
         for i in range(N_LIMIT_BITS):
             if mask & (1 << i):
                 b.flag_count[i] += 1
         mask_all |= mask
-        if ou_row >= 0 and uk.ou_win[0] <= t < uk.ou_win[1]:
+        if ou_row >= 0 and uk.win[unc_mod.W_OU, 0] <= t < uk.win[unc_mod.W_OU, 1]:
             for i in range(6):
-                b.ou[i] = ou_a * b.ou[i] + ou_b * uk.ou_std[i] * noise[ou_row + s, i]
+                b.ou[i] = ou_a * b.ou[i] + ou_b * ou_std[i] * noise[ou_row + s, i]
         enc = w.enc
         quantise_into(sk, q, enc)
         for i in range(6):
@@ -402,7 +432,7 @@ class SimulatedPlant:
         self._sk = sensor_kernel(params.sensors, mech, self.dt_s)
         self._work = new_work()
         self._noise = NormalRows(seed)
-        self._ou_on = bool(np.any(self._uk.ou_std != 0.0))
+        self._ou_on = bool(np.any(self._uk.vec[unc_mod.OU_STD] != 0.0))
         self._u = np.zeros(6)
         z = np.zeros
         self.buffers = PlantBuffers(

@@ -163,12 +163,18 @@ class EccentricMass(_Scheduled):
     offset_body_m: Vec3 = (0.0, 0.0, 0.0)
 
 
+MAX_DELAY_S = 1.0
+
+
 @dataclass(frozen=True)
 class ControlDelay(_Scheduled):
     """A transport delay between the controller and the drives (computation, the fieldbus, the
     servo amplifiers): the force commanded at time t acts from t + delay_s, rounded to whole
-    plant steps. Before the first command has come through, the first command acts (the loop is
-    taken to have run before t = 0). The controllers' own delay compensation does not know it."""
+    plant steps (`delay_steps`). Before the first command has come through, the first command
+    acts (the loop is taken to have run before t = 0). The window is judged at the time the force
+    acts: when it opens, the commands of the last delay_s act again; when it closes, they are
+    skipped. The controllers' own delay compensation does not know it. (The hardware emulator
+    refuses it: there, the link's delay is the emulator's `--delay-ms`.)"""
 
     delay_s: float = 0.0
 
@@ -176,9 +182,6 @@ class ControlDelay(_Scheduled):
         super().__post_init__()
         if not (0.0 <= self.delay_s <= MAX_DELAY_S):
             raise ValueError(f"ControlDelay.delay_s must lie in [0, {MAX_DELAY_S}] s")
-
-
-MAX_DELAY_S = 1.0
 
 Component = (
     KinematicStep
@@ -336,36 +339,30 @@ def preset(name: str) -> Uncertainty:
 # --- compiled form ---------------------------------------------------------------------------------
 
 
-class UncertaintyKernel(NamedTuple):
-    """`Uncertainty` flattened for the compiled plant; a zero gain or empty window disables a term."""
+# Rows of `UncertaintyKernel.vec` (values, 6 columns; 3-vectors use the first 3) and of `.win`
+# (each term's [start, stop) window, s). Two arrays rather than one per value: a compiled call
+# copies every array of its tuple arguments (7 words each), and the plant's step calls the
+# uncertainty terms with the kernel 8 times.
+K_STEP, SLIP, SINE_AMP, OU_STD, D_STEP, FRICTION, D_INERTIA, COM_OFFSET, NO_COM_OFFSET = range(9)
+W_K_STEP, W_SLIP, W_SINE, W_OU, W_FLAT, W_COUPLING, W_D_STEP, W_FRICTION, W_D_INERTIA, W_COM, W_DELAY = range(11)
 
-    k_step: np.ndarray  # (6,)
-    k_step_win: np.ndarray  # (2,) [start, stop) s
-    slip: np.ndarray  # (3,)
-    slip_win: np.ndarray
-    sine_amp: np.ndarray  # (6,)
+
+class UncertaintyKernel(NamedTuple):
+    """`Uncertainty` flattened for the compiled plant; a zero gain or empty window disables a term.
+
+    vec (9, 6) rows: K_STEP (6), SLIP (3), SINE_AMP (6), OU_STD (6), D_STEP (6), FRICTION (6),
+    D_INERTIA (3: mass kg, axial, transverse kg m^2), COM_OFFSET (3, m, body axes), NO_COM_OFFSET
+    (3 zeros, the offset outside its window); win (11, 2) rows W_*: [start, stop) s."""
+
+    vec: np.ndarray  # (9, 6)
+    win: np.ndarray  # (11, 2)
     sine_freq_hz: float
     sine_phase: float
-    sine_win: np.ndarray
-    ou_std: np.ndarray  # (6,)
     ou_tau_s: float
-    ou_win: np.ndarray
     flattening: float
-    flat_win: np.ndarray
     coupling: float
-    coupling_win: np.ndarray
-    d_step: np.ndarray  # (6,)
-    d_step_win: np.ndarray
-    friction: np.ndarray  # (6,)
     friction_rate: float
-    friction_win: np.ndarray
-    d_inertia: np.ndarray  # (3,) mass kg, axial, transverse kg m^2
-    d_inertia_win: np.ndarray
-    com_offset: np.ndarray  # (3,) m, body axes
-    com_win: np.ndarray
-    no_com_offset: np.ndarray  # (3,) zeros, the offset outside com_win
     delay_s: float  # the control delay (`ControlDelay`)
-    delay_win: np.ndarray
 
 
 _OFF = np.array([math.inf, math.inf])
@@ -373,39 +370,41 @@ _OFF = np.array([math.inf, math.inf])
 
 def kernel(unc: Uncertainty) -> UncertaintyKernel:
     """Flatten `unc` for the compiled plant."""
+    vec = np.zeros((9, 6))
+    win = np.tile(_OFF, (11, 1))
 
-    def arr(values: Any, n: int) -> np.ndarray:
-        return np.asarray(values, dtype=np.float64).reshape(n)
-
-    def part(kind: type, attr: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def part(kind: type, attr: str | None, row: int | None, w: int) -> None:
         c = unc.get(kind)
-        return (arr(getattr(c, attr), n), c.window()) if c else (np.zeros(n), _OFF.copy())
+        if c:
+            if attr is not None and row is not None:
+                v = np.asarray(getattr(c, attr), dtype=np.float64).ravel()
+                vec[row, : len(v)] = v
+            win[w] = c.window()
 
     def scalar(kind: type, attr: str, default: float) -> float:
         c = unc.get(kind)
         return float(getattr(c, attr)) if c else default
 
-    k_step, k_win = part(KinematicStep, "value", 6)
-    slip, slip_win = part(WheelSlip, "fraction", 3)
-    amp, sine_win = part(TimeVaryingSlip, "amplitude", 6)
-    ou_std, ou_win = part(RandomSlip, "std", 6)
-    flat, flat_win = part(EllipsoidalSphere, "flattening", 1)
-    coup, coup_win = part(CouplingError, "fraction", 1)
-    d_step, d_win = part(DynamicStep, "value", 6)
-    fric, fric_win = part(CoulombFriction, "torque", 6)
-    com, com_win = part(EccentricMass, "offset_body_m", 3)
+    part(KinematicStep, "value", K_STEP, W_K_STEP)
+    part(WheelSlip, "fraction", SLIP, W_SLIP)
+    part(TimeVaryingSlip, "amplitude", SINE_AMP, W_SINE)
+    part(RandomSlip, "std", OU_STD, W_OU)
+    part(EllipsoidalSphere, None, None, W_FLAT)
+    part(CouplingError, None, None, W_COUPLING)
+    part(DynamicStep, "value", D_STEP, W_D_STEP)
+    part(CoulombFriction, "torque", FRICTION, W_FRICTION)
+    part(EccentricMass, "offset_body_m", COM_OFFSET, W_COM)
+    part(ControlDelay, None, None, W_DELAY)
     im = unc.get(InertiaMismatch)
-    d_inertia = np.array([im.mass_kg, im.axial_kg_m2, im.transverse_kg_m2]) if im else np.zeros(3)
-    d_inertia_win = im.window() if im else _OFF.copy()
-    delay = unc.get(ControlDelay)
+    if im:
+        vec[D_INERTIA, 0:3] = (im.mass_kg, im.axial_kg_m2, im.transverse_kg_m2)
+        win[W_D_INERTIA] = im.window()
     return UncertaintyKernel(
-        k_step, k_win, slip, slip_win,
-        amp, scalar(TimeVaryingSlip, "frequency_hz", 0.0), scalar(TimeVaryingSlip, "phase_rad", 0.0), sine_win,
-        ou_std, scalar(RandomSlip, "correlation_time_s", 1.0), ou_win,
-        float(flat[0]), flat_win, float(coup[0]), coup_win,
-        d_step, d_win, fric, scalar(CoulombFriction, "smoothing_rate", 1e-3), fric_win,
-        d_inertia, d_inertia_win, com, com_win, np.zeros(3),
-        float(delay.delay_s) if delay else 0.0, delay.window() if delay else _OFF.copy(),
+        vec, win,
+        scalar(TimeVaryingSlip, "frequency_hz", 0.0), scalar(TimeVaryingSlip, "phase_rad", 0.0),
+        scalar(RandomSlip, "correlation_time_s", 1.0),
+        scalar(EllipsoidalSphere, "flattening", 0.0), scalar(CouplingError, "fraction", 0.0),
+        scalar(CoulombFriction, "smoothing_rate", 1e-3), scalar(ControlDelay, "delay_s", 0.0),
     )  # fmt: skip
 
 
@@ -430,30 +429,31 @@ def kinematic_into(
     ou: translation in the base frame, rotation about the body axes; tmp is (3,) scratch."""
     wr = dk[3:6]
     w0 = w1 = w2 = 0.0  # per-wheel scale of the wheel-driven rotation
-    if _on(k.slip_win, t):
-        w0, w1, w2 = -k.slip[0], -k.slip[1], -k.slip[2]
-    if k.flattening > 0.0 and _on(k.flat_win, t):
+    vec, win = k.vec, k.win
+    if _on(win[W_SLIP], t):
+        w0, w1, w2 = -vec[SLIP, 0], -vec[SLIP, 1], -vec[SLIP, 2]
+    if k.flattening > 0.0 and _on(win[W_FLAT], t):
         c2 = (1.0 - k.flattening) ** 2
         w0 += _radius_excess(quat, parts.n[0], c2, tmp)
         w1 += _radius_excess(quat, parts.n[1], c2, tmp)
         w2 += _radius_excess(quat, parts.n[2], c2, tmp)
     a0, a1, a2 = w0 * qd[3], w1 * qd[4], w2 * qd[5]
     wm = parts.wheel
-    cf = k.coupling if _on(k.coupling_win, t) else 0.0
+    cf = k.coupling if _on(win[W_COUPLING], t) else 0.0
     c = parts.coupling
     for i in range(3):  # base frame first
         wr[i] = wm[i, 0] * a0 + wm[i, 1] * a1 + wm[i, 2] * a2 + cf * (c[i, 0] * qd[0] + c[i, 1] * qd[1] + c[i, 2] * qd[2])
     att.rotate_inv_into(quat, wr, wr)
     for i in range(3):
         dk[i] = 0.0
-    if _on(k.k_step_win, t):
+    if _on(win[W_K_STEP], t):
         for i in range(6):
-            dk[i] += k.k_step[i]
-    if _on(k.sine_win, t):
-        s = np.sin(2.0 * np.pi * k.sine_freq_hz * (t - k.sine_win[0]) + k.sine_phase)
+            dk[i] += vec[K_STEP, i]
+    if _on(win[W_SINE], t):
+        s = np.sin(2.0 * np.pi * k.sine_freq_hz * (t - win[W_SINE, 0]) + k.sine_phase)
         for i in range(6):
-            dk[i] += k.sine_amp[i] * s
-    if _on(k.ou_win, t):
+            dk[i] += vec[SINE_AMP, i] * s
+    if _on(win[W_OU], t):
         for i in range(6):
             dk[i] += ou[i]
 
@@ -461,41 +461,55 @@ def kinematic_into(
 @inplace
 def dynamic_into(k: UncertaintyKernel, t: float, xd: np.ndarray, dd: np.ndarray) -> None:
     """dd (6,) = the explicit part of Delta_D: step and Coulomb friction at the true twist xd."""
-    dd[:] = 0.0
-    if _on(k.d_step_win, t):
+    for i in range(6):  # a loop, not dd[:] = 0.0 (a call of memset)
+        dd[i] = 0.0
+    vec, win = k.vec, k.win
+    if _on(win[W_D_STEP], t):
         for i in range(6):
-            dd[i] += k.d_step[i]
-    if _on(k.friction_win, t):
+            dd[i] += vec[D_STEP, i]
+    if _on(win[W_FRICTION], t):
         for i in range(6):
-            dd[i] += k.friction[i] * np.tanh(xd[i] / k.friction_rate)
+            r = xd[i] / k.friction_rate
+            # An axis without friction (the rig's translations) adds 0.0 * tanh(r) = +-0.0, which
+            # leaves dd[i] as it is (dd[i] is never -0.0: it starts at +0.0), unless r is NaN.
+            if vec[FRICTION, i] != 0.0 or r != r:
+                dd[i] += vec[FRICTION, i] * np.tanh(r)
 
 
 @inplace
 def true_inertia(k: UncertaintyKernel, nominal: Inertia, t: float) -> Inertia:
     """The plant's mass properties at time t (nominal, or nominal plus the mismatch)."""
-    if _on(k.d_inertia_win, t):
+    if _on(k.win[W_D_INERTIA], t):
+        d = k.vec[D_INERTIA]
         return Inertia(
-            nominal.mass + k.d_inertia[0],
-            nominal.axial + k.d_inertia[1],
-            nominal.transverse + k.d_inertia[2],
+            nominal.mass + d[0],
+            nominal.axial + d[1],
+            nominal.transverse + d[2],
             nominal.gravity,
         )
     return nominal
 
 
 @inplace
+def whole_steps(delay_s: float, h: float) -> int:
+    """A delay in whole plant steps of h seconds (rounded to the nearest)."""
+    return int(delay_s / h + 0.5)
+
+
+@inplace
 def delay_steps(k: UncertaintyKernel, t: float, h: float) -> int:
     """The control delay at time t in whole plant steps of h seconds (0 outside its window)."""
-    return int(k.delay_s / h + 0.5) if _on(k.delay_win, t) else 0
+    return whole_steps(k.delay_s, h) if _on(k.win[W_DELAY], t) else 0
 
 
 def delay_buffer_rows(unc: Uncertainty, h: float) -> int:
     """Rows of the plant's command history: the longest delay in plant steps, plus one."""
     delay = unc.get(ControlDelay)
-    return (int(delay.delay_s / h + 0.5) if delay else 0) + 1
+    return (whole_steps(delay.delay_s, h) if delay else 0) + 1
 
 
 @inplace
 def com_offset_on(k: UncertaintyKernel, t: float) -> bool:
-    """Whether the centre-of-mass offset acts at time t (`com_offset`, else `no_com_offset`)."""
-    return _on(k.com_win, t)
+    """Whether the centre-of-mass offset acts at time t (row COM_OFFSET, else NO_COM_OFFSET)."""
+    return _on(k.win[W_COM], t)
+
