@@ -167,7 +167,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--sample", type=int, default=None, metavar="I", help="fly sample I again (with --case and --controller) and log it")
     c.add_argument("--case", default=None, metavar="NAME", help="with --sample: the maneuver or scenario")
     c.add_argument("--controller", default=None, metavar="C", help="with --sample: the controller")
-    c.add_argument("--log", type=Path, default=None, metavar="PATH", help="with --sample: the run log (default runs/campaign-<name>-<case>-<controller>-sample<I>.csv)")
+    c.add_argument("--log", type=Path, default=None, metavar="PATH", help="with --sample: the run log (default runs/campaign-<name>-<case>-<controller>-sample<I>-<time>.csv)")
+    c.add_argument("--digest", default=None, metavar="D", help="with --sample: refuse unless the campaign file is the one that ran (the summary's commands give it)")
 
     r = sub.add_parser(
         "regress",
@@ -277,7 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "campaign":
             from smp_flightsim.commands import campaign
 
-            return campaign.run(campaign.CampaignArgs(args.file, args.out, args.dask, args.jobs, args.sample, args.case, args.controller, args.log))
+            return campaign.run(campaign.CampaignArgs(args.file, args.out, args.dask, args.jobs, args.sample, args.case, args.controller, args.log,
+                                                      args.digest))  # fmt: skip
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

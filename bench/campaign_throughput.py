@@ -5,7 +5,8 @@ campaigns/small.toml, JSBSim and the washout once beforehand (not timed), every 
   campaign_sim_min_per_wall_min   simulated minutes per wall minute, local pool on every core
   campaign_scaling_2_over_1       wall time with 1 process / with 2, the same tasks, in one run
   campaign_dask_sim_min_per_wall_min   the same tasks on a two-worker dask LocalCluster on loopback
-                                  (single-threaded workers; their start-up and warm-up not timed)
+                                  (single-threaded workers; their start-up and first warm-up not timed;
+                                  the timed run includes its own warm-up check and scatter of the cases)
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure(samples: int = 100, dask: bool = True) -> dict[str, Any]:
-    from smp_flightsim.campaign.executors import run_dask, run_local
+    from smp_flightsim.campaign.executors import DaskCluster, run_local
     from smp_flightsim.campaign.run import prepare_cases, tasks, warm
     from smp_flightsim.campaign.spec import campaign_from_dict
 
@@ -33,7 +34,7 @@ def measure(samples: int = 100, dask: bool = True) -> dict[str, Any]:
     prepared = prepare_cases(campaign)
     todo = tasks(campaign, prepared)
     warm(campaign.controllers)
-    sim_min = len(todo) * 60.0 / 60.0
+    sim_min = sum(prepared.cases[t.case].duration_s for t in todo) / 60.0
 
     def wall(jobs: int) -> float:
         t0 = time.perf_counter()
@@ -53,10 +54,11 @@ def measure(samples: int = 100, dask: bool = True) -> dict[str, Any]:
     if dask:
         from distributed import LocalCluster
 
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster:
-            list(run_dask(prepared, todo[:2], cluster.scheduler_address, campaign.controllers, lambda _: None))  # workers warm
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0") as lc, \
+                DaskCluster(lc.scheduler_address, lambda _: None) as cluster:  # fmt: skip
+            list(cluster.run(prepared, todo[:2], campaign.controllers))  # the workers warm, the cases scattered once before
             t0 = time.perf_counter()
-            assert len(list(run_dask(prepared, todo, cluster.scheduler_address, campaign.controllers, lambda _: None))) == len(todo)
+            assert len(list(cluster.run(prepared, todo, campaign.controllers))) == len(todo)
             out["campaign_dask_sim_min_per_wall_min"] = sim_min / ((time.perf_counter() - t0) / 60.0)
     return out
 

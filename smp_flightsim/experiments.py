@@ -49,7 +49,8 @@ class RunSpec:
     log_dir: Path | None = None
 
 
-def _slug(text: str) -> str:
+def slug(text: str) -> str:
+    """text with every run of characters other than letters, digits, '_', '.' and '-' made one '-' (for file names)."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text)
 
 
@@ -60,7 +61,7 @@ def run_scenario(spec: RunSpec) -> RunLog:
     config = SimConfig(s.duration_s, spec.control_rate_hz, spec.seed)
     if spec.log_dir is None:
         return simulate(spec.controller, s.reference, plant, config, s.initial)
-    path = spec.log_dir / f"{_slug(s.name)}-{_slug(spec.controller.name)}.csv"
+    path = spec.log_dir / f"{slug(s.name)}-{slug(spec.controller.name)}.csv"
     meta = {"scenario": s.name, "maneuver": None, "aircraft": None} | run_metadata(spec.controller, plant, config)
     with RunLogWriter(path, meta) as writer:
         log = simulate(spec.controller, s.reference, plant, config, s.initial, log=writer)

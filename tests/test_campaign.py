@@ -14,16 +14,17 @@ import numpy as np
 import pytest
 
 from smp_flightsim.campaign import results as res
-from smp_flightsim.campaign.executors import run_dask, run_local
+from smp_flightsim.campaign.executors import DaskCluster, run_local
 from smp_flightsim.campaign.run import SampleResult, fly_task, prepare_cases, tasks, warm
 from smp_flightsim.campaign.spec import CATALOGUE, CampaignError, apply, draw, load_campaign
-from smp_flightsim.model.uncertainty import ControlDelay, CoulombFriction, InertiaMismatch, WheelSlip, preset
+from smp_flightsim.model.uncertainty import ControlDelay, CoulombFriction, InertiaMismatch, KinematicStep, WheelSlip, preset
 
 ROOT = Path(__file__).resolve().parents[1]
 
 SCENARIO = """
 name = "short-sine"
 duration_s = 3.0
+metric_from_s = 1.0
 commanded_axes = ["roll", "yaw"]
 [reference]
 kind = "sinusoid"
@@ -82,7 +83,8 @@ def test_the_shipped_campaigns_load():
         ('samples = 4', "unknown key(s) sampels"),
         ('controllers = ["dob-smc", "pid"]', "unknown controller(s) dob-smx"),
         ('wheel_slip = { distribution = "uniform", low = 0.0, high = 0.06 }', "wheel_slip must lie in [0, 0.5]"),
-        ('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }', "needs low and high within it"),
+        ('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }', "a normal distribution needs low"),
+        ('name = "tiny"', "name must be letters, digits"),
         ('control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }', "unknown parameter(s) control_delay"),
         ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', "a fixed distribution takes value"),
         ('maneuvers = ["loop"]', "unknown maneuver 'lop'"),
@@ -99,6 +101,7 @@ def test_a_bad_campaign_file_is_one_line_naming_the_file(tmp_path, change, messa
         'imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }': 'imu_rate_noise_deg_s = { distribution = "fixed", low = 0.2 }',
         'maneuvers = ["loop"]': 'maneuvers = ["lop"]',
         'seed = 7': 'seed = = 7',
+        'name = "tiny"': 'name = "../escape"',
     }[change]
     path = _write(tmp_path, CAMPAIGN.replace(change, bad))
     with pytest.raises(CampaignError, match=None) as err:
@@ -119,7 +122,12 @@ def test_draws_are_seeded_bounded_and_independent_of_the_other_parameters(tmp_pa
     col = {k: values[:, j] for j, k in enumerate(c.columns)}
     assert 0 <= col["wheel_slip_1"].min() and col["wheel_slip_3"].max() <= 0.06
     assert 0 <= col["friction_n_m_yaw"].min() and col["friction_n_m_roll"].max() <= 4.0
-    assert abs(np.median(col["friction_n_m_pitch"]) - 1.5) < 0.15  # truncated normal about 1.5
+    from scipy import stats
+
+    truncated = stats.truncnorm((0.0 - 1.5) / 0.75, (4.0 - 1.5) / 0.75, loc=1.5, scale=0.75)
+    for axis in ("roll", "pitch", "yaw"):
+        assert stats.kstest(col[f"friction_n_m_{axis}"], truncated.cdf).pvalue > 0.01  # the truncated normal, not a clipped one
+    assert not np.any(col["friction_n_m_roll"] == 0.0)  # clipping would pile draws on the bound
     assert np.all(col["imu_rate_noise_deg_s"] == 0.2)
     assert abs(np.corrcoef(col["wheel_slip_1"], col["wheel_slip_2"])[0, 1]) < 0.15  # entries drawn independently
 
@@ -143,6 +151,15 @@ def test_a_sample_replaces_the_fields_it_draws_and_keeps_the_rest(tmp_path):
                                            "control_delay_ms"}  # fmt: skip
 
 
+def test_a_drawn_field_keeps_the_base_components_window(tmp_path):
+    c = load_campaign(_write(tmp_path, CAMPAIGN + 'random_slip_deg_s = { distribution = "uniform", low = 0.0, high = 1.0 }\n', "w.toml"))
+    base = preset("rig").replacing(CoulombFriction(start_s=10.0, stop_s=20.0, torque=(1.0, 2.0, 3.0, 0.5, 0.5, 0.5))) + KinematicStep(start_s=5.0)
+    unc, _ = apply(draw(c, 1), base)
+    f = unc.get(CoulombFriction)
+    assert (f.start_s, f.stop_s, f.torque[0:3]) == (10.0, 20.0, (1.0, 2.0, 3.0)) and f.torque[3:6] != (0.5, 0.5, 0.5)
+    assert unc.get(KinematicStep) == base.get(KinematicStep)
+
+
 def test_jsbsim_and_the_washout_run_once_per_maneuver(tmp_path, monkeypatch):
     import smp_flightsim.campaign.run as run
 
@@ -163,9 +180,9 @@ def test_results_are_bit_identical_across_worker_counts_and_a_dask_cluster(tiny)
     two = res.table_csv(campaign, list(run_local(prepared, todo, 2)))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster:
         notes: list[str] = []
-        dask = res.table_csv(campaign, list(run_dask(prepared, todo, cluster.scheduler_address, campaign.controllers, notes.append)))
-        with distributed.Client(cluster.scheduler_address) as client:
-            stats = client.run(_compile_stats)
+        with DaskCluster(cluster.scheduler_address, notes.append) as dc:
+            dask = res.table_csv(campaign, list(dc.run(prepared, todo, campaign.controllers)))
+            stats = dc.client.run(_compile_stats)
     assert one == two == dask
     assert len(one.splitlines()) == 1 + len(todo)
     assert notes and "2 workers, 2 threads" in notes[0]
@@ -196,26 +213,39 @@ def test_the_campaign_command_writes_the_table_summary_report_and_plots(tmp_path
             mine = [float(x["emax_attitude_deg"]) for x in rows if x["case"] == case and x["controller"] == ctrl]
             assert s["samples"] == 4 and s["failures"] == 0
             assert s["emax"]["attitude"]["max"] == max(mine) and s["emax"]["attitude"]["p50"] == pytest.approx(float(np.median(mine)), rel=1e-12)
+            assert s["emax"]["attitude"]["p95"] == pytest.approx(float(np.percentile(mine, 95)), rel=1e-12)
             assert [w["sample"] for w in s["worst"]] == [int(x["sample"]) for x in sorted((x for x in rows if x["case"] == case and x["controller"] == ctrl),
                                                                                           key=lambda x: -float(x["emax_attitude_deg"]))][:2]  # fmt: skip
-    assert doc["flights"] == {"planned": 16, "flown": 16, "interrupted": False}
+    assert doc["flights"] == {"planned": 16, "flown": 16, "stopped": None} and not (out / res.PARTIAL).exists()
     assert (out / "report.txt").read_text().startswith("campaign tiny: 16 of 16 flights")
     for case in ("loop", "short-sine"):
         assert (out / f"{case}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # the worst sample's command re-flies it: its run log's e_Max is the table's, to the last bit
-    worst = doc["cases"]["loop"]["pid"]["worst"][0]
-    log = tmp_path / "refly.csv"
-    args = worst["command"].split()[2:] + ["--log", str(log)]
-    r2 = _cli(*args)
-    assert r2.returncode == 0, r2.stderr
+    # the worst samples' commands re-fly them from any folder: the run log's e_Max is the table's, to the last bit, over the
+    # case's window (the scenario's starts after its transient), and the log's own summary says the same
+    import shlex
+
     from smp_flightsim.metrics import tracking_errors
     from smp_flightsim.runlog import read_run_log
 
-    again = tracking_errors(read_run_log(log))["attitude"].emax
-    row = next(x for x in rows if x["case"] == "loop" and x["controller"] == "pid" and int(x["sample"]) == worst["sample"])
-    assert repr(again) == row["emax_attitude_deg"]
-    meta = json.loads(log.with_suffix(".json").read_text())
-    assert meta["status"] == "complete" and meta["campaign"]["sample"] == worst["sample"] and meta["maneuver"] == "loop"
+    for case, ctrl in (("loop", "pid"), ("short-sine", "dob-smc")):
+        worst = doc["cases"][case][ctrl]["worst"][0]
+        log = tmp_path / f"refly-{case}.csv"
+        command = shlex.split(worst["command"])
+        assert command[0] == "smp-flightsim" and Path(command[2]).is_absolute()
+        r2 = subprocess.run([sys.executable, str(ROOT / "launch.py"), *command[1:], "--log", str(log)], capture_output=True, text=True,
+                            cwd=tmp_path, timeout=600)  # fmt: skip
+        assert r2.returncode == 0, r2.stderr
+        meta = json.loads(log.with_suffix(".json").read_text())
+        window = meta["summary"]["metric_from_s"]
+        again = tracking_errors(read_run_log(log), window)["attitude"].emax
+        row = next(x for x in rows if x["case"] == case and x["controller"] == ctrl and int(x["sample"]) == worst["sample"])
+        assert repr(again) == row["emax_attitude_deg"] == repr(meta["summary"]["emax"]["attitude"])
+        assert meta["status"] == "complete" and meta["campaign"]["sample"] == worst["sample"]
+    assert window == 1.0 and meta["scenario"] == "short-sine"
+    # a changed campaign file is refused: its samples would be other rigs
+    path.write_text(path.read_text().replace("seed = 7", "seed = 8"))
+    r3 = _cli(*shlex.split(worst["command"])[1:])
+    assert r3.returncode == 2 and "is not the file the campaign ran" in r3.stderr
 
 
 def test_refly_refuses_what_the_campaign_does_not_hold(tmp_path):
@@ -228,14 +258,29 @@ def test_refly_refuses_what_the_campaign_does_not_hold(tmp_path):
         assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, (args, r.stderr)
 
 
+def test_results_are_never_written_over_and_an_unwritable_folder_is_refused_before_flying(tmp_path):
+    path = _write(tmp_path)
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "samples.csv").write_text("kept")
+    r = _cli("campaign", str(path), "--out", str(taken))
+    assert r.returncode == 2 and "already holds campaign results" in r.stderr and (taken / "samples.csv").read_text() == "kept"
+    assert sorted(p.name for p in taken.iterdir()) == ["samples.csv"]
+    (tmp_path / "file").write_text("")
+    r = _cli("campaign", str(path), "--out", str(tmp_path / "file" / "sub"))
+    assert r.returncode == 2 and "cannot write the results" in r.stderr and "flights" not in r.stdout
+
+
 def test_an_unreachable_dask_scheduler_is_one_line(tmp_path):
     import socket
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    r = _cli("campaign", str(_write(tmp_path)), "--dask", f"tcp://127.0.0.1:{port}")
+    out = tmp_path / "out"
+    r = _cli("campaign", str(_write(tmp_path)), "--dask", f"tcp://127.0.0.1:{port}", "--out", str(out))
     assert r.returncode == 2 and "cannot reach the Dask scheduler" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()  # nothing flown, no empty results folder left
 
 
 def test_failures_rank_first_and_leave_empty_cells_and_an_interrupt_keeps_what_finished(tiny):
@@ -254,5 +299,37 @@ def test_failures_rank_first_and_leave_empty_cells_and_an_interrupt_keeps_what_f
         yield good
         raise KeyboardInterrupt
 
-    done, interrupted = _collect(stream(), 5)
-    assert len(done) == 2 and interrupted
+    done, stop = _collect(stream(), 5)
+    assert len(done) == 2 and stop == "interrupted"
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_campaign_and_writes_what_finished(tmp_path, sig):
+    """Ctrl-C (to the whole process group, as a terminal sends it) or SIGTERM, sent once the
+    first tenth has finished: exit 1, the finished flights written, no traceback, no worker left."""
+    import os
+    import signal
+
+    path = _write(tmp_path, CAMPAIGN.replace("samples = 4", "samples = 40").replace("duration_s = 4.0", "duration_s = 8.0"))
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "campaign", str(path), "--out", str(out), "--jobs", "2"], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    lines = []
+    for line in p.stderr:  # the first progress line (not a terminal: one per 10 %)
+        lines.append(line)
+        if "flight" in line and "|" in line:
+            break
+    if sig == "SIGINT":
+        os.killpg(p.pid, signal.SIGINT)
+    else:
+        p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=300)
+    stderr = "".join(lines) + stderr
+    assert p.returncode == 1, stderr
+    assert "Traceback" not in stderr and "stopped (interrupted)" in stderr
+    doc = json.loads((out / "summary.json").read_text())
+    n = len((out / "samples.csv").read_text().splitlines()) - 1
+    assert doc["flights"]["stopped"] == "interrupted" and 16 <= n == doc["flights"]["flown"] < doc["flights"]["planned"] == 160
+    assert not (out / res.PARTIAL).exists() and "STOPPED EARLY" in stdout
+    left = subprocess.run(["pgrep", "-s", str(p.pid)], capture_output=True, text=True).stdout.split()
+    assert not left, left

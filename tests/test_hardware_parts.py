@@ -347,3 +347,11 @@ def test_emulator_parameters_are_checked():
             Faults(**bad)
     with pytest.raises(ValueError):
         EmulatorParams(PlantParams(), feedback_rate_hz=300.0)
+
+
+def test_the_emulator_refuses_a_control_delay_its_drive_servo_would_delay():
+    from smp_flightsim.model.plant import PlantParams
+    from smp_flightsim.model.uncertainty import ControlDelay, preset
+
+    with pytest.raises(ValueError, match="--delay-ms"):
+        EmulatorParams(plant=PlantParams(uncertainty=preset("rig") + ControlDelay(delay_s=0.005)))

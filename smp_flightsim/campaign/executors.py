@@ -1,24 +1,41 @@
 """Where a campaign's tasks run: a local pool of forked processes (the default), or an existing
-dask.distributed cluster.
+dask.distributed cluster. Both keep a bounded number of tasks in flight and yield results as
+they finish; `Stopped` ends a run early (a worker died, the cluster failed) and the caller keeps
+what finished.
 
 Compiled once: the caller compiles the kernels into numba's cache (`warmup.ensure_compiled`)
 and loads them (`run.warm`) before fanning out, so forked workers inherit them loaded. On a Dask
-cluster one worker per host compiles (or, sharing this machine's cache, only loads) first, then
-the others load from that host's cache: never two processes compiling into one cache at once
-(numba#4807), never once per task. The numba kernels hold the GIL, so a Dask worker runs one
-task at a time usefully: start one single-threaded worker per core (`dask worker ADDRESS
---nworkers N --nthreads 1`); more threads are warned about.
+cluster one worker per numba cache folder and CPU compiles (or, sharing this machine's cache,
+only loads) first, never two into one folder at once (numba#4807); then the others load. The
+numba kernels hold the GIL, so a Dask worker runs one task at a time usefully: start one
+single-threaded worker per core (`dask worker ADDRESS --nworkers N --nthreads 1`); more threads
+are warned about.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from smp_flightsim.campaign.run import Prepared, SampleResult, Task, fly_task, installation, warm
 
 _PREPARED: Prepared | None = None  # a forked worker's cases (set in the parent before the fork)
+
+
+class Stopped(RuntimeError):
+    """The executor cannot go on (one line); the results yielded so far stand."""
+
+
+class DaskError(RuntimeError):
+    """The cluster cannot run the campaign (one line: unreachable, no workers, another installation)."""
+
+
+def _ignore_interrupt() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
 
 
 def _fly_local(task: Task) -> SampleResult:
@@ -34,66 +51,120 @@ def run_local(prepared: Prepared, tasks: list[Task], jobs: int) -> Iterator[Samp
             yield fly_task(prepared, t)
         return
     _PREPARED = prepared
+    pool = ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=mp.get_context("fork"), initializer=_ignore_interrupt)
     try:
-        with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
-            yield from pool.imap_unordered(_fly_local, tasks, chunksize=1)
+        pending: set[Future[SampleResult]] = set()
+        todo = iter(tasks)
+        for t in todo:
+            pending.add(pool.submit(_fly_local, t))
+            if len(pending) >= 2 * jobs:
+                break
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                try:
+                    yield f.result()
+                except BrokenProcessPool:
+                    raise Stopped("a worker process died (killed, or out of memory)") from None
+                nxt = next(todo, None)
+                if nxt is not None:
+                    pending.add(pool.submit(_fly_local, nxt))
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)
         _PREPARED = None
 
 
-class DaskError(RuntimeError):
-    """The cluster cannot run the campaign (one line: unreachable, no workers, another installation)."""
+class DaskCluster:
+    """A connection to an existing dask.distributed cluster, checked on connecting: reachable,
+    with workers, the scheduler and every worker on this installation (`run.installation`; a
+    different CPU only warned about). `note` gets one-line remarks."""
 
-
-def run_dask(prepared: Prepared, tasks: list[Task], address: str, controllers: tuple[str, ...], note: Callable[[str], None]) -> Iterator[SampleResult]:
-    """The results as they finish on the dask.distributed cluster at `address`; `note` gets
-    one-line remarks (the workers found, a warning about threads)."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise DaskError("--dask needs the distributed package (pip install distributed, or this project's [dask] extra)") from None
-    try:
-        client = Client(address, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise DaskError(f"cannot reach the Dask scheduler at {address}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
-    with client:
-        workers: dict[str, Any] = client.scheduler_info().get("workers", {})
-        if not workers:
-            raise DaskError(f"the Dask scheduler at {address} has no workers (start them with: dask worker {address} --nthreads 1)")
-        _check_installations(client, workers)
-        threads = sum(int(w.get("nthreads", 1)) for w in workers.values())
-        note(f"Dask cluster at {address}: {len(workers)} workers, {threads} threads")
-        if threads > len(workers):
-            note("warning: the simulator holds the GIL, so a worker's extra threads wait; start one worker per core with --nthreads 1")
-        first = {}
-        for addr, w in sorted(workers.items()):
-            first.setdefault(w.get("host", addr), addr)
-        client.run(warm, controllers, workers=list(first.values()))
-        rest = [a for a in workers if a not in first.values()]
-        if rest:
-            client.run(warm, controllers, workers=rest)
-        [shared] = client.scatter([prepared], broadcast=True)
-        futures = [client.submit(fly_task, shared, t, pure=False) for t in tasks]
+    def __init__(self, address: str, note: Callable[[str], None]) -> None:
         try:
-            for future in as_completed(futures):
+            from distributed import Client
+        except ImportError:
+            raise DaskError("--dask needs the distributed package (pip install distributed, or this project's [dask] extra)") from None
+        self.address = address
+        try:
+            self.client = Client(address, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise DaskError(f"cannot reach the Dask scheduler at {address}: {_line(exc)}") from None
+        try:
+            self.workers = self._check(note)
+        except BaseException:
+            self.client.close()
+            raise
+
+    def _check(self, note: Callable[[str], None]) -> dict[str, dict[str, str]]:
+        info: dict[str, Any] = self.client.scheduler_info().get("workers", {})
+        if not info:
+            raise DaskError(f"the Dask scheduler at {self.address} has no workers (start them with: dask worker {self.address} --nthreads 1)")
+        mine = installation()
+        software = {k: v for k, v in mine.items() if k not in ("cpu", "cache")}
+        try:
+            scheduler = self.client.run_on_scheduler(installation)
+            theirs = self.client.run(installation)
+        except Exception as exc:  # the remote error comes back re-raised, or as a bare Exception carrying its text
+            raise DaskError(f"the Dask cluster cannot run smp-flightsim ({_line(exc)}): start the scheduler and the workers from this installation") from None
+        for who, inst in [("the scheduler", scheduler)] + [(f"worker {a}", i) for a, i in sorted(theirs.items())]:
+            other = {k: v for k, v in inst.items() if k not in ("cpu", "cache")}
+            if other != software:
+                diff = ", ".join(f"{k} {other.get(k)} (here {v})" for k, v in software.items() if other.get(k) != v)
+                raise DaskError(f"Dask {who} runs another installation: {diff}; its results would differ")
+        cpus = sorted({i["cpu"] for i in theirs.values()} - {mine["cpu"]})
+        threads = sum(int(w.get("nthreads", 1)) for w in info.values())
+        note(f"Dask cluster at {self.address}: {len(theirs)} workers, {threads} threads")
+        if threads > len(theirs):
+            note("warning: the simulator holds the GIL, so a worker's extra threads wait; start one worker per core with --nthreads 1")
+        if cpus:
+            note(f"warning: workers on another CPU ({', '.join(cpus)}; here {mine['cpu']}): numba compiles for each, so their results may differ in the last bits")
+        return theirs
+
+    def run(self, prepared: Prepared, tasks: list[Task], controllers: tuple[str, ...]) -> Iterator[SampleResult]:
+        """The results as they finish."""
+        from distributed import as_completed
+
+        c = self.client
+        firsts: dict[tuple[str, str], str] = {}
+        for addr, inst in sorted(self.workers.items()):
+            firsts.setdefault((inst["cache"], inst["cpu"]), addr)
+        by_cache: dict[str, list[str]] = {}
+        for (cache, _), addr in firsts.items():
+            by_cache.setdefault(cache, []).append(addr)
+        try:
+            for r in range(max(len(v) for v in by_cache.values())):  # never two compiling into one cache folder
+                c.gather([c.submit(warm, controllers, workers=[v[r]], allow_other_workers=False, pure=False) for v in by_cache.values() if r < len(v)])
+            rest = [a for a in self.workers if a not in firsts.values()]
+            c.gather([c.submit(warm, controllers, workers=[a], allow_other_workers=False, pure=False) for a in rest])
+            [shared] = c.scatter([prepared], broadcast=True)
+        except Exception as exc:
+            raise Stopped(f"the Dask workers could not be made ready ({_line(exc)})") from None
+        todo = iter(tasks)
+        window = max(16, 4 * sum(int(w.get("nthreads", 1)) for w in c.scheduler_info().get("workers", {}).values()))
+        running = as_completed([c.submit(fly_task, shared, t, pure=False) for t in (next(todo) for _ in range(min(window, len(tasks))))])
+        try:
+            for future in running:
                 try:
                     result = future.result()
-                except Exception as exc:  # e.g. a scheduler that cannot unpickle the tasks: another installation
-                    text = " ".join(str(exc).split()) or type(exc).__name__
-                    raise DaskError(f"the Dask cluster could not run a task ({text}); start the scheduler and workers from this installation") from None
-                yield result
+                except Exception as exc:  # fly_task keeps a flight's own errors: this is the cluster's (a worker lost, ...)
+                    raise Stopped(f"the Dask cluster could not run a task ({_line(exc)})") from None
                 future.release()
+                yield result
+                nxt = next(todo, None)
+                if nxt is not None:
+                    running.add(c.submit(fly_task, shared, nxt, pure=False))
         finally:
-            client.cancel(futures)
+            c.cancel(list(running.futures))
+
+    def close(self) -> None:
+        self.client.close()
+
+    def __enter__(self) -> DaskCluster:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
-def _check_installations(client: Any, workers: dict[str, Any]) -> None:
-    mine = installation()
-    try:
-        theirs = client.run(installation)
-    except Exception as exc:  # the worker's error comes back re-raised, or as a bare Exception carrying its text
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        raise DaskError(f"a Dask worker cannot run smp-flightsim ({text}): start the workers with `dask worker` from this installation") from None
-    for addr, inst in sorted(theirs.items()):
-        if inst != mine:
-            raise DaskError(f"Dask worker {addr} runs another installation ({inst}) than this one ({mine}): results would differ")
+def _line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__

@@ -14,6 +14,7 @@ import csv
 import io
 import json
 import math
+import os
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,12 +24,19 @@ import numpy as np
 
 from smp_flightsim.campaign.run import SampleResult
 from smp_flightsim.campaign.spec import Campaign
+from smp_flightsim.experiments import slug
 from smp_flightsim.metrics import ALL_AXES
 
 UNIT = {"x": "m", "y": "m", "z": "m", "roll": "deg", "pitch": "deg", "yaw": "deg", "attitude": "deg"}
 PERCENTILES = (50, 95)
 FORMAT = "smp-flightsim-campaign"
 VERSION = 1
+TABLE, SUMMARY, REPORT, PARTIAL = "samples.csv", "summary.json", "report.txt", "samples.partial.csv"
+
+
+def is_output(name: str) -> bool:
+    """Whether a file of this name is one a campaign writes in its results folder."""
+    return name in (TABLE, SUMMARY, REPORT, PARTIAL) or name.endswith(".png")
 
 
 def columns(campaign: Campaign) -> list[str]:
@@ -46,21 +54,44 @@ def ordered(campaign: Campaign, results: list[SampleResult]) -> list[SampleResul
     return sorted(results, key=lambda r: (cases.index(r.case), ctrls.index(r.controller), r.sample))
 
 
+def _row(campaign: Campaign, r: SampleResult) -> list[Any]:
+    errors = [_cell(r.emax[a]) for a in ALL_AXES] + [_cell(r.rmse[a]) for a in ALL_AXES]
+    return [r.case, r.controller, r.sample, r.plant_seed, *(_cell(r.values[c]) for c in campaign.columns), *errors, r.limit_steps, r.failure]
+
+
 def table_csv(campaign: Campaign, results: list[SampleResult]) -> str:
     """The per-sample table, one row per flown sample, in `ordered` order."""
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(columns(campaign))
-    for r in ordered(campaign, results):
-        errors = [_cell(r.emax[a]) for a in ALL_AXES] + [_cell(r.rmse[a]) for a in ALL_AXES]
-        w.writerow([r.case, r.controller, r.sample, r.plant_seed, *(_cell(r.values[c]) for c in campaign.columns), *errors, r.limit_steps,
-                    r.failure])  # fmt: skip
+    w.writerows(_row(campaign, r) for r in ordered(campaign, results))
     return out.getvalue()
 
 
+class PartialTable:
+    """The table's rows in the order they finish, appended and flushed as they come
+    (`samples.partial.csv`), so that a campaign killed outright keeps its flights; `write`
+    removes it once the sorted table is in place."""
+
+    def __init__(self, campaign: Campaign, out: Path) -> None:
+        self.campaign = campaign
+        self._file = open(out / PARTIAL, "w", newline="")
+        self._csv = csv.writer(self._file, lineterminator="\n")
+        self._csv.writerow(columns(campaign))
+
+    def append(self, r: SampleResult) -> None:
+        self._csv.writerow(_row(self.campaign, r))
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
 def refly_command(campaign: Campaign, r: SampleResult) -> str:
-    """The one command that re-flies sample r and writes its run log."""
-    return shlex.join(["python", "launch.py", "campaign", campaign.source, "--sample", str(r.sample), "--case", r.case, "--controller", r.controller])
+    """The one command that re-flies sample r and writes its run log (from any folder; it
+    refuses if the campaign file has changed since)."""
+    return shlex.join(["smp-flightsim", "campaign", campaign.source, "--sample", str(r.sample), "--case", r.case, "--controller", r.controller,
+                       "--digest", campaign.digest])  # fmt: skip
 
 
 def _spread(values: list[float]) -> dict[str, float | None]:
@@ -84,11 +115,13 @@ class Outcome:
     executor: str
     wall_s: float
     flights: int  # tasks planned
-    interrupted: bool
+    stopped: str | None  # why the run ended early ("interrupted", a worker died, ...), None when it did not
 
 
 def summary(campaign: Campaign, results: list[SampleResult], skipped: tuple[tuple[str, str, str], ...], outcome: Outcome) -> dict[str, Any]:
-    """The JSON summary: per case and controller the percentiles, limit hits, failures and worst samples."""
+    """The JSON summary: per case and controller the percentiles (numpy's linear interpolation,
+    over the flights that finished: the failures are counted beside them), limit hits, failures
+    and worst samples."""
     groups: dict[str, dict[str, list[SampleResult]]] = {}
     for r in ordered(campaign, results):
         groups.setdefault(r.case, {}).setdefault(r.controller, []).append(r)
@@ -105,22 +138,16 @@ def summary(campaign: Campaign, results: list[SampleResult], skipped: tuple[tupl
                 "worst": [{"sample": r.sample, "plant_seed": r.plant_seed, "emax_attitude_deg": None if math.isnan(r.emax["attitude"]) else r.emax["attitude"],
                            "failure": r.failure or None, "values": r.values, "command": refly_command(campaign, r)} for r in worst(campaign, rs)],
             }  # fmt: skip
-    sim_s = sum(_duration(campaign, r.case) for r in results)
+    durations = {m.name: m.duration_s for m in campaign.maneuvers} | {s.name: s.duration_s for s in campaign.scenarios}
+    sim_s = sum(durations[r.case] for r in results)
     return {
         "format": FORMAT, "version": VERSION, "campaign": campaign.describe(), "units": UNIT,
-        "flights": {"planned": outcome.flights, "flown": len(results), "interrupted": outcome.interrupted},
+        "flights": {"planned": outcome.flights, "flown": len(results), "stopped": outcome.stopped},
         "executor": outcome.executor, "wall_s": outcome.wall_s, "simulated_s": sim_s,
         "sim_min_per_wall_min": sim_s / outcome.wall_s if outcome.wall_s > 0 else None,
         "skipped": [{"case": c, "controller": k, "why": why} for c, k, why in skipped],
         "cases": cases,
     }  # fmt: skip
-
-
-def _duration(campaign: Campaign, case: str) -> float:
-    for m in campaign.maneuvers:
-        if m.name == case:
-            return m.duration_s
-    return next(s.duration_s for s in campaign.scenarios if s.name == case)
 
 
 def _three(s: dict[str, float | None], scale: float) -> str:
@@ -133,7 +160,7 @@ def report(campaign: Campaign, doc: dict[str, Any]) -> str:
     lines = [f"campaign {campaign.name}: {f['flown']} of {f['planned']} flights ({len(campaign.case_names)} cases x "
              f"{len(campaign.controllers)} controllers x {campaign.samples} samples, seed {campaign.seed}) on {doc['executor']} in "
              f"{doc['wall_s']:.1f} s: {doc['simulated_s'] / 60:.1f} simulated min, "
-             f"{doc['sim_min_per_wall_min'] or 0:.0f} simulated min per wall min" + ("; INTERRUPTED" if f["interrupted"] else "")]  # fmt: skip
+             f"{doc['sim_min_per_wall_min'] or 0:.0f} simulated min per wall min" + (f"; STOPPED EARLY: {f['stopped']}" if f["stopped"] else "")]  # fmt: skip
     header = ("case", "controller", "n", "failed", "limit hit", "attitude e_Max deg p50/p95/max", "attitude RMSE deg p50/p95/max",
               "position e_Max mm p50/p95/max (worst of x, y, z)")  # fmt: skip
     rows = []
@@ -145,7 +172,7 @@ def report(campaign: Campaign, doc: dict[str, Any]) -> str:
     widths = [max(len(x[i]) for x in [header, *rows]) for i in range(len(header))]
     lines += ["", "  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip(), "  ".join("-" * w for w in widths)]
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
-    lines.append("(position e_Max: the largest of the x, y and z percentiles; the JSON has each axis)")
+    lines.append("(percentiles over the flights that finished; position e_Max: the largest of the x, y and z percentiles, the JSON has each axis)")
     if campaign.worst:
         lines += ["", f"worst {campaign.worst} samples per case and controller (failures first, then attitude e_Max), each with the command that re-flies it:"]
         for case, ctrls in doc["cases"].items():
@@ -167,19 +194,22 @@ def plot(campaign: Campaign, results: list[SampleResult], out: Path) -> list[Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    paths = []
+    paths: list[Path] = []
+    names: set[str] = set()
     for case in campaign.case_names:
         rs = [r for r in results if r.case == case and not r.failure]
         ctrls = [c for c in campaign.controllers if any(r.controller == c for r in rs)]
         if not ctrls:
             continue
+        failed = {c: sum(1 for r in results if r.case == case and r.controller == c and r.failure) for c in ctrls}
+        labels = [f"{c}\n{sum(1 for r in rs if r.controller == c)} ok" + (f", {failed[c]} failed" if failed[c] else "") for c in ctrls]
         panels = (("attitude e_Max (deg)", lambda r: r.emax["attitude"]), ("attitude RMSE (deg)", lambda r: r.rmse["attitude"]),
                   ("position e_Max (mm, worst of x, y, z)", lambda r: 1000.0 * max(r.emax[a] for a in ("x", "y", "z"))))  # fmt: skip
         fig, axes = plt.subplots(1, 3, figsize=(4.0 * 3, 3.8), squeeze=False)
         for ax, (title, value) in zip(axes[0], panels):
             data = [[value(r) for r in rs if r.controller == c] for c in ctrls]
             ax.boxplot(data, showfliers=False)
-            ax.set_xticks(range(1, len(ctrls) + 1), ctrls, rotation=20)
+            ax.set_xticks(range(1, len(ctrls) + 1), labels, fontsize=8)
             for i, d in enumerate(data, start=1):
                 jitter = np.linspace(-0.15, 0.15, len(d)) if len(d) > 1 else np.zeros(1)
                 ax.plot(i + jitter, d, ".", ms=3, alpha=0.5)
@@ -189,25 +219,33 @@ def plot(campaign: Campaign, results: list[SampleResult], out: Path) -> list[Pat
                 title += ", log scale"
             ax.set_title(title, fontsize=9)
             ax.grid(alpha=0.3)
-        n = campaign.samples
-        fig.suptitle(f"{campaign.name}: {case}, {n} samples per controller")
+        fig.suptitle(f"{campaign.name}: {case}")
         fig.tight_layout()
-        path = out / f"{_slug(case)}.png"
+        name = slug(case)
+        while name in names:  # two case names with one slug
+            name += "_"
+        names.add(name)
+        path = out / f"{name}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
         paths.append(path)
     return paths
 
 
-def _slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in text)
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def write(campaign: Campaign, results: list[SampleResult], doc: dict[str, Any], out: Path) -> list[Path]:
-    """samples.csv, summary.json, report.txt and the PNGs in `out`; the paths written."""
+    """samples.csv, summary.json, report.txt and the PNGs in `out` (each file whole or not at
+    all), then the partial table goes; the paths written."""
     out.mkdir(parents=True, exist_ok=True)
-    table, summ, rep = out / "samples.csv", out / "summary.json", out / "report.txt"
-    table.write_text(table_csv(campaign, results))
-    summ.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    rep.write_text(report(campaign, doc) + "\n")
-    return [table, summ, rep, *plot(campaign, results, out)]
+    table, summ, rep = out / TABLE, out / SUMMARY, out / REPORT
+    _write_atomic(table, table_csv(campaign, results))
+    _write_atomic(summ, json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    _write_atomic(rep, report(campaign, doc) + "\n")
+    paths = [table, summ, rep, *plot(campaign, results, out)]
+    (out / PARTIAL).unlink(missing_ok=True)
+    return paths

@@ -33,7 +33,6 @@ class Case:
     the uncertainty its samples start from."""
 
     name: str
-    kind: str  # "maneuver" or "scenario"
     reference: ReferenceTrajectory
     initial: InitialState
     duration_s: float
@@ -52,8 +51,8 @@ class Task:
 @dataclass(frozen=True)
 class SampleResult:
     """What one task measured: per axis of `metrics.ALL_AXES` the RMSE and e_Max (m, deg) over
-    the case's metric window, the plant steps in which a limit acted, and the failure (the
-    error's one line) if the flight did not finish, with NaN errors then."""
+    the case's metric window, the control steps (over the whole flight) in which a limit acted,
+    and the failure (the error's one line) if the flight did not finish, with NaN errors then."""
 
     case: str
     controller: str
@@ -73,7 +72,7 @@ class Prepared:
     cases: dict[str, Case]
     control_rate_hz: float
     plant_rate_hz: float
-    skipped: tuple[tuple[str, str, str], ...]  # (case, controller, why) pairs not flown
+    skipped: tuple[tuple[str, str, str], ...]  # (case, controller, why) of the pairs not flown
 
 
 def prepare_cases(campaign: Campaign) -> Prepared:
@@ -85,14 +84,14 @@ def prepare_cases(campaign: Campaign) -> Prepared:
     for m in campaign.maneuvers:
         spec = FlightSpec(m, control_rate_hz=campaign.control_rate_hz, plant_rate_hz=campaign.plant_rate_hz)
         tr, mode, _, _, ref = prepare(spec)
-        cases[m.name] = Case(m.name, "maneuver", ref, initial_state(ref, nominal), m.duration_s, 0.0, preset(campaign.uncertainty),
+        cases[m.name] = Case(m.name, ref, initial_state(ref, nominal), m.duration_s, 0.0, preset(campaign.uncertainty),
                              flight_metadata(spec, tr, mode))  # fmt: skip
         for c in campaign.controllers:
             why = euler_singularity(make_controller(c), ref)
             if why:
                 skipped.append((m.name, c, why))
     for s in campaign.scenarios:
-        cases[s.name] = Case(s.name, "scenario", s.reference, s.initial, s.duration_s, s.metric_from_s, s.uncertainty,
+        cases[s.name] = Case(s.name, s.reference, s.initial, s.duration_s, s.metric_from_s, s.uncertainty,
                              {"scenario": s.name, "maneuver": None, "aircraft": None})  # fmt: skip
     return Prepared(cases, campaign.control_rate_hz, campaign.plant_rate_hz, tuple(skipped))
 
@@ -106,29 +105,32 @@ def tasks(campaign: Campaign, prepared: Prepared) -> list[Task]:
 
 def fly_task(prepared: Prepared, task: Task, log_path: Path | None = None, campaign: dict[str, Any] | None = None) -> SampleResult:
     """Fly one task on the simulated plant (and write its run log at `log_path` if given, with
-    `campaign` in its sidecar); a flight that fails is a result with its failure, not an error."""
+    `campaign` in its sidecar). A flight that fails is a result with its failure, not an error:
+    a diverged plant or a non-finite command (FloatingPointError) as its message, anything else
+    with the exception's type, so that a bug shows in the report rather than ending the campaign."""
     case = prepared.cases[task.case]
-    unc, sensors = apply(task.sample, case.uncertainty)
-    plant = PlantParams(uncertainty=unc, sensors=sensors, plant_rate_hz=prepared.plant_rate_hz)
-    config = SimConfig(case.duration_s, prepared.control_rate_hz, task.sample.plant_seed)
-    controller = make_controller(task.controller)
-    nan = {a: float("nan") for a in ALL_AXES}
-    failed = lambda why: SampleResult(task.case, task.controller, task.sample.index, task.sample.plant_seed, task.sample.values,  # noqa: E731
-                                      nan, nan, 0, " ".join(why.split()))  # fmt: skip
+    sample = task.sample
     try:
+        unc, sensors = apply(sample, case.uncertainty)
+        plant = PlantParams(uncertainty=unc, sensors=sensors, plant_rate_hz=prepared.plant_rate_hz)
+        config = SimConfig(case.duration_s, prepared.control_rate_hz, sample.plant_seed)
+        controller = make_controller(task.controller)
         if log_path is None:
             log = simulate(controller, case.reference, plant, config, case.initial)
         else:
-            meta = run_metadata(controller, plant, config) | case.meta | {"campaign": (campaign or {}) | {"sample": task.sample.index,
-                                                                                                         "values": task.sample.values}}  # fmt: skip
+            meta = run_metadata(controller, plant, config) | case.meta | {"campaign": (campaign or {}) | {"sample": sample.index, "values": sample.values}}
             with RunLogWriter(log_path, meta) as writer:
                 log = simulate(controller, case.reference, plant, config, case.initial, log=writer)
-                writer.close("complete", summary=summarise(log) | {"limit_counts": log.meta["limit_counts"]})
-    except (FloatingPointError, ValueError) as exc:
-        return failed(str(exc))
-    errors = tracking_errors(log, case.metric_from_s)
-    steps = int(sum(log.meta["limit_counts"].values()))
-    return SampleResult(task.case, task.controller, task.sample.index, task.sample.plant_seed, task.sample.values,
+                writer.close("complete", summary=summarise(log, case.metric_from_s) | {"limit_counts": log.meta["limit_counts"]})
+        errors = tracking_errors(log, case.metric_from_s)
+    except OSError:
+        raise  # the run log cannot be written: the caller says so
+    except Exception as exc:
+        why = str(exc) if isinstance(exc, FloatingPointError) else f"{type(exc).__name__}: {exc}"
+        nan = {a: float("nan") for a in ALL_AXES}
+        return SampleResult(task.case, task.controller, sample.index, sample.plant_seed, sample.values, nan, nan, 0, " ".join(why.split()))
+    steps = int(np.count_nonzero(log.data["limit_flags"]))
+    return SampleResult(task.case, task.controller, sample.index, sample.plant_seed, sample.values,
                         {a: errors[a].rmse for a in ALL_AXES}, {a: errors[a].emax for a in ALL_AXES}, steps)  # fmt: skip
 
 
@@ -144,5 +146,18 @@ def warm(controllers: tuple[str, ...]) -> None:
 
 
 def installation() -> dict[str, str]:
-    """Which smp-flightsim this process runs (a worker must run the same)."""
-    return {"version": __version__, "source": SOURCE_DIGEST, "numpy": np.__version__}
+    """What a worker must share with this process for its results to be the same bits: the
+    software (smp-flightsim's source and the versions its numbers depend on), the CPU numba
+    compiles for, and the numba cache it loads from."""
+    import platform
+
+    import llvmlite
+    import numba
+    import scipy
+    from llvmlite import binding
+
+    return {
+        "smp_flightsim": f"{__version__} source {SOURCE_DIGEST}", "python": platform.python_version(), "numpy": np.__version__,
+        "scipy": scipy.__version__, "numba": numba.__version__, "llvmlite": llvmlite.__version__,
+        "cpu": f"{platform.machine()} {binding.get_host_cpu_name()}", "cache": str(numba.config.CACHE_DIR),
+    }  # fmt: skip

@@ -11,7 +11,10 @@ compared on common random numbers.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -22,6 +25,7 @@ from scipy import stats
 
 from aircraft.maneuver import Maneuver, ManeuverError, resolve
 from smp_flightsim.control.registry import FACTORIES
+from smp_flightsim.loop import substeps
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import (
     PRESETS,
@@ -36,6 +40,11 @@ from smp_flightsim.model.uncertainty import (
     WheelSlip,
 )
 from smp_flightsim.scenario import Scenario, ScenarioError, load_scenario, suite
+
+
+NAME = re.compile(r"[A-Za-z0-9_.-]+")
+MAX_SAMPLES = 100_000
+DRAW_SCHEME = 1  # bump when `draw` or `CATALOGUE` changes what a sample index draws
 
 
 class CampaignError(ValueError):
@@ -82,8 +91,8 @@ CATALOGUE: tuple[Parameter, ...] = (
     Parameter("inertia_transverse_kg_m2", InertiaMismatch, "transverse_kg_m2", (), None, 1.0, -20.0, 50.0, "transverse inertia beyond Table I's"),
     Parameter("mass_kg", InertiaMismatch, "mass_kg", (), None, 1.0, -50.0, 150.0, "mass beyond Table I's"),
     Parameter("com_offset_mm", EccentricMass, "offset_body_m", ("x", "y", "z"), None, 1e-3, -20.0, 20.0, "centre of mass offset, body axes"),
-    Parameter("imu_angle_noise_deg", "sensors", "imu_angle_noise_rad", (), None, DEG, 0.0, 1.0, "AHRS angle noise per sample (std)"),
-    Parameter("imu_rate_noise_deg_s", "sensors", "imu_rate_noise_rad_s", (), None, DEG, 0.0, 5.0, "AHRS rate noise per sample (std)"),
+    Parameter("imu_angle_noise_deg", "sensors", "imu_angle_noise_rad", (), None, DEG, 0.0, 1.0, "AHRS angle noise per reading (std)"),
+    Parameter("imu_rate_noise_deg_s", "sensors", "imu_rate_noise_rad_s", (), None, DEG, 0.0, 5.0, "AHRS rate noise per reading (std)"),
     Parameter("imu_angle_bias_deg", "sensors", "imu_angle_bias_rad", (), None, DEG, 0.0, 1.0, "std of the AHRS's per-run angle bias"),
     Parameter("imu_rate_bias_deg_s", "sensors", "imu_rate_bias_rad_s", (), None, DEG, 0.0, 2.0, "std of the AHRS's per-run rate bias"),
     Parameter("control_delay_ms", ControlDelay, "delay_s", (), None, 1e-3, 0.0, 100.0, "transport delay controller -> drives"),
@@ -93,30 +102,33 @@ BY_NAME = {p.name: p for p in CATALOGUE}
 
 @dataclass(frozen=True)
 class Distribution:
-    """`fixed` (value), `uniform` (low, high) or `normal` (mean, std, optionally truncated to
-    [low, high]), in the parameter's file unit."""
+    """`fixed` (value), `uniform` (low, high) or `normal` (mean, std, truncated to [low, high]:
+    every parameter is bounded), in the parameter's file unit."""
 
     kind: str
     value: float = 0.0
     mean: float = 0.0
     std: float = 0.0
-    low: float = -math.inf
-    high: float = math.inf
+    low: float = 0.0
+    high: float = 0.0
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """The inverse CDF at the uniform numbers u."""
         if self.kind == "fixed":
             return np.full(u.shape, self.value)
-        if self.kind == "uniform":
-            return np.asarray(stats.uniform(loc=self.low, scale=self.high - self.low).ppf(u))
-        if math.isinf(self.low) and math.isinf(self.high):
-            return np.asarray(stats.norm(loc=self.mean, scale=self.std).ppf(u))
-        a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
-        return np.asarray(stats.truncnorm(a, b, loc=self.mean, scale=self.std).ppf(u))
+        return np.asarray(_frozen(self).ppf(u))
 
     def describe(self) -> dict[str, Any]:
         keys = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}[self.kind]
-        return {"distribution": self.kind} | {k: getattr(self, k) for k in keys if math.isfinite(getattr(self, k))}
+        return {"distribution": self.kind} | {k: getattr(self, k) for k in keys}
+
+
+@functools.cache
+def _frozen(d: Distribution) -> Any:
+    """The scipy.stats distribution of d, made once (making one costs about a millisecond)."""
+    if d.kind == "uniform":
+        return stats.uniform(loc=d.low, scale=d.high - d.low)
+    return stats.truncnorm((d.low - d.mean) / d.std, (d.high - d.mean) / d.std, loc=d.mean, scale=d.std)
 
 
 @dataclass(frozen=True)
@@ -125,7 +137,7 @@ class Campaign:
 
     name: str
     description: str
-    source: str  # the file, as given
+    source: str  # the file (absolute)
     maneuvers: tuple[Maneuver, ...]
     scenarios: tuple[Scenario, ...]
     controllers: tuple[str, ...]
@@ -137,6 +149,7 @@ class Campaign:
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0
     worst: int = 3  # worst samples listed per case and controller
+    digest: str = ""  # of the file's bytes and `DRAW_SCHEME`: a re-fly checks it draws what the campaign drew
 
     @property
     def case_names(self) -> tuple[str, ...]:
@@ -152,7 +165,7 @@ class Campaign:
             "name": self.name, "description": self.description, "file": self.source, "seed": self.seed, "samples": self.samples,
             "maneuvers": [m.name for m in self.maneuvers], "scenarios": [s.name for s in self.scenarios],
             "controllers": list(self.controllers), "uncertainty": self.uncertainty, "duration_s": self.duration_s,
-            "control_rate_hz": self.control_rate_hz, "plant_rate_hz": self.plant_rate_hz,
+            "control_rate_hz": self.control_rate_hz, "plant_rate_hz": self.plant_rate_hz, "digest": self.digest,
             "parameters": {k: d.describe() for k, d in self.parameters.items()},
         }  # fmt: skip
 
@@ -226,10 +239,12 @@ def _distribution(p: Parameter, d: Any) -> Distribution:
     unknown = set(d) - allowed[kind] - {"distribution"}
     if unknown:
         raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} in {where} (a {kind} distribution takes {', '.join(sorted(allowed[kind]))})")
-    needed = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std")}[kind]
+    needed = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}[kind]
     for key in needed:
         if key not in d:
-            raise ValueError(f"{where}: a {kind} distribution needs {key}")
+            raise ValueError(f"{where}: a {kind} distribution needs {key}" + (
+                f" ({p.name} must lie in [{p.low:g}, {p.high:g}], so a normal distribution is truncated to [low, high] within it)"
+                if kind == "normal" and key in ("low", "high") else ""))  # fmt: skip
     for key, v in d.items():
         if key != "distribution" and not _number(v):
             raise ValueError(f"{where}.{key} must be a finite number")
@@ -247,8 +262,6 @@ def _distribution(p: Parameter, d: Any) -> Distribution:
         if not dist.low < dist.high:
             raise ValueError(f"{where}: low must be below high")
         lo, hi = dist.low, dist.high
-        if (math.isinf(lo) and p.low > -math.inf) or (math.isinf(hi) and p.high < math.inf):
-            raise ValueError(f"{where}: {p.name} must lie in {span}, so a normal distribution needs low and high within it (it is truncated there)")
     if lo < p.low or hi > p.high:
         raise ValueError(f"{where}: {p.name} must lie in {span} ({p.doc}), this distribution reaches [{lo:g}, {hi:g}]")
     return dist
@@ -278,9 +291,11 @@ def campaign_from_dict(d: dict[str, Any], source: str, folder: Path = Path("."))
     for key in ("name", "samples", "controllers"):
         if key not in d:
             raise ValueError(f"missing key {key!r}")
+    if not (isinstance(d["name"], str) and NAME.fullmatch(d["name"])):
+        raise ValueError(f"name must be letters, digits, '.', '_' or '-' (it names the results folder), got {d['name']!r}")
     samples, seed, worst = d["samples"], d.get("seed", 0), d.get("worst", 3)
-    if not (isinstance(samples, int) and not isinstance(samples, bool) and 1 <= samples <= 1_000_000):
-        raise ValueError("samples must be a whole number from 1 to 1000000")
+    if not (isinstance(samples, int) and not isinstance(samples, bool) and 1 <= samples <= MAX_SAMPLES):
+        raise ValueError(f"samples must be a whole number from 1 to {MAX_SAMPLES}")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise ValueError("seed must be a whole number >= 0")
     if not (isinstance(worst, int) and not isinstance(worst, bool) and 0 <= worst <= 100):
@@ -327,8 +342,7 @@ def campaign_from_dict(d: dict[str, Any], source: str, folder: Path = Path("."))
         if not (_number(v) and v > 0):
             raise ValueError(f"{key} must be a positive number")
         rates[key] = float(v)
-    if rates["plant_rate_hz"] % rates["control_rate_hz"] != 0:
-        raise ValueError("plant_rate_hz must be a whole multiple of control_rate_hz")
+    substeps(rates["plant_rate_hz"], rates["control_rate_hz"])
     return Campaign(
         name=str(d["name"]), description=str(d.get("description", "")), source=source, maneuvers=tuple(maneuvers),
         scenarios=tuple(scenarios), controllers=tuple(controllers), samples=samples, seed=seed, uncertainty=base,
@@ -349,6 +363,11 @@ def load_campaign(path: str | Path) -> Campaign:
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(f"{path}: {exc}") from None
     try:
-        return campaign_from_dict(d, str(path), path.parent)
+        return replace(campaign_from_dict(d, str(path.resolve()), path.parent), digest=file_digest(path.read_bytes()))
     except ValueError as exc:
         raise CampaignError(f"{path}: {exc}") from None
+
+
+def file_digest(data: bytes) -> str:
+    """12 hex digits naming a campaign file's contents and the draw scheme."""
+    return hashlib.sha256(data + f"\ndraw scheme {DRAW_SCHEME}".encode()).hexdigest()[:12]

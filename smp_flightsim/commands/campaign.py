@@ -3,20 +3,25 @@ or a Dask cluster), or one of its samples flown again with its run log (`--sampl
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import os
+import signal
 import sys
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
 from smp_flightsim.campaign import results as res
-from smp_flightsim.campaign.executors import DaskError, run_dask, run_local
+from smp_flightsim.campaign.executors import DaskCluster, DaskError, Stopped, run_local
 from smp_flightsim.campaign.run import SampleResult, Task, fly_task, prepare_cases, tasks, warm
 from smp_flightsim.campaign.spec import Campaign, CampaignError, draw, load_campaign
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.runlog import default_log_path
 from smp_flightsim.warmup import ensure_compiled
 
 
@@ -25,11 +30,12 @@ class CampaignArgs:
     path: Path
     out: Path | None = None
     dask: str | None = None
-    jobs: int | None = None  # default: every core
+    jobs: int | None = None  # default: every core this process may use
     sample: int | None = None  # re-fly this sample ...
     case: str | None = None  # ... of this case
     controller: str | None = None  # ... with this controller
     log: Path | None = None  # its run log
+    digest: str | None = None  # the campaign file's digest when it ran (the summary's command gives it)
     runs_dir: Path = Path("runs")
 
 
@@ -41,65 +47,169 @@ def _load(path: Path) -> Campaign:
 
 
 def run(args: CampaignArgs) -> int:
-    """Exit status: 0 done (failed samples are results), 1 interrupted (what finished is written)."""
+    """Exit status: 0 done (failed samples are results), 1 stopped early (what finished is written)."""
     campaign = _load(args.path)
-    if args.sample is not None or args.case is not None or args.controller is not None or args.log is not None:
+    if any(v is not None for v in (args.sample, args.case, args.controller, args.log, args.digest)):
         return refly(campaign, args)
     if args.jobs is not None and args.jobs < 1:
         raise UserError("--jobs must be at least 1")
     if args.dask is not None and args.jobs is not None:
         raise UserError("--jobs is for the local pool; a Dask cluster runs as many tasks as it has workers")
+    cluster = _connect(args.dask) if args.dask else None  # before anything is flown: a bad address is bad input
+    try:
+        out = _claim(args.out, args.runs_dir, campaign.name)
+        try:
+            return _fly(campaign, args, cluster, out)
+        finally:
+            _release(out)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _connect(address: str) -> DaskCluster:
+    try:
+        return DaskCluster(address, lambda line: print(line, flush=True))
+    except DaskError as exc:
+        raise UserError(str(exc)) from None
+
+
+MARKER = ".campaign-running"
+
+
+def _claim(out: Path | None, runs_dir: Path, name: str) -> Path:
+    """The results folder, claimed for this run before anything is flown: a new default folder,
+    or --out, which must be writable and hold no results of its own (`res.OUTPUTS`, or the marker
+    of a campaign writing there now)."""
+    if out is None:
+        stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        for n in range(1000):
+            candidate = runs_dir / f"campaign-{name}-{stamp}{'' if n == 0 else f'-{n + 1}'}"
+            try:
+                candidate.mkdir(parents=True)
+                out = candidate
+                break
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise UserError(f"cannot create the results folder {candidate}: {exc.strerror or exc}") from None
+        else:  # pragma: no cover
+            raise UserError(f"cannot find a free results folder name in {runs_dir}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / MARKER, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        os.close(fd)
+    except FileExistsError:
+        raise UserError(f"--out {out}: another campaign is writing there now ({MARKER}); choose another folder") from None
+    except OSError as exc:
+        raise UserError(f"cannot write the results in {out}: {exc.strerror or exc}") from None
+    taken = [p.name for p in out.iterdir() if res.is_output(p.name)]
+    if taken:
+        (out / MARKER).unlink()
+        raise UserError(f"--out {out} already holds campaign results ({', '.join(sorted(taken)[:3])}): choose another folder or remove them")
+    return out
+
+
+def _release(out: Path) -> None:
+    """Remove the marker, and the folder when nothing was written in it."""
+    with contextlib.suppress(OSError):
+        (out / MARKER).unlink()
+        if not any(out.iterdir()):
+            out.rmdir()
+
+
+def _fly(campaign: Campaign, args: CampaignArgs, cluster: DaskCluster | None, out: Path) -> int:
     ensure_compiled()
     try:
         prepared = prepare_cases(campaign)
     except ValueError as exc:
         raise UserError(f"{args.path}: {exc}") from None
     todo = tasks(campaign, prepared)
-    jobs = args.jobs or os.cpu_count() or 1
-    executor = f"Dask cluster {args.dask}" if args.dask else f"a local pool of {min(jobs, len(todo))} processes"
-    print(f"campaign {campaign.name}: {len(todo)} flights ({len(prepared.cases)} cases x {len(campaign.controllers)} controllers x "
-          f"{campaign.samples} samples) on {executor}", flush=True)  # fmt: skip
     for case, ctrl, why in prepared.skipped:
         print(f"skipped {case} x {ctrl}: {why}", flush=True)
-    out = args.out or args.runs_dir / f"campaign-{campaign.name}-{dt.datetime.now(dt.timezone.utc).strftime('%Y%m%dT%H%M%SZ')}"
+    if not todo:
+        raise UserError(f"{args.path}: every case x controller pair is skipped (above): nothing to fly")
+    jobs = min(args.jobs or len(os.sched_getaffinity(0)), len(todo))
+    executor = f"Dask cluster {args.dask}" if cluster else f"a local pool of {jobs} process{'es' if jobs > 1 else ''}"
+    print(f"campaign {campaign.name}: {len(todo)} flights ({len(prepared.cases)} cases x {len(campaign.controllers)} controllers x "
+          f"{campaign.samples} samples) on {executor}; results in {out}", flush=True)  # fmt: skip
     start = time.perf_counter()
-    if args.dask:
-        stream = run_dask(prepared, todo, args.dask, campaign.controllers, lambda line: print(line, flush=True))
+    if cluster is not None:
+        stream = cluster.run(prepared, todo, campaign.controllers)
     else:
         warm(campaign.controllers)
         stream = run_local(prepared, todo, jobs)
-    done, interrupted = _collect(stream, len(todo))
-    doc = res.summary(campaign, done, prepared.skipped, res.Outcome(executor, time.perf_counter() - start, len(todo), interrupted))
+    done, stop = _collect(stream, len(todo), res.PartialTable(campaign, out))
+    doc = res.summary(campaign, done, prepared.skipped, res.Outcome(executor, time.perf_counter() - start, len(todo), stop))
     print(res.report(campaign, doc))
     try:
-        paths = res.write(campaign, done, doc, out)
+        with _no_interrupts():
+            paths = res.write(campaign, done, doc, out)
     except OSError as exc:
-        raise UserError(f"cannot write the results in {out}: {exc.strerror or exc}") from None
+        raise UserError(f"cannot write the results in {out}: {exc.strerror or exc} (the flights so far are in {out / res.PARTIAL})") from None
     print(f"\nwritten: {', '.join(str(p) for p in paths)}")
-    return 1 if interrupted else 0
+    return 1 if stop else 0
 
 
-def _collect(stream: object, total: int) -> tuple[list[SampleResult], bool]:
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM (a batch system, `kill`) stops the campaign as Ctrl-C does: what finished is kept."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _no_interrupts() -> Iterator[None]:
+    """While the results are written: a second Ctrl-C or SIGTERM waits for the files."""
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _collect(stream: Iterable[SampleResult], total: int, partial: res.PartialTable | None = None) -> tuple[list[SampleResult], str | None]:
     """The results with a progress bar and ETA on stderr (a line per 10 % when it is not a
-    terminal); Ctrl-C stops the campaign and keeps what finished."""
+    terminal), each appended to `partial` as it comes; Ctrl-C, SIGTERM or an executor that
+    cannot go on stop the campaign and keep what finished (the second value says why)."""
     done: list[SampleResult] = []
     tty = sys.stderr.isatty()
+    tqdm.monitor_interval = 0  # no monitor thread: the local pool forks from this process
     bar = tqdm(total=total, unit="flight", file=sys.stderr, disable=not tty, smoothing=0.1)
     start, step = time.perf_counter(), max(1, total // 10)
+    stop = None
     try:
-        for r in stream:  # type: ignore[attr-defined]
-            done.append(r)
-            bar.update(1)
-            if not tty and (len(done) % step == 0 or len(done) == total):
-                print(tqdm.format_meter(len(done), total, time.perf_counter() - start, unit="flight"), file=sys.stderr, flush=True)
+        with _terminate_as_interrupt():
+            for r in stream:
+                done.append(r)
+                if partial is not None:
+                    partial.append(r)
+                bar.update(1)
+                if not tty and (len(done) % step == 0 or len(done) == total):
+                    print(tqdm.format_meter(len(done), total, time.perf_counter() - start, unit="flight"), file=sys.stderr, flush=True)
     except KeyboardInterrupt:
-        print(f"\ninterrupted: {len(done)} of {total} flights finished; writing those", file=sys.stderr, flush=True)
-        return done, True
-    except DaskError as exc:
-        raise UserError(str(exc)) from None
+        stop = "interrupted"
+    except Stopped as exc:
+        stop = str(exc)
     finally:
         bar.close()
-    return done, False
+        close = getattr(stream, "close", None)
+        if close is not None:
+            with _no_interrupts():
+                close()  # ends the pool or cancels the cluster's futures before the results are written
+        if partial is not None:
+            partial.close()
+    if stop:
+        print(f"\nstopped ({stop}): {len(done)} of {total} flights finished; writing those", file=sys.stderr, flush=True)
+    return done, stop
 
 
 def refly(campaign: Campaign, args: CampaignArgs) -> int:
@@ -108,6 +218,9 @@ def refly(campaign: Campaign, args: CampaignArgs) -> int:
         raise UserError("re-flying a sample needs --sample, --case and --controller (the summary's worst samples give them)")
     if args.dask is not None or args.out is not None or args.jobs is not None:
         raise UserError("--sample flies one sample here: --dask, --jobs and --out are for the whole campaign (its run log: --log)")
+    if args.digest is not None and args.digest != campaign.digest:
+        raise UserError(f"{args.path} is not the file the campaign ran (digest {campaign.digest}, the campaign's {args.digest}): "
+                        "its samples would be other rigs")  # fmt: skip
     if not 0 <= args.sample < campaign.samples:
         raise UserError(f"--sample must lie in 0 .. {campaign.samples - 1} (the campaign draws {campaign.samples} samples)")
     if args.case not in campaign.case_names:
@@ -125,11 +238,12 @@ def refly(campaign: Campaign, args: CampaignArgs) -> int:
         if ctrl == args.controller:
             raise UserError(f"the campaign skips {case} x {ctrl}: {why}")
     sample = draw(campaign, args.sample)
-    log = args.log or args.runs_dir / f"campaign-{campaign.name}-{args.case}-{args.controller}-sample{args.sample}.csv"
+    log = args.log or default_log_path(args.runs_dir, f"campaign-{campaign.name}-{args.case}-{args.controller}-sample{args.sample}")
     if log.suffix != ".csv":
         raise UserError(f"--log {log}: a run log must end in .csv")
     try:
-        r = fly_task(prepared, Task(args.case, args.controller, sample), log, {"name": campaign.name, "file": campaign.source, "seed": campaign.seed})
+        r = fly_task(prepared, Task(args.case, args.controller, sample), log,
+                     {"name": campaign.name, "file": campaign.source, "seed": campaign.seed, "digest": campaign.digest})  # fmt: skip
     except OSError as exc:
         raise UserError(f"cannot write the run log {log}: {exc.strerror or exc}") from None
     drawn = ", ".join(f"{k} {v:.4g}" for k, v in sample.values.items())

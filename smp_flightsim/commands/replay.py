@@ -26,6 +26,7 @@ from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.metrics import ALL_AXES
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
+from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import CUE_COLUMNS, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
@@ -170,7 +171,8 @@ def replay_run_log(args: ReplayArgs) -> Path:
         return args.path
     try:
         unc = preset(args.uncertainty) if args.uncertainty else Uncertainty.from_description(meta.get("uncertainty") or {"components": []})
-        plant = PlantParams(uncertainty=unc, plant_rate_hz=float(meta.get("plant_rate_hz", 1000.0)))
+        sensors = SensorParams(**meta["sensors"]) if isinstance(meta.get("sensors"), dict) else SensorParams()
+        plant = PlantParams(uncertainty=unc, sensors=sensors, plant_rate_hz=float(meta.get("plant_rate_hz", 1000.0)))
         rate = float(meta.get("control_rate_hz", 50.0))
         config = SimConfig(log.rows / rate, rate, args.seed)
         SimConfig.check_rates(plant.plant_rate_hz, config.control_rate_hz)
