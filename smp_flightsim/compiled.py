@@ -4,6 +4,11 @@ The `inplace` kernels write into arrays they are given and allocate nothing, so 
 without numba's reference counting (`_nrt=False`): the plant's step calls them about 60000 times
 per simulated minute, and NRT's out-of-line incref/decref calls on every array view and tuple
 member were half of its time. Such a kernel may not allocate, copy slices or return an array.
+
+The `inlined` kernels are `inplace` kernels that numba inlines into every compiled caller at the
+level of its own IR (`inline="always"`): numba does not inline compiled calls at LLVM level, and
+such a call copies every array of its tuple arguments onto the stack (about 7 words each). Called
+from Python they compile on their own as usual.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ except ImportError:  # pragma: no cover - only on a numba that moved it
     compute_fingerprint = None
 
 inplace = njit(cache=True, _nrt=False)
+inlined = njit(cache=True, _nrt=False, inline="always")
 
 
 def signature_entry(kernel: Any, sig: tuple[Any, ...]) -> Callable[..., Any]:

@@ -32,6 +32,7 @@ from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, component_from_dict, preset
 from smp_flightsim.reference import Hold, ReferenceTrajectory, Sinusoid
+from smp_flightsim.tomlfile import read_toml
 
 
 class ScenarioError(ValueError):
@@ -150,14 +151,7 @@ def scenario_from_dict(d: dict[str, Any], mech: MechanicalParams = MechanicalPar
 def load_scenario(path: str | Path) -> Scenario:
     """Load a scenario file; `ScenarioError` with the file (and line, for TOML syntax) on failure."""
     path = Path(path)
-    try:
-        d = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
+    d = read_toml(path, ScenarioError)
     try:
         return scenario_from_dict(d)
     except ValueError as exc:

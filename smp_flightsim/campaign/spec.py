@@ -15,7 +15,6 @@ import functools
 import hashlib
 import math
 import re
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -30,8 +29,8 @@ from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import (
     PRESETS,
     ControlDelay,
-    CouplingError,
     CoulombFriction,
+    CouplingError,
     EccentricMass,
     EllipsoidalSphere,
     InertiaMismatch,
@@ -40,7 +39,7 @@ from smp_flightsim.model.uncertainty import (
     WheelSlip,
 )
 from smp_flightsim.scenario import Scenario, ScenarioError, load_scenario, suite
-
+from smp_flightsim.tomlfile import read_toml
 
 NAME = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_SAMPLES = 100_000
@@ -354,14 +353,7 @@ def campaign_from_dict(d: dict[str, Any], source: str, folder: Path = Path("."))
 def load_campaign(path: str | Path) -> Campaign:
     """Load a campaign file; `CampaignError` naming the file (and the line, for TOML syntax)."""
     path = Path(path)
-    try:
-        d = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise CampaignError(f"{path}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise CampaignError(f"{path}: not a text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{path}: {exc}") from None
+    d = read_toml(path, CampaignError)
     try:
         return replace(campaign_from_dict(d, str(path.resolve()), path.parent), digest=file_digest(path.read_bytes()))
     except ValueError as exc:

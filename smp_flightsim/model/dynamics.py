@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.compiled import inlined, inplace
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
@@ -125,7 +125,7 @@ def potential_energy(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> 
     return b.mass * b.gravity * (x[2] - st * r[0] + ct * sp * r[1] + ct * cp * r[2])
 
 
-@inplace
+@inlined
 def gyroscopic_into(b: Inertia, w: np.ndarray, out: np.ndarray) -> None:
     """out (3,) = omega x (I omega) for the body rate w (rad/s), I = diag(I_a, I_t, I_t)."""
     ia, it = b.axial, b.transverse
@@ -135,7 +135,7 @@ def gyroscopic_into(b: Inertia, w: np.ndarray, out: np.ndarray) -> None:
     out[2] = w[0] * hy - w[1] * hx
 
 
-@inplace
+@inlined
 def gravity_torque_into(b: Inertia, quat: np.ndarray, com_offset_body: np.ndarray, out: np.ndarray) -> None:
     """out (3,) = tau_g = m g r_c x (R^T e_z): the body torque that holds a centre-of-mass offset
     r_c (body axes, m) against gravity at attitude quat (the gradient of m g (R r_c)_z)."""

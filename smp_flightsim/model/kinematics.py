@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.compiled import inlined, inplace
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.linalg3 import inv3_into, matmul3_into, solve3_into
 from smp_flightsim.model.params import MechanicalParams
@@ -184,7 +184,7 @@ def new_jacobian_parts() -> JacobianParts:
     return JacobianParts(e[0], e[1], e[2], e[3])
 
 
-@inplace
+@inlined
 def jacobian_parts_into(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np.ndarray, work: np.ndarray) -> None:
     """The blocks of J for stage positions q[0:3] into parts; p0 (3,) receives P0(q), work is
     (3, 3, 3) scratch."""
@@ -216,7 +216,7 @@ def jacobian(g: Geometry, q: np.ndarray, quat: np.ndarray) -> np.ndarray:
     return j
 
 
-@inplace
+@inlined
 def joint_rates_into(parts: JacobianParts, quat: np.ndarray, v: np.ndarray, qd: np.ndarray) -> None:
     """qd (6,) = J^-1 v for the twist v at attitude quat: the stage rates from M, then the wheel
     rates that give the base-frame angular velocity R omega less the stages' coupling (qd must
@@ -238,7 +238,7 @@ def joint_rates(parts: JacobianParts, quat: np.ndarray, v: np.ndarray) -> np.nda
     return qd
 
 
-@inplace
+@inlined
 def pose_rates_into(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = J q_dot: the twist [P0_dot, omega_body] of the joint rates at attitude quat (out
     must not be qd)."""

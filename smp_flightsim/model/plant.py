@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from smp_flightsim.compiled import BoundKernel, compiled_entry, inplace
+from smp_flightsim.compiled import BoundKernel, compiled_entry, inlined, inplace
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model import uncertainty as unc_mod
 from smp_flightsim.model.dynamics import Inertia, gravity_torque_into, gyroscopic_into, inertia
@@ -155,7 +155,7 @@ class PlantBuffers(NamedTuple):
     u_primed: np.ndarray  # (1,) int64, 0 until the first command has filled u_ring
 
 
-@inplace
+@inlined
 def _saturate(pk: PlantKernel, q: np.ndarray, qd: np.ndarray) -> int:
     """Clip qd in place to the rate limits and stop stages at their ends; the bits that acted."""
     mask = 0
@@ -202,7 +202,7 @@ def new_work() -> PlantWork:
     return PlantWork(parts, e(3), e((3, 3, 3)), e(7), e(6), e(6), e((4, 7)), e((4, 6)), e((4, 6)), e((4, 6)), e((4, 6)), e((2, 6)), e(11), e(6), e(3), e(3))
 
 
-@inplace
+@inlined
 def _parts_at(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np.ndarray, jac: np.ndarray, parts_q: np.ndarray) -> None:
     """`jacobian_parts_into` at the stage positions q[0:3] unless parts already holds them, computed
     at parts_q equal to q[0:3] bit for bit (the stages often stand still between RK4 stages and
@@ -216,16 +216,17 @@ def _parts_at(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np.ndarray, 
             return
 
 
-@inplace
+@inlined
 def _rhs(
     pk: PlantKernel, uk: UncertaintyKernel, parts: JacobianParts, forces: np.ndarray, tmp: np.ndarray, t: float, x: np.ndarray,
     v: np.ndarray, q: np.ndarray, u: np.ndarray, ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray,
     tw: np.ndarray, qd_known: bool,
 ) -> None:
-    """`_derivative` on the scratch it needs (parts, forces, tmp) rather than the whole `PlantWork`:
-    a compiled call copies every array of its tuple arguments, and the step makes four of these
-    calls. qd_known: qd already holds the saturated J^-1 v at this state (bit for bit what
-    joint_rates_into and _saturate would give), so they are skipped."""
+    """`_derivative` on the scratch it needs (parts, forces, tmp) rather than the whole `PlantWork`;
+    inlined (`compiled.inlined`) at its one call site in the step's stage loop: a compiled call
+    copies every array of its tuple arguments, and the step made four of these calls. qd_known:
+    qd already holds the saturated J^-1 v at this state (bit for bit what joint_rates_into and
+    _saturate would give), so they are skipped."""
     quat = x[3:7]
     if not qd_known:
         joint_rates_into(parts, quat, v, qd)
@@ -317,20 +318,23 @@ def advance(
         if qd_valid:  # b.qd is the saturated J^-1 v at this very state (the previous step's end)
             for i in range(6):
                 kq[0, i] = b.qd[i]
-        _rhs(pk, uk, parts, w.forces, w.tmp, t, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0], qd_valid)
-        if b.step[0] % sk.imu_div == 0:
-            ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
-            imu_row += 1
-        for st in range(1, 4):  # the next RK4 stages: the state + a k[st - 1], its quaternion renormalised, J's blocks there
-            a = h if st == 3 else hh
-            for i in range(7):
-                sx[i] = x[i] + a * kx[st - 1, i]
-            att.normalize(sx[3:7])
-            for i in range(6):
-                sv[i] = v[i] + a * kv[st - 1, i]
-                sq[i] = q[i] + a * kq[st - 1, i]
-            _parts_at(pk.geo, sq, parts, w.p0, w.jac, w.parts_q)
-            _rhs(pk, uk, parts, w.forces, w.tmp, t + a, sx, sv, sq, ua, b.ou, kx[st], kv[st], kq[st], kdk[st], ktw[st], False)
+        for st in range(4):  # the RK4 stages, one call site of the inlined _rhs: the state, then the state + a k[st - 1]
+            if st == 0:
+                ts, xs, vs, qs, known = t, x, v, q, qd_valid
+            else:
+                if st == 1 and b.step[0] % sk.imu_div == 0:  # the AHRS samples the state and its true twist
+                    ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
+                    imu_row += 1
+                a = h if st == 3 else hh
+                for i in range(7):
+                    sx[i] = x[i] + a * kx[st - 1, i]
+                att.normalize(sx[3:7])  # its quaternion renormalised, J's blocks there
+                for i in range(6):
+                    sv[i] = v[i] + a * kv[st - 1, i]
+                    sq[i] = q[i] + a * kq[st - 1, i]
+                _parts_at(pk.geo, sq, parts, w.p0, w.jac, w.parts_q)
+                ts, xs, vs, qs, known = t + a, sx, sv, sq, False
+            _rhs(pk, uk, parts, w.forces, w.tmp, ts, xs, vs, qs, ua, b.ou, kx[st], kv[st], kq[st], kdk[st], ktw[st], known)
         for i in range(7):
             x[i] += c * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
         att.normalize(x[3:7])

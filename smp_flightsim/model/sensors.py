@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.compiled import inlined, inplace
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.kinematics import Geometry, cockpit_position, position_jacobian
 from smp_flightsim.model.params import MechanicalParams
@@ -99,7 +99,7 @@ def sensor_kernel(sp: SensorParams, mech: MechanicalParams, plant_dt_s: float) -
     return SensorKernel(cpu, lowpass_alpha(sp.lowpass_hz, plant_dt_s), lowpass_alpha(sp.lowpass_hz, 1.0 / sp.imu_rate_hz), div, sp.imu_noise_std())
 
 
-@inplace
+@inlined
 def quantise_into(sk: SensorKernel, q: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = encoder reading of the joint positions q (6,)."""
     for i in range(6):

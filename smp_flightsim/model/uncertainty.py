@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.compiled import inlined, inplace
 from smp_flightsim.model import attitude as att
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import JacobianParts
@@ -421,7 +421,7 @@ def _radius_excess(q: np.ndarray, n: np.ndarray, c2: float, b: np.ndarray) -> fl
     return np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] / c2) - 1.0
 
 
-@inplace
+@inlined
 def kinematic_into(
     k: UncertaintyKernel, t: float, quat: np.ndarray, qd: np.ndarray, parts: JacobianParts, ou: np.ndarray, dk: np.ndarray, tmp: np.ndarray
 ) -> None:
@@ -458,7 +458,7 @@ def kinematic_into(
             dk[i] += ou[i]
 
 
-@inplace
+@inlined
 def dynamic_into(k: UncertaintyKernel, t: float, xd: np.ndarray, dd: np.ndarray) -> None:
     """dd (6,) = the explicit part of Delta_D: step and Coulomb friction at the true twist xd."""
     for i in range(6):  # a loop, not dd[:] = 0.0 (a call of memset)
@@ -476,7 +476,7 @@ def dynamic_into(k: UncertaintyKernel, t: float, xd: np.ndarray, dd: np.ndarray)
                 dd[i] += vec[FRICTION, i] * np.tanh(r)
 
 
-@inplace
+@inlined
 def true_inertia(k: UncertaintyKernel, nominal: Inertia, t: float) -> Inertia:
     """The plant's mass properties at time t (nominal, or nominal plus the mismatch)."""
     if _on(k.win[W_D_INERTIA], t):
@@ -496,7 +496,7 @@ def whole_steps(delay_s: float, h: float) -> int:
     return int(delay_s / h + 0.5)
 
 
-@inplace
+@inlined
 def delay_steps(k: UncertaintyKernel, t: float, h: float) -> int:
     """The control delay at time t in whole plant steps of h seconds (0 outside its window)."""
     return whole_steps(k.delay_s, h) if _on(k.win[W_DELAY], t) else 0
@@ -508,7 +508,7 @@ def delay_buffer_rows(unc: Uncertainty, h: float) -> int:
     return (whole_steps(delay.delay_s, h) if delay else 0) + 1
 
 
-@inplace
+@inlined
 def com_offset_on(k: UncertaintyKernel, t: float) -> bool:
     """Whether the centre-of-mass offset acts at time t (row COM_OFFSET, else NO_COM_OFFSET)."""
     return _on(k.win[W_COM], t)
