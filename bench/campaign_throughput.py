@@ -3,7 +3,8 @@
 A campaign of N (default 100) samples of a 60 s phugoid with DOB-SMC and the draws of
 campaigns/small.toml, JSBSim and the washout once beforehand (not timed), every kernel loaded:
   campaign_sim_min_per_wall_min   simulated minutes per wall minute, local pool on every core
-  campaign_scaling_2_over_1       wall time with 1 process / with 2, the same tasks, in one run
+  campaign_scaling_2_over_1       wall time with 1 process / with 2, the same tasks, in one run (the medians of
+                                  three of each, alternated)
   campaign_dask_sim_min_per_wall_min   the same tasks on a two-worker dask LocalCluster on loopback
                                   (single-threaded workers; their start-up and first warm-up not timed;
                                   the timed run includes its own warm-up check and scatter of the cases)
@@ -19,10 +20,12 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def measure(samples: int = 100, dask: bool = True) -> dict[str, Any]:
+def measure(samples: int = 100, dask: bool = True, repeats: int = 3) -> dict[str, Any]:
     from smp_flightsim.campaign.executors import DaskCluster, run_local
     from smp_flightsim.campaign.run import prepare_cases, tasks, warm
     from smp_flightsim.campaign.spec import campaign_from_dict
@@ -41,13 +44,16 @@ def measure(samples: int = 100, dask: bool = True) -> dict[str, Any]:
         assert len(list(run_local(prepared, todo, jobs))) == len(todo)
         return time.perf_counter() - t0
 
-    cores = os.cpu_count() or 1
+    cores = len(os.sched_getaffinity(0))
     all_cores = wall(cores)
-    one, two = wall(1), wall(2)
+    ones, twos = [], []
+    for _ in range(repeats):  # alternated: this VM's speed drifts within a minute
+        ones.append(wall(1))
+        twos.append(wall(2))
     out: dict[str, Any] = {
         "campaign_sim_min_per_wall_min": sim_min / (all_cores / 60.0),
         "campaign_wall_s": all_cores,
-        "campaign_scaling_2_over_1": one / two,
+        "campaign_scaling_2_over_1": float(np.median(ones) / np.median(twos)),
         "campaign_cores": cores,
         "campaign_dask_sim_min_per_wall_min": None,
     }
