@@ -14,6 +14,7 @@ are warned about.
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import signal
 from collections.abc import Callable, Iterator
@@ -53,12 +54,8 @@ def run_local(prepared: Prepared, tasks: list[Task], jobs: int) -> Iterator[Samp
     _PREPARED = prepared
     pool = ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=mp.get_context("fork"), initializer=_ignore_interrupt)
     try:
-        pending: set[Future[SampleResult]] = set()
         todo = iter(tasks)
-        for t in todo:
-            pending.add(pool.submit(_fly_local, t))
-            if len(pending) >= 2 * jobs:
-                break
+        pending: set[Future[SampleResult]] = {pool.submit(_fly_local, t) for t in itertools.islice(todo, 2 * jobs)}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
@@ -141,7 +138,7 @@ class DaskCluster:
             raise Stopped(f"the Dask workers could not be made ready ({_line(exc)})") from None
         todo = iter(tasks)
         window = max(16, 4 * sum(int(w.get("nthreads", 1)) for w in c.scheduler_info().get("workers", {}).values()))
-        running = as_completed([c.submit(fly_task, shared, t, pure=False) for t in (next(todo) for _ in range(min(window, len(tasks))))])
+        running = as_completed([c.submit(fly_task, shared, t, pure=False) for t in itertools.islice(todo, window)])
         try:
             for future in running:
                 try:

@@ -79,7 +79,7 @@ MARKER = ".campaign-running"
 
 def _claim(out: Path | None, runs_dir: Path, name: str) -> Path:
     """The results folder, claimed for this run before anything is flown: a new default folder,
-    or --out, which must be writable and hold no results of its own (`res.OUTPUTS`, or the marker
+    or --out, which must be writable and hold no results of its own (`res.is_output`, or the marker
     of a campaign writing there now)."""
     if out is None:
         stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
