@@ -170,6 +170,17 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--log", type=Path, default=None, metavar="PATH", help="with --sample: the run log (default runs/campaign-<name>-<case>-<controller>-sample<I>-<time>.csv)")
     c.add_argument("--digest", default=None, metavar="D", help="with --sample: refuse unless the campaign file is the one that ran (the summary's commands give it)")
 
+    rq = sub.add_parser(
+        "report",
+        help="what the pilot perceives in the aircraft and on the platform over a run log: an HTML page, its figures' JSON and PNGs",
+        description="From a flight's run log: the aircraft's and the platform's body rates and specific force at the pilot's head, both "
+        "through the vestibular models (cueing.perception); per channel the perceived error, false cues and the motion delay against "
+        "FAA Part 60's 150 ms. Writes report.html (opens without a server), report.json and a PNG per figure in --out.",
+    )
+    rq.add_argument("log", type=Path, metavar="LOG", help="a run log (CSV with its JSON sidecar) of a flight (fly, replay, live)")
+    rq.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write (default: LOG's name with .report, beside it)")
+    rq.add_argument("--head", default=None, metavar="X,Y,Z", help="the pilot's head from the cockpit centre, m, cockpit axes forward-left-up (default 0,0,0)")
+
     r = sub.add_parser(
         "regress",
         help="e_Max of the regression suite against the committed baseline (exit 0 ok, 1 regressed, 2 bad input)",
@@ -280,6 +291,10 @@ def main(argv: list[str] | None = None) -> int:
 
             return campaign.run(campaign.CampaignArgs(args.file, args.out, args.dask, args.jobs, args.sample, args.case, args.controller, args.log,
                                                       args.digest))  # fmt: skip
+        if args.command == "report":
+            from smp_flightsim.commands import report as report_command
+
+            return report_command.run(args.log, args.out, args.head)
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

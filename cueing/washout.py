@@ -151,6 +151,12 @@ class WashoutResult:
     final_state: WashoutState
 
 
+def aircraft_to_platform_axes(v: np.ndarray) -> np.ndarray:
+    """Vectors (..., 3) in the aircraft's forward-right-down body axes turned into the cockpit's
+    forward-left-up ones (F, module docstring)."""
+    return _FLIP * np.asarray(v, dtype=np.float64)
+
+
 def heading_rad(body_to_ned: np.ndarray) -> float:
     """The heading (ZYX yaw, rad) of an aircraft attitude (3, 3); at +/-90 deg pitch, where yaw and
     roll are one angle, the heading the belly (nose up) or the back (nose down) faces."""
@@ -220,8 +226,8 @@ class Washout:
         if state.last_quat is not None and float(quat[0] @ state.last_quat) < 0.0:
             quat = -quat
         pose = np.hstack([pos, quat])
-        rate = np.hstack([vel, _FLIP * s.body_rates_rad_s])
-        accel = np.hstack([acc, _FLIP * s.body_accel_rad_s2])
+        rate = np.hstack([vel, aircraft_to_platform_axes(s.body_rates_rad_s)])
+        accel = np.hstack([acc, aircraft_to_platform_axes(s.body_accel_rad_s2)])
         ev = state.exceed_velocity + int(np.count_nonzero(np.any(np.abs(vel) > np.asarray(lim.velocity_m_s), axis=1)))
         ea = state.exceed_acceleration + int(np.count_nonzero(np.any(np.abs(acc) > np.asarray(lim.acceleration_m_s2), axis=1)))
         return WashoutResult(pose, rate, accel, WashoutState(x[-1], state.yaw0_rad, ev, ea, quat[-1].copy()))

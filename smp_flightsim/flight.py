@@ -24,7 +24,7 @@ from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
 from cueing.limits import TranslationLimits
 from cueing.rotation import CueGapSummary, FeasibilityParams, FeasibleRotation, RotationResult, RotationState, cue_gap_summary
-from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, run_batch
+from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, aircraft_to_platform_axes, run_batch
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.experiments import parallel_map
 from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
@@ -142,16 +142,17 @@ class FlightRun:
 
 
 def feasible_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, mech: MechanicalParams = MechanicalParams(),
-                       feasibility: FeasibilityParams = FeasibilityParams()) -> TabulatedReference:  # fmt: skip
+                       feasibility: FeasibilityParams = FeasibilityParams(), specific_force: np.ndarray | None = None) -> TabulatedReference:  # fmt: skip
     """The platform reference from the washout's output on the uniform grid t (pose (n, 7) with
     translation about neutral and the aircraft's attitude one to one, twist and its derivative
     (n, 6)): its translation, and its attitude made feasible at the stage positions that
-    translation takes (`cueing.rotation`); the aircraft's attitude, rates and the cue gap kept
-    beside it."""
+    translation takes (`cueing.rotation`); the aircraft's attitude, rates, the cue gap and its
+    specific force (n, 3) in the platform's body axes (NaN when not given) kept beside it."""
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.02
     cap = rotation_capability(mech, pose[:, 0:3] + neutral_pose(mech)[0:3], rate[:, 0:3])
     rot = FeasibleRotation(feasibility, dt).run(RotationState(), pose[:, 3:7], rate[:, 3:6], accel[:, 3:6], cap)
-    cue = np.hstack([pose[:, 3:7], rate[:, 3:6], rot.gap_rad[:, None]])
+    force = np.full((len(t), 3), np.nan) if specific_force is None else specific_force
+    cue = np.hstack([pose[:, 3:7], rate[:, 3:6], rot.gap_rad[:, None], force])
     gap = cue_gap_summary(t, rot, pose[:, 3:7], rate[:, 3:6], cap, feasibility)
     return TabulatedReference(t, np.hstack([pose[:, 0:3], rot.quat]), np.hstack([rate[:, 0:3], rot.rate]), np.hstack([accel[:, 0:3], rot.accel]),
                               cue, CueReport(rot, gap, feasibility))  # fmt: skip
@@ -164,8 +165,9 @@ def reference_from_trajectory(
     platform reference (`feasible_reference`)."""
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
-    res = run_batch(Washout(params, platform_limits(), dt), cue_series(tr, t))
-    return res, feasible_reference(t, res.pose, res.rate, res.accel)
+    series = cue_series(tr, t)
+    res = run_batch(Washout(params, platform_limits(), dt), series)
+    return res, feasible_reference(t, res.pose, res.rate, res.accel, specific_force=aircraft_to_platform_axes(series.specific_force_body_m_s2))
 
 
 AXES = ("roll", "pitch", "yaw")

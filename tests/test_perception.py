@@ -77,6 +77,40 @@ def test_sustained_specific_force_is_felt_at_the_otolith_gain_and_onsets_oversho
     assert surge.max() > 0.5 and surge[-1] == pytest.approx(0.4, rel=0.02)  # the lead makes the onset stronger than the steady cue
 
 
+def _step_response(num: list[float], den: list[float], t: np.ndarray) -> np.ndarray:
+    """The unit-step response of num(s) / den(s) written out by residues (simple poles): the
+    inverse Laplace transform of num / (s den) is sum over its poles p of num(p) / (s den)'(p) e^(p t)."""
+    sden = np.polymul(den, [1.0, 0.0])
+    poles = np.roots(sden)
+    return np.real(sum(np.polyval(num, p) / np.polyval(np.polyder(sden), p) * np.exp(p * t) for p in poles))
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_the_canals_step_response_is_the_analytic_one(axis):
+    """A step of angular velocity is held exactly by the zero-order hold: the discrete model gives
+    the continuous response at every sample, felt at once and washed out over T_L."""
+    t = np.arange(0.0, 120.0, DT)
+    w = np.zeros((len(t), 3))
+    w[:, axis] = 1.0
+    p = CanalParams()
+    tl, ts, ta = p.t_long_s[axis], p.t_short_s, p.t_adapt_s
+    exact = _step_response([tl * ta, 0.0, 0.0], list(np.polymul(np.polymul([tl, 1.0], [ts, 1.0]), [ta, 1.0])), t)
+    np.testing.assert_allclose(perceived_rotation(w, DT)[:, axis], exact, rtol=0, atol=5e-8)  # round-off: poles within 1e-3 of z = 1
+    assert exact[int(1.0 / DT)] > 0.8 and exact[int(3 * tl / DT)] < 0.1
+
+
+def test_the_otoliths_step_response_is_the_analytic_one():
+    """From rest (zero specific force), a unit step: the lead overshoots, then the gain K remains."""
+    t = np.arange(0.0, 60.0, DT)
+    f = np.zeros((len(t), 3))
+    f[:, 1] = 1.0
+    p = OtolithParams()
+    exact = _step_response([p.gain * p.tau_lead_s, p.gain], list(np.polymul([p.tau_long_s, 1.0], [p.tau_short_s, 1.0])), t)
+    felt = perceived_specific_force(np.vstack([np.zeros((1, 3)), f]), DT)[1:, 1]  # sat still first: the step comes at t = 0
+    np.testing.assert_allclose(felt, exact, rtol=0, atol=1e-8)
+    assert exact.max() > 1.5 * p.gain and exact[-1] == pytest.approx(p.gain, rel=1e-3)
+
+
 @pytest.mark.parametrize("bad", [np.zeros((5, 2)), np.full((5, 3), np.nan), np.zeros(3)])
 def test_bad_input_is_a_clear_error(bad):
     with pytest.raises(ValueError, match=r"shaped \(n, 3\)"):

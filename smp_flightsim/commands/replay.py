@@ -29,7 +29,7 @@ from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant,
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.runlog.columns import CUE_COLUMNS, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
+from smp_flightsim.runlog.columns import CUE_COLUMNS, CUE_FORCE, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
 from smp_flightsim.summary import render, stored_cue, summarise
 from smp_flightsim.warmup import ensure_compiled
 
@@ -103,8 +103,10 @@ def _reference_from_log(log: RunLog, neutral: np.ndarray) -> TabulatedReference:
         raise UserError(f"{log.path}: the log has no reference derivatives ({missing[0]}, ...): it cannot be re-flown")
     pose = np.hstack([log.array(REF_POSE_COLUMNS[0:3]) - neutral[0:3], log.array(REF_QUAT)])
     pose[:, 3:7] /= np.linalg.norm(pose[:, 3:7], axis=1, keepdims=True)
-    cue = log.array(CUE_COLUMNS) if all(c in log.data for c in CUE_COLUMNS) else None
+    cue = log.array(CUE_COLUMNS[0:8]) if all(c in log.data for c in CUE_COLUMNS[0:8]) else None
     if cue is not None and np.all(np.isfinite(cue)):
+        force = log.array(CUE_FORCE) if all(c in log.data for c in CUE_FORCE) else np.full((len(cue), 3), np.nan)  # older logs: unknown
+        cue = np.hstack([cue, force])
         cue[:, 0:4] /= np.linalg.norm(cue[:, 0:4], axis=1, keepdims=True)
         cue[:, 4:8] *= math.pi / 180.0  # the aircraft's rates and the gap kept in the re-flown log
     else:

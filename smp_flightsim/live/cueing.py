@@ -50,7 +50,15 @@ import numpy as np
 
 from cueing.limits import TranslationLimits
 from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState
-from cueing.washout import CueSample, Washout, WashoutParams, WashoutState, heading_rad, platform_quaternion
+from cueing.washout import (
+    CueSample,
+    Washout,
+    WashoutParams,
+    WashoutState,
+    aircraft_to_platform_axes,
+    heading_rad,
+    platform_quaternion,
+)
 from smp_flightsim.control.interface import ReferenceSample
 from smp_flightsim.hardware.link import minimum_jerk
 from smp_flightsim.live.telemetry import Arrival
@@ -64,7 +72,6 @@ GRAVITY_M_S2 = 9.80665
 PERIOD_HISTORY = 15  # arrival intervals the sender's period is the median of
 MIN_INTERVAL_S = 1.0 / 500.0  # arrival intervals below this are packets read together (a stall), not the sender's period
 _DOWN = np.array([0.0, 0.0, 1.0])
-_FLIP = np.array([1.0, -1.0, -1.0])  # aircraft body rates -> the platform's (washout module docstring)
 
 
 class Mode(IntEnum):
@@ -357,7 +364,8 @@ class LiveCueing:
         if known is not None:
             q_ac = platform_quaternion(known.quat[None, :], self._wstate.yaw0_rad)[0]
             cue[0:4] = q_ac if float(q_ac @ rot.quat[0]) >= 0.0 else -q_ac
-            cue[4:7] = _FLIP * known.rate
+            cue[4:7] = aircraft_to_platform_axes(known.rate)
             cue[7] = att.geodesic(rot.quat[0], q_ac)
+            cue[8:11] = aircraft_to_platform_axes(known.specific_force)
         return LiveReference(ReferenceSample(pose, rate, np.concatenate([out.accel[0:3], rot.accel[0]])), cue, self.mode)
 

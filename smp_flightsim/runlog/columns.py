@@ -22,6 +22,7 @@ Exactly these names, in this order (more may follow):
     sigma1 ... sigma6                                                   sliding variable; empty when none
     aircraft_qw ... aircraft_qz, aircraft_p_deg_s ... aircraft_r_deg_s  the aircraft (after the frame change); empty when none
     cue_gap_deg                                                         geodesic angle aircraft -> reference; empty when none
+    aircraft_fx_m_s2 aircraft_fy_m_s2 aircraft_fz_m_s2                  the aircraft's specific force at the pilot, platform body axes; empty when none or unknown
 
 The quaternions are the attitude; the Euler columns (ZYX, deg) are derived from them for people:
 pitch in [-90, 90], roll and yaw continuous from row to row except where pitch passes +/-90 deg
@@ -60,7 +61,8 @@ REQUIRED_COLUMNS: tuple[str, ...] = V1_COLUMNS + REF_QUAT + QUAT + MEAS_QUAT + R
 CUE_QUAT = tuple(f"aircraft_{a}" for a in _QUAT)
 CUE_RATE = ("aircraft_p_deg_s", "aircraft_q_deg_s", "aircraft_r_deg_s")
 CUE_GAP = "cue_gap_deg"
-CUE_COLUMNS = CUE_QUAT + CUE_RATE + (CUE_GAP,)
+CUE_FORCE = ("aircraft_fx_m_s2", "aircraft_fy_m_s2", "aircraft_fz_m_s2")
+CUE_COLUMNS = CUE_QUAT + CUE_RATE + (CUE_GAP,) + CUE_FORCE
 EXTRA_COLUMNS: tuple[str, ...] = (
     tuple(f"dk{i}" for i in range(1, 7)) + tuple(f"qa{i}_rad_s" for i in range(1, 7)) + tuple(f"sigma{i}" for i in range(1, 7))
     + CUE_COLUMNS

@@ -87,7 +87,7 @@ def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np
     """(table, near): the log's rows (n, len(COLUMNS)) for the times t (n,) (s), NaN but for the
     time and the reference's cells, filled from the absolute reference pose (n, 7), rate and accel
     (n, 6) (SI) and, when given, the aircraft's cells from cue (n, `reference.CUE_WIDTH`: quaternion,
-    body rates rad/s, cue gap rad); and `record`'s Euler memory near (2, 3) for the first row: the
+    body rates rad/s, cue gap rad, specific force m/s^2); and `record`'s Euler memory near (2, 3) for the first row: the
     platform's angles start on the reference's branches."""
     table = empty_table(len(t))
     table[:, 0] = t
@@ -100,7 +100,7 @@ def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np
     table[:, cols(REF_RATE_COLUMNS)] = rate * scale
     table[:, cols(REF_ACCEL_COLUMNS)] = accel * scale
     if cue is not None:
-        table[:, cols(CUE_COLUMNS)] = cue * np.array([1.0, 1.0, 1.0, 1.0, _DEG, _DEG, _DEG, _DEG])
+        table[:, cols(CUE_COLUMNS)] = cue * np.array([1.0, 1.0, 1.0, 1.0, _DEG, _DEG, _DEG, _DEG, 1.0, 1.0, 1.0])
     return table, np.tile(euler[0], (2, 1))
 
 

@@ -1,4 +1,4 @@
-"""The viser GUI: the 3D cockpit, playback, plots, logs, and flying from the browser.
+"""The viser GUI: the 3D cockpit, playback, plots, the open log's perception report, logs, and flying from the browser.
 
 The viewer is a sink: it draws a run log, or rows appended while a run is computed (live); it
 never owns simulation state, and nothing in the simulation imports it. A flight started from the
@@ -26,6 +26,7 @@ from smp_flightsim.model.plant import describe_flags, neutral_pose
 from smp_flightsim.model.uncertainty import PRESETS, preset
 from smp_flightsim.runlog import COLUMNS, ERROR_COLUMNS, INDEX, RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import CUE_GAP, CUE_QUAT, POSE_COLUMNS, QUAT, REF_POSE_COLUMNS, REF_QUAT
+from smp_flightsim.viewer.fidelity_panel import FidelityPanel
 from smp_flightsim.viewer.scene import POSITION, REF_POSITION, Geometry, ScenePose, ahead_points, geometry, scene_pose
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
@@ -152,6 +153,7 @@ class Viewer:
             self.plot_rot = plot(self._plot_args(3, 6), "Rotation as derived ZYX Euler angles (deg): ref vs actual")
             self.plot_pos = plot(self._plot_args(0, 3), "Translation: reference vs actual (m)")
             self.plot_gap = plot(self._gap_args(), "Cue gap (deg): aircraft -> platform reference (the long axes in the view)")
+        self.fidelity = FidelityPanel(gui)
         self._on_maneuver()
         self.maneuver.on_update(lambda _: self._on_maneuver())
         self.fly_button.on_click(lambda _: self._start_flight())
@@ -226,6 +228,7 @@ class Viewer:
             self.time_slider.value = float(t[0])
             self._refresh_plots()
             self.set_frame(0)
+            self.fidelity.show(log)
         meta = log.meta
         what = meta.get("maneuver") or meta.get("scenario") or "?"
         self._message(f"{log.path.name if log.path else 'run'}: {what}, {(meta.get('controller') or {}).get('name', '?')}, {log.rows} rows, status {meta.get('status')}")

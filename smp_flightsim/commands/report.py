@@ -1,0 +1,89 @@
+"""`launch.py report LOG [--out DIR] [--head X,Y,Z]`: what the pilot perceives in the aircraft and on
+the platform over a run log (`smp_flightsim.fidelity.report`)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from smp_flightsim.commands.errors import UserError
+from smp_flightsim.fidelity.motion import head_motion
+from smp_flightsim.fidelity.report import REPORT_FILES, REPORT_FORMAT, analyse, headline, table_rows, write_report
+from smp_flightsim.runlog import RunLog, RunLogError, read_run_log
+
+
+def parse_head(text: str | None) -> tuple[float, float, float]:
+    """The head offset X,Y,Z (m); UserError unless three finite numbers within the sphere (0.88 m)."""
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        v = tuple(float(s) for s in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3 or not all(math.isfinite(x) for x in v) or math.hypot(*v) > 0.88:
+        raise UserError(f"--head must be three numbers X,Y,Z in m within the 0.88 m sphere radius, got {text!r}")
+    return v  # type: ignore[return-value]
+
+
+def default_out(log: Path) -> Path:
+    return log.with_name(f"{log.stem}.report")
+
+
+def _claim(out: Path) -> None:
+    """UserError when `out` is a file, or a folder holding anything but an earlier report."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        try:
+            earlier = json.loads((out / REPORT_FILES[1]).read_text()).get("format") == REPORT_FORMAT
+        except (OSError, ValueError, AttributeError):
+            earlier = False
+        if not earlier:
+            raise UserError(f"--out {out} holds other files (not an earlier report): choose an empty or new folder")
+
+
+def describe(log: RunLog) -> dict[str, Any]:
+    """What was flown, for the report's header."""
+    m = log.meta
+    ctrl = m.get("controller")
+    return {"log": str(log.path), "maneuver": m.get("maneuver"), "aircraft": m.get("aircraft"), "scenario": m.get("scenario"),
+            "controller": ctrl.get("name") if isinstance(ctrl, dict) else ctrl, "plant": m.get("plant"), "seed": m.get("seed"),
+            "status": m.get("status"), "rows": log.rows}  # fmt: skip
+
+
+def run(log_path: Path, out: Path | None, head: str | None) -> int:
+    offset = parse_head(head)
+    try:
+        log = read_run_log(log_path)
+    except RunLogError as exc:
+        raise UserError(str(exc)) from None
+    out = out or default_out(log_path)
+    _claim(out)
+    try:
+        report = analyse(head_motion(log, offset))
+    except ValueError as exc:
+        raise UserError(f"{log_path}: {exc}") from None
+    meta = describe(log)
+    notes = list(report.notes)
+    if meta["status"] != "complete":
+        notes.append(f"the run's status is {meta['status']!r}: the report covers the {log.rows} rows it wrote")
+    flight = log.meta.get("flight")
+    if isinstance(flight, dict):
+        notes += [f"flight log: {n}" for n in flight.get("notes", []) if "accelerations" in n or "specific force" in n]
+    from dataclasses import replace
+
+    report = replace(report, notes=tuple(notes))
+    try:
+        paths = write_report(report, meta, out)
+    except OSError as exc:
+        raise UserError(f"cannot write the report in {out}: {exc}") from None
+    rows = table_rows(report)
+    widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
+    for r in rows:
+        print("  ".join(v.rjust(w) if j else v.ljust(w) for j, (v, w) in enumerate(zip(r, widths))))
+    for line in [*headline(report), *report.notes]:
+        print(line)
+    print(f"report {paths[0]} (figures: {paths[1]}, {len(paths) - 2} PNG)")
+    return 0

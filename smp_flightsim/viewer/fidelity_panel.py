@@ -1,0 +1,68 @@
+"""The viewer's "Motion fidelity" folder: the perception report of the open log (`launch.py report`).
+
+For each channel (roll, pitch, yaw in deg/s; surge, sway, heave in m/s^2) one plot of the
+aircraft's and the platform's signal at the pilot's head, raw and perceived
+(`smp_flightsim.fidelity.report`), and above them the report's headline and per-channel table.
+A log the report cannot read (a scenario: no aircraft) says why instead; the plots are emptied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from smp_flightsim.fidelity.motion import head_motion
+from smp_flightsim.fidelity.report import CHANNELS, MAX_POINTS, Report, analyse, headline, table_rows
+from smp_flightsim.runlog import RunLog
+
+_LABELS = ("aircraft", "platform", "aircraft perceived", "platform perceived")
+_COLORS = ("#4363d8", "#f58231", "#4363d8", "#f58231")
+
+
+def _series() -> tuple[viser.uplot.Series, ...]:
+    return (viser.uplot.Series(label="t (s)"),) + tuple(
+        viser.uplot.Series(label=label, stroke=c, width=1.5 if "perceived" in label else 1.0, dash=None if "perceived" in label else [4, 3])
+        for label, c in zip(_LABELS, _COLORS)
+    )
+
+
+def _empty() -> tuple[np.ndarray, ...]:
+    return tuple(np.zeros(0) for _ in range(len(_LABELS) + 1))
+
+
+class FidelityPanel:
+    """The handles of one "Motion fidelity" folder."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Motion fidelity", expand_by_default=False):
+            self.summary = gui.add_markdown("No run loaded.")
+            self.plots = {
+                name: gui.add_uplot(_empty(), _series(), title=f"{name} ({'deg/s' if i < 3 else 'm/s^2'}) at the head: aircraft vs platform, raw and perceived",
+                                    aspect=1.6, scales={"x": viser.uplot.Scale(time=False)})  # fmt: skip
+                for i, name in enumerate(CHANNELS)
+            }
+        self.report: Report | None = None
+
+    def show(self, log: RunLog) -> None:
+        """The report of `log`, or why there is none."""
+        try:
+            self.report = analyse(head_motion(log))
+        except ValueError as exc:
+            self.report = None
+            self.summary.content = f"No perception report for this log: {exc}."
+            for plot in self.plots.values():
+                plot.data = _empty()
+            return
+        r = self.report
+        rows = table_rows(r)
+        lines = [*(f"- {s}" for s in (*headline(r), *r.notes)), "", "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+        lines += ["| " + " | ".join(row) + " |" for row in rows[1:]]
+        self.summary.content = "\n".join(lines)
+        stride = max(1, len(r.time_s) // MAX_POINTS)
+        for i, (name, plot) in enumerate(self.plots.items()):
+            s = r.series.get(name)
+            if s is None:
+                plot.data = _empty()
+                continue
+            scale = 180.0 / np.pi if i < 3 else 1.0
+            plot.data = (r.time_s[::stride],) + tuple(v[::stride] * scale for v in (s.aircraft, s.platform, s.aircraft_perceived, s.platform_perceived))
