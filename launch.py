@@ -181,6 +181,22 @@ def _parser() -> argparse.ArgumentParser:
     rq.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write (default: LOG's name with .report, beside it)")
     rq.add_argument("--head", default=None, metavar="X,Y,Z", help="the pilot's head from the cockpit centre, m, cockpit axes forward-left-up (default 0,0,0)")
 
+    om = sub.add_parser(
+        "omct",
+        help="the objective motion cueing test: frequency response of washout, rotation stage, controller and plant (Bode PNGs, JSON)",
+        description="Drives the whole motion system with one sine at a time at the 12 frequencies 10^(k/5) rad/s, k = -5..6 "
+        "(ICAO Doc 9625's OMCT): roll, pitch and yaw rate in -> platform rate; surge, sway and heave specific force in -> platform "
+        "specific force at the pilot; the cross-couplings pitch->surge, roll->sway, surge->pitch, sway->roll. Amplitudes stay in the "
+        "linear region of every limit; prints the gain/phase tables and writes omct.json and Bode PNGs in --out. Exit 1 when a run "
+        "hit a limit or the rotation stage cut the aircraft's motion.",
+    )
+    om.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
+    om.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig")
+    om.add_argument("--seed", type=int, default=0)
+    om.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default runs/omct-<controller>-<UTC time>)")
+    om.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the JSON to FILE")
+    om.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+
     r = sub.add_parser(
         "regress",
         help="e_Max of the regression suite against the committed baseline (exit 0 ok, 1 regressed, 2 bad input)",
@@ -295,6 +311,11 @@ def main(argv: list[str] | None = None) -> int:
             from smp_flightsim.commands import report as report_command
 
             return report_command.run(args.log, args.out, args.head)
+        if args.command == "omct":
+            from smp_flightsim.commands import omct
+
+            return omct.run(omct.OmctArgs(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed, out=args.out,
+                                          json_path=args.json, jobs=args.jobs))
         if args.command == "regress":
             from smp_flightsim.commands import regress
 

@@ -1,0 +1,661 @@
+"""The Objective Motion Cueing Test (OMCT): the frequency response of the whole motion system.
+
+The test (ICAO Doc 9625, Manual of Criteria for the Qualification of Flight Simulation Training
+Devices, Vol. I; designed and evaluated by R. Hosman and S. Advani, "Design and evaluation of the
+objective motion cueing test and criterion", The Aeronautical Journal, 2016): one sine at a time
+into the motion cueing's input, at the 12 frequencies 10^(k/5) rad/s, k = -5..6 (0.100 to 15.85
+rad/s), and the motion measured at the pilot; gain and phase per frequency. Here the whole chain
+is the product's: a synthetic aircraft motion (`aircraft.trajectory.FlightTrajectory`) through the
+washout and the rotation feasibility stage (`flight.reference_from_trajectory`), the controller
+and the simulated plant (`loop.simulate`), the motion at the pilot's head from the log
+(`fidelity.motion.head_motion`, the head at the cockpit centre).
+
+Axes and units: inputs and outputs in the cockpit's body axes, forward-left-up (the aircraft's
+forward-right-down turned by `cueing.washout.aircraft_to_platform_axes`), so that one-to-one
+rotation is gain 1, phase 0. Rates rad/s, specific force m/s^2 (gravity included), phase in
+degrees only in `*_deg` names.
+- Rotational inputs ("roll", "pitch", "yaw"): the aircraft turns about that body axis about the
+  pilot, angle Theta sin(w t) (rate Theta w cos(w t), the input), no translation (specific force
+  R^T (-g) in the aircraft's axes); the run starts on that motion.
+- Translational inputs ("surge", "sway", "heave"): the aircraft stays level, inertial acceleration
+  A sin(w t) along that axis; the input is its specific force at the pilot.
+- Responses: "roll", "pitch", "yaw" (rate in -> platform rate out), "surge", "sway", "heave"
+  (specific force in -> platform specific force at the head out), and the cross-couplings
+  "pitch->surge", "roll->sway" (rate in -> specific force out, (m/s^2)/(rad/s): tilting presents
+  gravity, as the aircraft's own pitch does) and "surge->pitch", "sway->roll" (specific force in ->
+  rate out, (rad/s)/(m/s^2): ~0 on the SMP, which has no tilt coordination).
+
+Amplitudes (`input_amplitude`): each input as large as keeps the chain linear and off every limit,
+per frequency: translation within `limit_share` (10 %) of the washout's input clip
+(`Washout.input_limit`) and of the position box, velocity and acceleration limits
+(`flight.platform_limits`), judged on the designed filter's steady state (where tanh(x) departs
+from x by 0.3 %); rotation within `rotation_share` (25 %) of what the rotation stage may use of
+the wheels' rate and acceleration about that axis at neutral (`model.capability`,
+`FeasibilityParams` margins), and at most `max_angle_rad` (3 deg, where gravity's sin(theta)
+departs from theta by 0.05 %). Every run is checked: no limit flag, no cue gap; the peak shares of
+the limits are reported.
+
+Timing (`Plan`): the washout's slowest pole (0.25 rad/s by default) and the controller settle over
+`settle_time_constants` (5) of the slowest time constant rounded up to whole periods; then the
+measurement over whole periods, at least `min_periods` (3) and `min_measure_s` (40 s).
+
+Measurement (`fourier_coefficient`): the complex amplitude at w of every input and output over
+the measurement window, H = Y / U. The platform's own motion at w (sensor noise, random slip:
+the attitude's tilt noise times g dominates the translational outputs at low frequency) is taken
+out by a null run per frequency: the same seed, the aircraft still and level, the same window;
+H = (Y - Y_null) / U, exact for a linear system whose noise does not depend on the input, and
+`raw` keeps Y / U. `noise` estimates what is left: the difference signal's amplitude at the
+neighbouring whole-window frequencies w (M +/- 1, 2) / M (no input there), per unit input.
+The platform's acceleration in `head_motion` is the central difference of its logged velocity,
+which scales a sine's by sinc(w dt) = sin(w dt) / (w dt) exactly (no phase); the inertial part of
+the specific force's coefficient (all but R^T g e_z) is divided by it.
+
+Reference curves: rotation 1:1; translation the washout's design H(s) = scale s^2 / (s^2 + 2 zeta
+w_n s + w_n^2) * s / (s + w_b) (`designed_translation`), continuous: the washout runs
+discretised by zero-order hold at the control step, which delays what the platform follows by
+half a step (w dt / 2: 9.1 deg at 15.85 rad/s and 50 Hz); the cross-couplings the aircraft's own
+(the same analysis on its specific force and rates).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aircraft.trajectory import FlightTrajectory
+from cueing.rotation import FeasibilityParams
+from cueing.washout import Washout, WashoutParams, aircraft_to_platform_axes
+from smp_flightsim.control.registry import make_controller
+from smp_flightsim.experiments import parallel_map
+from smp_flightsim.fidelity.motion import head_motion, specific_force_at_head
+from smp_flightsim.flight import initial_state, platform_limits, reference_from_trajectory
+from smp_flightsim.loop import SimConfig, simulate, substeps
+from smp_flightsim.model.capability import rotation_capability
+from smp_flightsim.model.params import GRAVITY_M_S2, MechanicalParams
+from smp_flightsim.model.plant import PlantParams, describe_flags, neutral_pose
+from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.runlog.columns import QUAT
+
+FREQUENCIES_RAD_S: tuple[float, ...] = tuple(10.0 ** (k / 5.0) for k in range(-5, 7))
+ROTATIONS = ("roll", "pitch", "yaw")
+TRANSLATIONS = ("surge", "sway", "heave")
+INPUTS = ROTATIONS + TRANSLATIONS
+# name -> (input, output: "rate" or "force", output axis 0..2 forward-left-up)
+RESPONSES: dict[str, tuple[str, str, int]] = {
+    "roll": ("roll", "rate", 0), "pitch": ("pitch", "rate", 1), "yaw": ("yaw", "rate", 2),
+    "surge": ("surge", "force", 0), "sway": ("sway", "force", 1), "heave": ("heave", "force", 2),
+    "pitch->surge": ("pitch", "force", 0), "roll->sway": ("roll", "force", 1),
+    "surge->pitch": ("surge", "rate", 1), "sway->roll": ("sway", "rate", 0),
+}  # fmt: skip
+DIRECT = INPUTS
+CROSS = ("pitch->surge", "roll->sway", "surge->pitch", "sway->roll")
+UNITS = {"rate": "rad/s", "force": "m/s^2"}
+NEIGHBOURS = (-2, -1, 1, 2)  # the noise bins, whole-window frequencies w (M + k) / M
+RESOLVED_NOISE_SHARE = 0.1  # a gain is resolved when its noise estimate is at most this share of it
+LINEAR_SHARE_WARN = 0.2  # a translational limit used beyond this in the measurement window is warned about (tanh: > 1 %)
+TRANSLATION_LIMITS = ("washout_input", "position", "velocity", "acceleration")
+
+
+def _kind(name: str) -> str:
+    return "rate" if name in ROTATIONS else "force"
+
+
+def _axis(name: str) -> int:
+    return INPUTS.index(name) % 3
+
+
+@dataclass(frozen=True)
+class OmctConfig:
+    """What is tested and how (module docstring). `frequencies_rad_s` may be cut down (tests); the
+    command runs all 12."""
+
+    controller: str = "dob-smc"
+    uncertainty: str = "rig"
+    seed: int = 0
+    washout: WashoutParams = field(default_factory=WashoutParams)
+    frequencies_rad_s: tuple[float, ...] = FREQUENCIES_RAD_S
+    control_rate_hz: float = 50.0
+    plant_rate_hz: float = 1000.0
+    limit_share: float = 0.1
+    rotation_share: float = 0.25
+    max_angle_rad: float = math.radians(3.0)
+    settle_time_constants: float = 5.0
+    min_periods: int = 3
+    min_measure_s: float = 40.0
+
+    def __post_init__(self) -> None:
+        if not self.frequencies_rad_s or not all(0.0 < w < math.pi * self.control_rate_hz for w in self.frequencies_rad_s):
+            raise ValueError("OMCT frequencies must be positive and below the control rate's Nyquist frequency")
+        if any(s <= 0.0 for s in self.washout.scale):
+            raise ValueError("the OMCT needs a positive washout scale on every axis (a zero scale has no response to measure)")
+        if not (0.0 < self.limit_share <= 1.0 and 0.0 < self.rotation_share <= 1.0 and self.max_angle_rad > 0.0):
+            raise ValueError("OMCT shares must lie in (0, 1] and the largest angle be positive")
+        if self.min_periods < 3 or self.settle_time_constants < 0.0 or self.min_measure_s < 0.0:
+            raise ValueError("the OMCT measures over at least 3 periods (its noise bins need them) after a settle >= 0")
+
+    @property
+    def dt_s(self) -> float:
+        return substeps(self.plant_rate_hz, self.control_rate_hz) / self.plant_rate_hz
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One frequency's run: settle (s, whole periods), then `periods` periods measured."""
+
+    omega_rad_s: float
+    settle_s: float
+    periods: int
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * math.pi / self.omega_rad_s
+
+    @property
+    def measure_s(self) -> float:
+        return self.periods * self.period_s
+
+    def duration_s(self, dt_s: float) -> float:
+        """The run: settle and measurement and two steps, so that the window's last sample has
+        a neighbour on each side (central differences)."""
+        return self.settle_s + self.measure_s + 2.0 * dt_s
+
+
+def slowest_time_constant_s(params: WashoutParams) -> float:
+    """1 / the slowest decay rate of the washout's poles (s): the first-order stage's w_b, or the
+    second-order pair's slower real part."""
+    z, wn = params.zeta, params.omega_n_rad_s
+    pair = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+    return 1.0 / min(pair, params.omega_b_rad_s or math.inf)
+
+
+def plan(omega_rad_s: float, cfg: OmctConfig) -> Plan:
+    """The settle and measurement of one frequency (module docstring)."""
+    period = 2.0 * math.pi / omega_rad_s
+    settle = math.ceil(cfg.settle_time_constants * slowest_time_constant_s(cfg.washout) / period - 1e-9) * period
+    return Plan(omega_rad_s, settle, max(cfg.min_periods, math.ceil(cfg.min_measure_s / period - 1e-9)))
+
+
+def designed_translation(params: WashoutParams, axis: int, omega_rad_s: float | np.ndarray) -> complex | np.ndarray:
+    """The washout's designed transfer function on `axis` at s = j w (module docstring): the
+    aircraft's specific force in, the platform's out, for small inputs in level flight."""
+    s = 1j * np.asarray(omega_rad_s, dtype=np.float64)
+    h = params.scale[axis] * s**2 / (s**2 + 2.0 * params.zeta * params.omega_n_rad_s * s + params.omega_n_rad_s**2)
+    return h * (s / (s + params.omega_b_rad_s) if params.omega_b_rad_s is not None else 1.0)
+
+
+@dataclass(frozen=True)
+class RotationAllowance:
+    """The largest body rate (rad/s) and acceleration (rad/s^2) about each cockpit axis the rotation
+    stage may use at neutral (the wheels' limits less `FeasibilityParams`' margins)."""
+
+    rate_rad_s: tuple[float, float, float]
+    accel_rad_s2: tuple[float, float, float]
+
+
+def rotation_allowance(mech: MechanicalParams = MechanicalParams(),
+                       feasibility: FeasibilityParams = FeasibilityParams()) -> RotationAllowance:  # fmt: skip
+    """`RotationAllowance` from the wheels' rate map at neutral (`model.capability`); at neutral
+    the body axes are the base frame's."""
+    cap = rotation_capability(mech, neutral_pose(mech)[None, 0:3], np.zeros((1, 3)))
+    per_unit = np.abs(cap.actuator_map[0])  # wheel rates per unit body rate about each axis (columns)
+    rate = np.min(cap.rate_limit[:, None] / per_unit, axis=0) * (1.0 - feasibility.rate_margin)
+    accel = np.min(cap.accel_limit[:, None] / per_unit, axis=0) * (1.0 - feasibility.accel_margin)
+    return RotationAllowance(tuple(float(v) for v in rate), tuple(float(v) for v in accel))  # type: ignore[arg-type]
+
+
+def input_amplitude(name: str, omega_rad_s: float, cfg: OmctConfig, washout: Washout, allowance: RotationAllowance) -> float:
+    """The input's amplitude at w (module docstring): for a rotation the angle Theta (rad), for a
+    translation the specific force A (m/s^2)."""
+    i = _axis(name)
+    if name in ROTATIONS:
+        return min(cfg.max_angle_rad, cfg.rotation_share * allowance.rate_rad_s[i] / omega_rad_s,
+                   cfg.rotation_share * allowance.accel_rad_s2[i] / omega_rad_s**2)  # fmt: skip
+    acc = abs(designed_translation(cfg.washout, i, omega_rad_s))
+    lim = washout.limits
+    return cfg.limit_share * min(float(washout.input_limit[i]) / cfg.washout.scale[i], lim.acceleration_m_s2[i] / acc,
+                                 lim.velocity_m_s[i] * omega_rad_s / acc, lim.position_m[i] * omega_rad_s**2 / acc)  # fmt: skip
+
+
+def aircraft_motion(name: str | None, omega_rad_s: float, amplitude: float, time_s: np.ndarray,
+                    gravity_m_s2: float = GRAVITY_M_S2) -> FlightTrajectory:  # fmt: skip
+    """The aircraft's motion for one input (None: still and level, the null run), in JSBSim's
+    conventions (NED, forward-right-down, specific force at the pilot with gravity: level reads
+    (0, 0, -g)); the input axis is the cockpit's, turned into the aircraft's by F."""
+    t = np.asarray(time_s, dtype=np.float64)
+    n = len(t)
+    zero = np.zeros((n, 3))
+    quat, rates, accel, a_ned, vel, pos = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), zero, zero, zero, zero, zero
+    if name is not None:
+        e = np.zeros(3)
+        e[_axis(name)] = 1.0
+        axis = aircraft_to_platform_axes(e)
+        sin, cos = np.sin(omega_rad_s * t), np.cos(omega_rad_s * t)
+        if name in ROTATIONS:
+            half = 0.5 * amplitude * sin
+            quat = np.column_stack([np.cos(half), np.outer(np.sin(half), axis)])
+            rates, accel = np.outer(amplitude * omega_rad_s * cos, axis), np.outer(-amplitude * omega_rad_s**2 * sin, axis)
+        else:  # level: body axes are NED's
+            a_ned = np.outer(amplitude * sin, axis)
+            vel = np.outer(amplitude * (1.0 - cos) / omega_rad_s, axis)
+            pos = np.outer(amplitude * (t / omega_rad_s - sin / omega_rad_s**2), axis)
+    down = np.array([0.0, 0.0, gravity_m_s2])
+    f_body = Rotation.from_quat(quat, scalar_first=True).inv().apply(a_ned - down)
+    nan = np.full(n, np.nan)
+    return FlightTrajectory(t, pos, vel, quat, rates, accel, f_body, np.full(n, gravity_m_s2), nan, nan, nan.copy(),
+                            {"source": "omct", "input": name, "omega_rad_s": omega_rad_s, "amplitude": amplitude})  # fmt: skip
+
+
+def fourier_coefficient(t_s: np.ndarray, y: np.ndarray, omega_rad_s: float) -> complex | np.ndarray:
+    """The complex amplitude c of y's component at w over the samples, y ~ m + Re(c e^{j w t})
+    (a sin(w t + phi) gives a e^{j (phi - pi/2)}), by least squares on [1, cos, sin]: over whole
+    periods the Fourier coefficient (2 / N) sum y e^{-j w t}, and exact for a sinusoid plus a
+    constant also when a period is not a whole number of samples. y (n,) -> () or (n, k) -> (k,)."""
+    wt = omega_rad_s * np.asarray(t_s, dtype=np.float64)
+    basis = np.column_stack([np.ones_like(wt), np.cos(wt), np.sin(wt)])
+    coef = np.linalg.lstsq(basis, np.asarray(y, dtype=np.float64), rcond=None)[0]
+    return coef[1] - 1j * coef[2]
+
+
+def bin_frequencies(p: Plan) -> np.ndarray:
+    """w, then the noise bins w (M + k) / M for k in `NEIGHBOURS` (rad/s)."""
+    return p.omega_rad_s * np.array([1.0] + [(p.periods + k) / p.periods for k in NEIGHBOURS])
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: an input (None: the null run) at one frequency with its amplitude."""
+
+    input: str | None
+    amplitude: float
+    plan: Plan
+    config: OmctConfig
+
+
+@dataclass(frozen=True)
+class CaseMeasurement:
+    """One run (its input and amplitude, `Case`): the coefficients at `bin_frequencies` (rows) of
+    the aircraft's and the platform's rates (columns 0-2, rad/s) and specific force (3-5, m/s^2),
+    cockpit axes; its checks: control steps with a limit flag and which, the largest cue gap (rad),
+    and the peak share of each limit (name -> share) over the run and over the measurement window."""
+
+    input: str | None
+    amplitude: float
+    omega_rad_s: float
+    aircraft: np.ndarray  # (5, 6) complex
+    platform: np.ndarray  # (5, 6) complex
+    limit_steps: int
+    limits_hit: tuple[str, ...]
+    cue_gap_max_rad: float
+    shares_run: dict[str, float]
+    shares_window: dict[str, float]
+
+
+def _coefficients(t: np.ndarray, y: np.ndarray, bins: np.ndarray) -> np.ndarray:
+    return np.array([fourier_coefficient(t, y, w) for w in bins])
+
+
+def force_coefficients(
+    t_s: np.ndarray, force: np.ndarray, gravity: np.ndarray, bins_rad_s: np.ndarray, dt_s: float
+) -> np.ndarray:
+    """(bins, 3) the coefficients of the platform's specific force (n, 3) at each bin frequency,
+    its inertial part (force - gravity, the latter R^T g e_z) divided by sinc(w dt): what
+    central differences of the velocity (`head_motion`) took off a sine's acceleration."""
+    sinc = np.sin(bins_rad_s * dt_s) / (bins_rad_s * dt_s)
+    g = _coefficients(t_s, gravity, bins_rad_s)
+    return g + (_coefficients(t_s, force, bins_rad_s) - g) / sinc[:, None]
+
+
+def measure(case: Case) -> CaseMeasurement:
+    """Fly one case through the product's chain and analyse it (module docstring); a pure task
+    (`parallel_map`)."""
+    cfg, p = case.config, case.plan
+    dt = cfg.dt_s
+    duration = p.duration_s(dt)
+    grid = np.arange(int(math.floor(duration / dt + 1e-9))) * dt
+    tr = aircraft_motion(case.input, p.omega_rad_s, case.amplitude, grid)
+    res, ref = reference_from_trajectory(tr, cfg.washout, duration, cfg.control_rate_hz, cfg.plant_rate_hz)
+    plant = PlantParams(uncertainty=preset(cfg.uncertainty), plant_rate_hz=cfg.plant_rate_hz)
+    config = SimConfig(duration, cfg.control_rate_hz, cfg.seed)
+    log = simulate(make_controller(cfg.controller), ref, plant, config, initial_state(ref, plant))
+    hm = head_motion(log)
+    if hm.aircraft_rate_rad_s is None or hm.aircraft_force_m_s2 is None or hm.notes:
+        raise AssertionError("the run log lost some of the aircraft's motion (aircraft_* columns)")
+    t = hm.time_s
+    win = (t >= p.settle_s - 1e-9) & (t < p.settle_s + p.measure_s - 1e-9)
+    tw = t[win]
+    bins = bin_frequencies(p)
+    aircraft = _coefficients(tw, np.hstack([hm.aircraft_rate_rad_s, hm.aircraft_force_m_s2])[win], bins)
+    n = len(t)
+    gravity = specific_force_at_head(log.array(QUAT), np.zeros((n, 3)), hm.platform_rate_rad_s, np.zeros((n, 3)))  # R^T g e_z
+    force = force_coefficients(tw, hm.platform_force_m_s2[win], gravity[win], bins, dt)
+    platform = np.hstack([_coefficients(tw, hm.platform_rate_rad_s[win], bins), force])
+    flags = np.nan_to_num(log.data["limit_flags"]).astype(np.int64)
+    wo = Washout(cfg.washout, platform_limits(), dt)
+    lim = wo.limits
+    down = np.array([0.0, 0.0, GRAVITY_M_S2])
+    a_ned = Rotation.from_quat(tr.quaternion_wxyz, scalar_first=True).apply(tr.specific_force_body_m_s2) + down
+    series = {  # each (n, 3) in its limit's units, and the limit; the washout's input as it scales it (heading 0)
+        "washout_input": (np.asarray(cfg.washout.scale) * aircraft_to_platform_axes(a_ned), wo.input_limit),
+        "position": (res.pose[:, 0:3], np.asarray(lim.position_m)),
+        "velocity": (res.rate[:, 0:3], np.asarray(lim.velocity_m_s)),
+        "acceleration": (res.accel[:, 0:3], np.asarray(lim.acceleration_m_s2)),
+    }  # fmt: skip
+    assert ref.rotation is not None
+    demand = ref.rotation.result.demand
+    shares_run = {k: float(np.max(np.abs(v) / lim_k)) for k, (v, lim_k) in series.items()}
+    shares_run |= {"wheel_rate": float(demand[:, 0].max()), "wheel_accel": float(demand[:, 1].max())}
+    shares_window = {k: float(np.max(np.abs(v[win]) / lim_k)) for k, (v, lim_k) in series.items()}
+    shares_window |= {"wheel_rate": float(demand[win, 0].max()), "wheel_accel": float(demand[win, 1].max())}
+    mask = int(np.bitwise_or.reduce(flags))
+    return CaseMeasurement(case.input, case.amplitude, p.omega_rad_s, aircraft, platform, int(np.count_nonzero(flags)), tuple(describe_flags(mask)),
+                           float(np.max(ref.rotation.result.gap_rad)), shares_run, shares_window)  # fmt: skip
+
+
+def unwrapped_phase_deg(h: np.ndarray) -> np.ndarray:
+    """The phase (deg) of responses h over increasing frequency, continuous from the highest
+    frequency's (in (-180, 180]) down; 0 where h is 0."""
+    return np.where(np.asarray(h) == 0, 0.0, np.degrees(np.unwrap(np.angle(np.asarray(h))[::-1])[::-1]))
+
+
+def phase_near_deg(h: np.ndarray, reference_deg: np.ndarray | None) -> np.ndarray:
+    """The phase (deg) of h on the branch nearest reference_deg (so that a noisy point cannot
+    wander by whole turns); in (-180, 180] without a reference."""
+    wrapped = np.degrees(np.angle(np.asarray(h)))
+    return wrapped if reference_deg is None else wrapped + 360.0 * np.round((reference_deg - wrapped) / 360.0)
+
+
+@dataclass(frozen=True)
+class Response:
+    """One response over the frequencies: h (null run removed), raw (not), noise (its estimate,
+    per unit input), expected (the ideal, designed or aircraft's response; None where that is
+    0, the translational cross-couplings), aircraft (the aircraft's own, for a cross-coupling);
+    units of the gain."""
+
+    name: str
+    units: str
+    h: np.ndarray
+    raw: np.ndarray
+    noise: np.ndarray
+    expected: np.ndarray | None
+    expected_label: str
+    aircraft: np.ndarray | None
+
+    @property
+    def gain(self) -> np.ndarray:
+        return np.abs(self.h)
+
+    @property
+    def expected_phase_deg(self) -> np.ndarray | None:
+        return None if self.expected is None else unwrapped_phase_deg(self.expected)
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        """On the branch of the expected curve's phase (`phase_near_deg`)."""
+        return phase_near_deg(self.h, self.expected_phase_deg)
+
+    @property
+    def raw_phase_deg(self) -> np.ndarray:
+        return phase_near_deg(self.raw, self.expected_phase_deg)
+
+    @property
+    def resolved(self) -> np.ndarray:
+        """Where the noise estimate is at most `RESOLVED_NOISE_SHARE` of the gain."""
+        return self.noise <= RESOLVED_NOISE_SHARE * self.gain
+
+
+@dataclass(frozen=True)
+class OmctResult:
+    """The test's outcome: per frequency its `Plan`, per input its amplitudes (rad for a rotation's
+    angle, m/s^2), per name its `Response`, every run's `CaseMeasurement`, the checks' warnings."""
+
+    config: OmctConfig
+    plans: tuple[Plan, ...]
+    amplitudes: dict[str, np.ndarray]
+    responses: dict[str, Response]
+    measurements: tuple[CaseMeasurement, ...]
+    warnings: tuple[str, ...]
+    allowance: RotationAllowance
+
+    @property
+    def frequencies_rad_s(self) -> np.ndarray:
+        return np.array([p.omega_rad_s for p in self.plans])
+
+
+def cases(cfg: OmctConfig, allowance: RotationAllowance) -> list[Case]:
+    """Every run: a null run and each input per frequency, the longest first (balances the pool)."""
+    wo = Washout(cfg.washout, platform_limits(), cfg.dt_s)
+    out = []
+    for w in cfg.frequencies_rad_s:
+        p = plan(w, cfg)
+        out.append(Case(None, 0.0, p, cfg))
+        out.extend(Case(name, input_amplitude(name, w, cfg, wo, allowance), p, cfg) for name in INPUTS)
+    return sorted(out, key=lambda c: -c.plan.duration_s(cfg.dt_s))
+
+
+def _column(kind: str, axis: int) -> int:
+    return axis + (3 if kind == "force" else 0)
+
+
+def assemble(cfg: OmctConfig, measured: list[CaseMeasurement], allowance: RotationAllowance) -> OmctResult:
+    """The responses and checks from the runs' measurements (module docstring)."""
+    by = {(m.input, m.omega_rad_s): m for m in measured}
+    freqs = cfg.frequencies_rad_s
+    amplitudes = {name: np.array([by[(name, w)].amplitude for w in freqs]) for name in INPUTS}
+    responses: dict[str, Response] = {}
+    for rname, (inp, kind, axis) in RESPONSES.items():
+        col, ucol = _column(kind, axis), _column(_kind(inp), _axis(inp))
+        u = np.array([by[(inp, w)].aircraft[0, ucol] for w in freqs])
+        y = np.array([by[(inp, w)].platform[:, col] for w in freqs])  # (n_freq, bins)
+        y0 = np.array([by[(None, w)].platform[:, col] for w in freqs])
+        d = y - y0
+        noise = np.sqrt(np.mean(np.abs(d[:, 1:]) ** 2, axis=1)) / np.abs(u)
+        aircraft = np.array([by[(inp, w)].aircraft[0, col] for w in freqs]) / u if rname in CROSS else None
+        if rname in ROTATIONS:
+            expected, label = np.ones(len(freqs), dtype=complex), "ideal 1:1"
+        elif rname in TRANSLATIONS:
+            expected, label = np.asarray(designed_translation(cfg.washout, axis, np.array(freqs))), "washout design (continuous)"
+        elif inp in ROTATIONS:
+            expected, label = aircraft, "the aircraft's own"
+        else:
+            expected, label = None, "none: the aircraft's own is 0"
+        units = f"({UNITS[kind]})/({UNITS[_kind(inp)]})"
+        responses[rname] = Response(rname, units, d[:, 0] / u, y[:, 0] / u, noise, expected, label, aircraft)
+    plans = tuple(plan(w, cfg) for w in freqs)
+    return OmctResult(cfg, plans, amplitudes, responses, tuple(measured), tuple(check(measured)), allowance)
+
+
+def check(measured: list[CaseMeasurement]) -> list[str]:
+    """One line per run that hit a limit, cut the aircraft's rotation (cue gap) or used a
+    translational limit beyond `LINEAR_SHARE_WARN` while measured."""
+    out = []
+    for m in sorted(measured, key=lambda m: (m.omega_rad_s, INPUTS.index(m.input) if m.input else -1)):
+        what = f"{m.input or 'null run'} at {m.omega_rad_s:.3g} rad/s"
+        if m.limit_steps:
+            out.append(f"{what}: a platform limit acted on {m.limit_steps} control steps ({', '.join(m.limits_hit)})")
+        if m.cue_gap_max_rad > 1e-9:
+            gap = math.degrees(m.cue_gap_max_rad)
+            out.append(f"{what}: the rotation stage cut the aircraft's motion (cue gap up to {gap:.3g} deg)")
+        over = ", ".join(f"{k} {v:.0%}" for k, v in m.shares_window.items() if v > LINEAR_SHARE_WARN and k in TRANSLATION_LIMITS)
+        if over:
+            out.append(f"{what}: beyond {LINEAR_SHARE_WARN:.0%} of a limit while measured ({over})")
+    return out
+
+
+def run_omct(cfg: OmctConfig = OmctConfig(), jobs: int = 2) -> OmctResult:
+    """The test: every case in `jobs` processes (module docstring)."""
+    allowance = rotation_allowance()
+    todo = cases(cfg, allowance)
+    measure(Case(None, 0.0, Plan(max(cfg.frequencies_rad_s), 0.0, cfg.min_periods), cfg))  # compiled here, before the pool forks
+    return assemble(cfg, parallel_map(measure, todo, jobs), allowance)
+
+
+def _signal(kind: str, axis: int) -> str:
+    return f"body rate about {'xyz'[axis]}" if kind == "rate" else f"specific force at the pilot along {'xyz'[axis]}"
+
+
+def _floats(a: np.ndarray) -> list[float]:
+    return [float(v) for v in a]
+
+
+def to_json(r: OmctResult) -> dict[str, Any]:
+    """The result as JSON: `frequencies_rad_s`, `responses` -> name -> `gain`, `phase_deg` (and
+    their units, the expected curve, the raw and noise figures, whether resolved, the aircraft's
+    own for the cross-couplings), the inputs' amplitudes, the runs' timing, checks and method."""
+    cfg = r.config
+    responses: dict[str, Any] = {}
+    for name, resp in r.responses.items():
+        inp = RESPONSES[name][0]
+        d: dict[str, Any] = {"gain": _floats(resp.gain), "phase_deg": _floats(resp.phase_deg), "units": resp.units,
+                             "input": f"aircraft {_signal(_kind(inp), _axis(inp))}", "output": f"platform {_signal(*RESPONSES[name][1:])}",
+                             "raw_gain": _floats(np.abs(resp.raw)), "raw_phase_deg": _floats(resp.raw_phase_deg),
+                             "noise_gain": _floats(resp.noise), "resolved": [bool(v) for v in resp.resolved]}  # fmt: skip
+        d["expected"] = resp.expected_label
+        for key, curve in (("expected", resp.expected), ("aircraft", resp.aircraft)):
+            if curve is not None:
+                d |= {f"{key}_gain": _floats(np.abs(curve)), f"{key}_phase_deg": _floats(unwrapped_phase_deg(curve))}
+        responses[name] = d
+    inputs: dict[str, Any] = {}
+    for name, amp in r.amplitudes.items():
+        if name in ROTATIONS:
+            inputs[name] = {"angle_amplitude_rad": _floats(amp), "rate_amplitude_rad_s": _floats(amp * r.frequencies_rad_s)}
+        else:
+            inputs[name] = {"specific_force_amplitude_m_s2": _floats(amp)}
+    worst_run = {k: max(m.shares_run[k] for m in r.measurements) for k in r.measurements[0].shares_run}
+    worst_window = {k: max(m.shares_window[k] for m in r.measurements) for k in r.measurements[0].shares_window}
+    return {
+        "test": "objective motion cueing test (ICAO Doc 9625; Hosman & Advani 2016): frequency response of washout, rotation stage, controller and plant",
+        "frequencies_rad_s": _floats(r.frequencies_rad_s),
+        "responses": responses,
+        "controller": cfg.controller, "uncertainty": cfg.uncertainty, "seed": cfg.seed,
+        "control_rate_hz": cfg.control_rate_hz, "plant_rate_hz": cfg.plant_rate_hz,
+        "washout": {"scale": list(cfg.washout.scale), "omega_n_rad_s": cfg.washout.omega_n_rad_s, "zeta": cfg.washout.zeta,
+                    "omega_b_rad_s": cfg.washout.omega_b_rad_s},
+        "axes": "cockpit body axes x forward, y left, z up; the pilot's head at the cockpit centre",
+        "inputs": inputs,
+        "amplitude_rule": {"translation_limit_share": cfg.limit_share, "rotation_share": cfg.rotation_share,
+                           "max_angle_rad": cfg.max_angle_rad, "rotation_allowance_rad_s": list(r.allowance.rate_rad_s),
+                           "rotation_allowance_rad_s2": list(r.allowance.accel_rad_s2)},
+        "runs": {"settle_s": [p.settle_s for p in r.plans], "measure_s": [p.measure_s for p in r.plans],
+                 "periods": [p.periods for p in r.plans], "count": len(r.measurements)},
+        "checks": {"limit_steps": sum(m.limit_steps for m in r.measurements),
+                   "cue_gap_max_rad": max(m.cue_gap_max_rad for m in r.measurements),
+                   "limit_share_max_run": worst_run, "limit_share_max_measured": worst_window, "warnings": list(r.warnings)},
+        "method": {"gain_phase": "Fourier coefficient at w over whole periods after the settle, H = (Y - Y_null) / U with Y_null the "
+                   "null run's (same seed, aircraft still); raw_* without that", "noise_gain": "the difference signal's amplitude at "
+                   "the neighbouring whole-window frequencies w (M +/- 1, 2) / M, per unit input", "resolved": f"noise_gain <= "
+                   f"{RESOLVED_NOISE_SHARE} gain", "acceleration": "the platform's inertial part of the specific force divided by "
+                   "sinc(w dt) (head_motion's central differences)"},
+    }  # fmt: skip
+
+
+def _cell(v: float, ok: bool = True) -> str:
+    """A gain to four digits, `*` when not resolved."""
+    return f"{v:#.4g}" + ("" if ok else "*")
+
+
+def _deg(v: float) -> str:
+    return f"{round(v, 1) + 0.0:.1f}"  # + 0.0: no "-0.0"
+
+
+def render_tables(r: OmctResult) -> str:
+    """Markdown tables: the direct responses, the cross-couplings beside the aircraft's own, the
+    inputs' amplitudes and the designed translational response; `*` marks a gain not resolved
+    from the platform's noise."""
+    freqs = r.frequencies_rad_s
+    lines: list[str] = []
+
+    def table(title: str, headers: list[str], columns: list[list[str]]) -> None:
+        lines.extend(["", title, "", "| " + " | ".join(headers) + " |", "|" + "---:|" * len(headers)])
+        for k in range(len(freqs)):
+            lines.append("| " + " | ".join([f"{freqs[k]:.3f}"] + [c[k] for c in columns]) + " |")
+
+    cols: list[list[str]] = []
+    for n in DIRECT:
+        resp = r.responses[n]
+        cols += [[_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)], [_deg(p) for p in resp.phase_deg]]
+    table("Direct responses (rotation: rate in -> platform rate, 1:1 ideal; translation: specific force in -> platform specific "
+          "force at the head, gain (m/s^2)/(m/s^2))", ["w rad/s"] + [f"{n} {h}" for n in DIRECT for h in ("gain", "phase deg")], cols)  # fmt: skip
+    cols = []
+    for n in CROSS:
+        resp = r.responses[n]
+        assert resp.aircraft is not None
+        cols += [[_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)], [_deg(p) for p in resp.phase_deg],
+                 [_cell(g) for g in np.abs(resp.aircraft)], [_deg(p) for p in unwrapped_phase_deg(resp.aircraft)]]  # fmt: skip
+    table("Cross-couplings (gain in (m/s^2)/(rad/s) for rotation in, (rad/s)/(m/s^2) for translation in), beside the aircraft's own",
+          ["w rad/s"] + [f"{n} {h}" for n in CROSS for h in ("gain", "phase deg", "aircraft gain", "aircraft phase deg")], cols)  # fmt: skip
+    cols, heads = [], []
+    for n, amp in r.amplitudes.items():
+        if n in ROTATIONS:
+            heads += [f"{n} deg", f"{n} deg/s"]
+            cols += [[f"{math.degrees(a):.3g}" for a in amp], [f"{math.degrees(a * w):.3g}" for a, w in zip(amp, freqs)]]
+        else:
+            heads.append(f"{n} m/s^2")
+            cols.append([f"{a:.3g}" for a in amp])
+    for n in TRANSLATIONS:
+        e = r.responses[n].expected
+        assert e is not None
+        heads += [f"{n} design gain", f"{n} design phase deg"]
+        cols += [[_cell(g) for g in np.abs(e)], [_deg(p) for p in unwrapped_phase_deg(e)]]
+    table("Input amplitudes (rotation: angle and rate; translation: specific force) and the washout's designed response",
+          ["w rad/s"] + heads, cols)  # fmt: skip
+    lines.append("")
+    lines.append(f"* the platform's noise at that frequency (estimated beside it, null run removed) is above {RESOLVED_NOISE_SHARE:.0%} "
+                 "of the gain: an estimate, not resolved")  # fmt: skip
+    return "\n".join(lines[1:])
+
+
+def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
+    """omct-direct.png (the direct responses with the ideal and designed curves) and omct-cross.png
+    (the cross-couplings with the aircraft's own) in out_dir (matplotlib, Agg); hollow markers:
+    not resolved from the noise."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    freqs = r.frequencies_rad_s
+    dense = np.logspace(np.log10(freqs[0]) - 0.1, np.log10(freqs[-1]) + 0.1, 200)
+    paths = []
+    for fname, names, title in (
+        ("omct-direct.png", DIRECT, "OMCT direct responses"),
+        ("omct-cross.png", CROSS, "OMCT cross-couplings"),
+    ):
+        fig = Figure(figsize=(3.2 * len(names), 6.0))
+        axes = fig.subplots(2, len(names), squeeze=False, sharex=True)
+        for j, n in enumerate(names):
+            resp = r.responses[n]
+            ga, pa = axes[0, j], axes[1, j]
+            if n in TRANSLATIONS:
+                e = np.asarray(designed_translation(r.config.washout, RESPONSES[n][2], dense))
+                ga.plot(dense, np.abs(e), "k--", lw=1, label="washout design")
+                pa.plot(dense, unwrapped_phase_deg(e), "k--", lw=1)
+            elif resp.expected is not None:
+                ga.plot(freqs, np.abs(resp.expected), "k--", lw=1, label=resp.expected_label)
+                pa.plot(freqs, unwrapped_phase_deg(resp.expected), "k--", lw=1)
+            ok = resp.resolved
+            ga.plot(freqs, resp.gain, "-", color="tab:blue", lw=1)
+            pa.plot(freqs, resp.phase_deg, "-", color="tab:blue", lw=1)
+            for ax, y in ((ga, resp.gain), (pa, resp.phase_deg)):
+                ax.plot(freqs[ok], y[ok], "o", color="tab:blue", label="measured")
+                if (~ok).any():
+                    ax.plot(freqs[~ok], y[~ok], "o", mfc="none", color="tab:blue", label="not resolved from noise")
+            ga.set_xscale("log")
+            ga.set_yscale("linear" if n in ROTATIONS else "log")
+            ga.set_title(f"{n}  {resp.units}", fontsize=9)
+            pa.set_xlabel("w (rad/s)")
+            ga.grid(True, which="both", alpha=0.3)
+            pa.grid(True, which="both", alpha=0.3)
+            ga.legend(fontsize=7)
+        axes[0, 0].set_ylabel("gain")
+        axes[1, 0].set_ylabel("phase (deg)")
+        fig.suptitle(f"{title}: {r.config.controller}, uncertainty {r.config.uncertainty}, seed {r.config.seed}")
+        fig.tight_layout()
+        path = out_dir / fname
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
