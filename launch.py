@@ -43,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
     f.add_argument("--plant", choices=("sim", "hardware"), default="sim", help="sim: the simulated plant; hardware: the rig over UDP (docs/hardware-protocol.md)")
     f.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address, with --plant hardware (e.g. an emulate-hardware on 127.0.0.1:9870)")
+    f.add_argument("--key-file", type=Path, default=None, metavar="PATH", help="the rig's secret key (made by `launch.py key-file`): the link is authenticated (protocol version 3)")
+    f.add_argument("--insecure-no-key", action="store_true", help="with --plant hardware: fly over the unauthenticated link (any process that can reach it could command the rig)")
     f.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig")
     f.add_argument("--duration", type=float, default=None, metavar="S", help="flight seconds (default: the maneuver's)")
     f.add_argument("--seed", type=int, default=0)
@@ -68,6 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     lv.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
     lv.add_argument("--plant", choices=("sim", "hardware"), default="sim", help="sim: the simulated plant paced to the wall clock; hardware: the rig over UDP")
     lv.add_argument("--hardware", default=None, metavar="HOST:PORT", help="the rig's address, with --plant hardware")
+    lv.add_argument("--key-file", type=Path, default=None, metavar="PATH", help="the rig's secret key (made by `launch.py key-file`): the link is authenticated (protocol version 3)")
+    lv.add_argument("--insecure-no-key", action="store_true", help="with --plant hardware: the unauthenticated link")
     lv.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig", help="the simulated plant's uncertainty (default rig)")
     lv.add_argument("--seed", type=int, default=0)
     lv.add_argument("--log", type=Path, default=None, metavar="PATH", help="run log CSV (default runs/live-<controller>-<time>.csv)")
@@ -97,7 +101,12 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="extra latency, uniform in [0, MS]")
     e.add_argument("--corrupt", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams with one bit flipped")
     e.add_argument("--die-after", type=float, default=None, metavar="S", help="stop dead after S seconds (a crashed target)")
-    e.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="protocol version to speak (default 2; 1: an old rig whose AHRS reports Euler angles)")
+    e.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="with --insecure-no-key: the protocol version to speak (default 2; 1: an old rig whose AHRS reports Euler angles)")
+    e.add_argument("--key-file", type=Path, default=None, metavar="PATH", help="the rig's secret key: only an outer loop holding it can enable or move the rig (protocol version 3)")
+    e.add_argument("--insecure-no-key", action="store_true", help="serve the unauthenticated protocol (versions 2 or 1): whoever sends a valid command first takes the rig")
+
+    kf = sub.add_parser("key-file", help="make a new rig key file (owner-only permissions) for emulate-hardware and fly / live --plant hardware --key-file")
+    kf.add_argument("path", type=Path, metavar="PATH", help="the key file to create (never overwritten)")
 
     v = sub.add_parser("view", help="the browser viewer: 3D cockpit, playback, plots, logs, and flying from the browser")
     v.add_argument("log", type=Path, nargs="?", default=None, metavar="LOG", help="a run log to open")
@@ -234,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
                     controller=args.controller,
                     plant=args.plant,
                     hardware=args.hardware,
+                    key_file=args.key_file,
+                    insecure_no_key=args.insecure_no_key,
                     uncertainty=args.uncertainty,
                     duration_s=args.duration,
                     seed=args.seed,
@@ -252,7 +263,8 @@ def main(argv: list[str] | None = None) -> int:
             return live.run(
                 live.LiveArgs(listen=args.listen, controller=args.controller, uncertainty=args.uncertainty, seed=args.seed, log=args.log,
                               duration_s=args.duration, view=args.view, host=args.host, port=args.port, pilot=args.pilot,
-                              aircraft=args.aircraft, plant=args.plant, hardware=args.hardware, runs_dir=args.runs)  # fmt: skip
+                              aircraft=args.aircraft, plant=args.plant, hardware=args.hardware, key_file=args.key_file,
+                              insecure_no_key=args.insecure_no_key, runs_dir=args.runs)  # fmt: skip
             )
         if args.command == "emulate-hardware":
             from smp_flightsim.commands import emulate
@@ -260,9 +272,13 @@ def main(argv: list[str] | None = None) -> int:
             return emulate.run(
                 emulate.EmulateArgs(
                     args.port, args.host, args.uncertainty, args.seed, args.feedback_rate,
-                    args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after, args.protocol,
+                    args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after, args.protocol, args.key_file, args.insecure_no_key,
                 )  # fmt: skip
             )
+        if args.command == "key-file":
+            from smp_flightsim.commands import keyfile
+
+            return keyfile.run(args.path)
         if args.command == "replay":
             from smp_flightsim.commands import replay
 

@@ -13,6 +13,8 @@ Keys (more may be added):
   live_input_to_command_ms  `launch.py live` fed 60 Hz net-FDM for 20 s (10 with --quick): packet arrival -> the first command
                             computed with it, p50 / p99 / max (bench.live_latency)
   live_motion_delay_ms      the same run: the aircraft's roll as sent -> the platform's true roll, p50 / p99 / max
+  link_auth_us              the extra time per 50 Hz period of the authenticated link (version 3, HMAC-SHA-256) over version 2
+                            on the outer loop: one command encoded, five feedback packets decoded (bench.link_auth)
   campaign_sim_min_per_wall_min   a 100-sample campaign of 60 s phugoid flights on every core (bench.campaign_throughput;
                             30 samples with --quick), and campaign_scaling_2_over_1: 1 process / 2 processes, the same tasks;
                             campaign_dask_sim_min_per_wall_min: the same on a 2-worker LocalCluster (None with --quick)
@@ -164,7 +166,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no paper suite (for a look, not for the record)")
     args = ap.parse_args()
-    from bench import campaign_throughput, hardware_loop, live_latency
+    from bench import campaign_throughput, hardware_loop, link_auth, live_latency
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
@@ -194,6 +196,7 @@ def main() -> int:
         "missed_deadlines": None if loop is None else loop["missed_deadlines"],
         "loop_jitter_p50_ms": None if loop is None else loop["jitter_p50_ms"],
         "loop_jitter_max_ms": None if loop is None else loop["jitter_max_ms"],
+        "link_auth_us": link_auth.measure()["link_auth_us"],
         "live_input_to_command_ms": {k: live["live_input_to_command_ms"][k] for k in ("p50", "p99", "max")},
         "live_motion_delay_ms": {k: live["live_motion_delay_ms"][k] for k in ("p50", "p99", "max")},
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",

@@ -1,8 +1,10 @@
 """The hardware path end to end on loopback: `fly --plant hardware` against `emulate-hardware`
 running in its own process, in real time. These assert liveness and safety only (the flight
 completes within the limits, the controlled stop is confirmed, losses are counted, signals, a
-dead or missing rig); tracking accuracy is asserted in lock-step (`test_hardware_lockstep.py`),
-where the machine's load cannot change it. About a minute of wall time for the whole file."""
+dead or missing rig, a wrong key); tracking accuracy is asserted in lock-step
+(`test_hardware_lockstep.py`), where the machine's load cannot change it. The flights run on the
+authenticated link (a key file made here) but for the old rig of version 1. About a minute of
+wall time for the whole file."""
 
 from __future__ import annotations
 
@@ -20,11 +22,26 @@ import numpy as np
 import pytest
 
 import launch
+from smp_flightsim.hardware.auth import create_key_file
 from smp_flightsim.hardware.safety import SafetyParams
 from smp_flightsim.runlog import read_run_log
 
 ROOT = Path(__file__).resolve().parents[1]
 POSE = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "xdot_m_s", "p_deg_s")
+KEYS: dict[str, Path] = {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def rig_keys(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The rig's key file, and another one."""
+    folder = tmp_path_factory.mktemp("keys")
+    for name in ("rig", "other"):
+        KEYS[name] = folder / f"{name}.key"
+        create_key_file(KEYS[name])
+
+
+def key_args(key: str | None) -> list[str]:
+    return ["--insecure-no-key"] if key is None else ["--key-file", str(KEYS[key])]
 
 
 @dataclass
@@ -35,9 +52,10 @@ class Emulator:
 
 
 @contextmanager
-def emulator(*args: str) -> Iterator[Emulator]:
-    """`launch.py emulate-hardware --port 0 ARGS` in a subprocess, stopped (SIGTERM) on exit."""
-    cmd = [str(ROOT / "launch.py"), "emulate-hardware", "--port", "0", *args]
+def emulator(*args: str, key: str | None = "rig") -> Iterator[Emulator]:
+    """`launch.py emulate-hardware --port 0 ARGS` with the key (None: --insecure-no-key) in a
+    subprocess, stopped (SIGTERM) on exit."""
+    cmd = [str(ROOT / "launch.py"), "emulate-hardware", "--port", "0", *args, *key_args(key)]
     proc = subprocess.Popen([sys.executable, *cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert proc.stdout is not None
     line = proc.stdout.readline()
@@ -51,10 +69,10 @@ def emulator(*args: str) -> Iterator[Emulator]:
         emu.stderr = proc.communicate(timeout=10)[1]
 
 
-def fly_hardware(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv") -> tuple[int, Path, dict]:
+def fly_hardware(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv", key: str | None = "rig") -> tuple[int, Path, dict]:
     log = tmp_path / name
     rc = launch.main(["fly", "--maneuver", "dutch-roll", "--duration", str(seconds), "--plant", "hardware",
-                      "--hardware", f"127.0.0.1:{port}", "--log", str(log)])  # fmt: skip
+                      "--hardware", f"127.0.0.1:{port}", "--log", str(log), *key_args(key)])  # fmt: skip
     return rc, log, json.loads(log.with_suffix(".json").read_text())
 
 
@@ -79,19 +97,20 @@ def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
             if "feedback lost" not in str(stop["reason"]):
                 break
     out = capsys.readouterr().out
-    assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 2, out
+    assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 3, out
     hw = read_run_log(path)
     assert 400 - loop["missed_deadlines"] - 1 <= hw.rows <= 400 and np.all(np.isnan(hw.data["dk1"]))  # Delta_K is unknown on a rig
     np.testing.assert_array_equal(hw.array(list(POSE)), hw.array([f"meas_{a}" for a in POSE]))
     assert_within_limits(hw)
     assert loop["periods"] >= 400 and stop["reason"] is None and stop["confirmed_by_rig"]
     assert "jitter p50" in out and "missed deadlines" in out
-    assert f"drive_enables {k + 1}," in emu.stderr and "protocol 2," in emu.stderr  # one per flight
+    assert f"drive_enables {k + 1}," in emu.stderr and "protocol 3," in emu.stderr  # one per flight
+    assert meta["hardware"]["authenticated"] and meta["hardware"]["key_id"] and KEYS["rig"].read_text().split()[1] not in path.with_suffix(".json").read_text()
 
 
 def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
-    with emulator("--protocol", "1") as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 2.0)
+    with emulator("--protocol", "1", key=None) as emu:
+        rc, path, meta = fly_hardware(tmp_path, emu.port, 2.0, key=None)
     assert rc == 0 and meta["status"] == "complete" and meta["summary"]["protocol_version"] == 1, emu.stderr
     assert "protocol 1," in emu.stderr and "commands_dropped_version" in emu.stderr  # the first STOP went out in version 2
     assert_within_limits(read_run_log(path))
@@ -135,7 +154,7 @@ def test_sigterm_and_ctrl_c_stop_the_rig_and_mark_the_log(tmp_path, sig):
     log = tmp_path / "term.csv"
     with emulator() as emu:
         fly = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", "dutch-roll", "--duration", "10", "--plant", "hardware",
-                                "--hardware", f"127.0.0.1:{emu.port}", "--log", str(log)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                                "--hardware", f"127.0.0.1:{emu.port}", "--log", str(log), *key_args("rig")], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
         deadline = time.monotonic() + 60
         while not log.exists() or log.read_text().count("\n") < 50:  # flying for a second
             assert time.monotonic() < deadline and fly.poll() is None
@@ -154,11 +173,27 @@ def test_no_rig_is_a_clear_abort(tmp_path, capsys):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))  # a port nobody answers on
     port = s.getsockname()[1]
-    rc, path, meta = fly_hardware(tmp_path, port, 5.0)
+    rc, path, meta = fly_hardware(tmp_path, port, 5.0, key=None)
+    rc_key, _, meta_key = fly_hardware(tmp_path, port, 5.0, "keyed.csv")
     s.close()
     assert rc == 1 and meta["status"] == "aborted" and "no healthy feedback" in meta["reason"] and meta["rows"] == 0
     assert "protocol versions 2 and 1 tried" in meta["reason"]
+    assert rc_key == 1 and meta_key["status"] == "aborted" and "no authenticated answer from 127.0.0.1" in meta_key["reason"]
     assert "no healthy feedback from 127.0.0.1" in capsys.readouterr().err
+
+
+def test_a_wrong_key_is_one_line_exit_2_and_the_rig_never_enables(tmp_path, capsys):
+    """The issue's done-when: a different key ends with one authentication error line and exit 2,
+    the emulator never having enabled its drives; an unauthenticated outer loop gets nothing."""
+    with emulator() as emu:
+        rc, path, meta = fly_hardware(tmp_path, emu.port, 5.0, "wrong.csv", key="other")
+        err = capsys.readouterr().err
+        rc_none, _, meta_none = fly_hardware(tmp_path, emu.port, 2.0, "none.csv", key=None)
+    assert rc == 2 and meta["status"] == "aborted" and meta["rows"] == 0
+    assert err.count("\n") == 1 and err.startswith("error: authentication failed: the rig at 127.0.0.1") and "refused key" in err
+    assert rc_none == 1 and "no healthy feedback" in meta_none["reason"]
+    assert "drive_enables 0," in emu.stderr and "hellos_rejected 2," in emu.stderr and "commands_accepted 0," in emu.stderr
+    assert "commands_dropped_unauthenticated" in emu.stderr  # the unauthenticated loop's STOPs, counted, taking nothing
 
 
 @pytest.mark.parametrize(
@@ -168,6 +203,11 @@ def test_no_rig_is_a_clear_abort(tmp_path, capsys):
         (["--plant", "hardware", "--hardware", "nowhere"], "expected HOST:PORT"),
         (["--hardware", "127.0.0.1:9"], "needs --plant hardware"),
         (["--plant", "hardware", "--hardware", "127.0.0.1:9", "--view"], "not available with --plant hardware"),
+        (["--plant", "hardware", "--hardware", "127.0.0.1:9"], "the rig link needs the rig's key: --key-file PATH"),
+        (["--plant", "hardware", "--hardware", "127.0.0.1:9", "--insecure-no-key", "--key-file", "k"], "exclude each other"),
+        (["--key-file", "k"], "--key-file needs --plant hardware"),
+        (["--insecure-no-key"], "--insecure-no-key needs --plant hardware"),
+        (["--plant", "hardware", "--hardware", "127.0.0.1:9", "--key-file", "/nonexistent/k"], "cannot read key file /nonexistent/k"),
     ],
 )
 def test_hardware_arguments_are_checked(tmp_path, capsys, args, message):
@@ -177,5 +217,9 @@ def test_hardware_arguments_are_checked(tmp_path, capsys, args, message):
 
 
 def test_emulator_arguments_are_checked(capsys):
-    assert launch.main(["emulate-hardware", "--port", "0", "--drop", "2"]) == 2
+    assert launch.main(["emulate-hardware", "--port", "0", "--drop", "2", "--insecure-no-key"]) == 2
     assert "--drop must be a fraction" in capsys.readouterr().err
+    assert launch.main(["emulate-hardware", "--port", "0"]) == 2
+    assert "the rig link needs the rig's key" in capsys.readouterr().err
+    assert launch.main(["emulate-hardware", "--port", "0", "--protocol", "1", "--key-file", str(KEYS["rig"])]) == 2
+    assert "takes no --key-file" in capsys.readouterr().err

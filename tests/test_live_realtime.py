@@ -167,7 +167,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--listen" in bad.stderr
     hw = subprocess.run([*LAUNCH, "live", "--plant", "hardware"], capture_output=True, text=True, cwd=ROOT)
     assert hw.returncode == 2 and "--hardware HOST:PORT" in hw.stderr
-    euler = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9", "--controller", "dob-smc-euler"],
+    nokey = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9"], capture_output=True, text=True, cwd=ROOT)
+    assert nokey.returncode == 2 and "the rig link needs the rig's key" in nokey.stderr
+    euler = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9", "--insecure-no-key", "--controller", "dob-smc-euler"],
                            capture_output=True, text=True, cwd=ROOT)  # fmt: skip
     assert euler.returncode == 2 and "refused" in euler.stderr and euler.stderr.strip().count("\n") == 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
@@ -179,12 +181,15 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
 
 
 def test_live_on_the_rig_through_the_emulator_parks_then_stops_the_drives(tmp_path):
-    emu = subprocess.Popen([*LAUNCH, "emulate-hardware", "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    key = tmp_path / "rig.key"
+    assert subprocess.run([*LAUNCH, "key-file", str(key)], capture_output=True, cwd=ROOT).returncode == 0
+    emu = subprocess.Popen([*LAUNCH, "emulate-hardware", "--port", "0", "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, cwd=ROOT)  # fmt: skip
     try:
         assert emu.stdout is not None
         line = emu.stdout.readline()
         rig = line.split("listening on ")[1].split()[0]
-        proc, port, log = _start_live(tmp_path, "--plant", "hardware", "--hardware", rig)
+        proc, port, log = _start_live(tmp_path, "--plant", "hardware", "--hardware", rig, "--key-file", str(key))
         try:
             send_realtime(sine_roll_samples(4.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 3_000_000_000)  # after the approach
             proc.send_signal(signal.SIGINT)

@@ -6,8 +6,11 @@ import signal
 import sys
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.commands.keyfile import rig_key, warn_unauthenticated
+from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
@@ -26,16 +29,21 @@ class EmulateArgs:
     jitter_ms: float = 0.0
     corrupt: float = 0.0
     die_after_s: float | None = None
-    protocol: int = 2  # the protocol version the emulated target speaks (1: an old rig, Euler-angle AHRS)
+    protocol: int = 2  # without a key: the protocol version the emulated target speaks (1: an old rig, Euler-angle AHRS)
+    key_file: Path | None = None  # the rig's key: version 3, authenticated
+    insecure_no_key: bool = False
 
 
 def run(args: EmulateArgs) -> int:
     if not 0 <= args.port < 65536:
         raise UserError(f"--port must be 0..65535 (0: any free port), got {args.port}")
+    if args.key_file is not None and args.protocol != 2:
+        raise UserError("--protocol 1 is an old, unauthenticated rig: it takes no --key-file (use --insecure-no-key)")
+    key = rig_key(args.key_file, args.insecure_no_key)
     try:
         faults = Faults(args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after_s)
         params = EmulatorParams(PlantParams(uncertainty=preset(args.uncertainty)), args.feedback_rate_hz, faults=faults, seed=args.seed,
-                                protocol=args.protocol)  # fmt: skip
+                                protocol=args.protocol, key=key)  # fmt: skip
     except ValueError as exc:
         raise UserError(str(exc)) from None
     ensure_compiled()
@@ -44,8 +52,11 @@ def run(args: EmulateArgs) -> int:
     except OSError as exc:
         raise UserError(str(exc.strerror or exc)) from None
     host, port = emulator.endpoint.address
+    if key is None:
+        warn_unauthenticated("the emulated rig")
     print(f"emulator listening on {host}:{port} (plant {params.plant.plant_rate_hz:g} Hz, feedback {params.feedback_rate_hz:g} Hz, "
-          f"uncertainty '{args.uncertainty}', watchdog {params.watchdog_s * 1e3:.0f} ms, protocol version {params.protocol}); Ctrl-C to stop", flush=True)  # fmt: skip
+          f"uncertainty '{args.uncertainty}', watchdog {params.watchdog_s * 1e3:.0f} ms, protocol version {emulator.version}"
+          f"{f', authenticated with key {key_id(key)}' if key else ', UNAUTHENTICATED'}); Ctrl-C to stop", flush=True)  # fmt: skip
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:

@@ -32,6 +32,8 @@ class FlyArgs:
     controller: str = "dob-smc"
     plant: str = "sim"
     hardware: str | None = None
+    key_file: Path | None = None
+    insecure_no_key: bool = False
     uncertainty: str = "rig"
     duration_s: float | None = None
     seed: int = 0
@@ -85,29 +87,33 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def hardware_config(plant: str, hardware: str | None, viewer_option: str | None) -> Any:
-    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant);
-    `viewer_option`, the option that asked for the viewer (refused with the rig), if any."""
+def hardware_config(plant: str, hardware: str | None, viewer_option: str | None, key_file: Path | None = None, insecure: bool = False) -> Any:
+    """The link's `HardwareConfig` for --plant hardware (None for the simulated plant) with the
+    rig's key from `key_file` (or none with `insecure`, `keyfile.rig_key`); `viewer_option`, the
+    option that asked for the viewer (refused with the rig), if any."""
     if plant == "sim":
-        if hardware is not None:
-            raise UserError("--hardware HOST:PORT needs --plant hardware")
+        for given, option in ((hardware, "--hardware HOST:PORT"), (key_file, "--key-file"), (insecure or None, "--insecure-no-key")):
+            if given is not None:
+                raise UserError(f"{option} needs --plant hardware")
         return None
     if hardware is None:
         raise UserError("--plant hardware needs --hardware HOST:PORT (the rig's address; `launch.py emulate-hardware` serves one)")
     if viewer_option is not None:
         raise UserError(f"{viewer_option} is not available with --plant hardware (the viewer would share the real-time loop's process); "
                         "open the log with `launch.py view` afterwards")  # fmt: skip
+    from smp_flightsim.commands.keyfile import rig_key
     from smp_flightsim.hardware.endpoint import parse_address
     from smp_flightsim.hardware.link import HardwareConfig
 
     try:
-        return HardwareConfig(parse_address(hardware))
+        address = parse_address(hardware)
     except ValueError as exc:
         raise UserError(f"--hardware: {exc}") from None
+    return HardwareConfig(address, key=rig_key(key_file, insecure))
 
 
 def run(args: FlyArgs) -> int:
-    hardware = hardware_config(args.plant, args.hardware, "--view" if args.view else None)
+    hardware = hardware_config(args.plant, args.hardware, "--view" if args.view else None, args.key_file, args.insecure_no_key)
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
         controller = make_controller(args.controller)
@@ -171,8 +177,11 @@ def run(args: FlyArgs) -> int:
 
 def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: Any, prepared: Any, path: Path) -> int:
     """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early."""
+    from smp_flightsim.commands.keyfile import warn_unauthenticated
     from smp_flightsim.hardware.run import fly_hardware_logged
 
+    if config.key is None:
+        warn_unauthenticated("the outer loop")
     m = spec.maneuver
     print(f"{m.name}: {m.aircraft}, {m.duration_s:g} s; {controller.name} on the rig at {config.rig_text} "
           f"(control {config.control_rate_hz:g} Hz); Ctrl-C stops it safely", flush=True)  # fmt: skip
@@ -185,7 +194,10 @@ def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], 
 
 def report_hardware(run: Any, summary: dict[str, Any], path: Path) -> int:
     """Print a rig run's errors, loop timing, link counts and stop; 0 when it completed, 1 when
-    it was stopped early."""
+    it was stopped early, 2 when the rig refused the key (one line on stderr)."""
+    if run.authentication_failed:
+        print(f"error: {run.stop.reason}; log {path}", file=sys.stderr)
+        return 2
     if run.table.shape[0]:
         print(render(summary))
     if (warn := cue_warning(summary)) is not None:
@@ -194,7 +206,7 @@ def report_hardware(run: Any, summary: dict[str, Any], path: Path) -> int:
     print(f"loop: {lp['periods']} periods, jitter p50 {lp['jitter_p50_ms']:.3f} ms, p99 {lp['jitter_p99_ms']:.3f} ms, "
           f"max {lp['jitter_max_ms']:.3f} ms, {lp['missed_deadlines']} missed deadlines"
           f"{'' if lp['realtime_priority'] else ' (no real-time priority: run as root or with CAP_SYS_NICE for SCHED_FIFO)'}")  # fmt: skip
-    dropped = {k: v for k, v in ln.items() if k not in ("received", "accepted", "sent", "lost", "feedback_dropped") and v}
+    dropped = {k: v for k, v in ln.items() if k not in ("received", "accepted", "sent", "lost", "feedback_dropped", "handshake") and v}
     print(f"link: {ln.get('sent', 0)} commands sent, {ln.get('accepted', 0)} feedback packets accepted, {ln.get('lost', 0)} lost, "
           f"{ln['feedback_dropped']} dropped" + (f" ({', '.join(f'{k} {v}' for k, v in dropped.items())})" if dropped else ""))  # fmt: skip
     if run.approach_s:

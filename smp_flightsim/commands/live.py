@@ -49,6 +49,8 @@ class LiveArgs:
     aircraft: str = "c172x"
     plant: str = "sim"
     hardware: str | None = None
+    key_file: Path | None = None
+    insecure_no_key: bool = False
     runs_dir: Path = Path("runs")
 
 
@@ -116,7 +118,8 @@ def run(args: LiveArgs) -> int:
         raise UserError(str(exc)) from None
     if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
         raise UserError("--duration must be a positive number of seconds")
-    hardware = hardware_config(args.plant, args.hardware, "--pilot" if args.pilot else "--view" if args.view else None)
+    hardware = hardware_config(args.plant, args.hardware, "--pilot" if args.pilot else "--view" if args.view else None, args.key_file,
+                               args.insecure_no_key)  # fmt: skip
     if getattr(controller, "euler_form", False):
         why = (f"{controller.name} is one of the paper's forms on ZYX Euler angles, singular at pitch +/-90 deg, and a live flight may "
                "pass there (the SO(3) controllers are not: dob-smc)")  # fmt: skip
@@ -234,8 +237,11 @@ def _fly_hardware(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cuei
                   meta: dict[str, Any], _viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
     """On the rig: `commands.fly.report_hardware`'s exit status."""
     from smp_flightsim.commands.fly import report_hardware
+    from smp_flightsim.commands.keyfile import warn_unauthenticated
     from smp_flightsim.hardware.run import fly_reference_logged
 
+    if config.key is None:
+        warn_unauthenticated("the outer loop")
     started: list[bool] = []
     signals = _Signals(lambda: bool(started))
     feed = LiveFeed(cueing, telemetry, time.monotonic_ns, _should_stop(args, signals), on_packet)

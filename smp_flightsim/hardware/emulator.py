@@ -14,11 +14,17 @@ What it emulates (the paper's cRIO-9082 target with its velocity-controlled driv
   follows the set-points (ignored until enabled); STOP ramps every drive to zero at its
   acceleration limit, then disables.
 - Its own watchdog: no valid command for `watchdog_s` (100 ms) -> the STOP ramp, WATCHDOG bit.
-- It speaks one protocol version (`protocol`: 2, or 1 for an old rig whose AHRS reports ZYX
-  Euler angles); commands in another version are dropped (`version`).
+- With a key (`key`) it speaks only version 3, authenticated (`hardware.auth`): it answers a
+  HELLO tagged with its key with a WELCOME that opens a session (one at a time), and acts only
+  on commands of that session with a right tag; everything else is dropped and counted
+  (`unauthenticated`, `session`, `auth`, HELLOs `rejected` and `replayed`), a STOP too: no
+  other sender takes authority. Without one it speaks one unauthenticated version (`protocol`: 2,
+  or 1 for an old rig whose AHRS reports ZYX Euler angles); commands in another version are
+  dropped (`version`).
 - Feedback at `feedback_rate_hz` (250 Hz; the AHRS inside updates at 100 Hz) to the peer: the
   first host that sent a valid command, until it has been silent for 1 s with the drives
-  disabled (then the next run, from another port, takes over). Raw encoder counts, the AHRS's
+  disabled (then the next run, from another port, takes over; with a key, the session ends
+  then too). Raw encoder counts, the AHRS's
   output (quaternion and body rates), the physics time as time stamp.
 - Faults on both directions (`Faults`): loss, bit flips, latency and jitter; `die_after_s` stops
   it dead, as a crashed target or a pulled cable would.
@@ -45,15 +51,18 @@ from functools import partial
 import numpy as np
 
 from smp_flightsim.control.so3 import inverse_dynamics
+from smp_flightsim.hardware.auth import HELLO_MAGIC, WELCOME_MAGIC, RigAuthenticator, magic_of
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import (
     VERSION,
+    VERSION_AUTH,
     VERSIONS,
     Command,
     DriveStatus,
     Feedback,
     Mode,
+    ProtocolError,
     counts_from_joints,
     decode_command,
     encode_feedback,
@@ -96,7 +105,8 @@ class EmulatorParams:
     start_pose: tuple[float, ...] | None = None  # [P0 (m), quaternion]; None: neutral
     faults: Faults = field(default_factory=Faults)
     seed: int = 0
-    protocol: int = VERSION  # the protocol version the target speaks
+    protocol: int = VERSION  # the unauthenticated protocol version the target speaks without a key
+    key: bytes | None = field(default=None, repr=False)  # the rig's secret key: version 3 only (`hardware.auth`)
 
     def __post_init__(self) -> None:
         div = self.plant.plant_rate_hz / self.feedback_rate_hz
@@ -106,6 +116,8 @@ class EmulatorParams:
             raise ValueError("watchdog_s must be positive")
         if not self.servo_bandwidth_rad_s > 0:
             raise ValueError("servo_bandwidth_rad_s must be positive")
+        if self.key is not None and len(self.key) != 32:
+            raise ValueError("the rig's key must be 32 bytes")
         if self.protocol not in VERSIONS:
             raise ValueError(f"--protocol must be one of {', '.join(str(v) for v in sorted(VERSIONS))}, got {self.protocol}")
         if self.plant.uncertainty.get(ControlDelay) is not None:
@@ -162,7 +174,9 @@ class RigEmulator:
         pp = params.plant
         self.plant = SimulatedPlant(pp, seed=params.seed)
         self.plant.reset(InitialState(params.start_pose))
-        decode = partial(decode_command, versions=(params.protocol,))
+        self.auth = RigAuthenticator(params.key) if params.key is not None else None
+        self.version = VERSION_AUTH if self.auth is not None else params.protocol
+        decode = self._decode_authentic if self.auth is not None else partial(decode_command, versions=(params.protocol,))
         self.endpoint: Endpoint[Command] = Endpoint(bind, decode, transport=transport)
         rng = np.random.default_rng([params.seed, 7])
         self.inbound = LossyChannel(params.faults, rng)
@@ -181,6 +195,8 @@ class RigEmulator:
         self._servo_int = np.zeros(6)  # integral of the servo's twist error
         self.steps = 0
         self._last_command_ns: int | None = None
+        self._session_addr: Address | None = None  # where the open session's WELCOME went
+        self._welcomed_ns = 0
         self._last_command_seq = 0
         self._fb_seq = 0
         self.enables = 0  # times HOLD enabled disabled drives
@@ -190,11 +206,16 @@ class RigEmulator:
         self.stalled_ms = 0
         self._warm_up()
 
+    def _decode_authentic(self, packet: bytes) -> Command:
+        assert self.auth is not None
+        return decode_command(packet, (VERSION_AUTH,), self.auth.session)
+
     def _warm_up(self) -> None:
         """Load the compiled code of a step and a feedback packet before the clock starts."""
         plant = SimulatedPlant(self.params.plant)
         plant.advance(self._servo_force(plant, np.zeros(6)), 1)
-        self.feedback()
+        if self.auth is None:
+            self.feedback()
         self._fb_seq = 0
 
     @property
@@ -267,9 +288,9 @@ class RigEmulator:
             tuple(int(c) for c in counts_from_joints(b.q, self.params.plant.mechanical)),  # type: ignore[arg-type]
             (float(imu[0]), float(imu[1]), float(imu[2]), float(imu[3])),
             (float(imu[4]), float(imu[5]), float(imu[6])),
-            self.params.protocol,
+            self.version,
         )
-        return encode_feedback(fb)
+        return encode_feedback(fb, self.auth.session if self.auth is not None else None)
 
     def receive(self, now_ns: int) -> None:
         """Take the datagrams waiting into the inbound channel at link time now_ns and act on the
@@ -277,10 +298,36 @@ class RigEmulator:
         for data, addr in self.endpoint.receive_raw():
             self.inbound.push(data, addr, now_ns)
         for data, addr in self.inbound.due(now_ns):
-            if (cmd := self.endpoint.accept(data, addr)) is not None:
+            if self.auth is not None and magic_of(data) == HELLO_MAGIC:
+                self._hello(data, addr, now_ns)
+            elif (cmd := self.endpoint.accept(data, addr)) is not None:
                 self.apply(cmd)
+        if self._session_addr is not None and self.endpoint.peer is None and self.time_ns - self._welcomed_ns > _PEER_SILENCE_NS:
+            self._end_session()  # welcomed, never commanded
         if self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
+            self._end_session()
+
+    def _hello(self, data: bytes, addr: Address, now_ns: int) -> None:
+        """Answer a HELLO (counted by the authenticator, apart from the commands)."""
+        assert self.auth is not None
+        busy = self.endpoint.peer is not None or (self._session_addr is not None and self._session_addr != addr)
+        try:
+            answer = self.auth.hello(data, session_open=busy)
+        except ProtocolError:
+            self.auth.malformed += 1
+            return
+        if answer is None:
+            return  # replayed, or a session is open
+        if magic_of(answer) == WELCOME_MAGIC:
+            self._session_addr, self._welcomed_ns = addr, self.time_ns
             self.endpoint.release_peer()
+        self.outbound.push(answer, addr, now_ns)
+
+    def _end_session(self) -> None:
+        self.endpoint.release_peer()
+        self._session_addr = None
+        if self.auth is not None:
+            self.auth.close()
 
     def _queue_feedback(self, now_ns: int) -> None:
         """After a step: the feedback packet into the outbound channel when one is due."""
@@ -346,8 +393,12 @@ class RigEmulator:
 
     def stats(self) -> dict[str, int]:
         c = self.endpoint.counts
+        auth = {} if self.auth is None else {"hellos_welcomed": self.auth.hellos, "hellos_rejected": self.auth.rejected,
+                                               "hellos_replayed": self.auth.replayed, "hellos_while_busy": self.auth.busy,
+                                               "hellos_malformed": self.auth.malformed}  # fmt: skip
         return {
-            "protocol": self.params.protocol,
+            "protocol": self.version,
+            **auth,
             "commands_received": c["received"],
             "commands_accepted": c["accepted"],
             **{f"commands_dropped_{k}": v for k, v in sorted(c.items()) if k not in ("received", "accepted", "sent", "lost", "send_failed")},

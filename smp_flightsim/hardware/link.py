@@ -3,10 +3,14 @@
 Every control period (50 Hz) it takes the newest valid feedback, runs the controller, turns u
 into velocity set-points (`setpoints`), passes them through the safety layer (`safety`, the one
 place limits are enforced) and sends them. A run goes:
-1. connect: STOP packets (they move nothing, and tell the rig where to answer), in protocol
-   versions 2 and 1 alternately until the first valid feedback says which one the rig speaks
-   (from then on only that one, both ways), until `healthy_packets` valid feedback packets in a
-   row without FAULT or ESTOP, else abort. A version-1 rig reports ZYX Euler angles, singular at
+1. connect: with the rig's key (`HardwareConfig.key`), the handshake first (`hardware.auth`: a
+   HELLO every `hello_interval_s` until the rig's WELCOME opens a session; its REJECT, the rig
+   holding another key, ends the run with `AuthenticationFailed` before anything is enabled),
+   then every packet both ways is version 3 of that session; without a key, STOP packets (they
+   move nothing, and tell the rig where to answer) in protocol versions 2 and 1 alternately
+   until the first valid feedback says which one the rig speaks (from then on only that one,
+   both ways). Then STOP until `healthy_packets` valid feedback packets in a row without FAULT
+   or ESTOP, else abort. A version-1 rig reports ZYX Euler angles, singular at
    pitch +/-90 deg: a flight whose reference (or the approach to it) comes within
    `attitude.EULER_MARGIN_RAD` (5 deg) of pitch +/-90 deg is refused there, before its drives are
    enabled;
@@ -49,16 +53,20 @@ import numpy as np
 
 from smp_flightsim.control.interface import Controller, Measurement, ReferenceSample
 from smp_flightsim.control.kernels import OUT_SIZE
+from smp_flightsim.hardware.auth import REJECT_MAGIC, WELCOME_MAGIC, ClientHandshake, Rejected, key_id, magic_of
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import (
     VERSION,
+    VERSION_AUTH,
     VERSIONS,
     Command,
     DriveStatus,
     Feedback,
     Mode,
+    ProtocolError,
+    SessionKeys,
     counts_from_joints,
     decode_feedback,
     encode_command,
@@ -93,6 +101,8 @@ class HardwareConfig:
     start_tolerance_rad: float = math.radians(0.5)  # geodesic angle
     bind_host: str | None = None  # None: 127.0.0.1 for a loopback rig, else every interface
     realtime_priority: bool = True  # ask the OS for SCHED_FIFO while flying (needs root or CAP_SYS_NICE)
+    key: bytes | None = field(default=None, repr=False)  # the rig's secret key (`hardware.auth`); None: unauthenticated
+    hello_interval_s: float = 0.25  # the handshake's HELLO is sent again (a fresh one) this often until answered
 
     def __post_init__(self) -> None:
         if not (self.control_rate_hz > 0 and math.isfinite(self.control_rate_hz)):
@@ -101,6 +111,8 @@ class HardwareConfig:
             raise ValueError("connect_timeout_s must be positive and healthy_packets at least 1")
         if not (self.approach_speed_m_s > 0 and self.approach_rate_rad_s > 0):
             raise ValueError("approach speeds must be positive")
+        if self.key is not None and len(self.key) != 32:
+            raise ValueError("the rig's key must be 32 bytes")
 
     @property
     def rig_text(self) -> str:
@@ -113,6 +125,10 @@ class HardwareConfig:
 
 class HardwareAbort(RuntimeError):
     """The run stopped early; the message is the reason recorded in the log."""
+
+
+class AuthenticationFailed(HardwareAbort):
+    """The rig refused this key (it holds another): nothing was enabled."""
 
 
 @dataclass
@@ -190,6 +206,7 @@ class HardwareRun:
     link: dict[str, int]
     approach_s: float
     protocol: int | None  # the version the rig spoke (None: no valid feedback)
+    authentication_failed: bool = False  # the rig refused the key (`AuthenticationFailed`)
 
 
 def minimum_jerk(duration_s: float, t_s: float) -> tuple[float, float, float]:
@@ -308,15 +325,17 @@ class _Session:
     ) -> None:
         self.config = config
         self.dt = 1.0 / config.control_rate_hz
-        self.versions = VERSIONS  # the feedback versions accepted: all until the rig's is known
+        self.versions = (VERSION_AUTH,) if config.key is not None else VERSIONS  # the feedback versions accepted: all until the rig's is known
         self.version: int | None = None
-        self.endpoint: Endpoint[Feedback] = Endpoint(config.local_address(), lambda data: decode_feedback(data, self.versions),
+        self.keys: SessionKeys | None = None  # the authenticated session, once the handshake opened it
+        self.endpoint: Endpoint[Feedback] = Endpoint(config.local_address(), lambda data: decode_feedback(data, self.versions, self.keys),
                                                      peer=config.rig, transport=transport)  # fmt: skip
+        self.hellos = 0
         self.filter = FeedbackFilter(config.safety.mechanical)
         self.limiter = SafetyLimiter(config.safety)
         self.watchdog = Watchdog(config.safety.watchdog_cycles)
         self.should_stop = should_stop
-        self.sequence = dict.fromkeys(VERSIONS, 0)  # per version: the rig sees an unbroken sequence in its own
+        self.sequence = dict.fromkeys((*VERSIONS, VERSION_AUTH), 0)  # per version: the rig sees an unbroken sequence in its own
         self.status_flags = 0  # LimitFlag END bits of the limit switches the rig reports
         self.safety_flags = 0  # LimitFlag bits the safety layer set in the last period
         self.clock = clock(round(1e9 / config.control_rate_hz))  # the clock starts here
@@ -335,7 +354,7 @@ class _Session:
         self.sequence[v] += 1
         rates = motor_rates(joint_rates, self.config.safety.mechanical)
         cmd = Command(self.sequence[v], self.clock.now_ns(), mode, tuple(float(r) for r in rates), v)  # type: ignore[arg-type]
-        self.endpoint.send(encode_command(cmd))
+        self.endpoint.send(encode_command(cmd, self.keys))
         return rates
 
     def check(self, fresh: bool, watch: bool = True) -> None:
@@ -358,7 +377,50 @@ class _Session:
     def _deadline_ns(self) -> int:
         return self.clock.now_ns() + round(self.config.connect_timeout_s * 1e9)
 
+    def handshake(self, key: bytes) -> None:
+        """Open an authenticated session (`hardware.auth`): a fresh HELLO every `hello_interval_s`
+        until the WELCOME to the latest; AuthenticationFailed when the rig REJECTs two of them (one
+        could be a HELLO damaged on the way), HardwareAbort when nothing answers within the
+        connect timeout. Other datagrams are counted and dropped."""
+        deadline, every = self._deadline_ns(), max(1, round(self.config.hello_interval_s / self.dt))
+        hello: ClientHandshake | None = None
+        k, rejects = 0, 0
+        while self.keys is None:
+            if self.clock.now_ns() > deadline:
+                raise HardwareAbort(f"no authenticated answer from {self.config.rig_text} within {self.config.connect_timeout_s:g} s "
+                                    f"({self.hellos} HELLOs sent, {self.endpoint.counts['received']} datagrams received): the rig is not there, "
+                                    "or runs without a key (unauthenticated; start it with --key-file)")  # fmt: skip
+            if k % every == 0:
+                hello = ClientHandshake(key)
+                self.endpoint.send(hello.hello)
+                self.hellos += 1
+            k += 1
+            self.clock.wait()
+            if (why := self.should_stop()) is not None:
+                raise HardwareAbort(why)
+            for data, addr in self.endpoint.receive_raw():
+                if addr != self.config.rig or magic_of(data) not in (WELCOME_MAGIC, REJECT_MAGIC):
+                    self.endpoint.accept(data, addr)  # counted (stranger, or a stray packet before the session)
+                    continue
+                assert hello is not None
+                try:
+                    self.keys = hello.answer(data)
+                except Rejected:
+                    rejects += 1  # twice, to two HELLOs: not a bit flipped on the way
+                    if rejects >= 2:
+                        raise AuthenticationFailed(f"authentication failed: the rig at {self.config.rig_text} refused key {key_id(key)} "
+                                                   "(it holds another key; nothing was enabled)") from None  # fmt: skip
+                    k = 0  # a fresh HELLO at once
+                    continue
+                except ProtocolError as exc:
+                    self.endpoint.counts[f"handshake_{exc.reason}"] += 1  # a WELCOME with a wrong tag, or to an earlier HELLO
+                    continue
+                self.endpoint.counts["handshake"] += 1  # the WELCOME (not among the feedback received)
+
     def connect(self) -> None:
+        if self.config.key is not None:
+            self.handshake(self.config.key)
+            self.version = VERSION_AUTH
         healthy, deadline, tries = 0, self._deadline_ns(), 0
         while healthy < self.config.healthy_packets:
             if self.clock.now_ns() > deadline:
@@ -410,8 +472,11 @@ class _Session:
         return periods
 
     def controlled_stop(self, reason: str | None, at_s: float) -> StopReport:
-        """Ramp every set-point to zero at its acceleration limit, then STOP (sent three times)."""
+        """Ramp every set-point to zero at its acceleration limit, then STOP (sent three times);
+        nothing when the rig needs a session and none was opened (nothing was enabled)."""
         t0 = self.clock.now_ns()
+        if self.config.key is not None and self.keys is None:
+            return StopReport(reason, 0.0, False, at_s)
         while not self.limiter.stopped:
             self.send(Mode.ENABLE, self.limiter.stop_ramp(self.dt))
             self.tick()
@@ -491,7 +556,7 @@ def fly_hardware(
             cleanup.callback(restore)
         session = _Session(config, stop_requests, clock, transport)
         cleanup.callback(session.endpoint.close)
-        reason, at_s, approach_s = None, -1.0, 0.0
+        reason, at_s, approach_s, auth_failed = None, -1.0, 0.0, False
         try:
             session.connect()
             start = feed.start()
@@ -515,7 +580,7 @@ def fly_hardware(
                 periods = session.wait_and_check()
                 k += periods
         except (HardwareAbort, UnsafeCommand) as exc:
-            reason = str(exc)
+            reason, auth_failed = str(exc), isinstance(exc, AuthenticationFailed)
         except BaseException as exc:  # a bug, or an interrupt outside the handlers: still stop the rig first
             session.controlled_stop(f"{type(exc).__name__}: {exc}", at_s)
             raise
@@ -523,7 +588,7 @@ def fly_hardware(
     loop = session.clock.stats.summary() | {"realtime_priority": realtime is not None}
     link = {k: v for k, v in sorted(session.endpoint.counts.items())} | {"feedback_dropped": session.endpoint.dropped()}
     table = np.array(flown) if flown else np.zeros((0, len(COLUMNS)))
-    return HardwareRun(table, stop, loop, link, approach_s, session.version)
+    return HardwareRun(table, stop, loop, link, approach_s, session.version, auth_failed)
 
 
 def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:

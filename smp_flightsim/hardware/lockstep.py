@@ -110,6 +110,15 @@ class Lockstep:
     def clock(self, period_ns: int) -> LockstepClock:
         return LockstepClock(self.emulator, period_ns)
 
+    def connect(self, address: Address = ("memory", 3)) -> MemorySocket:
+        """A new in-memory socket at `address` delivering to the rig (and the rig's answers to it,
+        when it is the rig's peer), in place of the one before: another host on the rig's network
+        (a second flight, or a forged sender in the tests)."""
+        sock, rig_end = MemorySocket(address), self.emulator.endpoint.sock
+        assert isinstance(rig_end, MemorySocket)
+        sock._other, rig_end._other = rig_end, sock
+        return sock
+
     def config(self, base: HardwareConfig | None = None) -> HardwareConfig:
         """`base` (default settings if None) aimed at this rig, without real-time priority."""
         return replace(base or HardwareConfig(self.address), rig=self.address, realtime_priority=False)

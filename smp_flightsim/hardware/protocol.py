@@ -6,15 +6,22 @@ Set-points are motor-side velocities, Eq. (13) in consistent units (rad/s of the
 motors and of the wheel motors before the 60:1 gearbox); encoders count 10000 per motor
 revolution.
 
-Version 2 (this side's) carries the AHRS attitude as a unit quaternion (w, x, y, z; body -> base,
-f32); version 1 (older rigs) carried ZYX Euler angles. Commands are the same in both but for the
+Version 2 carries the AHRS attitude as a unit quaternion (w, x, y, z; body -> base, f32);
+version 1 (older rigs) carried ZYX Euler angles. Commands are the same in both but for the
 version field. Decoded feedback always holds the quaternion: a version-1 packet's Euler angles
 become one here, at the edge (`attitude.from_euler_into`), and encoding a version-1 packet (the
 emulator of an old rig) derives them from the quaternion.
+
+Version 3 is version 2 authenticated: the same fields, then the session id (u64) and, in place of
+the CRC, a 16-byte HMAC-SHA-256 tag of every byte before it with the session's key of that
+direction (`SessionKeys`; the handshake that makes them is `hardware.auth`). A version-3 packet
+of another session is dropped as `session`, one whose tag is wrong as `auth`.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
 import struct
 import zlib
@@ -27,14 +34,19 @@ from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
 VERSION = 2
-VERSIONS = (2, 1)  # every version this side decodes, newest first
+VERSIONS = (2, 1)  # every unauthenticated version this side decodes, newest first
+VERSION_AUTH = 3  # version 2 with a session id and an HMAC tag (`hardware.auth`)
+TAG_BYTES = 16
 COMMAND_MAGIC = 0x534D5043  # "SMPC"
 FEEDBACK_MAGIC = 0x534D5046  # "SMPF"
 _COMMAND = struct.Struct(">IHBBIQ6f")
 _FEEDBACK = {1: struct.Struct(">IHHIIQ6q6f"), 2: struct.Struct(">IHHIIQ6q7f")}
 _CRC = struct.Struct(">I")
+_SESSION = struct.Struct(">Q")
 COMMAND_SIZE = _COMMAND.size + _CRC.size  # 48 bytes, both versions
 FEEDBACK_SIZE = {v: s.size + _CRC.size for v, s in _FEEDBACK.items()}  # 100 bytes (v1), 104 (v2)
+COMMAND_AUTH_SIZE = _COMMAND.size + _SESSION.size + TAG_BYTES  # 68 bytes
+FEEDBACK_AUTH_SIZE = _FEEDBACK[2].size + _SESSION.size + TAG_BYTES  # 124 bytes
 COUNTS_PER_REV = 10000
 QUATERNION_NORM_TOLERANCE = 1e-3  # feedback whose quaternion norm is further from 1 is dropped
 
@@ -60,7 +72,9 @@ class DriveStatus(IntFlag):
 
 
 class ProtocolError(ValueError):
-    """A packet that must be dropped; `reason` is one of size, checksum, magic, version, value."""
+    """A packet that must be dropped; `reason` is one of size, checksum, magic, version, value,
+    and for version 3 session, auth (a wrong tag) and unauthenticated (no session is open, or an
+    unauthenticated version where one is required)."""
 
     def __init__(self, message: str, reason: str) -> None:
         super().__init__(message)
@@ -88,6 +102,45 @@ class Feedback:
     version: int = VERSION  # the version it came in (or goes out in)
 
 
+@dataclass(frozen=True)
+class SessionKeys:
+    """One authenticated session: its id and the key of each direction (32 bytes each)."""
+
+    session_id: int
+    command_key: bytes
+    feedback_key: bytes
+
+
+def mac(key: bytes, body: bytes) -> bytes:
+    """HMAC-SHA-256 of body with key, truncated to `TAG_BYTES`."""
+    return hmac.new(key, body, hashlib.sha256).digest()[:TAG_BYTES]
+
+
+def _seal_auth(body: bytes, session_id: int, key: bytes) -> bytes:
+    body += _SESSION.pack(session_id)
+    return body + mac(key, body)
+
+
+def _open_auth(packet: bytes, size: int, magic: int, what: str, session: SessionKeys | None, key: bytes | None) -> bytes:
+    """The version-2 body of a version-3 packet whose size, magic, session and tag are right."""
+    if len(packet) != size:
+        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size} for version {VERSION_AUTH}", "size")
+    got_magic, version = struct.unpack(">IH", packet[:6])
+    if got_magic != magic:
+        raise ProtocolError(f"{what}: bad magic 0x{got_magic:08x}", "magic")
+    if version != VERSION_AUTH:
+        raise ProtocolError(f"{what}: version {version}, expected {VERSION_AUTH}", "version")
+    if session is None or key is None:
+        raise ProtocolError(f"{what}: no authenticated session is open", "unauthenticated")
+    split = size - TAG_BYTES - _SESSION.size
+    (sid,) = _SESSION.unpack(packet[split : split + _SESSION.size])
+    if sid != session.session_id:
+        raise ProtocolError(f"{what}: of another session", "session")
+    if not hmac.compare_digest(mac(key, packet[:-TAG_BYTES]), packet[-TAG_BYTES:]):
+        raise ProtocolError(f"{what}: wrong authentication tag", "auth")
+    return packet[:split]
+
+
 def _seal(body: bytes) -> bytes:
     return body + _CRC.pack(zlib.crc32(body))
 
@@ -112,17 +165,30 @@ def _open(packet: bytes, sizes: dict[int, int], magic: int, what: str, versions:
     return body, version
 
 
-def encode_command(c: Command) -> bytes:
-    if c.version not in VERSIONS:
+def encode_command(c: Command, session: SessionKeys | None = None) -> bytes:
+    """The packet of `c` in `c.version`; version 3 needs the session."""
+    if c.version not in (*VERSIONS, VERSION_AUTH):
         raise ValueError(f"command: no protocol version {c.version}")
     if not all(math.isfinite(v) for v in c.motor_rates_rad_s):
         raise ProtocolError("command: non-finite set-point", "value")
-    return _seal(_COMMAND.pack(COMMAND_MAGIC, c.version, int(c.mode), 0, c.sequence & 0xFFFFFFFF, c.send_time_ns, *c.motor_rates_rad_s))
+    body = _COMMAND.pack(COMMAND_MAGIC, c.version, int(c.mode), 0, c.sequence & 0xFFFFFFFF, c.send_time_ns, *c.motor_rates_rad_s)
+    if c.version == VERSION_AUTH:
+        if session is None:
+            raise ValueError("command: version 3 needs an authenticated session")
+        return _seal_auth(body, session.session_id, session.command_key)
+    return _seal(body)
 
 
-def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,)) -> Command:
-    """The command in `packet` if it is valid and in one of `versions` (a rig speaks one)."""
-    body, version = _open(packet, {v: COMMAND_SIZE for v in VERSIONS}, COMMAND_MAGIC, "command", versions)
+def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,), session: SessionKeys | None = None) -> Command:
+    """The command in `packet` if it is valid and in one of `versions` (a rig speaks one); with
+    versions (3,), authentic in `session` (None: no session open, every packet is refused)."""
+    if versions == (VERSION_AUTH,):
+        if len(packet) == COMMAND_SIZE and packet[:4] == COMMAND_MAGIC.to_bytes(4, "big"):
+            raise ProtocolError("command: unauthenticated (version 1 or 2) to a rig that requires authentication", "unauthenticated")
+        body = _open_auth(packet, COMMAND_AUTH_SIZE, COMMAND_MAGIC, "command", session, session.command_key if session else None)
+        version = VERSION_AUTH
+    else:
+        body, version = _open(packet, {v: COMMAND_SIZE for v in VERSIONS}, COMMAND_MAGIC, "command", versions)
     _, _, mode, _, seq, t, *rates = _COMMAND.unpack(body)
     if mode not in Mode._value2member_map_:
         raise ProtocolError(f"command: unknown mode {mode}", "value")
@@ -131,9 +197,15 @@ def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,)) -> Com
     return Command(seq, t, Mode(mode), tuple(rates), version)  # type: ignore[arg-type]
 
 
-def encode_feedback(f: Feedback) -> bytes:
+def encode_feedback(f: Feedback, session: SessionKeys | None = None) -> bytes:
     """The packet of `f` in `f.version`; version 1 carries the ZYX Euler angles of f's quaternion
-    (roll and yaw in [-pi, pi], as an old rig's AHRS reports them)."""
+    (roll and yaw in [-pi, pi], as an old rig's AHRS reports them); version 3 needs the session."""
+    if f.version == VERSION_AUTH:
+        if session is None:
+            raise ValueError("feedback: version 3 needs an authenticated session")
+        head = (FEEDBACK_MAGIC, f.version, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF, f.time_ns)
+        body = _FEEDBACK[2].pack(*head, *f.encoder_counts, *f.quaternion, *f.body_rates_rad_s)
+        return _seal_auth(body, session.session_id, session.feedback_key)
     if f.version == 2:
         ahrs: tuple[float, ...] = f.quaternion
     elif f.version == 1:
@@ -146,11 +218,17 @@ def encode_feedback(f: Feedback) -> bytes:
     return _seal(_FEEDBACK[f.version].pack(*head, *f.encoder_counts, *ahrs, *f.body_rates_rad_s))
 
 
-def decode_feedback(packet: bytes, versions: tuple[int, ...] = VERSIONS) -> Feedback:
-    """The feedback in `packet` if it is valid and in one of `versions`; the attitude as a
-    quaternion whatever the version (checked to be finite and unit to within 1e-3, not normalised)."""
-    body, version = _open(packet, FEEDBACK_SIZE, FEEDBACK_MAGIC, "feedback", versions)
-    vals = _FEEDBACK[version].unpack(body)
+def decode_feedback(packet: bytes, versions: tuple[int, ...] = VERSIONS, session: SessionKeys | None = None) -> Feedback:
+    """The feedback in `packet` if it is valid and in one of `versions` (with versions (3,),
+    authentic in `session`); the attitude as a quaternion whatever the version (checked to be
+    finite and unit to within 1e-3, not normalised)."""
+    if versions == (VERSION_AUTH,):
+        body = _open_auth(packet, FEEDBACK_AUTH_SIZE, FEEDBACK_MAGIC, "feedback", session, session.feedback_key if session else None)
+        version, layout = VERSION_AUTH, 2
+    else:
+        body, version = _open(packet, FEEDBACK_SIZE, FEEDBACK_MAGIC, "feedback", versions)
+        layout = version
+    vals = _FEEDBACK[layout].unpack(body)
     _, _, status, seq, last, t = vals[:6]
     counts, ahrs = vals[6:12], vals[12:]
     if not all(math.isfinite(v) for v in ahrs):

@@ -15,6 +15,7 @@ from cueing.washout import WashoutResult
 from smp_flightsim import __version__
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
+from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.endpoint import Transport
 from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, ReferenceFeed, fly_hardware
 from smp_flightsim.hardware.log_thread import LogThread
@@ -65,7 +66,8 @@ def fly_reference_logged(
         "controller": controller.describe(),
         "plant": "hardware",
         "hardware": {"rig": config.rig_text, "soft_stage_limits_m": [config.safety.soft_min_m, config.safety.soft_max_m],
-                     "watchdog_cycles": config.safety.watchdog_cycles},
+                     "watchdog_cycles": config.safety.watchdog_cycles, "authenticated": config.key is not None,
+                     "key_id": key_id(config.key) if config.key is not None else None},
         "control_rate_hz": config.control_rate_hz,
         "duration_s": reference.pose.shape[0] / config.control_rate_hz if isinstance(reference, SampledReference) else None,
     } | (meta or {})  # fmt: skip
