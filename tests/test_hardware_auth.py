@@ -41,6 +41,7 @@ from smp_flightsim.hardware.protocol import (
 from smp_flightsim.runlog import INDEX
 from tests.test_hardware_lockstep import _pitch_loop
 
+ADDR, ELSEWHERE = ("10.0.0.2", 40000), ("10.0.0.66", 40000)
 KEY = bytes(range(32))
 OTHER = bytes(range(1, 33))
 PERIOD_NS = 20_000_000
@@ -70,6 +71,12 @@ def test_a_key_file_is_made_owner_only_never_overwritten_and_refused_when_others
             read_key_file(bad)
     with pytest.raises(KeyFileError, match="not a regular file"):
         read_key_file(tmp_path)
+    os.chmod(path, 0o600)
+    (tmp_path / "link.key").symlink_to(path)
+    with pytest.raises(KeyFileError, match="a symbolic link"):
+        read_key_file(tmp_path / "link.key")
+    with pytest.raises(KeyFileError, match="exists already"):
+        create_key_file(tmp_path / "link.key")
     with pytest.raises(KeyFileError, match="cannot read key file"):
         read_key_file(tmp_path / "missing.key")
 
@@ -79,7 +86,7 @@ def test_a_key_file_is_made_owner_only_never_overwritten_and_refused_when_others
 
 def _session(key: bytes = KEY) -> tuple[SessionKeys, RigAuthenticator]:
     rig, client = RigAuthenticator(key), ClientHandshake(key)
-    welcome = rig.hello(client.hello, session_open=False)
+    welcome = rig.hello(client.hello, ADDR, busy=False)
     assert welcome is not None
     keys = client.answer(welcome)
     assert keys == rig.session and keys is not None
@@ -132,11 +139,15 @@ def test_the_handshake_refuses_a_wrong_key_a_replayed_hello_and_a_replayed_welco
     rig = RigAuthenticator(KEY)
     wrong = ClientHandshake(OTHER)
     with pytest.raises(Rejected):
-        wrong.answer(rig.hello(wrong.hello, session_open=False))  # type: ignore[arg-type]
+        wrong.answer(rig.hello(wrong.hello, ADDR, busy=False))  # type: ignore[arg-type]
     assert rig.rejected == 1 and rig.session is None
     client = ClientHandshake(KEY)
-    welcome = rig.hello(client.hello, session_open=False)
-    assert rig.hello(client.hello, session_open=False) is None and rig.replayed == 1  # the same HELLO again: a replay
+    welcome = rig.hello(client.hello, ADDR, busy=False)
+    assert rig.hello(client.hello, ADDR, busy=False) == welcome and rig.repeated == 1  # retransmitted: the same answer
+    assert rig.hello(client.hello, ELSEWHERE, busy=False) is None and rig.replayed == 1  # from elsewhere: a replay
+    assert rig.hello(ClientHandshake(KEY).hello, ELSEWHERE, busy=True) is None and rig.busy == 1
+    rig.close()
+    assert rig.hello(client.hello, ADDR, busy=False) is None and rig.replayed == 2  # after the session: a replay
     later = ClientHandshake(KEY)
     with pytest.raises(ProtocolError) as exc:
         later.answer(welcome)  # type: ignore[arg-type]  # an old WELCOME to a new HELLO
@@ -146,7 +157,8 @@ def test_the_handshake_refuses_a_wrong_key_a_replayed_hello_and_a_replayed_welco
     assert exc.value.reason == "auth"
     hello = encode_hello(KEY, secrets.token_bytes(16))
     with pytest.raises(ProtocolError):
-        rig.hello(hello[:-1], session_open=False)
+        rig.hello(hello[:-1], ADDR, busy=False)
+    assert rig.malformed == 1
 
 
 # --- the emulated rig ----------------------------------------------------------------------------------
@@ -336,3 +348,44 @@ def test_the_key_file_command_and_a_key_on_no_command_line(tmp_path, capsys):
     key = read_key_file(Path(path))
     assert key.hex() not in out and key_id(key) in out and os.stat(path).st_mode & 0o777 == 0o600
     assert launch.main(["key-file", str(path)]) == 2 and "never overwritten" in capsys.readouterr().err
+
+
+def test_a_slow_link_still_authenticates_and_a_wrong_key_over_it_is_still_refused():
+    """130 ms each way: the round trip (0.26 s) is longer than the HELLO's repeat (0.25 s)."""
+    ref = _pitch_loop()
+    for key, rig_key in ((KEY, KEY), (OTHER, KEY)):
+        rig = Lockstep(EmulatorParams(key=rig_key, faults=Faults(delay_ms=130.0)))
+        try:
+            run = rig.fly(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=key))
+            stats = rig.emulator.stats()
+        finally:
+            rig.close()
+        if key == rig_key:
+            assert run.stop.reason is None and len(run.table) == len(ref.pose) and stats["hellos_welcomed"] == 1
+        else:
+            assert run.authentication_failed and "refused key" in str(run.stop.reason) and stats["drive_enables"] == 0
+
+
+def test_the_session_s_commands_count_only_from_the_address_that_opened_it():
+    """A copy of the client's first command, sent from elsewhere ahead of it, does not make the
+    copier the rig's peer: it is a stranger's; the client flies."""
+    rig = Lockstep(EmulatorParams(key=KEY))
+    try:
+        copier = MemorySocket(("memory", 66))
+        rig_end = rig.emulator.endpoint.sock
+        tap = _Tap(rig.transport)
+        copied: list[bool] = []
+
+        def copy_first_command(data: bytes, address: tuple[str, int], /) -> int:
+            if data[:4] == b"SMPC" and not copied:
+                copied.append(True)
+                rig_end._queue.append((bytes(data), copier.getsockname()))  # type: ignore[union-attr]  # ahead of the original
+            return rig.transport.sendto(data, address)
+
+        tap.sendto = copy_first_command  # type: ignore[method-assign]
+        run = fly_hardware(make_controller("dob-smc"), _pitch_loop(), rig.config(HardwareConfig(rig.address, key=KEY)), clock=rig.clock,
+                           transport=tap)  # fmt: skip
+        stats = rig.emulator.stats()
+    finally:
+        rig.close()
+    assert copied and run.stop.reason is None and stats["commands_dropped_stranger"] == 1 and stats["drive_enables"] == 1

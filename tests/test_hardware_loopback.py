@@ -192,7 +192,8 @@ def test_a_wrong_key_is_one_line_exit_2_and_the_rig_never_enables(tmp_path, caps
     assert rc == 2 and meta["status"] == "aborted" and meta["rows"] == 0
     assert err.count("\n") == 1 and err.startswith("error: authentication failed: the rig at 127.0.0.1") and "refused key" in err
     assert rc_none == 1 and "no healthy feedback" in meta_none["reason"]
-    assert "drive_enables 0," in emu.stderr and "hellos_rejected 2," in emu.stderr and "commands_accepted 0," in emu.stderr
+    assert "drive_enables 0," in emu.stderr and "commands_accepted 0," in emu.stderr
+    assert int(emu.stderr.split("hellos_rejected ")[1].split(",")[0]) >= 2  # the HELLO, sent again once at least
     assert "commands_dropped_unauthenticated" in emu.stderr  # the unauthenticated loop's STOPs, counted, taking nothing
 
 

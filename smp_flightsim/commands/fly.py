@@ -176,7 +176,8 @@ def run(args: FlyArgs) -> int:
 
 
 def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: Any, prepared: Any, path: Path) -> int:
-    """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early."""
+    """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early, 2 when the
+    rig refused the key."""
     from smp_flightsim.commands.keyfile import warn_unauthenticated
     from smp_flightsim.hardware.run import fly_hardware_logged
 

@@ -51,7 +51,7 @@ from functools import partial
 import numpy as np
 
 from smp_flightsim.control.so3 import inverse_dynamics
-from smp_flightsim.hardware.auth import HELLO_MAGIC, WELCOME_MAGIC, RigAuthenticator, magic_of
+from smp_flightsim.hardware.auth import HELLO_MAGIC, RigAuthenticator, magic_of
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import (
@@ -195,7 +195,7 @@ class RigEmulator:
         self._servo_int = np.zeros(6)  # integral of the servo's twist error
         self.steps = 0
         self._last_command_ns: int | None = None
-        self._session_addr: Address | None = None  # where the open session's WELCOME went
+        self._commanded = False  # the open session has sent a valid command
         self._welcomed_ns = 0
         self._last_command_seq = 0
         self._fb_seq = 0
@@ -276,7 +276,8 @@ class RigEmulator:
         return s
 
     def feedback(self) -> bytes:
-        """The feedback packet of the current state, in the target's protocol version."""
+        """The feedback packet of the current state, in the target's protocol version (with a key:
+        while a session is open)."""
         b = self.plant.buffers
         imu = b.imu
         self._fb_seq += 1
@@ -301,37 +302,42 @@ class RigEmulator:
             if self.auth is not None and magic_of(data) == HELLO_MAGIC:
                 self._hello(data, addr, now_ns)
             elif (cmd := self.endpoint.accept(data, addr)) is not None:
+                self._commanded = True
                 self.apply(cmd)
-        if self._session_addr is not None and self.endpoint.peer is None and self.time_ns - self._welcomed_ns > _PEER_SILENCE_NS:
-            self._end_session()  # welcomed, never commanded
-        if self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
-            self._end_session()
+        if self.auth is not None:
+            if self.auth.session is not None and not self.enabled:
+                idle_since = (self._last_command_ns or 0) if self._commanded else self._welcomed_ns
+                if self.time_ns - idle_since > _PEER_SILENCE_NS:
+                    self._end_session()  # silent for 1 s with the drives disabled, or welcomed and never commanded
+        elif self.endpoint.peer is not None and not self.enabled and self.time_ns - (self._last_command_ns or 0) > _PEER_SILENCE_NS:
+            self.endpoint.release_peer()
 
     def _hello(self, data: bytes, addr: Address, now_ns: int) -> None:
-        """Answer a HELLO (counted by the authenticator, apart from the commands)."""
+        """Answer a HELLO (counted by the authenticator, apart from the commands). A new session
+        takes commands from the HELLO's address only."""
         assert self.auth is not None
-        busy = self.endpoint.peer is not None or (self._session_addr is not None and self._session_addr != addr)
+        busy = self.auth.session is not None and (self._commanded or self.auth.address != addr)
+        before = self.auth.session
         try:
-            answer = self.auth.hello(data, session_open=busy)
+            answer = self.auth.hello(data, addr, busy)
         except ProtocolError:
-            self.auth.malformed += 1
             return
         if answer is None:
-            return  # replayed, or a session is open
-        if magic_of(answer) == WELCOME_MAGIC:
-            self._session_addr, self._welcomed_ns = addr, self.time_ns
-            self.endpoint.release_peer()
+            return  # replayed, or the rig is busy
+        if self.auth.session is not before:
+            self._welcomed_ns, self._commanded = self.time_ns, False
+            self.endpoint.expect(addr)
         self.outbound.push(answer, addr, now_ns)
 
     def _end_session(self) -> None:
+        assert self.auth is not None
         self.endpoint.release_peer()
-        self._session_addr = None
-        if self.auth is not None:
-            self.auth.close()
+        self.auth.close()
+        self._commanded = False
 
     def _queue_feedback(self, now_ns: int) -> None:
         """After a step: the feedback packet into the outbound channel when one is due."""
-        if self.steps % self._fb_div == 0 and self.endpoint.peer is not None:
+        if self.steps % self._fb_div == 0 and self.endpoint.peer is not None and (self.auth is None or self._commanded):
             self.outbound.push(self.feedback(), self.endpoint.peer, now_ns)
 
     def _send_due(self, now_ns: int) -> None:
@@ -394,8 +400,8 @@ class RigEmulator:
     def stats(self) -> dict[str, int]:
         c = self.endpoint.counts
         auth = {} if self.auth is None else {"hellos_welcomed": self.auth.hellos, "hellos_rejected": self.auth.rejected,
-                                               "hellos_replayed": self.auth.replayed, "hellos_while_busy": self.auth.busy,
-                                               "hellos_malformed": self.auth.malformed}  # fmt: skip
+                                               "hellos_repeated": self.auth.repeated, "hellos_replayed": self.auth.replayed,
+                                               "hellos_while_busy": self.auth.busy, "hellos_malformed": self.auth.malformed}  # fmt: skip
         return {
             "protocol": self.version,
             **auth,

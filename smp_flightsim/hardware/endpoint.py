@@ -127,6 +127,12 @@ class Endpoint(Generic[P]):
         self.counts["accepted"] += 1
         return packet
 
+    def expect(self, peer: Address) -> None:
+        """Take packets from `peer` only, its sequence anew (the rig, once a session's handshake
+        named the peer)."""
+        self.peer = peer
+        self._last_seq = None
+
     def release_peer(self) -> None:
         """Forget a learned peer: the next valid sender becomes the peer (its sequence starts anew)."""
         self.peer = None

@@ -378,20 +378,21 @@ class _Session:
         return self.clock.now_ns() + round(self.config.connect_timeout_s * 1e9)
 
     def handshake(self, key: bytes) -> None:
-        """Open an authenticated session (`hardware.auth`): a fresh HELLO every `hello_interval_s`
-        until the WELCOME to the latest; AuthenticationFailed when the rig REJECTs two of them (one
-        could be a HELLO damaged on the way), HardwareAbort when nothing answers within the
-        connect timeout. Other datagrams are counted and dropped."""
+        """Open an authenticated session (`hardware.auth`): one HELLO, sent again every
+        `hello_interval_s` until its WELCOME (the rig answers a repeated HELLO with the same
+        WELCOME, so a slow link completes); AuthenticationFailed when the rig REJECTs it twice (one
+        REJECT could answer a HELLO damaged on the way), HardwareAbort when nothing answers within
+        the connect timeout. Other datagrams are counted and dropped."""
         deadline, every = self._deadline_ns(), max(1, round(self.config.hello_interval_s / self.dt))
-        hello: ClientHandshake | None = None
+        hello, c = ClientHandshake(key), self.endpoint.counts
         k, rejects = 0, 0
         while self.keys is None:
             if self.clock.now_ns() > deadline:
+                answers = sum(v for n, v in c.items() if n.startswith("handshake"))
                 raise HardwareAbort(f"no authenticated answer from {self.config.rig_text} within {self.config.connect_timeout_s:g} s "
-                                    f"({self.hellos} HELLOs sent, {self.endpoint.counts['received']} datagrams received): the rig is not there, "
-                                    "or runs without a key (unauthenticated; start it with --key-file)")  # fmt: skip
+                                    f"({self.hellos} HELLOs sent, {answers} handshake answers and {c['received']} other datagrams received): "
+                                    "the rig is not there, busy with another session, or runs without a key (start it with --key-file)")  # fmt: skip
             if k % every == 0:
-                hello = ClientHandshake(key)
                 self.endpoint.send(hello.hello)
                 self.hellos += 1
             k += 1
@@ -402,20 +403,20 @@ class _Session:
                 if addr != self.config.rig or magic_of(data) not in (WELCOME_MAGIC, REJECT_MAGIC):
                     self.endpoint.accept(data, addr)  # counted (stranger, or a stray packet before the session)
                     continue
-                assert hello is not None
                 try:
                     self.keys = hello.answer(data)
                 except Rejected:
-                    rejects += 1  # twice, to two HELLOs: not a bit flipped on the way
+                    rejects += 1
+                    c["handshake_rejected"] += 1
                     if rejects >= 2:
                         raise AuthenticationFailed(f"authentication failed: the rig at {self.config.rig_text} refused key {key_id(key)} "
                                                    "(it holds another key; nothing was enabled)") from None  # fmt: skip
-                    k = 0  # a fresh HELLO at once
                     continue
                 except ProtocolError as exc:
-                    self.endpoint.counts[f"handshake_{exc.reason}"] += 1  # a WELCOME with a wrong tag, or to an earlier HELLO
+                    c[f"handshake_{exc.reason}"] += 1  # a WELCOME with a wrong tag, or to another HELLO
                     continue
-                self.endpoint.counts["handshake"] += 1  # the WELCOME (not among the feedback received)
+                c["handshake"] += 1  # the WELCOME (not among the feedback received)
+                break
 
     def connect(self) -> None:
         if self.config.key is not None:

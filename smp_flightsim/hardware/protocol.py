@@ -25,7 +25,7 @@ import hmac
 import math
 import struct
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
 
 import numpy as np
@@ -43,6 +43,7 @@ _COMMAND = struct.Struct(">IHBBIQ6f")
 _FEEDBACK = {1: struct.Struct(">IHHIIQ6q6f"), 2: struct.Struct(">IHHIIQ6q7f")}
 _CRC = struct.Struct(">I")
 _SESSION = struct.Struct(">Q")
+_HEAD = struct.Struct(">IH")  # magic, version
 COMMAND_SIZE = _COMMAND.size + _CRC.size  # 48 bytes, both versions
 FEEDBACK_SIZE = {v: s.size + _CRC.size for v, s in _FEEDBACK.items()}  # 100 bytes (v1), 104 (v2)
 COMMAND_AUTH_SIZE = _COMMAND.size + _SESSION.size + TAG_BYTES  # 68 bytes
@@ -73,8 +74,9 @@ class DriveStatus(IntFlag):
 
 class ProtocolError(ValueError):
     """A packet that must be dropped; `reason` is one of size, checksum, magic, version, value,
-    and for version 3 session, auth (a wrong tag) and unauthenticated (no session is open, or an
-    unauthenticated version where one is required)."""
+    and for version 3 session (another session's), auth (a wrong tag) and unauthenticated (no
+    session is open, or a version-1/2 command to a rig that requires version 3; a version-2
+    feedback packet there is dropped by its size)."""
 
     def __init__(self, message: str, reason: str) -> None:
         super().__init__(message)
@@ -104,11 +106,25 @@ class Feedback:
 
 @dataclass(frozen=True)
 class SessionKeys:
-    """One authenticated session: its id and the key of each direction (32 bytes each)."""
+    """One authenticated session: its id and the key of each direction (32 bytes each; kept out
+    of its repr, so no traceback or log shows them)."""
 
     session_id: int
-    command_key: bytes
-    feedback_key: bytes
+    command_key: bytes = field(repr=False)
+    feedback_key: bytes = field(repr=False)
+
+
+def check_head(packet: bytes, size: int, layout: struct.Struct, magic: int, what: str) -> tuple[object, ...]:
+    """The fields of a version-3 packet laid out as `layout` (magic and version first) whose size,
+    magic and version are right; ProtocolError (size, magic, version) otherwise."""
+    if len(packet) != size:
+        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size} for version {VERSION_AUTH}", "size")
+    fields = layout.unpack(packet[: layout.size])
+    if fields[0] != magic:
+        raise ProtocolError(f"{what}: bad magic 0x{fields[0]:08x}", "magic")
+    if fields[1] != VERSION_AUTH:
+        raise ProtocolError(f"{what}: version {fields[1]}, expected {VERSION_AUTH}", "version")
+    return fields
 
 
 def mac(key: bytes, body: bytes) -> bytes:
@@ -123,13 +139,7 @@ def _seal_auth(body: bytes, session_id: int, key: bytes) -> bytes:
 
 def _open_auth(packet: bytes, size: int, magic: int, what: str, session: SessionKeys | None, key: bytes | None) -> bytes:
     """The version-2 body of a version-3 packet whose size, magic, session and tag are right."""
-    if len(packet) != size:
-        raise ProtocolError(f"{what}: {len(packet)} bytes, expected {size} for version {VERSION_AUTH}", "size")
-    got_magic, version = struct.unpack(">IH", packet[:6])
-    if got_magic != magic:
-        raise ProtocolError(f"{what}: bad magic 0x{got_magic:08x}", "magic")
-    if version != VERSION_AUTH:
-        raise ProtocolError(f"{what}: version {version}, expected {VERSION_AUTH}", "version")
+    check_head(packet, size, _HEAD, magic, what)
     if session is None or key is None:
         raise ProtocolError(f"{what}: no authenticated session is open", "unauthenticated")
     split = size - TAG_BYTES - _SESSION.size
@@ -182,6 +192,8 @@ def encode_command(c: Command, session: SessionKeys | None = None) -> bytes:
 def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,), session: SessionKeys | None = None) -> Command:
     """The command in `packet` if it is valid and in one of `versions` (a rig speaks one); with
     versions (3,), authentic in `session` (None: no session open, every packet is refused)."""
+    if VERSION_AUTH in versions and versions != (VERSION_AUTH,):
+        raise ValueError("version 3 is spoken alone: a rig that authenticates takes no unauthenticated version")
     if versions == (VERSION_AUTH,):
         if len(packet) == COMMAND_SIZE and packet[:4] == COMMAND_MAGIC.to_bytes(4, "big"):
             raise ProtocolError("command: unauthenticated (version 1 or 2) to a rig that requires authentication", "unauthenticated")
@@ -200,10 +212,10 @@ def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,), sessio
 def encode_feedback(f: Feedback, session: SessionKeys | None = None) -> bytes:
     """The packet of `f` in `f.version`; version 1 carries the ZYX Euler angles of f's quaternion
     (roll and yaw in [-pi, pi], as an old rig's AHRS reports them); version 3 needs the session."""
+    head = (FEEDBACK_MAGIC, f.version, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF, f.time_ns)
     if f.version == VERSION_AUTH:
         if session is None:
             raise ValueError("feedback: version 3 needs an authenticated session")
-        head = (FEEDBACK_MAGIC, f.version, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF, f.time_ns)
         body = _FEEDBACK[2].pack(*head, *f.encoder_counts, *f.quaternion, *f.body_rates_rad_s)
         return _seal_auth(body, session.session_id, session.feedback_key)
     if f.version == 2:
@@ -214,7 +226,6 @@ def encode_feedback(f: Feedback, session: SessionKeys | None = None) -> bytes:
         ahrs = tuple(float(a) for a in euler)
     else:
         raise ValueError(f"feedback: no protocol version {f.version}")
-    head = (FEEDBACK_MAGIC, f.version, int(f.status), f.sequence & 0xFFFFFFFF, f.last_command_sequence & 0xFFFFFFFF, f.time_ns)
     return _seal(_FEEDBACK[f.version].pack(*head, *f.encoder_counts, *ahrs, *f.body_rates_rad_s))
 
 
@@ -222,6 +233,8 @@ def decode_feedback(packet: bytes, versions: tuple[int, ...] = VERSIONS, session
     """The feedback in `packet` if it is valid and in one of `versions` (with versions (3,),
     authentic in `session`); the attitude as a quaternion whatever the version (checked to be
     finite and unit to within 1e-3, not normalised)."""
+    if VERSION_AUTH in versions and versions != (VERSION_AUTH,):
+        raise ValueError("version 3 is spoken alone: a rig that authenticates takes no unauthenticated version")
     if versions == (VERSION_AUTH,):
         body = _open_auth(packet, FEEDBACK_AUTH_SIZE, FEEDBACK_MAGIC, "feedback", session, session.feedback_key if session else None)
         version, layout = VERSION_AUTH, 2
