@@ -188,7 +188,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     rq.add_argument("log", type=Path, metavar="LOG", help="a run log (CSV with its JSON sidecar) of a flight (fly, replay, live)")
     rq.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write (default: LOG's name with .report, beside it)")
-    rq.add_argument("--head", default=None, metavar="X,Y,Z", help="the pilot's head from the cockpit centre, m, cockpit axes forward-left-up (default 0,0,0)")
+    rq.add_argument("--head", default=None, metavar="X,Y,Z", help="where the platform's motion is taken: the pilot's head from the cockpit centre, m, "
+                    "cockpit axes forward-left-up (default 0,0,0; a negative first value as --head=-0.1,0,0.3); the aircraft's is at its pilot")
 
     om = sub.add_parser(
         "omct",

@@ -124,6 +124,9 @@ def _finish(path: Path, t: np.ndarray, quat: np.ndarray, pqr: np.ndarray | None,
     elif f_body is None:
         f_body = np.einsum("nji,nj->ni", r, -g_ned)  # no translation cue: inertial acceleration zero
         notes.append("no accelerations in the log: rotation only")
+        assumed = True
+    else:
+        assumed = False
     nan = np.full(len(t), np.nan)
     return FlightTrajectory(
         time_s=t - t[0],
@@ -137,7 +140,7 @@ def _finish(path: Path, t: np.ndarray, quat: np.ndarray, pqr: np.ndarray | None,
         airspeed_m_s=nan,
         alpha_rad=nan,
         beta_rad=nan.copy(),
-        meta={"source": str(path), "format": fmt, "notes": notes, "rate_hz": float(1.0 / np.median(dt))},
+        meta={"source": str(path), "format": fmt, "notes": notes, "rate_hz": float(1.0 / np.median(dt)), "specific_force_assumed": assumed},
     )
 
 

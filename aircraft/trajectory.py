@@ -24,7 +24,7 @@ class FlightTrajectory:
     quaternion_wxyz: np.ndarray  # (n, 4) body -> NED, sign-continuous
     body_rates_rad_s: np.ndarray  # (n, 3) p, q, r
     body_accel_rad_s2: np.ndarray  # (n, 3) p_dot, q_dot, r_dot
-    specific_force_body_m_s2: np.ndarray  # (n, 3) at the pilot, gravity included (reads ~(0, 0, -g) in level flight)
+    specific_force_body_m_s2: np.ndarray  # (n, 3) at the pilot, gravity included (reads ~(0, 0, -g) in level flight); meta["specific_force_assumed"] when made up (a flight log without accelerations)
     gravity_m_s2: np.ndarray  # (n,) local gravity
     airspeed_m_s: np.ndarray  # (n,)
     alpha_rad: np.ndarray  # (n,)

@@ -162,12 +162,14 @@ def reference_from_trajectory(
     tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0, plant_rate_hz: float = 1000.0
 ) -> tuple[WashoutResult, TabulatedReference]:
     """Wash out a flight trajectory onto the control grid and make its attitude feasible: the
-    platform reference (`feasible_reference`)."""
+    platform reference (`feasible_reference`), with the aircraft's specific force unless the
+    trajectory's was made up (`meta["specific_force_assumed"]`)."""
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
     series = cue_series(tr, t)
     res = run_batch(Washout(params, platform_limits(), dt), series)
-    return res, feasible_reference(t, res.pose, res.rate, res.accel, specific_force=aircraft_to_platform_axes(series.specific_force_body_m_s2))
+    force = None if tr.meta.get("specific_force_assumed") else aircraft_to_platform_axes(series.specific_force_body_m_s2)  # unknown: not logged
+    return res, feasible_reference(t, res.pose, res.rate, res.accel, specific_force=force)
 
 
 AXES = ("roll", "pitch", "yaw")

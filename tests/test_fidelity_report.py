@@ -24,10 +24,11 @@ DT = 0.02
 
 @pytest.fixture(scope="module")
 def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The three suite flights flown with the defaults (the phugoid and the dutch roll cut to 30 s)."""
+    """The three suite flights flown with the defaults (the phugoid and the dutch roll cut to 30 s),
+    and a roll faster than the rig can follow."""
     folder = tmp_path_factory.mktemp("flights")
     out = {}
-    for name, extra in (("phugoid", ["--duration", "30"]), ("dutch-roll", ["--duration", "30"]), ("loop", [])):
+    for name, extra in (("phugoid", ["--duration", "30"]), ("dutch-roll", ["--duration", "30"]), ("loop", []), ("fighter-roll", [])):
         out[name] = folder / f"{name}.csv"
         assert launch.main(["fly", "--maneuver", name, "--log", str(out[name]), *extra]) == 0
     return out
@@ -50,8 +51,8 @@ def test_the_specific_force_at_the_head_is_gravity_tilted_plus_the_head_s_own_ac
 def test_the_platform_s_specific_force_follows_its_reference_on_a_flight(flights):
     """From the true velocity (differenced) against the reference's exact acceleration: apart only by
     the tracking error (measured 0.05-0.4 m/s^2 on these flights; a gravity sign or frame error is 20)."""
-    for path in flights.values():
-        m = head_motion(read_run_log(path))
+    for name in ("phugoid", "dutch-roll", "loop"):
+        m = head_motion(read_run_log(flights[name]))
         assert np.max(np.abs(m.platform_force_m_s2 - m.reference_force_m_s2)) < 0.6
         np.testing.assert_allclose(np.median(np.linalg.norm(m.platform_force_m_s2, axis=1)), G, rtol=0.02)  # gravity, however tilted
         assert m.aircraft_force_m_s2 is not None and np.median(m.aircraft_force_m_s2[:, 2]) > 0.9 * G  # the aircraft's, turned forward-left-up
@@ -135,7 +136,7 @@ def test_a_live_log_is_reported_over_the_stretch_in_which_the_aircraft_is_known(
     m = head_motion(replace(log, data=data))
     assert len(m.time_s) == 900 and m.time_s[0] == pytest.approx(2.0) and m.aircraft_force_m_s2 is not None
     r = analyse(m)
-    assert "unknown in 110 of 1500 rows" in r.notes[0] and "t = 2.00..19.98 s" in r.notes[0]
+    assert "unknown in 110 rows" in r.notes[0] and "t = 2.00..19.98 s (900 of 1500 rows)" in r.notes[0]
 
 
 @pytest.mark.parametrize("name", ["phugoid", "dutch-roll", "loop"])
@@ -194,3 +195,31 @@ def test_the_viewer_shows_the_open_log_s_report(flights, tmp_path):
         assert all(len(p.data[0]) == 0 for p in panel.plots.values())
     finally:
         viewer.stop()
+
+
+def test_a_roll_the_rig_cannot_follow_is_a_cue_gap_not_a_motion_delay(flights):
+    """The fighter roll (174 deg/s against the rig's 38): the platform lags the aircraft by far more
+    than 150 ms, but that is the rotation stage's cut, which the report names; against its
+    reference the platform is not late."""
+    r = analyse(head_motion(read_run_log(flights["fighter-roll"])))
+    roll = r.channels["roll"]
+    assert roll is not None and roll.aircraft_peak > math.radians(150) and roll.platform_peak < math.radians(45)
+    assert roll.delay_s is not None and abs(roll.delay_s) < 0.05
+    assert delay(r.series["roll"].aircraft, r.series["roll"].platform, r.dt_s, 0.5) > FAA_DELAY_S  # what comparing with the aircraft would say
+    assert any(n.startswith("the aircraft outran the platform (cue gap up to") for n in r.notes)
+    assert not any(line.startswith("Motion delay above") for line in headline(r))
+
+
+def test_a_flight_log_without_accelerations_reports_no_made_up_specific_force(tmp_path, capsys):
+    t = np.arange(0.0, 30.0, 0.02)
+    roll = 60.0 * np.sin(2 * math.pi * t / 10.0)
+    src = tmp_path / "rolls.csv"
+    src.write_text("time_s,roll_deg,pitch_deg,yaw_deg\n" + "".join(f"{a:.2f},{r:.6f},0,0\n" for a, r in zip(t, roll)))
+    assert launch.main(["replay", str(src), "--log", str(tmp_path / "rolls-run.csv"), "--uncertainty", "none"]) == 0
+    log = read_run_log(tmp_path / "rolls-run.csv")
+    assert np.all(np.isnan(log.data["aircraft_fy_m_s2"])) and np.all(np.isfinite(log.data["aircraft_p_deg_s"]))
+    assert launch.main(["report", str(tmp_path / "rolls-run.csv")]) == 0
+    doc = json.loads((tmp_path / "rolls-run.report" / "report.json").read_text())
+    assert doc["channels"]["sway"] is None and doc["channels"]["roll"] is not None
+    assert any("no aircraft specific force (from a flight log without accelerations" in n for n in doc["notes"])
+    assert sorted(p.name for p in (tmp_path / "rolls-run.report").iterdir()) == ["perceived-rates.png", "rates.png", "report.html", "report.json"]

@@ -223,7 +223,8 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
         raise UserError(f"{args.path}: {exc}") from None
     config = SimConfig(duration, 50.0, args.seed)
     out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
-    meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt}
+    meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
+            "flight_log_notes": list(tr.meta.get("notes", []))}
     summary = _fly_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):

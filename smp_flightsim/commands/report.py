@@ -66,15 +66,6 @@ def run(log_path: Path, out: Path | None, head: str | None) -> int:
     except ValueError as exc:
         raise UserError(f"{log_path}: {exc}") from None
     meta = describe(log)
-    notes = list(report.notes)
-    if meta["status"] != "complete":
-        notes.append(f"the run's status is {meta['status']!r}: the report covers the {log.rows} rows it wrote")
-    flight = log.meta.get("flight")
-    if isinstance(flight, dict):
-        notes += [f"flight log: {n}" for n in flight.get("notes", []) if "accelerations" in n or "specific force" in n]
-    from dataclasses import replace
-
-    report = replace(report, notes=tuple(notes))
     try:
         paths = write_report(report, meta, out)
     except OSError as exc:

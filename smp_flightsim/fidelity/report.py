@@ -8,11 +8,13 @@ and yaw (body rates, rad/s, through the semicircular-canal model) and surge, swa
   perception threshold with opposite signs (the pilot feels the motion reversed); spurious cues:
   the platform's exceeds it while the aircraft's does not. The specific-force channels are taken
   relative to sitting still upright (the perceived (0, 0, K g) of rest removed from both);
-- motion delay: the time shift (s) that best explains the platform's signal as its target
-  delayed (least squares, `delay`): for rotation the aircraft's body rate (rotation passes one to one), for translation the
-  washout's commanded specific force (the washout reshapes the aircraft's on purpose;
-  `launch.py omct` shows that shaping). Judged against FAA 14 CFR Part 60's 150 ms (Levels C/D);
-  not given where the target hardly moves (RMS below half the threshold).
+- motion delay: the time shift (s) that best explains the platform's signal as its reference
+  delayed (least squares, `delay`): the body rate and the specific force the washout and the
+  rotation stage asked of it (what the controller, the plant or the rig and, live, the link
+  add; the washout reshapes the aircraft's translation on purpose and the rotation stage cuts
+  rotation the rig cannot follow, which `launch.py omct` and the cue gap show). Judged against
+  FAA 14 CFR Part 60's 150 ms (Levels C/D); not given where the reference hardly moves (its
+  standard deviation below half the threshold).
 
 The perception models start at rest (canals) and in the steady state of the first sample
 (otoliths). The thresholds are parameters: the defaults are the values Reid & Nahon used to
@@ -90,7 +92,7 @@ class Channel:
 @dataclass(frozen=True)
 class Series:
     """One channel's signals over time (SI), raw and perceived, aircraft and platform, and the
-    platform's target (for the delay)."""
+    platform's reference (the delay's target)."""
 
     aircraft: np.ndarray
     platform: np.ndarray
@@ -147,10 +149,10 @@ def _channel(name: str, unit: str, thr: float, s: Series, t: np.ndarray, dt: flo
     false = felt_p & felt_a & (np.sign(pp) != np.sign(pa))
     spurious = felt_p & ~felt_a
     if np.std(s.target) < 0.5 * thr:
-        d, note = None, f"the target hardly moves (RMS {np.std(s.target):.3g} {unit}, below half the threshold)"
+        d, note = None, f"the reference hardly moves (standard deviation {np.std(s.target):.3g} {unit}, below half the threshold)"
     else:
         d = delay(s.target, s.platform, dt, max_lag_s)
-        note = "against the aircraft's body rate" if unit == "rad/s" else "against the washout's commanded specific force"
+        note = "against the platform's reference " + ("body rate" if unit == "rad/s" else "specific force")
         if abs(d) >= max_lag_s - dt:
             note += f"; at the edge of the +/- {max_lag_s:g} s search: the signals do not match within it"
     return Channel(name, unit, thr, float(np.max(np.abs(s.aircraft))), float(np.max(np.abs(s.platform))), float(np.max(np.abs(s.platform - s.aircraft))),
@@ -163,7 +165,7 @@ def analyse(motion: HeadMotion, params: PerceptionParams = PerceptionParams()) -
     run did not come from an aircraft) or its time grid is not uniform."""
     t = motion.time_s
     if motion.aircraft_rate_rad_s is None:
-        raise ValueError("the log has no aircraft motion (a scenario, not a flight): there is nothing to compare the platform with")
+        raise ValueError("the log has no aircraft motion (a scenario, or a live run that never heard the aircraft): there is nothing to compare the platform with")
     steps = np.diff(t)
     dt = float(np.median(steps))
     if not (dt > 0 and np.all(np.abs(steps - dt) <= 1e-6 * max(dt, 1.0))):
@@ -174,11 +176,11 @@ def analyse(motion: HeadMotion, params: PerceptionParams = PerceptionParams()) -
     rot_a = perceived_rotation(motion.aircraft_rate_rad_s, dt, params.canal)
     rot_p = perceived_rotation(motion.platform_rate_rad_s, dt, params.canal)
     for i, name in enumerate(CHANNELS[0:3]):
-        series[name] = Series(motion.aircraft_rate_rad_s[:, i], motion.platform_rate_rad_s[:, i], motion.aircraft_rate_rad_s[:, i], rot_a[:, i], rot_p[:, i])
+        series[name] = Series(motion.aircraft_rate_rad_s[:, i], motion.platform_rate_rad_s[:, i], motion.reference_rate_rad_s[:, i], rot_a[:, i], rot_p[:, i])
         channels[name] = _channel(name, "rad/s", params.rate_threshold_rad_s[i], series[name], t, dt, 0.0, params.max_lag_s)
     if motion.aircraft_force_m_s2 is None:
-        notes.append("the log has no aircraft specific force (written before those columns, or a live run that never heard the aircraft): "
-                     "surge, sway and heave are not reported; fly or replay the flight again to get them")  # fmt: skip
+        notes.append("the log has no aircraft specific force (from a flight log without accelerations, or written before those columns): "
+                     "surge, sway and heave are not reported")  # fmt: skip
         channels.update({name: None for name in CHANNELS[3:6]})
     else:
         f_a = perceived_specific_force(motion.aircraft_force_m_s2, dt, params.otolith)
@@ -340,8 +342,8 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
         + "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows[1:]) + "</table>",
         "<p>Perceived: through the semicircular-canal and otolith models (Reid &amp; Nahon 1985; Young &amp; Meiry 1968). False cues: both "
         "perceived signals above the threshold with opposite signs; spurious: the platform's above it while the aircraft's is not (specific "
-        "force relative to sitting still upright). Motion delay: rotation against the aircraft's body rate, translation against the "
-        "washout's commanded specific force; limit 150 ms (FAA 14 CFR Part 60, Levels C/D).</p>",
+        "force relative to sitting still upright). Motion delay: the platform against its reference (what the washout and the rotation "
+        "stage asked of it); limit 150 ms (FAA 14 CFR Part 60, Levels C/D).</p>",
     ]  # fmt: skip
     parts += [f"<p class='note'>{e(n)}</p>" for n in report.notes]
     for c in report.channels.values():
@@ -362,9 +364,15 @@ def _atomic_write(path: Path, data: bytes) -> None:
 REPORT_FILES = ("report.html", "report.json")
 
 
+FIGURE_NAMES = ("rates", "perceived-rates", "specific-force", "perceived-specific-force")
+
+
 def write_report(report: Report, meta: dict[str, Any], out: Path) -> list[Path]:
-    """Write report.html, report.json and a PNG per figure in `out` (created); the paths written."""
+    """Write report.html, report.json and a PNG per figure in `out` (created; an earlier report's
+    files removed first); the paths written."""
     out.mkdir(parents=True, exist_ok=True)
+    for name in (*REPORT_FILES, *(f"{f}.png" for f in FIGURE_NAMES)):
+        (out / name).unlink(missing_ok=True)
     figs = figures(report)
     pngs = [(f, render_png(f, out / f"{f.name}.png")) for f in figs]
     _atomic_write(out / "report.json", (json.dumps(as_json(report, meta, figs), allow_nan=False) + "\n").encode())

@@ -43,15 +43,19 @@ class FidelityPanel:
             }
         self.report: Report | None = None
 
+    def clear(self, message: str) -> None:
+        """No report: `message` instead, the plots emptied."""
+        self.report = None
+        self.summary.content = message
+        for plot in self.plots.values():
+            plot.data = _empty()
+
     def show(self, log: RunLog) -> None:
         """The report of `log`, or why there is none."""
         try:
             self.report = analyse(head_motion(log))
         except ValueError as exc:
-            self.report = None
-            self.summary.content = f"No perception report for this log: {exc}."
-            for plot in self.plots.values():
-                plot.data = _empty()
+            self.clear(f"No perception report for this log: {exc}.")
             return
         r = self.report
         rows = table_rows(r)

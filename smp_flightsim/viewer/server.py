@@ -228,7 +228,7 @@ class Viewer:
             self.time_slider.value = float(t[0])
             self._refresh_plots()
             self.set_frame(0)
-            self.fidelity.show(log)
+        self.fidelity.show(log)  # outside the lock: an hour-long log takes about a second
         meta = log.meta
         what = meta.get("maneuver") or meta.get("scenario") or "?"
         self._message(f"{log.path.name if log.path else 'run'}: {what}, {(meta.get('controller') or {}).get('name', '?')}, {log.rows} rows, status {meta.get('status')}")
@@ -255,6 +255,7 @@ class Viewer:
             self._live = True
             self._rows = 0
             self.frame = 0
+        self.fidelity.clear("A live run: its perception report comes when it ends.")
         self._message(f"live: {label}")
 
     def append_row(self, row: np.ndarray) -> None:
