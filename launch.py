@@ -196,9 +196,10 @@ def _parser() -> argparse.ArgumentParser:
         help="the objective motion cueing test: frequency response of washout, rotation stage, controller and plant (Bode PNGs, JSON)",
         description="Drives the whole motion system with one sine at a time at the 12 frequencies 10^(k/5) rad/s, k = -5..6 "
         "(ICAO Doc 9625's OMCT): roll, pitch and yaw rate in -> platform rate; surge, sway and heave specific force in -> platform "
-        "specific force at the pilot; the cross-couplings pitch->surge, roll->sway, surge->pitch, sway->roll. Amplitudes stay in the "
-        "linear region of every limit; prints the gain/phase tables and writes omct.json and Bode PNGs in --out. Exit 1 when a run "
-        "hit a limit or the rotation stage cut the aircraft's motion.",
+        "specific force at the pilot; the cross-couplings pitch->surge, roll->sway, surge->pitch, sway->roll. Amplitudes within 10 % of the "
+        "tightest translational limit and 25 % of the rotation stage's allowance while measured, and each input again at a quarter of "
+        "that (the amplitude dependence, flagged beyond 2 %); prints the gain/phase tables and writes omct.json and Bode PNGs in --out. "
+        "Exit 1 when a run had a limit flag, a cue gap, or used a translational limit beyond 20 % while measured.",
     )
     om.add_argument("--controller", choices=sorted(FACTORIES), default="dob-smc")
     om.add_argument("--uncertainty", choices=sorted(PRESETS), default="rig")

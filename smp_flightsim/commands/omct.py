@@ -14,7 +14,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.fidelity.omct import FREQUENCIES_RAD_S, INPUTS, OmctConfig, render_tables, run_omct, to_json, write_bode
+from smp_flightsim.fidelity.omct import (
+    FREQUENCIES_RAD_S,
+    INPUTS,
+    LINEAR_SHARE_WARN,
+    OmctConfig,
+    amplitude_warning,
+    render_tables,
+    run_omct,
+    to_json,
+    write_bode,
+)
 from smp_flightsim.warmup import ensure_compiled
 
 RESULTS = ("omct.json", "omct-direct.png", "omct-cross.png")
@@ -60,9 +70,13 @@ def _results_folder(args: OmctArgs) -> Path:
 
 
 def run(args: OmctArgs) -> int:
-    """The test with the given controller and uncertainty; exit 0, or 1 when a run hit a limit or
-    the rotation stage cut the aircraft's motion (said on stderr: the figures then are not the
-    linear response)."""
+    """The test with the given controller and uncertainty. Exit 1 when any run (at the rule's or
+    the small amplitude, or a null run) had a limit flag on a control step, when the rotation stage
+    cut the aircraft's motion (a cue gap), or when a translational limit (the washout's input clip,
+    position, velocity, acceleration) was used beyond `LINEAR_SHARE_WARN` (20 %) in a measurement
+    window; each said on stderr (the figures then are not the response the test means). Points
+    flagged amplitude-dependent are a warning on stderr too, but exit 0: that is the controlled
+    platform's property, not a failure of the test. Exit 2 on bad arguments (`UserError`)."""
     if args.jobs < 1:
         raise UserError("--jobs must be at least 1")
     if args.seed < 0:
@@ -88,9 +102,10 @@ def run(args: OmctArgs) -> int:
 def _fly(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
     ensure_compiled()
     start = time.perf_counter()
-    runs = len(cfg.frequencies_rad_s) * (len(INPUTS) + 1)
+    runs = len(cfg.frequencies_rad_s) * (2 * len(INPUTS) + 1)
     print(f"OMCT of {cfg.controller} (uncertainty {cfg.uncertainty}, seed {cfg.seed}): {len(cfg.frequencies_rad_s)} frequencies x "
-          f"{len(INPUTS)} inputs and a null run each, {runs} runs on {args.jobs} process{'es' if args.jobs > 1 else ''}", flush=True)  # fmt: skip
+          f"{len(INPUTS)} inputs at two amplitudes and a null run each, {runs} runs on {args.jobs} process{'es' if args.jobs > 1 else ''}",
+          flush=True)  # fmt: skip
     result = run_omct(cfg, args.jobs)
     doc = json.dumps(to_json(result), indent=2, allow_nan=False) + "\n"
     written = [out / "omct.json"] + ([args.json_path] if args.json_path is not None else [])
@@ -105,10 +120,22 @@ def _fly(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
     print()
     print(f"amplitudes: translation {cfg.limit_share:.0%} of the washout's input clip, position, velocity and acceleration limits "
           f"(designed steady state); rotation {cfg.rotation_share:.0%} of the rotation stage's allowance, at most "
-          f"{math.degrees(cfg.max_angle_rad):.0f} deg. Settle {cfg.settle_time_constants:g} washout time constants in whole "
-          f"periods, then at least {cfg.min_periods} periods and {cfg.min_measure_s:g} s measured; the null run's response removed")  # fmt: skip
+          f"{math.degrees(cfg.max_angle_rad):.0f} deg (bounds of the measurement window; the start transient may exceed them), and "
+          f"each again at {cfg.small_fraction:g} of that for the amplitude dependence. Settle {cfg.settle_time_constants:g} washout "
+          f"time constants in whole periods, then at least {cfg.min_periods} periods and {cfg.min_measure_s:g} s measured; the null "
+          "run's response removed")  # fmt: skip
     for line in result.warnings:
         print(f"warning: {line}", file=sys.stderr)
+    if result.warnings:
+        print(f"warning: exit status 1: {len(result.warnings)} run check(s) failed (a limit flag on a control step, a cue gap, or a "
+              f"translational limit beyond {LINEAR_SHARE_WARN:.0%} while measured): the figures are not the response the test means",
+              file=sys.stderr)  # fmt: skip
+    dependent = amplitude_warning(result)
+    if dependent is not None:
+        print(f"warning: {dependent}", file=sys.stderr)
     wall = time.perf_counter() - start
-    print(f"{runs} runs in {wall:.1f} s wall; {len(result.warnings)} warning(s); wrote {', '.join(str(p) for p in written)}")
+    print(
+        f"{runs} runs in {wall:.1f} s wall; {len(result.warnings)} failed run check(s), {len(result.amplitude_dependent)} "
+        f"amplitude-dependent point(s); wrote {', '.join(str(p) for p in written)}"
+    )
     return 1 if result.warnings else 0

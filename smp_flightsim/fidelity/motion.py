@@ -112,7 +112,7 @@ def _context(log: RunLog) -> list[str]:
     m, out = log.meta, []
     if m.get("plant") == "hardware":
         out.append("a rig run: the platform's motion is the measured one (encoders and AHRS, differentiated), not the true one")
-    if m.get("status") != "complete":
+    if m.get("status", "complete") != "complete":  # (a log in memory, not written, has none)
         out.append(f"the run's status is {m.get('status')!r}: the report covers the rows it wrote")
     for note in m.get("flight_log_notes") or ():
         if "position twice" in note:

@@ -25,36 +25,70 @@ degrees only in `*_deg` names.
   gravity, as the aircraft's own pitch does) and "surge->pitch", "sway->roll" (specific force in ->
   rate out, (rad/s)/(m/s^2): ~0 on the SMP, which has no tilt coordination).
 
-Amplitudes (`input_amplitude`): each input as large as keeps the chain linear and off every limit,
-per frequency: translation within `limit_share` (10 %) of the washout's input clip
-(`Washout.input_limit`) and of the position box, velocity and acceleration limits
-(`flight.platform_limits`), judged on the designed filter's steady state (where tanh(x) departs
-from x by 0.3 %); rotation within `rotation_share` (25 %) of what the rotation stage may use of
-the wheels' rate and acceleration about that axis at neutral (`model.capability`,
-`FeasibilityParams` margins), and at most `max_angle_rad` (3 deg, where gravity's sin(theta)
-departs from theta by 0.05 %). Every run is checked: no limit flag, no cue gap; the peak shares of
-the limits are reported.
+Amplitudes (`input_amplitude`): per frequency, a stated share of what the chain allows, off every
+limit: translation `limit_share` (10 %) of the tightest of the washout's input clip
+(`Washout.input_limit`, where tanh(x) departs from x by 0.3 %) and the position box, velocity and
+acceleration limits (`flight.platform_limits`), judged on the designed filter's steady state;
+rotation `rotation_share` (25 %) of what the rotation stage may use of the wheels' rate and
+acceleration about that axis at neutral (`model.capability`, `FeasibilityParams` margins), and at
+most `max_angle_rad` (3 deg, where gravity's sin(theta) departs from theta by 0.05 %). The bound
+holds in the measurement window (the steady state; measured there the binding limit's peak is
+within 0.5 % of its share); the start transient, in the settle, is not bounded by it: heave at
+3.98 rad/s reaches 13.5 % of the position limit (the JSON's `checks` give both peaks). Every
+run is checked (`check`): no limit flag on any control step, no cue gap, no translational limit
+beyond `LINEAR_SHARE_WARN` (20 %) in the measurement window; the command exits 1 otherwise.
+
+Amplitude dependence: the controlled platform is not linear (the DOB-SMC's k1 <sigma>^p and
+rho_D sgn(sigma) terms; the rig preset's Coulomb friction, 1.5 N m per rotational axis), so every
+input is flown again at `small_fraction` (a quarter) of its amplitude and each point reports
+|H / H_small - 1| with its noise estimate (`Response.dependence`). A point is flagged (`!`) when
+its gain is resolved at both amplitudes and the dependence exceeds `AMPLITUDE_BOUND` (2 %) by more
+than three noise estimates; `*` when the noise leaves its side of the bound open. A flagged point
+is the platform's property, not a failure of the test: a warning, exit status 0. Measured
+(dob-smc, rig, seed 0): flagged at 10 rad/s roll, pitch, yaw 3.2..3.6 %, surge, sway 8.8..9.1 %
+(heave 2.1 +/- 0.3 %, open), at 15.85 rad/s roll, pitch, yaw 6.3..6.5 %, surge, sway, heave
+11.6..16.7 %, and the rotational cross-couplings with their rotations; at or below 6.31 rad/s
+every decided point is within 1.2 % (open: surge and sway below 1.6 rad/s and heave at 2.5, in
+the noise, and roll, roll->sway, surge, sway at 6.31, 1.4..3.5 % within three noise estimates of
+2 %; the translational cross-couplings, noise, everywhere).
+The amplitudes, decided by measurement at 15.85 rad/s: the rotation's gain falls with the
+amplitude without levelling off (roll 1.078, 1.047, 1.017, 0.967, 0.907 at 25, 12.5, 6.25, 3.1,
+1.6 % of the allowance: the controller's peak shrinks, then the friction takes over; with
+uncertainty "none" it levels off at 1.04 below 6 %), so no smaller amplitude gives a small-signal
+response, and the dependence over a quarter is least at 25 % (6.3 %; 8.8 % at 12.5 %, 12.6 % at
+6.25 %): the rule keeps 25 %. Translation does level off at small amplitudes (at 15.85 rad/s
+below 2.5 % of the limits, 1.10 of the design against 0.92..0.97 at 10 %; at 10 rad/s below
+1.25 %, 0.95..0.96 and phase 0 against 0.93..0.95 and -5..-6 deg), but there the low frequencies
+drown in the noise (at 2.5 % the surge's is 17 % and 31 % of the designed gain at 0.1 and 0.16
+rad/s): the rule keeps 10 %, and the JSON's `small_amplitude_*` (2.5 %) is the small-signal
+response at 15.85 rad/s.
 
 Timing (`Plan`): the washout's slowest pole (0.25 rad/s by default) and the controller settle over
 `settle_time_constants` (5) of the slowest time constant rounded up to whole periods; then the
-measurement over whole periods, at least `min_periods` (3) and `min_measure_s` (40 s).
+measurement over whole periods, at least `min_periods` (10: 628 s at 0.1 rad/s) and
+`min_measure_s` (40 s).
 
 Measurement (`fourier_coefficient`): the complex amplitude at w of every input and output over
 the measurement window, H = Y / U. The platform's own motion at w (sensor noise, random slip:
 the attitude's tilt noise times g dominates the translational outputs at low frequency) is taken
 out by a null run per frequency: the same seed, the aircraft still and level, the same window;
 H = (Y - Y_null) / U, exact for a linear system whose noise does not depend on the input, and
-`raw` keeps Y / U. `noise` estimates what is left: the difference signal's amplitude at the
-neighbouring whole-window frequencies w (M +/- 1, 2) / M (no input there), per unit input.
-The platform's acceleration in `head_motion` is the central difference of its logged velocity,
-which scales a sine's by sinc(w dt) = sin(w dt) / (w dt) exactly (no phase); the inertial part of
-the specific force's coefficient (all but R^T g e_z) is divided by it.
+`raw` keeps Y / U. `noise` estimates what is left: the difference signal's rms amplitude at the
+six neighbouring whole-window frequencies w (M +/- 1, 2, 3) / M (no input there; within 30 % of w),
+per unit input. The platform's acceleration in `head_motion` is the central difference of its
+logged velocity, which scales a sine's by sinc(w dt) = sin(w dt) / (w dt) exactly (no phase); the
+inertial part of the specific force's coefficient (all but R^T g e_z) is divided by it.
 
 Reference curves: rotation 1:1; translation the washout's design H(s) = scale s^2 / (s^2 + 2 zeta
-w_n s + w_n^2) * s / (s + w_b) (`designed_translation`), continuous: the washout runs
-discretised by zero-order hold at the control step, which delays what the platform follows by
-half a step (w dt / 2: 9.1 deg at 15.85 rad/s and 50 Hz); the cross-couplings the aircraft's own
-(the same analysis on its specific force and rates).
+w_n s + w_n^2) * s / (s + w_b) (`designed_translation`), continuous; the cross-couplings the
+aircraft's own (the same analysis on its specific force and rates). The washout runs discretised
+by zero-order hold at the control step: its position and velocity outputs lag the continuous
+design by half a step (w dt / 2: 0.6, 2.3, 5.7, 9.1 deg at 1, 3.98, 10, 15.85 rad/s and 50 Hz),
+its acceleration output (the controller's feed-forward, from the state and the held input at the
+sample) only 0.4 deg at 15.85 rad/s, with 5 % more gain. Measured against the continuous design
+(dob-smc, rig, seed 0): -0.4..-0.9 deg at 1 rad/s, -2.5..-2.6 at 3.98, -4.2..-5.9 at 6.31 and 10
+(the half step and up to 1 deg more), and only -1.7..-3.4 at 15.85: there the platform's phase is
+nearer the acceleration output's than the position's.
 """
 
 from __future__ import annotations
@@ -95,8 +129,9 @@ RESPONSES: dict[str, tuple[str, str, int]] = {
 DIRECT = INPUTS
 CROSS = ("pitch->surge", "roll->sway", "surge->pitch", "sway->roll")
 UNITS = {"rate": "rad/s", "force": "m/s^2"}
-NEIGHBOURS = (-2, -1, 1, 2)  # the noise bins, whole-window frequencies w (M + k) / M
+NEIGHBOURS = (-3, -2, -1, 1, 2, 3)  # the noise bins, whole-window frequencies w (M + k) / M
 RESOLVED_NOISE_SHARE = 0.1  # a gain is resolved when its noise estimate is at most this share of it
+AMPLITUDE_BOUND = 0.02  # |H / H_small - 1| beyond this by more than 3 noise estimates: flagged amplitude-dependent
 LINEAR_SHARE_WARN = 0.2  # a translational limit used beyond this in the measurement window is warned about (tanh: > 1 %)
 TRANSLATION_LIMITS = ("washout_input", "position", "velocity", "acceleration")
 
@@ -124,8 +159,9 @@ class OmctConfig:
     limit_share: float = 0.1
     rotation_share: float = 0.25
     max_angle_rad: float = math.radians(3.0)
+    small_fraction: float = 0.25
     settle_time_constants: float = 5.0
-    min_periods: int = 3
+    min_periods: int = 10
     min_measure_s: float = 40.0
 
     def __post_init__(self) -> None:
@@ -135,8 +171,12 @@ class OmctConfig:
             raise ValueError("the OMCT needs a positive washout scale on every axis (a zero scale has no response to measure)")
         if not (0.0 < self.limit_share <= 1.0 and 0.0 < self.rotation_share <= 1.0 and self.max_angle_rad > 0.0):
             raise ValueError("OMCT shares must lie in (0, 1] and the largest angle be positive")
-        if self.min_periods < 3 or self.settle_time_constants < 0.0 or self.min_measure_s < 0.0:
-            raise ValueError("the OMCT measures over at least 3 periods (its noise bins need them) after a settle >= 0")
+        if not 0.0 < self.small_fraction < 1.0:
+            raise ValueError("the OMCT's small-amplitude runs need a fraction of the amplitude in (0, 1)")
+        if self.min_periods <= max(NEIGHBOURS) or self.settle_time_constants < 0.0 or self.min_measure_s < 0.0:
+            raise ValueError(
+                f"the OMCT measures over more than {max(NEIGHBOURS)} periods (its noise bins need them) after a settle >= 0"
+            )
 
     @property
     def dt_s(self) -> float:
@@ -268,9 +308,11 @@ def bin_frequencies(p: Plan) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Case:
-    """One run: an input (None: the null run) at one frequency with its amplitude."""
+    """One run: an input (None: the null run) at one frequency with its amplitude, `fraction` of
+    the amplitude rule's (1, or `OmctConfig.small_fraction` for the linearity check)."""
 
     input: str | None
+    fraction: float
     amplitude: float
     plan: Plan
     config: OmctConfig
@@ -278,16 +320,18 @@ class Case:
 
 @dataclass(frozen=True)
 class CaseMeasurement:
-    """One run (its input and amplitude, `Case`): the coefficients at `bin_frequencies` (rows) of
-    the aircraft's and the platform's rates (columns 0-2, rad/s) and specific force (3-5, m/s^2),
-    cockpit axes; its checks: control steps with a limit flag and which, the largest cue gap (rad),
-    and the peak share of each limit (name -> share) over the run and over the measurement window."""
+    """One run (its input, fraction and amplitude, `Case`): the coefficients at `bin_frequencies`
+    (rows) of the aircraft's and the platform's rates (columns 0-2, rad/s) and specific force (3-5,
+    m/s^2), cockpit axes; its checks: control steps with a limit flag and which, the largest cue gap
+    (rad), and the peak share of each limit (name -> share) over the run and over the measurement
+    window."""
 
     input: str | None
+    fraction: float
     amplitude: float
     omega_rad_s: float
-    aircraft: np.ndarray  # (5, 6) complex
-    platform: np.ndarray  # (5, 6) complex
+    aircraft: np.ndarray  # (1 + len(NEIGHBOURS), 6) complex
+    platform: np.ndarray  # (1 + len(NEIGHBOURS), 6) complex
     limit_steps: int
     limits_hit: tuple[str, ...]
     cue_gap_max_rad: float
@@ -323,8 +367,8 @@ def measure(case: Case) -> CaseMeasurement:
     config = SimConfig(duration, cfg.control_rate_hz, cfg.seed)
     log = simulate(make_controller(cfg.controller), ref, plant, config, initial_state(ref, plant))
     hm = head_motion(log)
-    if hm.aircraft_rate_rad_s is None or hm.aircraft_force_m_s2 is None or hm.notes:
-        raise AssertionError("the run log lost some of the aircraft's motion (aircraft_* columns)")
+    if hm.aircraft_rate_rad_s is None or hm.aircraft_force_m_s2 is None or len(hm.time_s) != len(log.data["time_s"]):
+        raise AssertionError("the run log lost some of the aircraft's motion (aircraft_* columns or rows)")
     t = hm.time_s
     win = (t >= p.settle_s - 1e-9) & (t < p.settle_s + p.measure_s - 1e-9)
     tw = t[win]
@@ -352,7 +396,7 @@ def measure(case: Case) -> CaseMeasurement:
     shares_window = {k: float(np.max(np.abs(v[win]) / lim_k)) for k, (v, lim_k) in series.items()}
     shares_window |= {"wheel_rate": float(demand[win, 0].max()), "wheel_accel": float(demand[win, 1].max())}
     mask = int(np.bitwise_or.reduce(flags))
-    return CaseMeasurement(case.input, case.amplitude, p.omega_rad_s, aircraft, platform, int(np.count_nonzero(flags)), tuple(describe_flags(mask)),
+    return CaseMeasurement(case.input, case.fraction, case.amplitude, p.omega_rad_s, aircraft, platform, int(np.count_nonzero(flags)), tuple(describe_flags(mask)),
                            float(np.max(ref.rotation.result.gap_rad)), shares_run, shares_window)  # fmt: skip
 
 
@@ -374,7 +418,8 @@ class Response:
     """One response over the frequencies: h (null run removed), raw (not), noise (its estimate,
     per unit input), expected (the ideal, designed or aircraft's response; None where that is
     0, the translational cross-couplings), aircraft (the aircraft's own, for a cross-coupling);
-    units of the gain."""
+    small and small_noise the same as h and noise at `OmctConfig.small_fraction` of the
+    amplitude; units of the gain."""
 
     name: str
     units: str
@@ -384,6 +429,41 @@ class Response:
     expected: np.ndarray | None
     expected_label: str
     aircraft: np.ndarray | None
+    small: np.ndarray
+    small_noise: np.ndarray
+
+    @property
+    def dependence(self) -> np.ndarray:
+        """|h / small - 1|, the amplitude dependence (0 where both are 0, inf where only small is)."""
+        d = np.abs(self.h - self.small)
+        return np.divide(d, np.abs(self.small), out=np.where(d == 0.0, 0.0, np.inf), where=self.small != 0)
+
+    @property
+    def dependence_noise(self) -> np.ndarray:
+        """The noise estimate of `dependence`: h's and small's relative noise estimates added in
+        quadrature, times |h / small| (inf where small is 0)."""
+        a = np.abs(self.small)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(a > 0, np.hypot(self.noise / a, np.abs(self.h) * self.small_noise / a**2), np.inf)
+
+    @property
+    def amplitude_dependent(self) -> np.ndarray:
+        """Where the gain is resolved at both amplitudes and `dependence` is beyond
+        `AMPLITUDE_BOUND` by more than three of its noise estimates (flagged `!`)."""
+        return self._both_resolved & (self.dependence - 3.0 * self.dependence_noise > AMPLITUDE_BOUND)
+
+    @property
+    def dependence_resolved(self) -> np.ndarray:
+        """Where the noise does not decide the dependence's side of the bound: flagged, or the gain
+        resolved at both amplitudes and the dependence within `AMPLITUDE_BOUND` by more than three
+        noise estimates (else `*`)."""
+        return self.amplitude_dependent | (
+            self._both_resolved & (self.dependence + 3.0 * self.dependence_noise <= AMPLITUDE_BOUND)
+        )
+
+    @property
+    def _both_resolved(self) -> np.ndarray:
+        return self.resolved & (self.small_noise <= RESOLVED_NOISE_SHARE * np.abs(self.small))
 
     @property
     def gain(self) -> np.ndarray:
@@ -403,6 +483,10 @@ class Response:
         return phase_near_deg(self.raw, self.expected_phase_deg)
 
     @property
+    def small_phase_deg(self) -> np.ndarray:
+        return phase_near_deg(self.small, self.expected_phase_deg)
+
+    @property
     def resolved(self) -> np.ndarray:
         """Where the noise estimate is at most `RESOLVED_NOISE_SHARE` of the gain."""
         return self.noise <= RESOLVED_NOISE_SHARE * self.gain
@@ -411,7 +495,9 @@ class Response:
 @dataclass(frozen=True)
 class OmctResult:
     """The test's outcome: per frequency its `Plan`, per input its amplitudes (rad for a rotation's
-    angle, m/s^2), per name its `Response`, every run's `CaseMeasurement`, the checks' warnings."""
+    angle, m/s^2; the rule's, the small runs' are `small_fraction` of them), per name its
+    `Response`, every run's `CaseMeasurement`, the checks' warnings (`check`: each makes the
+    command exit 1)."""
 
     config: OmctConfig
     plans: tuple[Plan, ...]
@@ -425,15 +511,42 @@ class OmctResult:
     def frequencies_rad_s(self) -> np.ndarray:
         return np.array([p.omega_rad_s for p in self.plans])
 
+    @property
+    def amplitude_dependent(self) -> list[tuple[str, float]]:
+        """(response, w rad/s) of every point flagged amplitude-dependent (`Response.amplitude_dependent`)."""
+        return [
+            (n, float(w))
+            for n, resp in self.responses.items()
+            for w, bad in zip(self.frequencies_rad_s, resp.amplitude_dependent)
+            if bad
+        ]
+
+
+def amplitude_warning(r: OmctResult) -> str | None:
+    """One line on the points flagged amplitude-dependent, None when there are none: a property of
+    the controlled platform, not a failure of the test (the command's exit status stays 0)."""
+    bad = r.amplitude_dependent
+    if not bad:
+        return None
+    points = len(r.responses) * len(r.plans)
+    where = ", ".join(f"{n} at {w:.3g}" for n, w in bad)
+    return (f"{len(bad)} of {points} points depend on the input's amplitude by more than {AMPLITUDE_BOUND:.0%} (|H / H_small - 1|, "
+            f"H_small at {r.config.small_fraction:g} of the amplitude; marked !): {where} rad/s. The controlled platform is not linear "
+            "there (the figures are the response at the stated amplitudes); a property of the controller and plant, not a failure of "
+            "the test: the exit status stays 0 for it")  # fmt: skip
+
 
 def cases(cfg: OmctConfig, allowance: RotationAllowance) -> list[Case]:
-    """Every run: a null run and each input per frequency, the longest first (balances the pool)."""
+    """Every run: per frequency a null run and each input at the rule's amplitude and at
+    `small_fraction` of it, the longest first (balances the pool)."""
     wo = Washout(cfg.washout, platform_limits(), cfg.dt_s)
     out = []
     for w in cfg.frequencies_rad_s:
         p = plan(w, cfg)
-        out.append(Case(None, 0.0, p, cfg))
-        out.extend(Case(name, input_amplitude(name, w, cfg, wo, allowance), p, cfg) for name in INPUTS)
+        out.append(Case(None, 1.0, 0.0, p, cfg))
+        for name in INPUTS:
+            a = input_amplitude(name, w, cfg, wo, allowance)
+            out.extend(Case(name, f, f * a, p, cfg) for f in (1.0, cfg.small_fraction))
     return sorted(out, key=lambda c: -c.plan.duration_s(cfg.dt_s))
 
 
@@ -441,20 +554,28 @@ def _column(kind: str, axis: int) -> int:
     return axis + (3 if kind == "force" else 0)
 
 
+def _response(runs: list[CaseMeasurement], null: list[CaseMeasurement], ucol: int, col: int) -> tuple[np.ndarray, ...]:
+    """Per frequency (runs and their null runs): u (the input's coefficient, column ucol), y (the
+    output's at every bin, column col, (n_freq, bins)), h = (y - y_null) / u at w and its noise
+    estimate (the difference's rms over the noise bins, per unit input)."""
+    u = np.array([m.aircraft[0, ucol] for m in runs])
+    y = np.array([m.platform[:, col] for m in runs])
+    d = y - np.array([m.platform[:, col] for m in null])
+    return u, y, d[:, 0] / u, np.sqrt(np.mean(np.abs(d[:, 1:]) ** 2, axis=1)) / np.abs(u)
+
+
 def assemble(cfg: OmctConfig, measured: list[CaseMeasurement], allowance: RotationAllowance) -> OmctResult:
     """The responses and checks from the runs' measurements (module docstring)."""
-    by = {(m.input, m.omega_rad_s): m for m in measured}
-    freqs = cfg.frequencies_rad_s
-    amplitudes = {name: np.array([by[(name, w)].amplitude for w in freqs]) for name in INPUTS}
+    by = {(m.input, m.fraction, m.omega_rad_s): m for m in measured}
+    freqs, small = cfg.frequencies_rad_s, cfg.small_fraction
+    amplitudes = {name: np.array([by[(name, 1.0, w)].amplitude for w in freqs]) for name in INPUTS}
+    null = [by[(None, 1.0, w)] for w in freqs]
     responses: dict[str, Response] = {}
     for rname, (inp, kind, axis) in RESPONSES.items():
         col, ucol = _column(kind, axis), _column(_kind(inp), _axis(inp))
-        u = np.array([by[(inp, w)].aircraft[0, ucol] for w in freqs])
-        y = np.array([by[(inp, w)].platform[:, col] for w in freqs])  # (n_freq, bins)
-        y0 = np.array([by[(None, w)].platform[:, col] for w in freqs])
-        d = y - y0
-        noise = np.sqrt(np.mean(np.abs(d[:, 1:]) ** 2, axis=1)) / np.abs(u)
-        aircraft = np.array([by[(inp, w)].aircraft[0, col] for w in freqs]) / u if rname in CROSS else None
+        u, y, h, noise = _response([by[(inp, 1.0, w)] for w in freqs], null, ucol, col)
+        _, _, h_small, noise_small = _response([by[(inp, small, w)] for w in freqs], null, ucol, col)
+        aircraft = np.array([by[(inp, 1.0, w)].aircraft[0, col] for w in freqs]) / u if rname in CROSS else None
         if rname in ROTATIONS:
             expected, label = np.ones(len(freqs), dtype=complex), "ideal 1:1"
         elif rname in TRANSLATIONS:
@@ -464,17 +585,18 @@ def assemble(cfg: OmctConfig, measured: list[CaseMeasurement], allowance: Rotati
         else:
             expected, label = None, "none: the aircraft's own is 0"
         units = f"({UNITS[kind]})/({UNITS[_kind(inp)]})"
-        responses[rname] = Response(rname, units, d[:, 0] / u, y[:, 0] / u, noise, expected, label, aircraft)
+        responses[rname] = Response(rname, units, h, y[:, 0] / u, noise, expected, label, aircraft, h_small, noise_small)
     plans = tuple(plan(w, cfg) for w in freqs)
     return OmctResult(cfg, plans, amplitudes, responses, tuple(measured), tuple(check(measured)), allowance)
 
 
 def check(measured: list[CaseMeasurement]) -> list[str]:
-    """One line per run that hit a limit, cut the aircraft's rotation (cue gap) or used a
-    translational limit beyond `LINEAR_SHARE_WARN` while measured."""
+    """One line per run that hit a limit (a limit flag on any control step), cut the aircraft's
+    rotation (cue gap) or used a translational limit beyond `LINEAR_SHARE_WARN` while measured:
+    the conditions that make the command exit 1."""
     out = []
-    for m in sorted(measured, key=lambda m: (m.omega_rad_s, INPUTS.index(m.input) if m.input else -1)):
-        what = f"{m.input or 'null run'} at {m.omega_rad_s:.3g} rad/s"
+    for m in sorted(measured, key=lambda m: (m.omega_rad_s, INPUTS.index(m.input) if m.input else -1, -m.fraction)):
+        what = _run_name(m)
         if m.limit_steps:
             out.append(f"{what}: a platform limit acted on {m.limit_steps} control steps ({', '.join(m.limits_hit)})")
         if m.cue_gap_max_rad > 1e-9:
@@ -490,7 +612,8 @@ def run_omct(cfg: OmctConfig = OmctConfig(), jobs: int = 2) -> OmctResult:
     """The test: every case in `jobs` processes (module docstring)."""
     allowance = rotation_allowance()
     todo = cases(cfg, allowance)
-    measure(Case(None, 0.0, Plan(max(cfg.frequencies_rad_s), 0.0, cfg.min_periods), cfg))  # compiled here, before the pool forks
+    warm_up = Case(None, 1.0, 0.0, Plan(max(cfg.frequencies_rad_s), 0.0, cfg.min_periods), cfg)
+    measure(warm_up)  # compiled here, before the pool forks
     return assemble(cfg, parallel_map(measure, todo, jobs), allowance)
 
 
@@ -502,10 +625,19 @@ def _floats(a: np.ndarray) -> list[float]:
     return [float(v) for v in a]
 
 
+def _finite_or_none(a: np.ndarray) -> list[float | None]:
+    return [float(v) if math.isfinite(v) else None for v in a]
+
+
+def _run_name(m: CaseMeasurement) -> str:
+    return f"{m.input or 'null run'}{'' if m.fraction == 1.0 else f' at {m.fraction:g} of the amplitude'} at {m.omega_rad_s:.3g} rad/s"
+
+
 def to_json(r: OmctResult) -> dict[str, Any]:
     """The result as JSON: `frequencies_rad_s`, `responses` -> name -> `gain`, `phase_deg` (and
-    their units, the expected curve, the raw and noise figures, whether resolved, the aircraft's
-    own for the cross-couplings), the inputs' amplitudes, the runs' timing, checks and method."""
+    their units, the expected curve, the raw and noise figures, whether resolved, the response at
+    the small amplitude and the amplitude dependence, the aircraft's own for the cross-couplings),
+    the inputs' amplitudes, the runs' timing, checks and method."""
     cfg = r.config
     responses: dict[str, Any] = {}
     for name, resp in r.responses.items():
@@ -513,7 +645,13 @@ def to_json(r: OmctResult) -> dict[str, Any]:
         d: dict[str, Any] = {"gain": _floats(resp.gain), "phase_deg": _floats(resp.phase_deg), "units": resp.units,
                              "input": f"aircraft {_signal(_kind(inp), _axis(inp))}", "output": f"platform {_signal(*RESPONSES[name][1:])}",
                              "raw_gain": _floats(np.abs(resp.raw)), "raw_phase_deg": _floats(resp.raw_phase_deg),
-                             "noise_gain": _floats(resp.noise), "resolved": [bool(v) for v in resp.resolved]}  # fmt: skip
+                             "noise_gain": _floats(resp.noise), "resolved": [bool(v) for v in resp.resolved],
+                             "small_amplitude_gain": _floats(np.abs(resp.small)), "small_amplitude_phase_deg": _floats(resp.small_phase_deg),
+                             "small_amplitude_noise_gain": _floats(resp.small_noise),
+                             "amplitude_dependence": _finite_or_none(resp.dependence),
+                             "amplitude_dependence_noise": _finite_or_none(resp.dependence_noise),
+                             "amplitude_dependence_resolved": [bool(v) for v in resp.dependence_resolved],
+                             "amplitude_dependent": [bool(v) for v in resp.amplitude_dependent]}  # fmt: skip
         d["expected"] = resp.expected_label
         for key, curve in (("expected", resp.expected), ("aircraft", resp.aircraft)):
             if curve is not None:
@@ -525,8 +663,9 @@ def to_json(r: OmctResult) -> dict[str, Any]:
             inputs[name] = {"angle_amplitude_rad": _floats(amp), "rate_amplitude_rad_s": _floats(amp * r.frequencies_rad_s)}
         else:
             inputs[name] = {"specific_force_amplitude_m_s2": _floats(amp)}
-    worst_run = {k: max(m.shares_run[k] for m in r.measurements) for k in r.measurements[0].shares_run}
-    worst_window = {k: max(m.shares_window[k] for m in r.measurements) for k in r.measurements[0].shares_window}
+    keys = list(r.measurements[0].shares_run)
+    at_run = {k: max(r.measurements, key=lambda m: m.shares_run[k]) for k in keys}
+    worst_window = {k: max(m.shares_window[k] for m in r.measurements) for k in keys}
     return {
         "test": "objective motion cueing test (ICAO Doc 9625; Hosman & Advani 2016): frequency response of washout, rotation stage, controller and plant",
         "frequencies_rad_s": _floats(r.frequencies_rad_s),
@@ -539,17 +678,28 @@ def to_json(r: OmctResult) -> dict[str, Any]:
         "inputs": inputs,
         "amplitude_rule": {"translation_limit_share": cfg.limit_share, "rotation_share": cfg.rotation_share,
                            "max_angle_rad": cfg.max_angle_rad, "rotation_allowance_rad_s": list(r.allowance.rate_rad_s),
-                           "rotation_allowance_rad_s2": list(r.allowance.accel_rad_s2)},
+                           "rotation_allowance_rad_s2": list(r.allowance.accel_rad_s2),
+                           "bound_covers": "the designed steady state, i.e. the measurement window (checks.limit_share_max_measured); "
+                           "the start transient before it is not bounded (checks.limit_share_max_run)"},
+        "amplitude_dependence": {"small_fraction": cfg.small_fraction, "bound": AMPLITUDE_BOUND,
+                                 "flagged": [[n, w] for n, w in r.amplitude_dependent], "warning": amplitude_warning(r)},
         "runs": {"settle_s": [p.settle_s for p in r.plans], "measure_s": [p.measure_s for p in r.plans],
                  "periods": [p.periods for p in r.plans], "count": len(r.measurements)},
         "checks": {"limit_steps": sum(m.limit_steps for m in r.measurements),
                    "cue_gap_max_rad": max(m.cue_gap_max_rad for m in r.measurements),
-                   "limit_share_max_run": worst_run, "limit_share_max_measured": worst_window, "warnings": list(r.warnings)},
+                   "limit_share_max_measured": worst_window,
+                   "limit_share_max_run": {k: m.shares_run[k] for k, m in at_run.items()},
+                   "limit_share_max_run_in": {k: _run_name(m) for k, m in at_run.items()},
+                   "warnings": list(r.warnings), "exit_1_when": "a warning: a limit flag on any control step of any run, a cue gap, "
+                   f"or a translational limit used beyond {LINEAR_SHARE_WARN:.0%} in a measurement window"},
         "method": {"gain_phase": "Fourier coefficient at w over whole periods after the settle, H = (Y - Y_null) / U with Y_null the "
                    "null run's (same seed, aircraft still); raw_* without that", "noise_gain": "the difference signal's amplitude at "
                    "the neighbouring whole-window frequencies w (M +/- 1, 2) / M, per unit input", "resolved": f"noise_gain <= "
                    f"{RESOLVED_NOISE_SHARE} gain", "acceleration": "the platform's inertial part of the specific force divided by "
-                   "sinc(w dt) (head_motion's central differences)"},
+                   "sinc(w dt) (head_motion's central differences)", "amplitude_dependence": "|H / H_small - 1|, H_small the same "
+                   f"at small_fraction of the amplitude; its noise the two relative noise estimates in quadrature times |H / H_small|; "
+                   f"with the gain resolved at both amplitudes: amplitude_dependent where it minus 3 noise estimates > {AMPLITUDE_BOUND}, "
+                   f"resolved where so or where it plus 3 noise estimates <= {AMPLITUDE_BOUND}"},
     }  # fmt: skip
 
 
@@ -562,10 +712,17 @@ def _deg(v: float) -> str:
     return f"{round(v, 1) + 0.0:.1f}"  # + 0.0: no "-0.0"
 
 
+def _dependence_cells(resp: Response) -> list[str]:
+    """The amplitude dependence in %, `!` where flagged, `*` where the noise leaves its side of the bound open."""
+    return [f"{100.0 * d:.1f}" + ("!" if bad else "" if ok else "*") if math.isfinite(d) else "-"
+            for d, ok, bad in zip(resp.dependence, resp.dependence_resolved, resp.amplitude_dependent)]  # fmt: skip
+
+
 def render_tables(r: OmctResult) -> str:
-    """Markdown tables: the direct responses, the cross-couplings beside the aircraft's own, the
-    inputs' amplitudes and the designed translational response; `*` marks a gain not resolved
-    from the platform's noise."""
+    """Markdown tables: the direct responses, the cross-couplings beside the aircraft's own, each
+    with its amplitude dependence, the inputs' amplitudes and the designed translational response;
+    `*` marks a figure not resolved from the platform's noise, `!` an amplitude dependence beyond
+    `AMPLITUDE_BOUND`."""
     freqs = r.frequencies_rad_s
     lines: list[str] = []
 
@@ -577,17 +734,23 @@ def render_tables(r: OmctResult) -> str:
     cols: list[list[str]] = []
     for n in DIRECT:
         resp = r.responses[n]
-        cols += [[_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)], [_deg(p) for p in resp.phase_deg]]
+        cols += [
+            [_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)],
+            [_deg(p) for p in resp.phase_deg],
+            _dependence_cells(resp),
+        ]
     table("Direct responses (rotation: rate in -> platform rate, 1:1 ideal; translation: specific force in -> platform specific "
-          "force at the head, gain (m/s^2)/(m/s^2))", ["w rad/s"] + [f"{n} {h}" for n in DIRECT for h in ("gain", "phase deg")], cols)  # fmt: skip
+          "force at the head, gain (m/s^2)/(m/s^2)); amp dep: |H / H_small - 1| in %",
+          ["w rad/s"] + [f"{n} {h}" for n in DIRECT for h in ("gain", "phase deg", "amp dep %")], cols)  # fmt: skip
     cols = []
     for n in CROSS:
         resp = r.responses[n]
         assert resp.aircraft is not None
-        cols += [[_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)], [_deg(p) for p in resp.phase_deg],
+        cols += [[_cell(g, ok) for g, ok in zip(resp.gain, resp.resolved)], [_deg(p) for p in resp.phase_deg], _dependence_cells(resp),
                  [_cell(g) for g in np.abs(resp.aircraft)], [_deg(p) for p in unwrapped_phase_deg(resp.aircraft)]]  # fmt: skip
-    table("Cross-couplings (gain in (m/s^2)/(rad/s) for rotation in, (rad/s)/(m/s^2) for translation in), beside the aircraft's own",
-          ["w rad/s"] + [f"{n} {h}" for n in CROSS for h in ("gain", "phase deg", "aircraft gain", "aircraft phase deg")], cols)  # fmt: skip
+    table("Cross-couplings (gain in (m/s^2)/(rad/s) for rotation in, (rad/s)/(m/s^2) for translation in), beside the aircraft's own; "
+          "amp dep: |H / H_small - 1| in %",
+          ["w rad/s"] + [f"{n} {h}" for n in CROSS for h in ("gain", "phase deg", "amp dep %", "aircraft gain", "aircraft phase deg")], cols)  # fmt: skip
     cols, heads = [], []
     for n, amp in r.amplitudes.items():
         if n in ROTATIONS:
@@ -604,15 +767,18 @@ def render_tables(r: OmctResult) -> str:
     table("Input amplitudes (rotation: angle and rate; translation: specific force) and the washout's designed response",
           ["w rad/s"] + heads, cols)  # fmt: skip
     lines.append("")
-    lines.append(f"* the platform's noise at that frequency (estimated beside it, null run removed) is above {RESOLVED_NOISE_SHARE:.0%} "
-                 "of the gain: an estimate, not resolved")  # fmt: skip
+    lines.append(f"* gain: the platform's noise at that frequency (estimated beside it, null run removed) is above {RESOLVED_NOISE_SHARE:.0%} "
+                 f"of the gain: an estimate, not resolved; amp dep: within three noise estimates of {AMPLITUDE_BOUND:.0%}, which side "
+                 "is not known")  # fmt: skip
+    lines.append(f"! the response at {r.config.small_fraction:g} of the amplitude differs from it by more than {AMPLITUDE_BOUND:.0%} and "
+                 "three noise estimates: amplitude-dependent, the platform is not linear there")  # fmt: skip
     return "\n".join(lines[1:])
 
 
 def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
     """omct-direct.png (the direct responses with the ideal and designed curves) and omct-cross.png
     (the cross-couplings with the aircraft's own) in out_dir (matplotlib, Agg); hollow markers:
-    not resolved from the noise."""
+    not resolved from the noise; crosses: the response at the small amplitude."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -638,6 +804,9 @@ def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
                 ga.plot(freqs, np.abs(resp.expected), "k--", lw=1, label=resp.expected_label)
                 pa.plot(freqs, unwrapped_phase_deg(resp.expected), "k--", lw=1)
             ok = resp.resolved
+            small = f"at {r.config.small_fraction:g} of the amplitude"
+            ga.plot(freqs, np.abs(resp.small), "x", color="tab:orange", ms=5, label=small)
+            pa.plot(freqs, resp.small_phase_deg, "x", color="tab:orange", ms=5)
             ga.plot(freqs, resp.gain, "-", color="tab:blue", lw=1)
             pa.plot(freqs, resp.phase_deg, "-", color="tab:blue", lw=1)
             for ax, y in ((ga, resp.gain), (pa, resp.phase_deg)):
