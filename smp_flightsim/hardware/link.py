@@ -3,9 +3,10 @@
 Every control period (50 Hz) it takes the newest valid feedback, runs the controller, turns u
 into velocity set-points (`setpoints`), passes them through the safety layer (`safety`, the one
 place limits are enforced) and sends them. A run goes:
-1. connect: with the rig's key (`HardwareConfig.key`), the handshake first (`hardware.auth`: a
-   HELLO every `hello_interval_s` until the rig's WELCOME opens a session; its REJECT, the rig
-   holding another key, ends the run with `AuthenticationFailed` before anything is enabled),
+1. connect: with the rig's key (`HardwareConfig.key`), the handshake first (`hardware.auth`: one
+   HELLO, sent again every `hello_interval_s` until the rig's WELCOME opens a session; two
+   REJECTs, the rig holding another key, end the run with `AuthenticationFailed` before anything
+   is enabled),
    then every packet both ways is version 3 of that session; without a key, STOP packets (they
    move nothing, and tell the rig where to answer) in protocol versions 2 and 1 alternately
    until the first valid feedback says which one the rig speaks (from then on only that one,
@@ -102,7 +103,7 @@ class HardwareConfig:
     bind_host: str | None = None  # None: 127.0.0.1 for a loopback rig, else every interface
     realtime_priority: bool = True  # ask the OS for SCHED_FIFO while flying (needs root or CAP_SYS_NICE)
     key: bytes | None = field(default=None, repr=False)  # the rig's secret key (`hardware.auth`); None: unauthenticated
-    hello_interval_s: float = 0.25  # the handshake's HELLO is sent again (a fresh one) this often until answered
+    hello_interval_s: float = 0.25  # the handshake's HELLO is sent again (the same one) this often until answered
 
     def __post_init__(self) -> None:
         if not (self.control_rate_hz > 0 and math.isfinite(self.control_rate_hz)):
