@@ -16,7 +16,8 @@ parameters (`CanalParams`, `OtolithParams`).
 Both are linear and per axis, so the frame only has to be the head's (here the body frame of the
 aircraft or the platform, the pilot's head aligned with it). Time is an argument: the models are
 discretised by zero-order hold at the caller's step (`scipy.signal.cont2discrete`) and run over a
-whole signal (`scipy.signal.lfilter`) from rest.
+whole signal (`scipy.signal.lfilter`) from rest. scipy.signal is imported when a model runs, not
+with this module: it takes about 0.5 s, which the viewer (it shows a report) should not pay at start.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,8 @@ def response(num: np.ndarray, den: np.ndarray, omega_rad_s: np.ndarray) -> np.nd
 
 def _discrete(num: np.ndarray, den: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(b, a) of num(s) / den(s) held over dt_s (zero-order hold), for `scipy.signal.lfilter`."""
+    from scipy import signal
+
     bd, ad, _ = signal.cont2discrete((num, den), dt_s, method="zoh")
     return np.ravel(bd), ad
 
@@ -91,6 +93,8 @@ def _check(x: np.ndarray, dt_s: float, what: str) -> np.ndarray:
 def perceived_rotation(omega_rad_s: np.ndarray, dt_s: float, params: CanalParams = CanalParams()) -> np.ndarray:
     """(n, 3) the perceived angular velocity (rad/s, body axes) of the angular velocity (n, 3)
     sampled every dt_s, from rest."""
+    from scipy import signal
+
     w = _check(omega_rad_s, dt_s, "the angular velocity")
     return np.column_stack([signal.lfilter(*_discrete(*params.transfer(i), dt_s), w[:, i]) for i in range(3)])
 
@@ -99,6 +103,8 @@ def perceived_specific_force(force_m_s2: np.ndarray, dt_s: float, params: Otolit
     """(n, 3) the perceived specific force (m/s^2, head axes) of the specific force (n, 3) sampled
     every dt_s; the filter starts in the steady state of the first sample (the pilot has sat in
     it), so a constant 1 g is perceived as K g from the start."""
+    from scipy import signal
+
     f = _check(force_m_s2, dt_s, "the specific force")
     b, a = _discrete(*params.transfer(), dt_s)
     zi = signal.lfilter_zi(b, a)
