@@ -20,7 +20,7 @@ FB = p.Feedback(7, 41, p.DriveStatus.ENABLED | p.DriveStatus.STAGE2_LIMIT, 987_6
 
 
 def _feedback_packet(version: int, ahrs: list[float]) -> bytes:
-    return p._seal(p._FEEDBACK[version].pack(p.FEEDBACK_MAGIC, version, 1, 1, 0, 0, *[0] * 6, *ahrs))
+    return p.seal(p._FEEDBACK[version].pack(p.FEEDBACK_MAGIC, version, 1, 1, 0, 0, *[0] * 6, *ahrs))
 
 
 def test_sizes_match_the_document():
@@ -72,12 +72,12 @@ def test_any_single_bit_flip_is_rejected(bit, fb_bit):
     [
         (p.encode_command(CMD)[:-1], (2,), "47 bytes"),
         (p.encode_feedback(FB), (2,), "104 bytes"),
-        (p._seal(p._COMMAND.pack(p.COMMAND_MAGIC, 3, 2, 0, 1, 0, *[0.0] * 6)), (2,), "unsupported version 3"),
+        (p.seal(p._COMMAND.pack(p.COMMAND_MAGIC, 3, 2, 0, 1, 0, *[0.0] * 6)), (2,), "unsupported version 3"),
         (p.encode_command(p.Command(1, 0, p.Mode.STOP, (0.0,) * 6, version=1)), (2,), "unsupported version 1 \\(this side speaks 2\\)"),
         (p.encode_command(CMD), (1,), "unsupported version 2"),
-        (p._seal(p._COMMAND.pack(0xDEADBEEF, 2, 2, 0, 1, 0, *[0.0] * 6)), (2,), "bad magic"),
-        (p._seal(p._COMMAND.pack(p.COMMAND_MAGIC, 2, 9, 0, 1, 0, *[0.0] * 6)), (2,), "unknown mode"),
-        (p._seal(p._COMMAND.pack(p.COMMAND_MAGIC, 2, 2, 0, 1, 0, math.nan, 0, 0, 0, 0, 0)), (2,), "non-finite"),
+        (p.seal(p._COMMAND.pack(0xDEADBEEF, 2, 2, 0, 1, 0, *[0.0] * 6)), (2,), "bad magic"),
+        (p.seal(p._COMMAND.pack(p.COMMAND_MAGIC, 2, 9, 0, 1, 0, *[0.0] * 6)), (2,), "unknown mode"),
+        (p.seal(p._COMMAND.pack(p.COMMAND_MAGIC, 2, 2, 0, 1, 0, math.nan, 0, 0, 0, 0, 0)), (2,), "non-finite"),
     ],
 )
 def test_bad_commands_are_rejected(packet, versions, message):
@@ -94,7 +94,7 @@ def test_bad_commands_are_rejected(packet, versions, message):
         (_feedback_packet(2, [1.0, 0.0, 0.0, 0.0, 0, math.inf, 0]), "value", "non-finite"),
         (_feedback_packet(1, [0.0, math.nan, 0.0, 0, 0, 0]), "value", "non-finite"),
         (_feedback_packet(2, [1.0, 0, 0, 0, 0, 0, 0])[:99], "size", "99 bytes, expected 100 or 104"),
-        (p._seal(p._FEEDBACK[1].pack(p.FEEDBACK_MAGIC, 2, 1, 1, 0, 0, *[0] * 6, *[0.0] * 6)), "size", "100 bytes, expected 104 for version 2"),
+        (p.seal(p._FEEDBACK[1].pack(p.FEEDBACK_MAGIC, 2, 1, 1, 0, 0, *[0] * 6, *[0.0] * 6)), "size", "100 bytes, expected 104 for version 2"),
     ],
 )
 def test_bad_feedback_is_rejected_with_its_reason(packet, reason, message):

@@ -32,11 +32,19 @@ import os
 import secrets
 import stat
 import struct
-import zlib
 from collections import deque
 from pathlib import Path
 
-from smp_flightsim.hardware.protocol import TAG_BYTES, VERSION_AUTH, ProtocolError, SessionKeys, check_head
+from smp_flightsim.hardware.protocol import (
+    TAG_BYTES,
+    VERSION_AUTH,
+    ProtocolError,
+    SessionKeys,
+    check_head,
+    crc_intact,
+    seal,
+    tag_intact,
+)
 from smp_flightsim.hardware.protocol import mac as tag
 
 KEY_BYTES = 32
@@ -134,7 +142,7 @@ def encode_welcome(key: bytes, client_nonce: bytes, rig_nonce: bytes, session_id
 
 def encode_reject(client_nonce: bytes, reason: int = REJECT_BAD_TAG) -> bytes:
     body = _REJECT.pack(REJECT_MAGIC, VERSION_AUTH, reason, client_nonce)
-    return body + struct.pack(">I", zlib.crc32(body))
+    return seal(body)
 
 
 def magic_of(packet: bytes) -> int | None:
@@ -171,7 +179,7 @@ class RigAuthenticator:
             self.malformed += 1
             raise
         assert isinstance(nonce, bytes)
-        if not hmac.compare_digest(tag(self._key, packet[: _HELLO.size]), packet[_HELLO.size :]):
+        if not tag_intact(self._key, packet):
             self.rejected += 1
             return encode_reject(nonce)
         if self.session is not None and nonce == self._nonce and address == self.address:
@@ -208,13 +216,13 @@ class ClientHandshake:
         `auth`, for a WELCOME with a wrong tag). `Rejected` for the rig's REJECT of this HELLO."""
         m = magic_of(packet)
         if m == REJECT_MAGIC:
-            if len(packet) == REJECT_SIZE and struct.unpack(">I", packet[-4:])[0] == zlib.crc32(packet[:-4]):
+            if len(packet) == REJECT_SIZE and crc_intact(packet):
                 _, _, _, nonce = _REJECT.unpack(packet[:-4])
                 if nonce == self.nonce:
                     raise Rejected()
             raise ProtocolError("reject: not for this hello", "value")
         nonce, rig_nonce, sid = check_head(packet, WELCOME_SIZE, _WELCOME, WELCOME_MAGIC, "welcome")[2:]
-        if not hmac.compare_digest(tag(self._key, packet[: _WELCOME.size]), packet[_WELCOME.size :]):
+        if not tag_intact(self._key, packet):
             raise ProtocolError("welcome: wrong tag (the rig's key is another)", "auth")
         if nonce != self.nonce:
             raise ProtocolError("welcome: to another hello (replayed)", "replay")

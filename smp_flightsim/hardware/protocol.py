@@ -146,13 +146,24 @@ def _open_auth(packet: bytes, size: int, magic: int, what: str, session: Session
     (sid,) = _SESSION.unpack(packet[split : split + _SESSION.size])
     if sid != session.session_id:
         raise ProtocolError(f"{what}: of another session", "session")
-    if not hmac.compare_digest(mac(key, packet[:-TAG_BYTES]), packet[-TAG_BYTES:]):
+    if not tag_intact(key, packet):
         raise ProtocolError(f"{what}: wrong authentication tag", "auth")
     return packet[:split]
 
 
-def _seal(body: bytes) -> bytes:
+def tag_intact(key: bytes, packet: bytes) -> bool:
+    """Whether the packet's last `TAG_BYTES` are `mac` of the bytes before them (constant time)."""
+    return hmac.compare_digest(mac(key, packet[:-TAG_BYTES]), packet[-TAG_BYTES:])
+
+
+def seal(body: bytes) -> bytes:
+    """body and its CRC-32."""
     return body + _CRC.pack(zlib.crc32(body))
+
+
+def crc_intact(packet: bytes) -> bool:
+    """Whether the packet's last 4 bytes are the CRC-32 of the bytes before them."""
+    return len(packet) >= _CRC.size and zlib.crc32(packet[:-4]) == _CRC.unpack(packet[-4:])[0]
 
 
 def _open(packet: bytes, sizes: dict[int, int], magic: int, what: str, versions: tuple[int, ...]) -> tuple[bytes, int]:
@@ -161,8 +172,8 @@ def _open(packet: bytes, sizes: dict[int, int], magic: int, what: str, versions:
     if len(packet) not in sizes.values():
         expected = " or ".join(str(s) for s in sorted(set(sizes.values())))
         raise ProtocolError(f"{what}: {len(packet)} bytes, expected {expected}", "size")
-    body, (crc,) = packet[:-4], _CRC.unpack(packet[-4:])
-    if zlib.crc32(body) != crc:
+    body = packet[:-4]
+    if not crc_intact(packet):
         raise ProtocolError(f"{what}: bad checksum", "checksum")
     got_magic, version = struct.unpack(">IH", body[:6])
     if got_magic != magic:
@@ -186,7 +197,7 @@ def encode_command(c: Command, session: SessionKeys | None = None) -> bytes:
         if session is None:
             raise ValueError("command: version 3 needs an authenticated session")
         return _seal_auth(body, session.session_id, session.command_key)
-    return _seal(body)
+    return seal(body)
 
 
 def decode_command(packet: bytes, versions: tuple[int, ...] = (VERSION,), session: SessionKeys | None = None) -> Command:
@@ -226,7 +237,7 @@ def encode_feedback(f: Feedback, session: SessionKeys | None = None) -> bytes:
         ahrs = tuple(float(a) for a in euler)
     else:
         raise ValueError(f"feedback: no protocol version {f.version}")
-    return _seal(_FEEDBACK[f.version].pack(*head, *f.encoder_counts, *ahrs, *f.body_rates_rad_s))
+    return seal(_FEEDBACK[f.version].pack(*head, *f.encoder_counts, *ahrs, *f.body_rates_rad_s))
 
 
 def decode_feedback(packet: bytes, versions: tuple[int, ...] = VERSIONS, session: SessionKeys | None = None) -> Feedback:
