@@ -14,7 +14,6 @@ import csv
 import io
 import json
 import math
-import os
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.campaign.run import SampleResult
 from smp_flightsim.campaign.spec import Campaign
 from smp_flightsim.experiments import slug
@@ -232,20 +232,14 @@ def plot(campaign: Campaign, results: list[SampleResult], out: Path) -> list[Pat
     return paths
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write(campaign: Campaign, results: list[SampleResult], doc: dict[str, Any], out: Path) -> list[Path]:
     """samples.csv, summary.json, report.txt and the PNGs in `out` (each file whole or not at
     all), then the partial table goes; the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     table, summ, rep = out / TABLE, out / SUMMARY, out / REPORT
-    _write_atomic(table, table_csv(campaign, results))
-    _write_atomic(summ, json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    _write_atomic(rep, report(campaign, doc) + "\n")
+    write_atomic(table, table_csv(campaign, results))
+    write_atomic(summ, json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    write_atomic(rep, report(campaign, doc) + "\n")
     paths = [table, summ, rep, *plot(campaign, results, out)]
     (out / PARTIAL).unlink(missing_ok=True)
     return paths

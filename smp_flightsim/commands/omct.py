@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.fidelity.omct import (
     FREQUENCIES_RAD_S,
@@ -111,7 +112,7 @@ def _fly(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
     written = [out / "omct.json"] + ([args.json_path] if args.json_path is not None else [])
     try:
         for path in written:
-            path.write_text(doc)
+            write_atomic(path, doc)
         written += write_bode(result, out)
     except OSError as exc:
         raise UserError(f"cannot write the results: {exc.strerror or exc} ({exc.filename})") from None

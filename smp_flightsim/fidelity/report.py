@@ -32,7 +32,6 @@ import base64
 import html
 import json
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -41,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from cueing.perception import CanalParams, OtolithParams, perceived_rotation, perceived_specific_force
+from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.fidelity.motion import HeadMotion
 from smp_flightsim.model.params import GRAVITY_M_S2
 
@@ -275,7 +275,7 @@ def render_png(fig: Figure, path: Path | None = None) -> bytes:
     mpl.savefig(buf, format="png")
     data = buf.getvalue()
     if path is not None:
-        _atomic_write(path, data)
+        write_atomic(path, data)
     return data
 
 
@@ -355,12 +355,6 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
     return "\n".join(parts)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 REPORT_FILES = ("report.html", "report.json")
 
 
@@ -375,6 +369,6 @@ def write_report(report: Report, meta: dict[str, Any], out: Path) -> list[Path]:
         (out / name).unlink(missing_ok=True)
     figs = figures(report)
     pngs = [(f, render_png(f, out / f"{f.name}.png")) for f in figs]
-    _atomic_write(out / "report.json", (json.dumps(as_json(report, meta, figs), allow_nan=False) + "\n").encode())
-    _atomic_write(out / "report.html", html_page(report, meta, pngs).encode())
+    write_atomic(out / "report.json", (json.dumps(as_json(report, meta, figs), allow_nan=False) + "\n").encode())
+    write_atomic(out / "report.html", html_page(report, meta, pngs).encode())
     return [out / "report.html", out / "report.json", *(out / f"{f.name}.png" for f in figs)]

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from aircraft.csvtable import TableError, check_magnitudes, read_table
+from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.runlog.columns import (
     COLUMNS,
     ERROR_COLUMNS,
@@ -66,9 +67,7 @@ def _utc_now() -> str:
 
 
 def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 _FLAGS_INDEX = INDEX["limit_flags"]
