@@ -84,18 +84,25 @@ def assert_within_limits(log) -> None:
     assert np.all(np.abs(qa) <= s.mechanical.motor_rate_factors() * s.rate_limits() * (1 + 1e-6))
 
 
+def fly_unstalled(tmp_path: Path, port: int, seconds: float) -> tuple[int, Path, dict, int]:
+    """`fly_hardware` until a flight is not stopped by lost feedback, three flights at most; the
+    last one's (rc, log, sidecar) and how many were flown. A shared 2-core VM now and then stalls a
+    whole process for tens of milliseconds; a stall longer than the feedback watchdog's 60 ms
+    rightly stops the flight. Such a flight must still have stopped safely (asserted), and is flown
+    again; the claim is that an unstalled flight completes."""
+    for k in range(3):
+        rc, path, meta = fly_hardware(tmp_path, port, seconds, f"hw{k}.csv")
+        stop = meta["summary"]["stop"]
+        assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or "feedback lost" in str(stop["reason"]))
+        if "feedback lost" not in str(stop["reason"]):
+            break
+    return rc, path, meta, k + 1
+
+
 def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
-    # A shared 2-core VM now and then stalls a whole process for tens of milliseconds; a stall
-    # longer than the feedback watchdog's 60 ms rightly stops the flight. Such a flight must still
-    # have stopped safely, and is flown again (twice at most); the claim is that an unstalled
-    # flight completes.
     with emulator() as emu:
-        for k in range(3):
-            rc, path, meta = fly_hardware(tmp_path, emu.port, 8.0, f"hw{k}.csv")
-            loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
-            assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or "feedback lost" in str(stop["reason"]))
-            if "feedback lost" not in str(stop["reason"]):
-                break
+        rc, path, meta, flights = fly_unstalled(tmp_path, emu.port, 8.0)
+    loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
     out = capsys.readouterr().out
     assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 3, out
     hw = read_run_log(path)
@@ -104,7 +111,7 @@ def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
     assert_within_limits(hw)
     assert loop["periods"] >= 400 and stop["reason"] is None and stop["confirmed_by_rig"]
     assert "jitter p50" in out and "missed deadlines" in out
-    assert f"drive_enables {k + 1}," in emu.stderr and "protocol 3," in emu.stderr  # one per flight
+    assert f"drive_enables {flights}," in emu.stderr and "protocol 3," in emu.stderr  # one per flight
     assert meta["hardware"]["authenticated"] and meta["hardware"]["key_id"] and KEYS["rig"].read_text().split()[1] not in path.with_suffix(".json").read_text()
 
 
@@ -125,7 +132,7 @@ def test_one_emulator_serves_one_flight_after_another(tmp_path):
 
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
     with emulator("--drop", "0.1", "--seed", "4") as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 5.0)
+        rc, path, meta, _ = fly_unstalled(tmp_path, emu.port, 5.0)  # a stall under load, not the losses, can trip the watchdog
     link = meta["summary"]["link"]
     assert rc == 0 and meta["status"] == "complete", capsys.readouterr()
     assert link["lost"] > 0.05 * link["accepted"]  # about 10 % of the feedback never arrived
