@@ -66,6 +66,19 @@ class WashoutParams:
         if self.omega_b_rad_s is not None and not 0 < self.omega_b_rad_s < 100:
             raise ValueError("washout omega_b must lie in (0, 100) rad/s or be none")
 
+    def slowest_decay_rad_s(self) -> float:
+        """The slowest decay rate of the filter's poles: w_b, or the second-order pair's slower real part."""
+        z, wn = self.zeta, self.omega_n_rad_s
+        pair = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+        return min(pair, self.omega_b_rad_s or math.inf)
+
+    def designed_response(self, axis: int, omega_rad_s: float | np.ndarray) -> complex | np.ndarray:
+        """The designed transfer function on `axis` at s = j w, scale HP(s): the aircraft's inertial
+        acceleration in, the platform's out, for inputs small enough that no limit acts."""
+        s = 1j * np.asarray(omega_rad_s, dtype=np.float64)
+        h = self.scale[axis] * s**2 / (s**2 + 2.0 * self.zeta * self.omega_n_rad_s * s + self.omega_n_rad_s**2)
+        return h * (s / (s + self.omega_b_rad_s) if self.omega_b_rad_s is not None else 1.0)
+
 
 @dataclass(frozen=True)
 class CueSample:
@@ -196,8 +209,7 @@ class Washout:
     def __post_init__(self) -> None:
         f = translation_filter(self.params.omega_n_rad_s, self.params.zeta, self.params.omega_b_rad_s, self.dt_s)
         object.__setattr__(self, "filt", f)
-        z, wn = self.params.zeta, self.params.omega_n_rad_s
-        slowest = min(wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z, self.params.omega_b_rad_s or math.inf)  # decay rate
+        slowest = self.params.slowest_decay_rad_s()
         gain = velocity_gain(f, int(math.ceil(40.0 / slowest / self.dt_s)))  # 40 time constants of the slowest pole
         limit = np.minimum(np.asarray(self.limits.acceleration_m_s2), np.asarray(self.limits.velocity_m_s) / gain)
         object.__setattr__(self, "input_limit", limit)

@@ -59,7 +59,6 @@ from smp_flightsim.fidelity.omct import (
     OmctResult,
     Response,
     assemble,
-    designed_translation,
     force_coefficients,
     fourier_coefficient,
     rotation_allowance,
@@ -220,7 +219,7 @@ def test_the_checks_can_fail(measured: OmctResult) -> None:
     for scale in (0.5, 0.7):
         for name in TRANSLATIONS:
             resp, axis = measured.responses[name], RESPONSES[name][2]
-            wrong = np.asarray(designed_translation(WashoutParams(scale=(scale,) * 3), axis, np.array(TESTED)))
+            wrong = np.asarray(WashoutParams(scale=(scale,) * 3).designed_response(axis, np.array(TESTED)))
             assert failures(name, resp.h, resp.noise, wrong), (name, scale)
     step = np.exp(-1j * np.array(TESTED) * DT)  # the output one control step later
     for name in COMPARED:

@@ -80,7 +80,7 @@ logged velocity, which scales a sine's by sinc(w dt) = sin(w dt) / (w dt) exactl
 inertial part of the specific force's coefficient (all but R^T g e_z) is divided by it.
 
 Reference curves: rotation 1:1; translation the washout's design H(s) = scale s^2 / (s^2 + 2 zeta
-w_n s + w_n^2) * s / (s + w_b) (`designed_translation`), continuous; the cross-couplings the
+w_n s + w_n^2) * s / (s + w_b) (`WashoutParams.designed_response`), continuous; the cross-couplings the
 aircraft's own (the same analysis on its specific force and rates). The washout runs discretised
 by zero-order hold at the control step: its position and velocity outputs lag the continuous
 design by half a step (w dt / 2: 0.6, 2.3, 5.7, 9.1 deg at 1, 3.98, 10, 15.85 rad/s and 50 Hz),
@@ -205,27 +205,11 @@ class Plan:
         return self.settle_s + self.measure_s + 2.0 * dt_s
 
 
-def slowest_time_constant_s(params: WashoutParams) -> float:
-    """1 / the slowest decay rate of the washout's poles (s): the first-order stage's w_b, or the
-    second-order pair's slower real part."""
-    z, wn = params.zeta, params.omega_n_rad_s
-    pair = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
-    return 1.0 / min(pair, params.omega_b_rad_s or math.inf)
-
-
 def plan(omega_rad_s: float, cfg: OmctConfig) -> Plan:
     """The settle and measurement of one frequency (module docstring)."""
     period = 2.0 * math.pi / omega_rad_s
-    settle = math.ceil(cfg.settle_time_constants * slowest_time_constant_s(cfg.washout) / period - 1e-9) * period
+    settle = math.ceil(cfg.settle_time_constants / cfg.washout.slowest_decay_rad_s() / period - 1e-9) * period
     return Plan(omega_rad_s, settle, max(cfg.min_periods, math.ceil(cfg.min_measure_s / period - 1e-9)))
-
-
-def designed_translation(params: WashoutParams, axis: int, omega_rad_s: float | np.ndarray) -> complex | np.ndarray:
-    """The washout's designed transfer function on `axis` at s = j w (module docstring): the
-    aircraft's specific force in, the platform's out, for small inputs in level flight."""
-    s = 1j * np.asarray(omega_rad_s, dtype=np.float64)
-    h = params.scale[axis] * s**2 / (s**2 + 2.0 * params.zeta * params.omega_n_rad_s * s + params.omega_n_rad_s**2)
-    return h * (s / (s + params.omega_b_rad_s) if params.omega_b_rad_s is not None else 1.0)
 
 
 @dataclass(frozen=True)
@@ -255,7 +239,7 @@ def input_amplitude(name: str, omega_rad_s: float, cfg: OmctConfig, washout: Was
     if name in ROTATIONS:
         return min(cfg.max_angle_rad, cfg.rotation_share * allowance.rate_rad_s[i] / omega_rad_s,
                    cfg.rotation_share * allowance.accel_rad_s2[i] / omega_rad_s**2)  # fmt: skip
-    acc = abs(designed_translation(cfg.washout, i, omega_rad_s))
+    acc = abs(cfg.washout.designed_response(i, omega_rad_s))
     lim = washout.limits
     return cfg.limit_share * min(float(washout.input_limit[i]) / cfg.washout.scale[i], lim.acceleration_m_s2[i] / acc,
                                  lim.velocity_m_s[i] * omega_rad_s / acc, lim.position_m[i] * omega_rad_s**2 / acc)  # fmt: skip
@@ -579,7 +563,7 @@ def assemble(cfg: OmctConfig, measured: list[CaseMeasurement], allowance: Rotati
         if rname in ROTATIONS:
             expected, label = np.ones(len(freqs), dtype=complex), "ideal 1:1"
         elif rname in TRANSLATIONS:
-            expected, label = np.asarray(designed_translation(cfg.washout, axis, np.array(freqs))), "washout design (continuous)"
+            expected, label = np.asarray(cfg.washout.designed_response(axis, np.array(freqs))), "washout design (continuous)"
         elif inp in ROTATIONS:
             expected, label = aircraft, "the aircraft's own"
         else:
@@ -797,7 +781,7 @@ def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
             resp = r.responses[n]
             ga, pa = axes[0, j], axes[1, j]
             if n in TRANSLATIONS:
-                e = np.asarray(designed_translation(r.config.washout, RESPONSES[n][2], dense))
+                e = np.asarray(r.config.washout.designed_response(RESPONSES[n][2], dense))
                 ga.plot(dense, np.abs(e), "k--", lw=1, label="washout design")
                 pa.plot(dense, unwrapped_phase_deg(e), "k--", lw=1)
             elif resp.expected is not None:
