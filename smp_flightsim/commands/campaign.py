@@ -4,7 +4,6 @@ or a Dask cluster), or one of its samples flown again with its run log (`--sampl
 from __future__ import annotations
 
 import contextlib
-import datetime as dt
 import os
 import signal
 import sys
@@ -21,6 +20,7 @@ from smp_flightsim.campaign.executors import DaskCluster, DaskError, Stopped, ru
 from smp_flightsim.campaign.run import SampleResult, Task, fly_task, prepare_cases, tasks, warm
 from smp_flightsim.campaign.spec import Campaign, CampaignError, draw, load_campaign
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.runlog import default_log_path
 from smp_flightsim.warmup import ensure_compiled
 
@@ -82,19 +82,7 @@ def _claim(out: Path | None, runs_dir: Path, name: str) -> Path:
     or --out, which must be writable and hold no results of its own (`res.is_output`, or the marker
     of a campaign writing there now)."""
     if out is None:
-        stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        for n in range(1000):
-            candidate = runs_dir / f"campaign-{name}-{stamp}{'' if n == 0 else f'-{n + 1}'}"
-            try:
-                candidate.mkdir(parents=True)
-                out = candidate
-                break
-            except FileExistsError:
-                continue
-            except OSError as exc:
-                raise UserError(f"cannot create the results folder {candidate}: {exc.strerror or exc}") from None
-        else:  # pragma: no cover
-            raise UserError(f"cannot find a free results folder name in {runs_dir}")
+        out = new_results_folder(runs_dir, f"campaign-{name}")
     try:
         out.mkdir(parents=True, exist_ok=True)
         fd = os.open(out / MARKER, os.O_CREAT | os.O_EXCL | os.O_WRONLY)

@@ -5,7 +5,6 @@ Bode PNGs in the results folder."""
 from __future__ import annotations
 
 import contextlib
-import datetime as dt
 import json
 import math
 import sys
@@ -15,6 +14,7 @@ from pathlib import Path
 
 from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.commands.errors import UserError
+from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.fidelity.omct import (
     FREQUENCIES_RAD_S,
     INPUTS,
@@ -57,17 +57,7 @@ def _results_folder(args: OmctArgs) -> Path:
         except OSError as exc:
             raise UserError(f"cannot create the results folder {args.out}: {exc.strerror or exc}") from None
         return args.out
-    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    for n in range(100):
-        folder = args.runs_dir / f"omct-{args.controller}-{stamp}{'' if n == 0 else f'-{n + 1}'}"
-        try:
-            folder.mkdir(parents=True)
-            return folder
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise UserError(f"cannot create the results folder {folder}: {exc.strerror or exc}") from None
-    raise UserError(f"cannot find a free results folder name in {args.runs_dir}")
+    return new_results_folder(args.runs_dir, f"omct-{args.controller}")
 
 
 def run(args: OmctArgs) -> int:
