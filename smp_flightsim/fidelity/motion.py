@@ -78,6 +78,11 @@ def _column(log: RunLog, names: tuple[str, ...], rows: slice) -> np.ndarray | No
     return a if np.all(np.isfinite(a)) else None
 
 
+def on_step(steps_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """Which time steps (s) are the step dt_s (to a millionth of it, or of a second)."""
+    return np.abs(steps_s - dt_s) <= 1e-6 * max(dt_s, 1.0)
+
+
 def _stretch(log: RunLog) -> tuple[slice, list[str]]:
     """The longest run of rows on the log's usual time step in which the aircraft is known (when
     the log has it), and a note when that is not every row."""
@@ -91,7 +96,7 @@ def _stretch(log: RunLog) -> tuple[slice, list[str]]:
     if all(c in log.data for c in CUE_RATE):
         known = np.all(np.isfinite(log.array(CUE_RATE)), axis=1)
         good = known if known.any() else good
-    joined = np.r_[False, np.abs(steps - dt) <= 1e-6 * max(dt, 1.0)]  # row k follows row k - 1 by one step
+    joined = np.r_[False, on_step(steps, dt)]  # row k follows row k - 1 by one step
     cont = np.r_[False, good[1:] & good[:-1] & joined[1:]]  # row k continues a good stretch
     ids = np.cumsum(~cont) - 1  # the stretch of each row (a bad row is one of its own, weighing nothing)
     best = int(np.argmax(np.bincount(ids, weights=good)))

@@ -41,13 +41,20 @@ import numpy as np
 
 from cueing.perception import CanalParams, OtolithParams, perceived_rotation, perceived_specific_force
 from smp_flightsim.atomicfile import write_atomic
-from smp_flightsim.fidelity.motion import HeadMotion
+from smp_flightsim.fidelity.motion import HeadMotion, on_step
 from smp_flightsim.model.params import GRAVITY_M_S2
 
 CHANNELS = ("roll", "pitch", "yaw", "surge", "sway", "heave")
 FAA_DELAY_S = 0.150  # 14 CFR Part 60, Levels C/D (NOTES.md 3)
 REPORT_FORMAT, REPORT_VERSION = "smp-flightsim-report", 1
 MAX_POINTS = 6000  # per plotted series (every k-th sample); the figures of merit use every sample
+FIGURE_KINDS = ("rates", "specific-force")  # each plotted raw (its name) and perceived ("perceived-" + its name)
+FIGURE_NAMES = tuple(n for kind in FIGURE_KINDS for n in (kind, f"perceived-{kind}"))
+
+
+def plot_stride(n: int) -> int:
+    """Every how many of n samples a plotted series keeps (at most about `MAX_POINTS`)."""
+    return max(1, n // MAX_POINTS)
 
 
 @dataclass(frozen=True)
@@ -168,7 +175,7 @@ def analyse(motion: HeadMotion, params: PerceptionParams = PerceptionParams()) -
         raise ValueError("the log has no aircraft motion (a scenario, or a live run that never heard the aircraft): there is nothing to compare the platform with")
     steps = np.diff(t)
     dt = float(np.median(steps))
-    if not (dt > 0 and np.all(np.abs(steps - dt) <= 1e-6 * max(dt, 1.0))):
+    if not (dt > 0 and np.all(on_step(steps, dt))):
         raise ValueError("the log's time grid is not uniform: the perception models need one step")
     notes = list(motion.notes)
     series: dict[str, Series] = {}
@@ -235,7 +242,7 @@ class Figure:
 def figures(report: Report) -> list[Figure]:
     """The plotted figures (in display units: deg/s, m/s^2): raw and perceived, rotation and specific force."""
     out = []
-    for kind, names in (("rates", CHANNELS[0:3]), ("specific-force", CHANNELS[3:6])):
+    for kind, names in zip(FIGURE_KINDS, (CHANNELS[0:3], CHANNELS[3:6])):
         names = tuple(n for n in names if n in report.series)
         if not names:
             continue
@@ -261,7 +268,7 @@ def render_png(fig: Figure, path: Path | None = None) -> bytes:
 
     mpl = MplFigure(figsize=(9.0, 2.2 * len(fig.panels) + 0.6), dpi=100, layout="constrained")
     axes = mpl.subplots(len(fig.panels), 1, sharex=True, squeeze=False)[:, 0]
-    stride = max(1, len(fig.time_s) // MAX_POINTS)
+    stride = plot_stride(len(fig.time_s))
     for ax, (title, ylabel, lines) in zip(axes, fig.panels):
         for label, y in lines:
             ax.plot(fig.time_s[::stride], y[::stride], label=label, lw=1.0 if label != "error" else 0.8, ls="-" if label != "error" else ":")
@@ -286,7 +293,7 @@ def _num(v: float | None) -> float | None:
 def as_json(report: Report, meta: dict[str, Any], figs: Sequence[Figure]) -> dict[str, Any]:
     """The report as JSON: what was flown, the parameters, the channels, the headline and the
     figures' series (every `stride`-th sample)."""
-    stride = max(1, len(report.time_s) // MAX_POINTS)
+    stride = plot_stride(len(report.time_s))
     return {
         "format": REPORT_FORMAT,
         "version": REPORT_VERSION,
@@ -356,9 +363,6 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
 
 
 REPORT_FILES = ("report.html", "report.json")
-
-
-FIGURE_NAMES = ("rates", "perceived-rates", "specific-force", "perceived-specific-force")
 
 
 def write_report(report: Report, meta: dict[str, Any], out: Path) -> list[Path]:

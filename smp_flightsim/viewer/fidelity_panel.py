@@ -12,7 +12,7 @@ import numpy as np
 import viser
 
 from smp_flightsim.fidelity.motion import head_motion
-from smp_flightsim.fidelity.report import CHANNELS, MAX_POINTS, Report, analyse, headline, table_rows
+from smp_flightsim.fidelity.report import CHANNELS, Report, analyse, headline, plot_stride, table_rows
 from smp_flightsim.runlog import RunLog
 
 _LABELS = ("aircraft", "platform", "aircraft perceived", "platform perceived")
@@ -62,7 +62,7 @@ class FidelityPanel:
         lines = [*(f"- {s}" for s in (*headline(r), *r.notes)), "", "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
         lines += ["| " + " | ".join(row) + " |" for row in rows[1:]]
         self.summary.content = "\n".join(lines)
-        stride = max(1, len(r.time_s) // MAX_POINTS)
+        stride = plot_stride(len(r.time_s))
         for i, (name, plot) in enumerate(self.plots.items()):
             s = r.series.get(name)
             if s is None:
