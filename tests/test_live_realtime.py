@@ -181,6 +181,9 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
 
 
 def test_live_on_the_rig_through_the_emulator_parks_then_stops_the_drives(tmp_path):
+    """A stall of this shared 2-core VM that holds the loop past the rig's 100 ms watchdog (seen
+    once: 86 ms late, 4 missed deadlines) rightly stops the run; such a run must have stopped safely
+    (asserted) and is flown again, once; the claim is that an unstalled run parks and completes."""
     key = tmp_path / "rig.key"
     assert subprocess.run([*LAUNCH, "key-file", str(key)], capture_output=True, cwd=ROOT).returncode == 0
     emu = subprocess.Popen([*LAUNCH, "emulate-hardware", "--port", "0", "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -189,14 +192,23 @@ def test_live_on_the_rig_through_the_emulator_parks_then_stops_the_drives(tmp_pa
         assert emu.stdout is not None
         line = emu.stdout.readline()
         rig = line.split("listening on ")[1].split()[0]
-        proc, port, log = _start_live(tmp_path, "--plant", "hardware", "--hardware", rig, "--key-file", str(key))
-        try:
-            send_realtime(sine_roll_samples(4.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 3_000_000_000)  # after the approach
-            proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        for attempt in range(2):
+            folder = tmp_path / f"run{attempt}"
+            folder.mkdir()
+            proc, port, log = _start_live(folder, "--plant", "hardware", "--hardware", rig, "--key-file", str(key))
+            try:
+                send_realtime(sine_roll_samples(4.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 3_000_000_000)  # after the approach
+                proc.send_signal(signal.SIGINT)
+                out, err = proc.communicate(timeout=60)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+            stalled = proc.returncode == 1 and ("watchdog tripped" in err or "feedback lost" in err)
+            if not stalled:
+                break
+            stop = json.loads(sidecar_path(log).read_text())["summary"]["stop"]
+            assert stop["ramp_s"] <= 0.2, stop  # stopped safely all the same
+            time.sleep(1.5)  # the emulator takes the next flight once this one has been silent for 1 s
     finally:
         emu.send_signal(signal.SIGTERM)
         emu.communicate(timeout=10)
