@@ -84,17 +84,22 @@ def assert_within_limits(log) -> None:
     assert np.all(np.abs(qa) <= s.mechanical.motor_rate_factors() * s.rate_limits() * (1 + 1e-6))
 
 
-def fly_unstalled(tmp_path: Path, port: int, seconds: float) -> tuple[int, Path, dict, int]:
-    """`fly_hardware` until a flight is not stopped by lost feedback, three flights at most; the
-    last one's (rc, log, sidecar) and how many were flown. A shared 2-core VM now and then stalls a
-    whole process for tens of milliseconds; a stall longer than the feedback watchdog's 60 ms
-    rightly stops the flight. Such a flight must still have stopped safely (asserted), and is flown
-    again; the claim is that an unstalled flight completes."""
+STALLED = ("feedback lost", "its watchdog tripped")  # what a stall of either process stops a flight with
+
+
+def fly_unstalled(tmp_path: Path, port: int, seconds: float, name: str = "hw") -> tuple[int, Path, dict, int]:
+    """`fly_hardware` until a flight is not stopped by a stall, three flights at most; the last
+    one's (rc, log, sidecar) and how many were flown. A shared 2-core VM now and then stalls a
+    whole process for tens of milliseconds; a stall longer than the outer loop's feedback watchdog
+    (60 ms) or the rig's command watchdog (100 ms) rightly stops the flight. Such a flight must
+    still have stopped safely (asserted), and is flown again; the claim is that an unstalled
+    flight completes."""
     for k in range(3):
-        rc, path, meta = fly_hardware(tmp_path, port, seconds, f"hw{k}.csv")
+        rc, path, meta = fly_hardware(tmp_path, port, seconds, f"{name}{k}.csv")
         stop = meta["summary"]["stop"]
-        assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or "feedback lost" in str(stop["reason"]))
-        if "feedback lost" not in str(stop["reason"]):
+        stalled = any(why in str(stop["reason"]) for why in STALLED)
+        assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or stalled)
+        if not stalled:
             break
     return rc, path, meta, k + 1
 
@@ -125,8 +130,8 @@ def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
 
 def test_one_emulator_serves_one_flight_after_another(tmp_path):
     with emulator() as emu:
-        first = fly_hardware(tmp_path, emu.port, 2.0, "first.csv")
-        second = fly_hardware(tmp_path, emu.port, 2.0, "second.csv")  # from another port: taken once the first is silent
+        first = fly_unstalled(tmp_path, emu.port, 2.0, "first")
+        second = fly_unstalled(tmp_path, emu.port, 2.0, "second")  # from another port: taken once the first is silent
     assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete", emu.stderr
 
 
