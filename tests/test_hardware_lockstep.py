@@ -166,3 +166,15 @@ def test_a_fighter_roll_beyond_the_rig_flies_through_the_link_within_its_limits(
     np.testing.assert_allclose(back.data["cue_gap_deg"], np.degrees(prepared[4].rotation.result.gap_rad), rtol=0, atol=1e-12)
     assert_within_limits(run.table)
     assert emax_measured(back)["attitude"] < 1.0
+
+
+def test_a_rig_whose_watchdog_tripped_in_an_earlier_run_is_flown_again():
+    """The WATCHDOG bit left by an earlier run (cleared by the HOLD that enables the drives) does not
+    stop the next one before it starts; a trip in this run still does (the dead-rig tests)."""
+    rig = Lockstep()
+    try:
+        rig.emulator.watchdog_tripped = True
+        run = rig.fly(make_controller("dob-smc"), _pitch_loop())
+    finally:
+        rig.close()
+    assert run.stop.reason is None and len(run.table) == len(_pitch_loop().pose)

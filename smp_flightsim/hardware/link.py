@@ -358,8 +358,10 @@ class _Session:
         self.endpoint.send(encode_command(cmd, self.keys))
         return rates
 
-    def check(self, fresh: bool, watch: bool = True) -> None:
-        """HardwareAbort on a stop request, a lost link or a rig reporting trouble."""
+    def check(self, fresh: bool, watch: bool = True, rig_watchdog: bool = True) -> None:
+        """HardwareAbort on a stop request, a lost link or a rig reporting trouble; with
+        `rig_watchdog` False its WATCHDOG bit is not trouble (before the drives are enabled it is
+        left from an earlier run, and the HOLD that enables them clears it)."""
         if (why := self.should_stop()) is not None:
             raise HardwareAbort(why)
         if watch and self.watchdog.cycle(fresh):
@@ -368,7 +370,7 @@ class _Session:
         fb = self.filter.last
         if fb is not None and fresh:
             for bit, what in ((DriveStatus.FAULT, "a drive fault"), (DriveStatus.ESTOP, "the emergency stop"), (DriveStatus.WATCHDOG, "its watchdog tripped (no valid command for 100 ms)")):
-                if fb.status & bit:
+                if fb.status & bit and (rig_watchdog or bit != DriveStatus.WATCHDOG):
                     raise HardwareAbort(f"the rig reported {what}")
             self.status_flags = 0
             for bit, flag in _STATUS_END:
@@ -435,7 +437,7 @@ class _Session:
             self.send(Mode.STOP, np.zeros(6), self.version or VERSIONS[tries % len(VERSIONS)])
             tries += 1
             _, fresh = self.tick()
-            self.check(fresh, watch=False)
+            self.check(fresh, watch=False, rig_watchdog=False)
             fb = self.filter.last
             if fb is not None and self.version is None:
                 self.version, self.versions = fb.version, (fb.version,)
@@ -447,7 +449,7 @@ class _Session:
         while True:
             self.send(Mode.HOLD, np.zeros(6))
             _, fresh = self.tick()
-            self.check(fresh)
+            self.check(fresh, rig_watchdog=False)
             fb = self.filter.last
             if fb is not None and fb.status & DriveStatus.ENABLED:
                 return
