@@ -14,7 +14,7 @@ def _parser() -> argparse.ArgumentParser:
     from smp_flightsim.commands.simulate import SimulateArgs
     from smp_flightsim.control.registry import FACTORIES
     from smp_flightsim.model.uncertainty import PRESETS
-    from smp_flightsim.scenario import builtin_scenario_names
+    from smp_flightsim.paper.scenario import builtin_scenario_names
 
     p = argparse.ArgumentParser(prog="smp-flightsim", description="Motion cueing and tracking control for a spherical motion platform.")
     p.add_argument("--version", action="version", version=f"smp-flightsim {__version__}")
@@ -154,9 +154,9 @@ def _parser() -> argparse.ArgumentParser:
     t = sub.add_parser(
         "tune",
         help="run again the procedure that chose the default DOB-SMC's gains: a grid over the training scenarios (about 4 min)",
-        description="Flies every point of control.tuning.GRID on the training scenarios (smp_flightsim/scenarios/training) with the "
+        description="Flies every point of control.tuning.GRID on the training scenarios (smp_flightsim/paper/scenarios/training) with the "
         "training seeds, ranks them by the documented cost (errors and torque chatter; out if a limit acts while a run is judged) and says whether "
-        "the shipped default (params.DOB_SMC_TUNED) is the winner.",
+        "the shipped default (gains.DOB_SMC_TUNED) is the winner.",
     )
     t.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     t.add_argument("--top", type=int, default=10, metavar="N", help="show the best N (default 10)")
@@ -222,7 +222,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from smp_flightsim.commands.errors import UserError, report
-    from smp_flightsim.scenario import ScenarioError
+    from smp_flightsim.paper.scenario import ScenarioError
 
     args = _parser().parse_args(argv)
     try:

@@ -49,8 +49,8 @@ def _median_wall(fn: Any, repeats: int) -> float:
 
 def fly_factor(repeats: int) -> tuple[float, float]:
     from aircraft.maneuver import resolve
+    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
     from smp_flightsim.control.registry import make_controller
-    from smp_flightsim.flight import FlightSpec, fly_logged
 
     spec = FlightSpec(resolve("phugoid").with_overrides(duration_s=60.0))
     with tempfile.TemporaryDirectory() as tmp:
@@ -136,11 +136,11 @@ def plant_step(blocks: int) -> float:
 
 def transport_delays() -> dict[str, dict[str, float | None]]:
     from aircraft.maneuver import resolve
+    from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+    from smp_flightsim.closedloop.metrics import lag_s
     from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
-    from smp_flightsim.experiments import RunSpec, run_scenario
-    from smp_flightsim.flight import FlightSpec, fly, prepare
-    from smp_flightsim.metrics import lag_s
-    from smp_flightsim.scenario import builtin_scenarios
+    from smp_flightsim.paper.experiments import RunSpec, run_scenario
+    from smp_flightsim.paper.scenario import builtin_scenarios
 
     sine = builtin_scenarios()["sine-roll"]
     spec = FlightSpec(resolve("dutch-roll"))

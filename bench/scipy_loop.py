@@ -17,10 +17,10 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smp_flightsim.control.so3 import HYSTERESIS, inverse_dynamics, tracking_errors
+from smp_flightsim.control.so3 import HYSTERESIS, tracking_errors
+from smp_flightsim.geometry.attitude import geodesic
 from smp_flightsim.model import plant as plant_module
-from smp_flightsim.model.attitude import geodesic
-from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.dynamics import inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import jacobian_parts_into
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import PlantParams, SimulatedPlant, neutral_pose

@@ -26,8 +26,8 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from aircraft.maneuver import resolve
+    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
     from smp_flightsim.control.registry import make_controller
-    from smp_flightsim.flight import FlightSpec, fly_logged
     from smp_flightsim.viewer.server import Viewer
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -58,10 +58,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.linalg3 import solve3_into
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.geometry.linalg3 import solve3_into
+from smp_flightsim.jit import kernel
 
 _TWO_PI = 2.0 * math.pi
 STATE_SIZE = 30
@@ -165,7 +165,7 @@ class RotationResult:
     final_state: RotationState
 
 
-@njit(cache=True)
+@kernel
 def closing_time(gap: float, rate: float, target_rate: float, rate_lo: float, rate_hi: float, accel_max: float) -> float:
     """The least time (s) for a double integrator at `rate` with rate_lo <= rate <= rate_hi and
     |accel| <= accel_max to reach a target `gap` ahead moving at `target_rate`, matching its rate
@@ -188,7 +188,7 @@ def closing_time(gap: float, rate: float, target_rate: float, rate_lo: float, ra
     return abs(cap - u0) / a + cap / a + max(p - d1 - cap * cap / (2.0 * a), 0.0) / cap
 
 
-@njit(cache=True)
+@kernel
 def _minimum_time_sigma(e: float, e_dot: float, u_max: float, dt: float) -> float:
     """Zanasi et al. (2000), Eq. 20: the sliding variable sigma of a discrete double integrator's
     error e, e_dot (trapezoidal update over dt) under |u| <= u_max; u = -u_max sat(sigma) takes it
@@ -200,7 +200,7 @@ def _minimum_time_sigma(e: float, e_dot: float, u_max: float, dt: float) -> floa
     return zd + z / m + 0.5 * (m - 1.0) * (1.0 if z > 0 else (-1.0 if z < 0 else 0.0))
 
 
-@njit(cache=True)
+@kernel
 def _along(a: np.ndarray, v: np.ndarray, limit: np.ndarray) -> float:
     """The largest s with |(A s v)_i| <= limit_i (inf when A v = 0)."""
     best = math.inf
@@ -211,7 +211,7 @@ def _along(a: np.ndarray, v: np.ndarray, limit: np.ndarray) -> float:
     return best
 
 
-@njit(cache=True)
+@kernel
 def _rate_range(a: np.ndarray, b: np.ndarray, w: np.ndarray, v: np.ndarray, limit: np.ndarray) -> tuple[float, float]:
     """[lo, hi]: the rates s along the unit axis v that the angular velocity w_perp + s v allows
     within |(A (w_perp + s v) - b)_i| <= limit_i, w_perp the part of w across v (the rate the
@@ -228,7 +228,7 @@ def _rate_range(a: np.ndarray, b: np.ndarray, w: np.ndarray, v: np.ndarray, limi
     return lo, hi
 
 
-@njit(cache=True)
+@kernel
 def _fit(u: np.ndarray, du: np.ndarray, vm: np.ndarray, dm: np.ndarray, extra: np.ndarray | None = None) -> float:
     """The largest s in [0, 1] with u + du + s extra (or u + s du without extra) inside both boxes
     |v| <= vm and |v - u| <= dm; 0 when the fixed part is already outside."""
@@ -245,7 +245,7 @@ def _fit(u: np.ndarray, du: np.ndarray, vm: np.ndarray, dm: np.ndarray, extra: n
     return s
 
 
-@njit(cache=True)
+@kernel
 def _scale_into(u: np.ndarray, limit: np.ndarray) -> None:
     """Scale u in place, keeping its direction, until |u_i| <= limit_i for every i."""
     s = 1.0
@@ -256,19 +256,19 @@ def _scale_into(u: np.ndarray, limit: np.ndarray) -> None:
         u[i] *= s
 
 
-@njit(cache=True)
+@kernel
 def _copy(src: np.ndarray, dst: np.ndarray) -> None:
     for i in range(len(src)):
         dst[i] = src[i]
 
 
-@njit(cache=True)
+@kernel
 def _apply(a: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     for i in range(3):
         out[i] = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
 
 
-@njit(cache=True)
+@kernel
 def _within(u: np.ndarray, limit: np.ndarray) -> bool:
     for i in range(3):
         if abs(u[i]) > limit[i]:
@@ -276,7 +276,7 @@ def _within(u: np.ndarray, limit: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@kernel
 def _gap(q_ref: np.ndarray, q_target: np.ndarray, out: np.ndarray) -> float:
     """out = the base-frame rotation vector e with R_target = exp(e) R_ref, the short way; its angle."""
     rel = np.empty(4)
@@ -287,7 +287,7 @@ def _gap(q_ref: np.ndarray, q_target: np.ndarray, out: np.ndarray) -> float:
     return theta
 
 
-@njit(cache=True)
+@kernel
 def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a: np.ndarray, b: np.ndarray, vm: np.ndarray, am: np.ndarray,
                 switch_s: float, sgap: np.ndarray) -> float:  # fmt: skip
     """The gap from the reference (sq, base rate sw) to the aircraft (q, tw) into sgap, the way round
@@ -318,7 +318,7 @@ def _choose_way(sq: np.ndarray, sw: np.ndarray, q: np.ndarray, tw: np.ndarray, a
     return theta
 
 
-@njit(cache=True)
+@kernel
 def _law(sw: np.ndarray, su: np.ndarray, tw: np.ndarray, ta: np.ndarray, sgap: np.ndarray, a_next: np.ndarray, b_next: np.ndarray,
          vm: np.ndarray, am: np.ndarray, dt: float, acc: np.ndarray) -> None:  # fmt: skip
     """acc = the base-frame acceleration over the next step of a reference at rate sw (actuator
@@ -368,7 +368,7 @@ def _law(sw: np.ndarray, su: np.ndarray, tw: np.ndarray, ta: np.ndarray, sgap: n
         acc[i] = (u1[i] - sw[i]) / dt
 
 
-@njit(cache=True)
+@kernel
 def _hold(sw: np.ndarray, su: np.ndarray, ta: np.ndarray, a_next: np.ndarray, b_next: np.ndarray, vm: np.ndarray, am: np.ndarray,
           dt: float, acc: np.ndarray) -> None:  # fmt: skip
     """acc = the aircraft's acceleration ta for a reference locked on it (rate sw, actuator rates
@@ -388,7 +388,7 @@ def _hold(sw: np.ndarray, su: np.ndarray, ta: np.ndarray, a_next: np.ndarray, b_
         acc[i] = (d[i] - sw[i]) / dt
 
 
-@njit(cache=True)
+@kernel
 def _run(
     qa: np.ndarray, wa: np.ndarray, aa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt: float,
     prm: np.ndarray, st: np.ndarray, oq: np.ndarray, ow: np.ndarray, oa: np.ndarray, gap: np.ndarray, locked: np.ndarray,
@@ -523,7 +523,7 @@ class FeasibleRotation:
 REACH_WINDOW = 3000  # samples searched for `_first_reachable` (60 s at 50 Hz)
 
 
-@njit(cache=True)
+@kernel
 def _first_reachable(qr: np.ndarray, wr: np.ndarray, qa: np.ndarray, wa: np.ndarray, amap: np.ndarray, boff: np.ndarray, vm: np.ndarray,
                      am: np.ndarray, t: np.ndarray) -> float:  # fmt: skip
     """A lower bound on the time for a reference leaving attitude qr at body rate wr to be on the

@@ -38,11 +38,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit
 
 from aircraft.trajectory import quaternions_from_matrices
 from cueing.filters import DiscreteFilter, translation_filter
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
+from smp_flightsim.jit import kernel
 
 _FLIP = np.array([1.0, -1.0, -1.0])  # NED / FRD -> X forward, Y left, Z up
 
@@ -120,7 +120,7 @@ class PlatformSample:
     accel: np.ndarray  # (6,)
 
 
-@njit(cache=True)
+@kernel
 def _filter_states(x0: np.ndarray, acc: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(n + 1, 3, order) the filter state of each axis before each of the n samples acc (n, 3):
     x_k+1 = A x_k + B u_k."""

@@ -1,38 +1,39 @@
 """smp-flightsim: motion cueing and robust tracking control for a spherical motion platform."""
 
 import hashlib
-import os
+from importlib.util import find_spec
 from pathlib import Path
 
 __version__ = "0.1.0"
 
+PACKAGES = ("smp_flightsim", "aircraft", "cueing")  # what `pip install` installs, with the module `launch`
+
+
+def installation_files() -> list[tuple[str, Path]]:
+    """Every file this installation runs or reads (the three packages' sources and data, and
+    `launch.py`), as (name relative to its package's parent, path), sorted."""
+    files: list[tuple[str, Path]] = []
+    for name in PACKAGES:
+        spec = find_spec(name)
+        root = Path(spec.origin).parent if spec and spec.origin else None
+        if root is None:
+            continue
+        files += [(f"{name}/{p.relative_to(root).as_posix()}", p) for p in root.rglob("*")
+                  if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".nbi", ".nbc")]  # fmt: skip
+    launch = find_spec("launch")
+    if launch and launch.origin:
+        files.append(("launch.py", Path(launch.origin)))
+    return sorted(files)
+
 
 def source_digest() -> str:
-    """16 hex digits of the hash of this package's source (which installation a process runs)."""
-    root = Path(__file__).resolve().parent
+    """16 hex digits of the hash of every file of this installation (`installation_files`): which
+    software a process runs, for the numba cache's folder and the campaign's workers."""
     digest = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        digest.update(p.relative_to(root).as_posix().encode())
-        digest.update(p.read_bytes())
+    for name, path in installation_files():
+        digest.update(name.encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
-SOURCE_DIGEST = source_digest()  # of the source this process imported (a later edit on disk does not change it)
-
-
-def _numba_cache_dir() -> str:
-    """A numba cache folder keyed by `source_digest`.
-
-    numba invalidates a cached function only when its own file changes, not when a compiled
-    function it calls (and inlines) from another file does; a stale cache then runs old code.
-    Keying the folder on all of the package's source makes any edit recompile everything once.
-    """
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "smp-flightsim" / "numba"
-    return str(base / SOURCE_DIGEST)
-
-
-if "NUMBA_CACHE_DIR" not in os.environ:
-    os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
-    import numba  # noqa: E402  (after the variable, so that numba's config reads it)
-
-    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+SOURCE_DIGEST = source_digest()  # of the files this process started with (a later edit on disk does not change it)

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.reference import Sinusoid
 from smp_flightsim.control.computed_torque import ComputedTorquePD
-from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.reference import Sinusoid
 from smp_flightsim.runlog import RunLog, RunLogWriter
 
 SINE_ROLL = Sinusoid(amplitude=(0, 0, 0, 0.5, 0, 0), frequency_hz=0.05)

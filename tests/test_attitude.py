@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 
 RNG = np.random.default_rng(11)
 QUATS = Rotation.random(200, random_state=12).as_quat(scalar_first=True)

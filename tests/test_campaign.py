@@ -191,7 +191,7 @@ def test_results_are_bit_identical_across_worker_counts_and_a_dask_cluster(tiny)
 
 
 def _compile_stats() -> tuple[int, int]:
-    from smp_flightsim.loop import _segment
+    from smp_flightsim.closedloop.loop import _segment
     from smp_flightsim.model.plant import advance_reserved
 
     st = [k.stats for k in (_segment, advance_reserved)]
@@ -224,7 +224,7 @@ def test_the_campaign_command_writes_the_table_summary_report_and_plots(tmp_path
     # case's window (the scenario's starts after its transient), and the log's own summary says the same
     import shlex
 
-    from smp_flightsim.metrics import tracking_errors
+    from smp_flightsim.closedloop.metrics import tracking_errors
     from smp_flightsim.runlog import read_run_log
 
     for case, ctrl in (("loop", "pid"), ("short-sine", "dob-smc")):

@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from smp_flightsim.closedloop.loop import SimConfig, simulate
+from smp_flightsim.closedloop.metrics import tracking_errors
+from smp_flightsim.closedloop.reference import Hold, Sinusoid
 from smp_flightsim.control.dob_smc import DobSmc, DobSmcEuler, DobSmcLevant
 from smp_flightsim.control.estimator import STATE_SIZE as EST_SIZE
 from smp_flightsim.control.interface import Measurement, ReferenceSample
@@ -16,14 +19,11 @@ from smp_flightsim.control.ismc import Ismc, IsmcEuler
 from smp_flightsim.control.observer import ObserverParams
 from smp_flightsim.control.pid import CascadePid, CascadePidEuler
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.experiments import RunSpec, run_scenario
-from smp_flightsim.loop import SimConfig, simulate
-from smp_flightsim.metrics import tracking_errors
 from smp_flightsim.model.plant import InitialState, PlantParams, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.reference import Hold, Sinusoid
-from smp_flightsim.scenario import builtin_scenarios
+from smp_flightsim.paper.experiments import RunSpec, run_scenario
+from smp_flightsim.paper.scenario import builtin_scenarios
 
 SCENARIOS = builtin_scenarios()
 SINE = Sinusoid(amplitude=(0, 0, 0, math.radians(30), 0, 0), frequency_hz=0.05)

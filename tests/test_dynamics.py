@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.model import dynamics as d
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from smp_flightsim.closedloop.reference import sample
 from smp_flightsim.control.dob_smc import DobSmc, DobSmcLevant
 from smp_flightsim.control.estimator import (
     STATE_SIZE,
@@ -21,13 +22,12 @@ from smp_flightsim.control.estimator import (
     transition,
 )
 from smp_flightsim.control.interface import Measurement
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.model.kinematics import geometry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import KinematicStep, Uncertainty, preset, rotational_deg
-from smp_flightsim.reference import sample
-from smp_flightsim.scenario import builtin_scenarios
+from smp_flightsim.paper.scenario import builtin_scenarios
 
 DT = 0.02
 

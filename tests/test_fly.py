@@ -10,9 +10,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
+from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+from smp_flightsim.closedloop.metrics import tracking_errors
+from smp_flightsim.closedloop.platform import platform_limits
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly, platform_limits, prepare
-from smp_flightsim.metrics import tracking_errors
 from smp_flightsim.model.workspace import compute_workspace
 from smp_flightsim.runlog import read_run_log
 
@@ -46,7 +47,7 @@ def test_every_controller_flies_inside_the_workspace(prepared_flights, controlle
     spec, (tr, mode, err, res, ref) = prepared_flights[maneuver]
     short = FlightSpec(spec.maneuver.with_overrides(duration_s=20.0))
     n = int(20.0 * 50)
-    from smp_flightsim.flight import TabulatedReference
+    from smp_flightsim.closedloop.flight import TabulatedReference
 
     cut = (tr, mode, err, res, TabulatedReference(ref.time_s[:n], ref.pose[:n], ref.rate[:n], ref.accel[:n]))
     log = fly(short, make_controller(controller), prepared=cut).log

@@ -12,16 +12,16 @@ from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
 from aircraft.trajectory import continuous
+from smp_flightsim.closedloop.flight import FlightSpec, fly_logged, prepare
+from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly_logged, prepare
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults
 from smp_flightsim.hardware.lockstep import Lockstep, fly_lockstep
 from smp_flightsim.hardware.run import fly_hardware_logged, fly_reference_logged
 from smp_flightsim.hardware.safety import SafetyParams
-from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import neutral_pose
-from smp_flightsim.reference import SampledReference, sample
 from smp_flightsim.runlog import COLUMNS, INDEX, RunLog, read_run_log, read_sidecar
 
 DT = 0.02

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from smp_flightsim.control.so3 import inverse_dynamics
+from smp_flightsim.closedloop.reference import from_euler
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware import protocol as p
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, LossyChannel, RigEmulator
 from smp_flightsim.hardware.endpoint import Endpoint, parse_address
@@ -19,12 +20,10 @@ from smp_flightsim.hardware.lockstep import LockstepClock, socket_pair
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.dynamics import inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import geometry, jacobian, stage_positions
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag, PlantParams, neutral_pose
-from smp_flightsim.reference import from_euler
 
 MECH = MechanicalParams()
 DT = 0.02

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware import protocol as p
-from smp_flightsim.model import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.sensors import SensorParams, quantise, sensor_kernel
 

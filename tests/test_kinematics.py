@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.model import kinematics as k
 from smp_flightsim.model.params import MechanicalParams
 

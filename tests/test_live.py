@@ -13,16 +13,18 @@ import pytest
 
 from aircraft.maneuver import resolve
 from cueing.washout import WashoutParams
+from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+from smp_flightsim.closedloop.platform import platform_limits
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, fly, platform_limits, prepare
 from smp_flightsim.live.cueing import LiveCueing, LiveParams, Mode
 from smp_flightsim.live.netfdm import LAYOUT, SIZE, NetFdmSample, encode
-from smp_flightsim.live.run import LiveResult, SteppedClock, fly_live, write_telemetry_csv
+from smp_flightsim.live.run import LiveResult, fly_live, write_telemetry_csv
 from smp_flightsim.live.sender import netfdm_samples
 from smp_flightsim.live.telemetry import DROP_REASONS, ScriptedTelemetry, TelemetryGate
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.realtime.clock import SteppedClock
 from smp_flightsim.runlog import RunLogWriter, read_run_log
 
 SENDER = ("127.0.0.1", 5000)
@@ -247,7 +249,7 @@ def test_the_rotation_stage_itself_never_steps_with_the_aircrafts_attitude():
     """Defence in depth, offline too (an outside flight log with a glitch): a locked stage whose
     aircraft steps by 30 deg unlocks and goes after it within its limits."""
     from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState
-    from smp_flightsim.model.capability import rotation_capability
+    from smp_flightsim.closedloop.platform import rotation_capability
     from smp_flightsim.model.plant import neutral_pose
 
     n = 200

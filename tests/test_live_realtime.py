@@ -22,17 +22,17 @@ import numpy as np
 import pytest
 
 from cueing.washout import WashoutParams
+from smp_flightsim.closedloop.platform import platform_limits
 from smp_flightsim.commands.replay import ReplayArgs
 from smp_flightsim.commands.replay import run as replay
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import platform_limits
-from smp_flightsim.hardware.link import RealtimeClock
 from smp_flightsim.live.cueing import LiveCueing, Mode
 from smp_flightsim.live.run import fly_live, warm_up, write_telemetry_csv
 from smp_flightsim.live.sender import send_realtime, sine_roll_samples
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.realtime.clock import RealtimeClock
 from smp_flightsim.runlog import RunLogWriter, read_run_log, sidecar_path
 
 ROOT = Path(__file__).resolve().parents[1]

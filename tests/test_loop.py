@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from smp_flightsim.closedloop.flight import TabulatedReference
+from smp_flightsim.closedloop.loop import SimConfig, simulate, substeps
+from smp_flightsim.closedloop.metrics import tracking_errors
+from smp_flightsim.closedloop.reference import Hold, Sinusoid, sample
 from smp_flightsim.control.computed_torque import ComputedTorquePD
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.interface import Measurement
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import TabulatedReference
-from smp_flightsim.loop import SimConfig, simulate, substeps
-from smp_flightsim.metrics import tracking_errors
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
-from smp_flightsim.reference import Hold, Sinusoid, sample
+from smp_flightsim.paper.scenario import builtin_scenarios
 from smp_flightsim.runlog import RunLogWriter, read_run_log
-from smp_flightsim.scenario import builtin_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from smp_flightsim.metrics import convergence_time, finite_time_bound, lag_s, reaching_time, tracking_errors
+from smp_flightsim.closedloop.metrics import convergence_time, finite_time_bound, lag_s, reaching_time, tracking_errors
 from smp_flightsim.runlog import RunLog
 from smp_flightsim.runlog.columns import V1_COLUMNS
 from smp_flightsim.runlog.rows import upgrade_v1

@@ -40,6 +40,7 @@ import pytest
 import launch
 from cueing.rotation import FeasibilityParams
 from cueing.washout import WashoutParams
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import omct as omct_command
 from smp_flightsim.fidelity import omct
 from smp_flightsim.fidelity.motion import specific_force_at_head
@@ -66,7 +67,6 @@ from smp_flightsim.fidelity.omct import (
     to_json,
 )
 from smp_flightsim.model.params import GRAVITY_M_S2
-from smp_flightsim.warmup import ensure_compiled
 
 DT = OmctConfig().dt_s  # the control step, 20 ms
 TESTED = (FREQUENCIES_RAD_S[0], FREQUENCIES_RAD_S[5], FREQUENCIES_RAD_S[8], FREQUENCIES_RAD_S[11])  # 0.1, 1, 3.98, 15.85 rad/s

@@ -1,5 +1,6 @@
 """`launch.py paper` and `launch.py regress` end to end."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -7,16 +8,14 @@ from pathlib import Path
 
 import pytest
 
-import dataclasses
-
 from aircraft.maneuver import resolve
+from smp_flightsim.closedloop.flight import FlightSpec
 from smp_flightsim.commands import regress
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.pid import CascadePid
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec
-from smp_flightsim.regress import SEEDS, compare, load_baseline
-from smp_flightsim.scenario import suite
+from smp_flightsim.paper.regress import SEEDS, compare, load_baseline
+from smp_flightsim.paper.scenario import suite
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from smp_flightsim.model.attitude import geodesic
+from smp_flightsim.geometry.attitude import geodesic
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, LimitFlag, NormalRows, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams

@@ -11,10 +11,10 @@ from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
 from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, closing_time, cue_gap_summary
+from smp_flightsim.closedloop.flight import FlightSpec, feasible_reference, fly, initial_state, prepare
+from smp_flightsim.closedloop.loop import SimConfig, simulate
+from smp_flightsim.closedloop.platform import rotation_capability
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, feasible_reference, fly, initial_state, prepare
-from smp_flightsim.loop import SimConfig, simulate
-from smp_flightsim.model.capability import rotation_capability
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import PlantParams, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from smp_flightsim.model.uncertainty import CoulombFriction, InertiaMismatch, KinematicStep
-from smp_flightsim.scenario import ScenarioError, builtin_scenarios, load_scenario
+from smp_flightsim.paper.scenario import ScenarioError, builtin_scenarios, load_scenario
 
 EXPECTED = ["step-roll", "sine-roll", "circle", "robust-kinematic", "robust-dynamic", "friction", "inertia", "inertia-minus"]
 

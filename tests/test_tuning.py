@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from smp_flightsim.control import tuning
-from smp_flightsim.experiments import RunScore
-from smp_flightsim.flight import SUITE_FLIGHTS
-from smp_flightsim.metrics import AxisError, Effort
-from smp_flightsim.model.params import DOB_SMC_TUNED, DobSmcTuning
-from smp_flightsim.regress import SEEDS
-from smp_flightsim.scenario import builtin_scenarios
+from smp_flightsim.closedloop.flight import SUITE_FLIGHTS
+from smp_flightsim.closedloop.metrics import AxisError, Effort
+from smp_flightsim.control.gains import DOB_SMC_TUNED, DobSmcTuning
+from smp_flightsim.paper import tuning
+from smp_flightsim.paper.experiments import RunScore
+from smp_flightsim.paper.regress import SEEDS
+from smp_flightsim.paper.scenario import builtin_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -15,60 +15,25 @@ are warned about.
 from __future__ import annotations
 
 import itertools
-import multiprocessing as mp
-import signal
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from smp_flightsim.campaign.run import Prepared, SampleResult, Task, fly_task, installation, warm
-
-_PREPARED: Prepared | None = None  # a forked worker's cases (set in the parent before the fork)
-
-
-class Stopped(RuntimeError):
-    """The executor cannot go on (one line); the results yielded so far stand."""
+from smp_flightsim.pool import Stopped, as_completed
 
 
 class DaskError(RuntimeError):
     """The cluster cannot run the campaign (one line: unreachable, no workers, another installation)."""
 
 
-def _ignore_interrupt() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
-
-
-def _fly_local(task: Task) -> SampleResult:
-    assert _PREPARED is not None
-    return fly_task(_PREPARED, task)
-
-
 def run_local(prepared: Prepared, tasks: list[Task], jobs: int) -> Iterator[SampleResult]:
-    """The results as they finish, in `jobs` forked processes (in this one for jobs = 1)."""
-    global _PREPARED
-    if jobs <= 1 or len(tasks) <= 1:
-        for t in tasks:
-            yield fly_task(prepared, t)
-        return
-    _PREPARED = prepared
-    pool = ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=mp.get_context("fork"), initializer=_ignore_interrupt)
+    """The results as they finish, in `jobs` forked processes of the one pool (`smp_flightsim.pool`)."""
+    stream = as_completed(fly_task, tasks, jobs, context=prepared)
     try:
-        todo = iter(tasks)
-        pending: set[Future[SampleResult]] = {pool.submit(_fly_local, t) for t in itertools.islice(todo, 2 * jobs)}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                try:
-                    yield f.result()
-                except BrokenProcessPool:
-                    raise Stopped("a worker process died (killed, or out of memory)") from None
-                nxt = next(todo, None)
-                if nxt is not None:
-                    pending.add(pool.submit(_fly_local, nxt))
+        for _, result in stream:
+            yield result
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        _PREPARED = None
+        stream.close()  # ends the pool when the caller stops early
 
 
 class DaskCluster:

@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.campaign.run import SampleResult
 from smp_flightsim.campaign.spec import Campaign
-from smp_flightsim.experiments import slug
-from smp_flightsim.metrics import ALL_AXES
+from smp_flightsim.closedloop.metrics import ALL_AXES
+from smp_flightsim.files import write_atomic
+from smp_flightsim.paper.experiments import slug
 
 UNIT = {"x": "m", "y": "m", "z": "m", "roll": "deg", "pitch": "deg", "yaw": "deg", "attitude": "deg"}
 PERCENTILES = (50, 95)

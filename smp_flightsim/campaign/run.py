@@ -16,15 +16,16 @@ import numpy as np
 
 from smp_flightsim import SOURCE_DIGEST, __version__
 from smp_flightsim.campaign.spec import Campaign, Sample, apply, draw
+from smp_flightsim.closedloop.flight import FlightSpec, euler_singularity, flight_metadata, initial_state, prepare
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
+from smp_flightsim.closedloop.reference import ReferenceTrajectory
+from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, euler_singularity, flight_metadata, initial_state, prepare
-from smp_flightsim.loop import SimConfig, run_metadata, simulate
-from smp_flightsim.metrics import ALL_AXES, tracking_errors
+from smp_flightsim.jit import compiler
 from smp_flightsim.model.plant import InitialState, PlantParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.reference import ReferenceTrajectory
 from smp_flightsim.runlog import RunLogWriter
-from smp_flightsim.summary import summarise
 
 
 @dataclass(frozen=True)
@@ -137,8 +138,8 @@ def fly_task(prepared: Prepared, task: Task, log_path: Path | None = None, campa
 def warm(controllers: tuple[str, ...]) -> None:
     """Load every compiled kernel these controllers fly with into this process (a 0.1 s flight
     each), so that processes forked from it, or the tasks it runs next, start hot."""
-    from smp_flightsim.reference import Hold
-    from smp_flightsim.warmup import ensure_compiled
+    from smp_flightsim.closedloop.reference import Hold
+    from smp_flightsim.closedloop.warmup import ensure_compiled
 
     ensure_compiled()
     for name in controllers:
@@ -151,13 +152,7 @@ def installation() -> dict[str, str]:
     compiles for, and the numba cache it loads from."""
     import platform
 
-    import llvmlite
-    import numba
     import scipy
-    from llvmlite import binding
 
-    return {
-        "smp_flightsim": f"{__version__} source {SOURCE_DIGEST}", "python": platform.python_version(), "numpy": np.__version__,
-        "scipy": scipy.__version__, "numba": numba.__version__, "llvmlite": llvmlite.__version__,
-        "cpu": f"{platform.machine()} {binding.get_host_cpu_name()}", "cache": str(numba.config.CACHE_DIR),
-    }  # fmt: skip
+    return {"smp_flightsim": f"{__version__} source {SOURCE_DIGEST}", "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__} | compiler()  # fmt: skip

@@ -23,8 +23,9 @@ import numpy as np
 from scipy import stats
 
 from aircraft.maneuver import Maneuver, ManeuverError, resolve
+from smp_flightsim.closedloop.loop import substeps
 from smp_flightsim.control.registry import FACTORIES
-from smp_flightsim.loop import substeps
+from smp_flightsim.files import read_toml
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import (
     PRESETS,
@@ -38,8 +39,7 @@ from smp_flightsim.model.uncertainty import (
     Uncertainty,
     WheelSlip,
 )
-from smp_flightsim.scenario import Scenario, ScenarioError, load_scenario, suite
-from smp_flightsim.tomlfile import read_toml
+from smp_flightsim.paper.scenario import Scenario, ScenarioError, load_scenario, suite
 
 NAME = re.compile(r"[A-Za-z0-9_.-]+")
 MAX_SAMPLES = 100_000

@@ -19,10 +19,10 @@ from smp_flightsim.campaign import results as res
 from smp_flightsim.campaign.executors import DaskCluster, DaskError, Stopped, run_local
 from smp_flightsim.campaign.run import SampleResult, Task, fly_task, prepare_cases, tasks, warm
 from smp_flightsim.campaign.spec import Campaign, CampaignError, draw, load_campaign
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.runlog import default_log_path
-from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)

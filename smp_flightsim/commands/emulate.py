@@ -8,13 +8,13 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.keyfile import rig_key, warn_unauthenticated
 from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)

@@ -12,15 +12,15 @@ from typing import Any
 
 from aircraft.maneuver import ManeuverError, resolve
 from cueing.washout import WashoutParams, washout_params_from_dict
+from smp_flightsim.closedloop.flight import FlightSpec, cue_warning, euler_singularity, fly_logged, initial_state, prepare
+from smp_flightsim.closedloop.summary import render
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import FlightSpec, cue_warning, euler_singularity, fly_logged, initial_state, prepare
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
-from smp_flightsim.summary import render
-from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)

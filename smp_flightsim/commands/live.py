@@ -17,19 +17,19 @@ import numpy as np
 
 from cueing.washout import WashoutParams
 from smp_flightsim import __version__
+from smp_flightsim.closedloop.platform import platform_limits
+from smp_flightsim.closedloop.summary import render, summarise
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.flight import platform_limits
-from smp_flightsim.hardware.link import RealtimeClock
-from smp_flightsim.hardware.log_thread import LogThread
 from smp_flightsim.live.cueing import LiveCueing, LiveParams
 from smp_flightsim.live.run import LiveFeed, LiveResult, TelemetryCsv, fly_live, percentiles_ms, warm_up
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.realtime.clock import RealtimeClock
+from smp_flightsim.realtime.log_thread import LogThread
 from smp_flightsim.runlog import RunLog, RunLogWriter, default_log_path
-from smp_flightsim.summary import render, summarise
-from smp_flightsim.warmup import ensure_compiled
 
 CONTROL_RATE_HZ = 50.0
 
@@ -272,9 +272,16 @@ def _finite(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def _start_pilot(viewer: Any, aircraft: str, address: tuple[str, int]) -> Any:
+    """JSBSim flown from the viewer's Pilot panel, its samples sent to `address`; UserError (one line)
+    for an unknown aircraft or one that does not trim."""
+    from smp_flightsim.live.pilot import Pilot
     from smp_flightsim.live.pilot_loop import PilotThread
+    from smp_flightsim.viewer.pilot_panel import add_pilot_panel
 
     try:
-        return PilotThread(viewer, aircraft, address)
+        pilot = Pilot(aircraft)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    panel = add_pilot_panel(viewer.server.gui, pilot.set_controls, pilot.trim, pilot.reset, pilot.controls)
+    panel.set_status(f"flying the **{aircraft}**: move the stick; Trim levels it where it is, Reset starts again")
+    return PilotThread(pilot, address, panel.set_status)

@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from smp_flightsim.atomicfile import write_atomic
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.fidelity.omct import (
@@ -26,7 +26,7 @@ from smp_flightsim.fidelity.omct import (
     to_json,
     write_bode,
 )
-from smp_flightsim.warmup import ensure_compiled
+from smp_flightsim.files import write_atomic
 
 RESULTS = ("omct.json", "omct-direct.png", "omct-cross.png")
 

@@ -8,16 +8,16 @@ from pathlib import Path
 from typing import Any
 
 from aircraft.maneuver import resolve
+from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
+from smp_flightsim.closedloop.flight import FlightSpec, fly_many
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
-from smp_flightsim.experiments import run_pairs, run_seeds
-from smp_flightsim.figures import write_figures
-from smp_flightsim.flight import SUITE_FLIGHTS as FLIGHTS
-from smp_flightsim.flight import FlightSpec, fly_many
-from smp_flightsim.paper_report import flight_rows, ordering, render, render_seeds, report, seed_ordering, seed_rows
-from smp_flightsim.scenario import suite
-from smp_flightsim.warmup import ensure_compiled
+from smp_flightsim.paper.experiments import run_pairs, run_seeds
+from smp_flightsim.paper.figures import write_figures
+from smp_flightsim.paper.report import flight_rows, ordering, render, render_seeds, report, seed_ordering, seed_rows
+from smp_flightsim.paper.scenario import suite
 
 # the paper's claim, best < middle < worst, checked for each family of controllers
 ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-smc-euler", "pid-euler")}

@@ -8,20 +8,20 @@ from pathlib import Path
 from typing import Any
 
 from aircraft.maneuver import resolve
+from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
+from smp_flightsim.closedloop.flight import FlightSpec, fly_many
+from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
-from smp_flightsim.experiments import run_seeds
-from smp_flightsim.flight import SUITE_FLIGHTS as FLIGHTS
-from smp_flightsim.flight import FlightSpec, fly_many
-from smp_flightsim.metrics import ALL_AXES, tracking_errors
-from smp_flightsim.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
-from smp_flightsim.scenario import Scenario, suite
-from smp_flightsim.warmup import ensure_compiled
+from smp_flightsim.paper.experiments import run_seeds
+from smp_flightsim.paper.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
+from smp_flightsim.paper.scenario import Scenario, suite
 
 
 def default_baseline() -> Path:
-    return Path(str(resources.files("smp_flightsim.baselines") / "regress.json"))
+    return Path(str(resources.files("smp_flightsim.paper.baselines") / "regress.json"))
 
 
 def measure(scenarios: list[Scenario], flights: list[FlightSpec], controllers: list[Controller[Any]], jobs: int) -> Table:

@@ -19,19 +19,35 @@ import numpy as np
 from aircraft.csvtable import TableError
 from aircraft.flightlog import FORMATS, detect, read_flight_log
 from cueing.washout import WashoutParams
+from smp_flightsim.closedloop.flight import (
+    TabulatedReference,
+    cue_report,
+    cue_warning,
+    euler_singularity,
+    initial_state,
+    reference_from_trajectory,
+)
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.metrics import ALL_AXES
+from smp_flightsim.closedloop.summary import render, stored_cue, summarise
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import FACTORIES, make_controller
-from smp_flightsim.flight import TabulatedReference, cue_report, cue_warning, euler_singularity, initial_state, reference_from_trajectory
-from smp_flightsim.loop import SimConfig, run_metadata, simulate
-from smp_flightsim.metrics import ALL_AXES
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
-from smp_flightsim.runlog.columns import CUE_COLUMNS, CUE_FORCE, POSE_COLUMNS, QUAT, REF_ACCEL_COLUMNS, REF_POSE_COLUMNS, REF_QUAT, REF_RATE_COLUMNS
-from smp_flightsim.summary import render, stored_cue, summarise
-from smp_flightsim.warmup import ensure_compiled
+from smp_flightsim.runlog.columns import (
+    CUE_COLUMNS,
+    CUE_FORCE,
+    POSE_COLUMNS,
+    QUAT,
+    REF_ACCEL_COLUMNS,
+    REF_POSE_COLUMNS,
+    REF_QUAT,
+    REF_RATE_COLUMNS,
+)
 
 RUN_LOG = "runlog"
 _LOG_TO_SI = np.array([1.0, 1.0, 1.0, math.pi / 180, math.pi / 180, math.pi / 180])  # log's m, deg -> m, rad

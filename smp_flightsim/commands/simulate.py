@@ -10,15 +10,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.summary import render, summarise
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.loop import SimConfig, run_metadata, simulate
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.paper.scenario import Scenario, builtin_scenarios, load_scenario
 from smp_flightsim.runlog import RunLogWriter, default_log_path
-from smp_flightsim.scenario import Scenario, builtin_scenarios, load_scenario
-from smp_flightsim.summary import render, summarise
-from smp_flightsim.warmup import ensure_compiled
 
 
 @dataclass(frozen=True)

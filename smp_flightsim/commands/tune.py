@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 import time
 
+from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
-from smp_flightsim.control import tuning
-from smp_flightsim.model.params import DOB_SMC_TUNED
-from smp_flightsim.warmup import ensure_compiled
+from smp_flightsim.control.gains import DOB_SMC_TUNED
+from smp_flightsim.paper import tuning
 
 
 def run(jobs: int, top: int, n_seeds: int) -> int:

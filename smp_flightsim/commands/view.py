@@ -16,8 +16,8 @@ def run(log: Path | None, host: str, port: int, runs_dir: Path) -> int:
             read_run_log(log)  # a bad log is a one-line error before any server starts
         except RunLogError as exc:
             raise UserError(str(exc)) from None
+    from smp_flightsim.closedloop.warmup import ensure_compiled
     from smp_flightsim.viewer.live import serve_until_interrupted, start_viewer
-    from smp_flightsim.warmup import ensure_compiled
 
     ensure_compiled()  # the viewer's Fly button flies the main job
 

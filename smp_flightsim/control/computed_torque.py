@@ -13,15 +13,28 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
 from smp_flightsim.control import so3
 from smp_flightsim.control.interface import KernelController
-from smp_flightsim.model.dynamics import Inertia
+from smp_flightsim.jit import kernel
+from smp_flightsim.model.dynamics import Inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import Geometry
 from smp_flightsim.model.params import MechanicalParams
 
-KIND = 3
+
+@kernel
+def step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+         qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    w = prm[0]
+    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+    st[0] = so3.tracking_errors(pose, rate, rpose, rrate, racc, st[0], prm[1], e, ed, a_ff)
+    inverse_dynamics(b, a_ff + 2.0 * w * ed + w * w * e, rate[3:6], out[0:6])
+
+
+@kernel
+def init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+         qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    st[0] = so3.initial_memory(pose, rpose)
 
 
 @dataclass(frozen=True)
@@ -31,7 +44,7 @@ class ComputedTorquePD(KernelController):
     bandwidth_rad_s: float = 4.0
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "computed-torque-pd"
-    kind: ClassVar[int] = KIND
+    kernels: ClassVar[tuple[Any, Any]] = (step, init)
     state_size: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
@@ -43,18 +56,3 @@ class ComputedTorquePD(KernelController):
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "form": "so3", "bandwidth_rad_s": self.bandwidth_rad_s, "model": asdict(self.mechanical)}
-
-
-@njit(cache=True)
-def step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-         qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
-    w = prm[0]
-    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
-    st[0] = so3.tracking_errors(pose, rate, rpose, rrate, racc, st[0], prm[1], e, ed, a_ff)
-    so3.inverse_dynamics(b, a_ff + 2.0 * w * ed + w * w * e, rate[3:6], out[0:6])
-
-
-@njit(cache=True)
-def init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-         qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
-    st[0] = so3.initial_memory(pose, rpose)

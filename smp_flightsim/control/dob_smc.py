@@ -21,7 +21,7 @@ Two estimates feed it:
 - `dob-smc` (the default): the Kalman filter of `control.estimator`, which fuses the AHRS attitude,
   the gyro and the encoders into the attitude R (in place of the AHRS's), J q_dot + Delta_K_hat and
   Delta_K_hat_dot, with the sensors' delays compensated. Gains by the procedure of
-  `control.tuning` (`params.DOB_SMC_TUNED`), rho_D as below.
+  `control.tuning` (`gains.DOB_SMC_TUNED`), rho_D as below.
 - `dob-smc-levant`: the paper's observer, Eq. (3) on SO(3) (`observer.observer_so3_update`), on
   the AHRS attitude, with Table III's gains.
 
@@ -39,7 +39,7 @@ slip which changes or steps (NOTES.md 1). The printed form is steadier under sen
 its sigma does not contain the noisy estimate.
 
 `dob-smc-levant` keeps Table III's gains but for rho_D, which Theorem 1 needs above |Delta_D|
-through every attitude it flies (`params.RHO_D_ALL_ATTITUDES`: 5 N m against Table III's 3).
+through every attitude it flies (`gains.RHO_D_ALL_ATTITUDES`: 5 N m against Table III's 3).
 g is the nominal weight. The integral is frozen while any drive saturates (conditional
 integration, no wind-up). With `init_sigma_zero` the integral starts so that sigma(0) = 0, which
 removes the slow reaching phase of Table III's gains. numba's power is glibc's, numpy's on AVX-512
@@ -60,24 +60,22 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from numba import njit
 
 from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
 from smp_flightsim.control.estimator import STATE_SIZE as EST_SIZE
 from smp_flightsim.control.estimator import EstimatorParams, estimator_init, estimator_update
+from smp_flightsim.control.gains import DOB_SMC_TUNED, RHO_D_ALL_ATTITUDES, DobSmcGains
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import ObserverParams, encoder_motion, encoder_twist, observer_so3_update, observer_update
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.dynamics import Inertia
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
+from smp_flightsim.model.dynamics import Inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import Geometry
-from smp_flightsim.model.params import DOB_SMC_TUNED, RHO_D_ALL_ATTITUDES, DobSmcGains, MechanicalParams
+from smp_flightsim.model.params import MechanicalParams
 
 Form = Literal["consistent", "printed"]
-KIND_SO3 = 0
-KIND_LEVANT = 4
-KIND_EULER = 10
 
 
 _OBSERVER_GAINS = ("lambda0", "lambda1", "lambda2", "lipschitz")  # Table III's Eq. (3) gains, not the estimator's
@@ -92,103 +90,20 @@ def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero:
     return np.concatenate([_sliding_gains(g), o.as_array(), [flag, float(init_sigma_zero)]])
 
 
-@dataclass(frozen=True)
-class DobSmc(KernelController):
-    """DOB-SMC on SO(3) on the Kalman filter's estimate (`control.estimator`): the attitude, rate
-    and slip come from the fusion of the AHRS, the gyro and the encoders. Gains and the
-    estimator's jerk density from `control.tuning` (`params.DOB_SMC_TUNED`)."""
-
-    gains: DobSmcGains = field(default_factory=DOB_SMC_TUNED.gains)
-    estimator: EstimatorParams = field(default_factory=EstimatorParams.from_models)
-    init_sigma_zero: bool = True
-    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
-    name: str = "dob-smc"
-    kind: ClassVar[int] = KIND_SO3
-    state_size: ClassVar[int] = EST_SIZE + 7
-    reports: ClassVar[tuple[bool, bool]] = (True, True)
-
-    def kernel_params(self) -> np.ndarray:
-        return np.concatenate([_sliding_gains(self.gains), [so3.HYSTERESIS, float(self.init_sigma_zero)], self.estimator.as_array()])
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
-                "init_sigma_zero": self.init_sigma_zero, "gains": {k: v for k, v in asdict(self.gains).items() if k not in _OBSERVER_GAINS},
-                "estimator": self.estimator.describe()}  # fmt: skip
-
-
-@dataclass(frozen=True)
-class DobSmcLevant(KernelController):
-    """DOB-SMC on SO(3) with the paper's observer (Eq. 3, corrected) on the AHRS attitude, Table
-    III gains but rho_D sized for every attitude (`params.RHO_D_ALL_ATTITUDES`)."""
-
-    gains: DobSmcGains = field(default_factory=lambda: DobSmcGains(rho_d=RHO_D_ALL_ATTITUDES))
-    observer: ObserverParams = field(default_factory=ObserverParams)
-    init_sigma_zero: bool = True
-    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
-    name: str = "dob-smc-levant"
-    kind: ClassVar[int] = KIND_LEVANT
-    state_size: ClassVar[int] = 32
-    reports: ClassVar[tuple[bool, bool]] = (True, True)
-
-    def __post_init__(self) -> None:
-        if not (self.observer.third_row_l and self.observer.increments):
-            raise ValueError("the SO(3) DOB-SMC's observer always has L in its third row and propagates by encoder increments; "
-                             "the printed observer is the Euler form's (dob-smc-printed)")  # fmt: skip
-
-    def kernel_params(self) -> np.ndarray:
-        return _gain_array(self.gains, self.observer, so3.HYSTERESIS, self.init_sigma_zero)
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
-                "init_sigma_zero": self.init_sigma_zero, "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
-
-
-@dataclass(frozen=True)
-class DobSmcEuler(KernelController):
-    """The paper's DOB-SMC on ZYX Euler angles (`form`: consistent or printed; see module docstring)."""
-
-    gains: DobSmcGains = field(default_factory=DobSmcGains)
-    observer: ObserverParams = field(default_factory=ObserverParams)
-    form: Form = "consistent"
-    init_sigma_zero: bool = True
-    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
-    name: str = "dob-smc-euler"
-    euler_form: ClassVar[bool] = True
-    kind: ClassVar[int] = KIND_EULER
-    state_size: ClassVar[int] = 36
-    reports: ClassVar[tuple[bool, bool]] = (True, True)
-
-    def __post_init__(self) -> None:
-        if self.form not in ("consistent", "printed"):
-            raise ValueError(f"DOB-SMC form must be consistent or printed, got {self.form!r}")
-
-    @staticmethod
-    def printed(**kw: Any) -> DobSmcEuler:
-        """Eqs. (3), (5), (6) as printed (observer without L in its third row, lambda = 3, 1, 1)."""
-        return DobSmcEuler(observer=ObserverParams.printed(), form="printed", name="dob-smc-printed", **kw)
-
-    def kernel_params(self) -> np.ndarray:
-        return _gain_array(self.gains, self.observer, float(self.form == "printed"), self.init_sigma_zero)
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "form": f"euler-{self.form}", "init_sigma_zero": self.init_sigma_zero,
-                "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
-
-
-@njit(cache=True)
+@kernel
 def _sliding_command(b: Inertia, prm: np.ndarray, e: np.ndarray, ed: np.ndarray, a_ff: np.ndarray, dk_rate: np.ndarray, w_hat: np.ndarray,
                      integral: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
     """Eqs. (5)-(6) on SO(3) (module docstring) from the errors: out[0:6] = u, out[12:18] = sigma."""
     c1, c2, k1, p, rho = prm[0], prm[1:7], prm[7:13], prm[13:19], prm[19]
     sigma = ed + c1 * e + c2 * integral
     u = np.empty(6)
-    so3.inverse_dynamics(b, a_ff + c1 * ed + c2 * e - dk_rate, w_hat[3:6], u)
+    inverse_dynamics(b, a_ff + c1 * ed + c2 * e - dk_rate, w_hat[3:6], u)
     sgn = np.sign(sigma)
     out[0:6] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
     out[12:18] = sigma
 
 
-@njit(cache=True)
+@kernel
 def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
              qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
     """One step of the default DOB-SMC: the estimator fuses the sample, Eqs. (5)-(6) act on its
@@ -205,7 +120,7 @@ def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
         integral += e * dt
 
 
-@njit(cache=True)
+@kernel
 def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
              qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: the estimator's priors, and sigma(0) = 0 if asked, for the
@@ -221,7 +136,7 @@ def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
         st[EST_SIZE : EST_SIZE + 6] = -(ed + prm[0] * e) / prm[1:7]
 
 
-@njit(cache=True)
+@kernel
 def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                 qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
     """One step of the SO(3) DOB-SMC with the paper's observer (module docstring): st advanced in
@@ -240,7 +155,7 @@ def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose
     q_prev[:] = q
 
 
-@njit(cache=True)
+@kernel
 def levant_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                 qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked."""
@@ -255,7 +170,7 @@ def levant_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose
         st[25:31] = -(ed + prm[0] * e) / prm[1:7]
 
 
-@njit(cache=True)
+@kernel
 def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, q: np.ndarray, qd: np.ndarray, q_prev: np.ndarray,
                   rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """(x, J q_dot, increment, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose."""
@@ -267,7 +182,7 @@ def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, q: np.ndarray
     return x, jqd, dpose, xr, xrd, xrdd
 
 
-@njit(cache=True)
+@kernel
 def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
     """One step of the paper's Euler-form DOB-SMC (module docstring): the observer (Eq. 3), sigma
@@ -301,7 +216,7 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     q_prev[:] = q
 
 
-@njit(cache=True)
+@kernel
 def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
     """The state before the first step: z0 on the measured pose, no slip, sigma(0) = 0 if asked;
@@ -313,3 +228,86 @@ def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     st[24:30] = q
     if prm[27] > 0.5:
         st[30:36] = -(xrd - jqd + prm[0] * (xr - x)) / prm[1:7]
+
+
+@dataclass(frozen=True)
+class DobSmc(KernelController):
+    """DOB-SMC on SO(3) on the Kalman filter's estimate (`control.estimator`): the attitude, rate
+    and slip come from the fusion of the AHRS, the gyro and the encoders. Gains and the
+    estimator's jerk density from `control.tuning` (`gains.DOB_SMC_TUNED`)."""
+
+    gains: DobSmcGains = field(default_factory=DOB_SMC_TUNED.gains)
+    estimator: EstimatorParams = field(default_factory=EstimatorParams.from_models)
+    init_sigma_zero: bool = True
+    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
+    name: str = "dob-smc"
+    kernels: ClassVar[tuple[Any, Any]] = (so3_step, so3_init)
+    state_size: ClassVar[int] = EST_SIZE + 7
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
+
+    def kernel_params(self) -> np.ndarray:
+        return np.concatenate([_sliding_gains(self.gains), [so3.HYSTERESIS, float(self.init_sigma_zero)], self.estimator.as_array()])
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
+                "init_sigma_zero": self.init_sigma_zero, "gains": {k: v for k, v in asdict(self.gains).items() if k not in _OBSERVER_GAINS},
+                "estimator": self.estimator.describe()}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DobSmcLevant(KernelController):
+    """DOB-SMC on SO(3) with the paper's observer (Eq. 3, corrected) on the AHRS attitude, Table
+    III gains but rho_D sized for every attitude (`gains.RHO_D_ALL_ATTITUDES`)."""
+
+    gains: DobSmcGains = field(default_factory=lambda: DobSmcGains(rho_d=RHO_D_ALL_ATTITUDES))
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    init_sigma_zero: bool = True
+    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
+    name: str = "dob-smc-levant"
+    kernels: ClassVar[tuple[Any, Any]] = (levant_step, levant_init)
+    state_size: ClassVar[int] = 32
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
+
+    def __post_init__(self) -> None:
+        if not (self.observer.third_row_l and self.observer.increments):
+            raise ValueError("the SO(3) DOB-SMC's observer always has L in its third row and propagates by encoder increments; "
+                             "the printed observer is the Euler form's (dob-smc-printed)")  # fmt: skip
+
+    def kernel_params(self) -> np.ndarray:
+        return _gain_array(self.gains, self.observer, so3.HYSTERESIS, self.init_sigma_zero)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "form": "so3", "attitude_error": "log map with hysteresis", "hysteresis": so3.HYSTERESIS,
+                "init_sigma_zero": self.init_sigma_zero, "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DobSmcEuler(KernelController):
+    """The paper's DOB-SMC on ZYX Euler angles (`form`: consistent or printed; see module docstring)."""
+
+    gains: DobSmcGains = field(default_factory=DobSmcGains)
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    form: Form = "consistent"
+    init_sigma_zero: bool = True
+    mechanical: MechanicalParams = field(default_factory=MechanicalParams)
+    name: str = "dob-smc-euler"
+    euler_form: ClassVar[bool] = True
+    kernels: ClassVar[tuple[Any, Any]] = (euler_step, euler_init)
+    state_size: ClassVar[int] = 36
+    reports: ClassVar[tuple[bool, bool]] = (True, True)
+
+    def __post_init__(self) -> None:
+        if self.form not in ("consistent", "printed"):
+            raise ValueError(f"DOB-SMC form must be consistent or printed, got {self.form!r}")
+
+    @staticmethod
+    def printed(**kw: Any) -> DobSmcEuler:
+        """Eqs. (3), (5), (6) as printed (observer without L in its third row, lambda = 3, 1, 1)."""
+        return DobSmcEuler(observer=ObserverParams.printed(), form="printed", name="dob-smc-printed", **kw)
+
+    def kernel_params(self) -> np.ndarray:
+        return _gain_array(self.gains, self.observer, float(self.form == "printed"), self.init_sigma_zero)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "form": f"euler-{self.form}", "init_sigma_zero": self.init_sigma_zero,
+                "gains": asdict(self.gains), "observer": asdict(self.observer)}  # fmt: skip

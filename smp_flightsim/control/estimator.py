@@ -57,12 +57,12 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from smp_flightsim.control.gains import DOB_SMC_TUNED
 from smp_flightsim.control.observer import encoder_motion
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
 from smp_flightsim.model.kinematics import Geometry
-from smp_flightsim.model.params import DOB_SMC_TUNED
 from smp_flightsim.model.sensors import SensorParams, lowpass_alpha
 from smp_flightsim.model.uncertainty import RandomSlip, Uncertainty, preset
 
@@ -108,7 +108,7 @@ class EstimatorParams:
         2 sigma^2 / tau from its `RandomSlip` (at least (0.05 deg/s)^2/s), the
         delays from the sensors' filters and the AHRS sample's mean age at the control instants
         (its sample at a control instant is taken just after the controller reads); jerk_density
-        is the design choice left (default `params.DOB_SMC_TUNED`'s)."""
+        is the design choice left (default `gains.DOB_SMC_TUNED`'s)."""
         unc = preset("rig") if uncertainty is None else uncertainty
         rs = unc.get(RandomSlip)
         sd = 2.0 * max(rs.std[3:6]) ** 2 / rs.correlation_time_s if rs else 0.0
@@ -137,7 +137,7 @@ class EstimatorParams:
         return {"kind": "kalman (AHRS attitude + gyro + encoders)"} | asdict(self)
 
 
-@njit(cache=True)
+@kernel
 def transition(dt: float) -> np.ndarray:
     """F (4x4) of the per-axis model over dt (module docstring)."""
     f = np.eye(4)
@@ -147,7 +147,7 @@ def transition(dt: float) -> np.ndarray:
     return f
 
 
-@njit(cache=True)
+@kernel
 def process_noise(prm: np.ndarray, dt: float) -> np.ndarray:
     """Q (4x4) over dt: the exact integrals of the white jerk, slip and bias densities."""
     qs, qj, qb = prm[2], prm[3], prm[4]
@@ -163,7 +163,7 @@ def process_noise(prm: np.ndarray, dt: float) -> np.ndarray:
     return q
 
 
-@njit(cache=True)
+@kernel
 def measurement_matrix(lag: float) -> np.ndarray:
     """H (2x4): the AHRS sees delta_theta turned back by lag (s) of the slip, the gyro minus the
     encoders s + b_g lag earlier (its slip rate's share)."""
@@ -176,7 +176,7 @@ def measurement_matrix(lag: float) -> np.ndarray:
     return h
 
 
-@njit(cache=True)
+@kernel
 def covariance_step(prm: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
     """One predict-update of the shared covariance p (4x4) in place; returns the gain K (4x2)."""
     f = transition(dt)
@@ -192,7 +192,7 @@ def covariance_step(prm: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
     return k
 
 
-@njit(cache=True)
+@kernel
 def estimator_init(prm: np.ndarray, st: np.ndarray, pose: np.ndarray, q: np.ndarray) -> None:
     """The state before the first sample: the attitude on the AHRS, no slip, the priors' P."""
     st[:] = 0.0
@@ -206,7 +206,7 @@ def estimator_init(prm: np.ndarray, st: np.ndarray, pose: np.ndarray, q: np.ndar
     st[29:35] = q
 
 
-@njit(cache=True)
+@kernel
 def estimator_update(geo: Geometry, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
                      qd: np.ndarray, dt: float, est_pose: np.ndarray, est_twist: np.ndarray, est_slip: np.ndarray,
                      est_slip_rate: np.ndarray) -> None:  # fmt: skip

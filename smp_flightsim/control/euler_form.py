@@ -16,12 +16,12 @@ the vertical (`flight` says so before it flies them there); they exist to reprod
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def euler_pose(pose: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = [P0, roll, pitch, yaw] of pose (7,), roll and yaw nearest near (3,), which then
     receives the new angles."""
@@ -30,14 +30,14 @@ def euler_pose(pose: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
     near[:] = out[3:6]
 
 
-@njit(cache=True)
+@kernel
 def euler_rate(pose6: np.ndarray, twist: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = [P0_dot, eta_dot] of the twist (6,) at the Euler pose pose6."""
     out[0:3] = twist[0:3]
     att.euler_rates_from_body_into(pose6[3], pose6[4], twist[3:6], out[3:6])
 
 
-@njit(cache=True)
+@kernel
 def euler_reference(rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, near: np.ndarray,
                     pose6: np.ndarray, rate6: np.ndarray, acc6: np.ndarray) -> None:  # fmt: skip
     """The reference as the paper's x_d, x_d_dot, x_d_ddot (module docstring)."""
@@ -49,7 +49,7 @@ def euler_reference(rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, near
     att.euler_rates_from_body_into(pose6[3], pose6[4], racc[3:6] - coupling, acc6[3:6])
 
 
-@njit(cache=True)
+@kernel
 def start_memories(mem: np.ndarray, rpose: np.ndarray) -> None:
     """The angle memories mem (6,) = [measurement's roll, pitch, yaw; reference's] before the first
     step: the measurement's on the branches nearest the reference's start (yaw 0 at pitch
@@ -58,7 +58,7 @@ def start_memories(mem: np.ndarray, rpose: np.ndarray) -> None:
     att.euler_into(rpose[3:7], mem[3:6], mem[0:3])
 
 
-@njit(cache=True)
+@kernel
 def euler_inputs(mem: np.ndarray, pose: np.ndarray, rpose: np.ndarray, rrate: np.ndarray,
                  racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """(x, x_d, x_d_dot, x_d_ddot): the measured pose and the reference in the paper's Euler pose,
@@ -69,7 +69,7 @@ def euler_inputs(mem: np.ndarray, pose: np.ndarray, rpose: np.ndarray, rrate: np
     return x, xr, xrd, xrdd
 
 
-@njit(cache=True)
+@kernel
 def body_command(pose6: np.ndarray, u_euler: np.ndarray, out: np.ndarray) -> None:
     """out (6,) = [F, tau = E^-T u] of the generalised force u_euler (6,) at the Euler pose pose6."""
     out[0:3] = u_euler[0:3]

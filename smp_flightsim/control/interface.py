@@ -7,10 +7,12 @@ bit-exactly. Units are SI; frames are those of `model.params` and `model.attitud
 omega (rad/s, body axes)]. The reference's angular rate and acceleration are in the *desired*
 body frame (the frame of its own quaternion).
 
-The shipped controllers are `KernelController`s: their step is one compiled kernel
-(`control.kernels`), which the closed loop (`loop.simulate`) calls in its compiled loop and
-`step` calls from Python (the rig link), so each equation has one implementation. Their state is
-a flat float64 array whose layout each controller's module documents.
+The shipped controllers are `KernelController`s: their step is one compiled kernel (`kernels`,
+the controller's module), which the closed loop (`closedloop.loop`) calls in its compiled loop
+(selected by the controller's kind, `control.registry`) and `step` calls from Python (the rig
+link), so each equation has one implementation. Their state is a flat float64 array whose layout
+each controller's module documents; their output one array of `COMMAND_SIZE`, laid out as `U`,
+`DK_HAT` and `SIGMA` (the only place that layout is written).
 """
 
 from __future__ import annotations
@@ -21,11 +23,17 @@ from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 import numpy as np
 
+from smp_flightsim.jit.entry import compiled_entry
 from smp_flightsim.model.dynamics import Inertia, inertia
 from smp_flightsim.model.kinematics import Geometry, geometry
 from smp_flightsim.model.params import MechanicalParams
 
 S = TypeVar("S")
+
+COMMAND_SIZE = 18  # a kernel's output array:
+U = slice(0, 6)  # u = [F (N, base frame), tau (N m, body axes)]
+DK_HAT = slice(6, 12)  # the Delta_K estimate (body rates; NaN where the controller has none)
+SIGMA = slice(12, 18)  # the sliding variable (the controller's own coordinates; NaN where it has none)
 
 
 @dataclass(frozen=True)
@@ -87,12 +95,16 @@ class KernelState:
 
 
 class KernelController:
-    """Mixin for the shipped controllers (dataclasses with a `mechanical` field and a `name`): the
-    compiled step of `control.kernels` selected by `kind`, with `kernel_params()` as its gains.
+    """Mixin for the shipped controllers (dataclasses with a `mechanical` field and a `name`): their
+    compiled step and initialisation, `kernels` = (step, init) with the common signature below, and
+    `kernel_params()` as the gains they read.
 
-    `reports` says which of dk_hat and sigma the controller fills (the others stay None / empty)."""
+    step(geometry, inertia, params, state, pose (7,), twist (6,), q (6,), q_dot (6,), limited,
+         ref pose (7,), ref rate (6,), ref accel (6,), dt, out (`COMMAND_SIZE`,)), state advanced in place;
+    init: the same without limited, dt and out, the state before the first step into state.
+    `reports` says which of dk_hat and sigma the controller fills (the others stay None / NaN)."""
 
-    kind: ClassVar[int]
+    kernels: ClassVar[tuple[Any, Any]]
     state_size: ClassVar[int]
     reports: ClassVar[tuple[bool, bool]] = (False, False)
     euler_form: ClassVar[bool] = False  # one of the paper's forms on ZYX Euler angles (singular at pitch +/-90 deg)
@@ -113,15 +125,33 @@ class KernelController:
         return geometry(self.mechanical), inertia(self.mechanical)
 
     def initial_state(self, meas: Measurement, ref: ReferenceSample) -> KernelState:
-        from smp_flightsim.control.kernels import initial_state
-
-        return KernelState(initial_state(self, meas, ref))
+        geo, b = self.model
+        st = np.zeros(self.state_size)
+        args = (geo, b, self.params_array, st, _f(meas.pose), _f(meas.rate), _f(meas.q), _f(meas.qdot), _f(ref.pose), _f(ref.rate), _f(ref.accel))
+        _entry(self.kernels[1], args)(*args)
+        return KernelState(st)
 
     def step(self, state: KernelState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, KernelState]:
-        from smp_flightsim.control.kernels import step
+        geo, b = self.model
+        st = state.values.copy()
+        out = np.full(COMMAND_SIZE, np.nan)
+        args = (geo, b, self.params_array, st, _f(meas.pose), _f(meas.rate), _f(meas.q), _f(meas.qdot), meas.limit_flags != 0,
+                _f(ref.pose), _f(ref.rate), _f(ref.accel), float(dt_s), out)  # fmt: skip
+        _entry(self.kernels[0], args)(*args)
+        return Command(out[U].copy(), out[DK_HAT].copy() if self.reports[0] else None, out[SIGMA].copy() if self.reports[1] else None), KernelState(st)
 
-        values = state.values.copy()
-        out = step(self, values, meas, ref, dt_s)
-        dk_hat = out[6:12].copy() if self.reports[0] else None
-        sigma = out[12:18].copy() if self.reports[1] else None
-        return Command(out[0:6].copy(), dk_hat, sigma), KernelState(values)
+
+_ENTRIES: dict[Any, Any] = {}
+
+
+def _entry(kernel: Any, args: tuple[Any, ...]) -> Any:
+    """The compiled entry point of `kernel` for these arguments' types, looked up once per process:
+    every call passes the same types (`_f` makes the arrays so)."""
+    if kernel not in _ENTRIES:
+        _ENTRIES[kernel] = compiled_entry(kernel, *args)
+    return _ENTRIES[kernel]
+
+
+def _f(a: np.ndarray) -> np.ndarray:
+    """a as a C-contiguous native float64 array (what the compiled entry points take)."""
+    return np.ascontiguousarray(a, dtype=np.float64)

@@ -20,20 +20,19 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from numba import njit
 
 from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
+from smp_flightsim.control.gains import RHO_D_ALL_ATTITUDES, IsmcGains
 from smp_flightsim.control.interface import KernelController
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import encoder_twist
-from smp_flightsim.model.dynamics import Inertia
+from smp_flightsim.jit import kernel
+from smp_flightsim.model.dynamics import Inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import Geometry
-from smp_flightsim.model.params import RHO_D_ALL_ATTITUDES, IsmcGains, MechanicalParams
+from smp_flightsim.model.params import MechanicalParams
 
 RateSource = Literal["sensors", "encoder"]
-KIND_SO3 = 1
-KIND_EULER = 11
 
 
 def rate_flag(source: RateSource) -> float:
@@ -43,7 +42,7 @@ def rate_flag(source: RateSource) -> float:
     return float(source == "encoder")
 
 
-@njit(cache=True)
+@kernel
 def measured_twist(geo: Geometry, pose: np.ndarray, rate: np.ndarray, q: np.ndarray, qd: np.ndarray, encoder: bool) -> np.ndarray:
     """The twist a baseline controller uses: the sensors' (AHRS gyro + encoder P0_dot) or J q_dot."""
     if encoder:
@@ -51,16 +50,85 @@ def measured_twist(geo: Geometry, pose: np.ndarray, rate: np.ndarray, q: np.ndar
     return rate.copy()
 
 
+@kernel
+def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of the SO(3) I-SMC: out (18,) = u, (unused), sigma."""
+    c1, c2, rho = prm[0:6], prm[6:12], prm[12]
+    integral = st[0:6]
+    tw = measured_twist(geo, pose, rate, q, qd, prm[13] > 0.5)
+    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+    st[6] = so3.tracking_errors(pose, tw, rpose, rrate, racc, st[6], prm[14], e, ed, a_ff)
+    sigma = ed + c1 * e + c2 * integral
+    u = np.empty(6)
+    inverse_dynamics(b, a_ff + c1 * ed + c2 * e, tw[3:6], u)
+    out[0:6] = u + rho * np.sign(sigma)
+    out[12:18] = sigma
+    if not limited:
+        integral += e * dt
+
+
+@kernel
+def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+             qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    st[:] = 0.0
+    st[6] = so3.initial_memory(pose, rpose)
+    if prm[15] > 0.5:
+        tw = measured_twist(geo, pose, rate, q, qd, prm[13] > 0.5)
+        e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
+        so3.tracking_errors(pose, tw, rpose, rrate, racc, st[6], prm[14], e, ed, a_ff)
+        st[0:6] = -(ed + prm[0:6] * e) / prm[6:12]
+
+
+@kernel
+def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray, qd: np.ndarray, encoder: bool,
+                  rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """(x, x_dot, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose; state st[0:6] the angle memories."""
+    x, xr, xrd, xrdd = ef.euler_inputs(st[0:6], pose, rpose, rrate, racc)
+    xd = np.empty(6)
+    ef.euler_rate(x, measured_twist(geo, pose, rate, q, qd, encoder), xd)
+    return x, xd, xr, xrd, xrdd
+
+
+@kernel
+def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+               qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
+    """One step of Eqs. (15)-(16): u = f + g + M_A (x_d_ddot + c1 e_dot + c2 e) + 1/2 M_A_dot sigma
+    + rho_D sgn(sigma), turned into the body torque."""
+    c1, c2, rho = prm[0:6], prm[6:12], prm[12]
+    integral = st[6:12]
+    x, xd, xr, xrd, xrdd = _euler_inputs(geo, st, pose, rate, q, qd, prm[13] > 0.5, rpose, rrate, racc)
+    e = xr - x
+    ed = xrd - xd
+    sigma = ed + c1 * e + c2 * integral
+    m, f, md, grav = nominal_terms(b, x, xd)
+    u = f + grav + m @ (xrdd + c1 * ed + c2 * e) + 0.5 * (md @ sigma) + rho * np.sign(sigma)
+    ef.body_command(x, u, out[0:6])
+    out[12:18] = sigma
+    if not limited:
+        integral += e * dt
+
+
+@kernel
+def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
+               qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
+    st[:] = 0.0
+    ef.start_memories(st[0:6], rpose)
+    x, xd, xr, xrd, _ = _euler_inputs(geo, st, pose, rate, q, qd, prm[13] > 0.5, rpose, rrate, racc)
+    if prm[15] > 0.5:
+        st[6:12] = -(xrd - xd + prm[0:6] * (xr - x)) / prm[6:12]
+
+
 @dataclass(frozen=True)
 class Ismc(KernelController):
-    """I-SMC on SO(3), Table III gains but rho_D sized for every attitude (`params.RHO_D_ALL_ATTITUDES`)."""
+    """I-SMC on SO(3), Table III gains but rho_D sized for every attitude (`gains.RHO_D_ALL_ATTITUDES`)."""
 
     gains: IsmcGains = field(default_factory=lambda: IsmcGains(rho_d=RHO_D_ALL_ATTITUDES))
     rate_source: RateSource = "sensors"
     init_sigma_zero: bool = True
     mechanical: MechanicalParams = field(default_factory=MechanicalParams)
     name: str = "i-smc"
-    kind: ClassVar[int] = KIND_SO3
+    kernels: ClassVar[tuple[Any, Any]] = (so3_step, so3_init)
     state_size: ClassVar[int] = 7
     reports: ClassVar[tuple[bool, bool]] = (False, True)
 
@@ -82,77 +150,8 @@ class IsmcEuler(Ismc):
     gains: IsmcGains = field(default_factory=IsmcGains)
     name: str = "i-smc-euler"
     euler_form: ClassVar[bool] = True
-    kind: ClassVar[int] = KIND_EULER
+    kernels: ClassVar[tuple[Any, Any]] = (euler_step, euler_init)
     state_size: ClassVar[int] = 12
 
     def describe(self) -> dict[str, Any]:
         return super().describe() | {"form": "euler"}
-
-
-@njit(cache=True)
-def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-             qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
-    """One step of the SO(3) I-SMC: out (18,) = u, (unused), sigma."""
-    c1, c2, rho = prm[0:6], prm[6:12], prm[12]
-    integral = st[0:6]
-    tw = measured_twist(geo, pose, rate, q, qd, prm[13] > 0.5)
-    e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
-    st[6] = so3.tracking_errors(pose, tw, rpose, rrate, racc, st[6], prm[14], e, ed, a_ff)
-    sigma = ed + c1 * e + c2 * integral
-    u = np.empty(6)
-    so3.inverse_dynamics(b, a_ff + c1 * ed + c2 * e, tw[3:6], u)
-    out[0:6] = u + rho * np.sign(sigma)
-    out[12:18] = sigma
-    if not limited:
-        integral += e * dt
-
-
-@njit(cache=True)
-def so3_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-             qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
-    st[:] = 0.0
-    st[6] = so3.initial_memory(pose, rpose)
-    if prm[15] > 0.5:
-        tw = measured_twist(geo, pose, rate, q, qd, prm[13] > 0.5)
-        e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
-        so3.tracking_errors(pose, tw, rpose, rrate, racc, st[6], prm[14], e, ed, a_ff)
-        st[0:6] = -(ed + prm[0:6] * e) / prm[6:12]
-
-
-@njit(cache=True)
-def _euler_inputs(geo: Geometry, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray, qd: np.ndarray, encoder: bool,
-                  rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """(x, x_dot, x_d, x_d_dot, x_d_ddot) in the paper's Euler pose; state st[0:6] the angle memories."""
-    x, xr, xrd, xrdd = ef.euler_inputs(st[0:6], pose, rpose, rrate, racc)
-    xd = np.empty(6)
-    ef.euler_rate(x, measured_twist(geo, pose, rate, q, qd, encoder), xd)
-    return x, xd, xr, xrd, xrdd
-
-
-@njit(cache=True)
-def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-               qd: np.ndarray, limited: bool, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, dt: float, out: np.ndarray) -> None:  # fmt: skip
-    """One step of Eqs. (15)-(16): u = f + g + M_A (x_d_ddot + c1 e_dot + c2 e) + 1/2 M_A_dot sigma
-    + rho_D sgn(sigma), turned into the body torque."""
-    c1, c2, rho = prm[0:6], prm[6:12], prm[12]
-    integral = st[6:12]
-    x, xd, xr, xrd, xrdd = _euler_inputs(geo, st, pose, rate, q, qd, prm[13] > 0.5, rpose, rrate, racc)
-    e = xr - x
-    ed = xrd - xd
-    sigma = ed + c1 * e + c2 * integral
-    m, f, md, grav = nominal_terms(b, x, xd)
-    u = f + grav + m @ (xrdd + c1 * ed + c2 * e) + 0.5 * (md @ sigma) + rho * np.sign(sigma)
-    ef.body_command(x, u, out[0:6])
-    out[12:18] = sigma
-    if not limited:
-        integral += e * dt
-
-
-@njit(cache=True)
-def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rate: np.ndarray, q: np.ndarray,
-               qd: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray) -> None:  # fmt: skip
-    st[:] = 0.0
-    ef.start_memories(st[0:6], rpose)
-    x, xd, xr, xrd, _ = _euler_inputs(geo, st, pose, rate, q, qd, prm[13] > 0.5, rpose, rrate, racc)
-    if prm[15] > 0.5:
-        st[6:12] = -(xrd - xd + prm[0:6] * (xr - x)) / prm[6:12]

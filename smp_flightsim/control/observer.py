@@ -32,9 +32,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
 from smp_flightsim.model.kinematics import Geometry, jacobian_parts, pose_rates
 
 
@@ -67,12 +67,12 @@ class ObserverParams:
         return np.array([self.lambda0, self.lambda1, self.lambda2, self.lipschitz, float(self.third_row_l), float(self.increments)])
 
 
-@njit(cache=True)
+@kernel
 def _spow(a: np.ndarray, p: float) -> np.ndarray:
     return np.sign(a) * np.abs(a) ** p
 
 
-@njit(cache=True)
+@kernel
 def observer_update(
     z0: np.ndarray,
     z1: np.ndarray,
@@ -102,7 +102,7 @@ def observer_update(
     return z0, z1 + dt * v1, z2 + dt * z2d
 
 
-@njit(cache=True)
+@kernel
 def observer_so3_update(
     z0: np.ndarray, z1: np.ndarray, z2: np.ndarray, pose: np.ndarray, dpose: np.ndarray, dt: float, lam: np.ndarray, lip: float
 ) -> None:
@@ -129,13 +129,13 @@ def observer_so3_update(
     z2 += dt * z2d
 
 
-@njit(cache=True)
+@kernel
 def encoder_twist(g: Geometry, q: np.ndarray, qd: np.ndarray, quat: np.ndarray) -> np.ndarray:
     """J q_dot at attitude quat: the encoder-implied twist [P0_dot, omega_body]."""
     return pose_rates(jacobian_parts(g, q), quat, qd)
 
 
-@njit(cache=True)
+@kernel
 def encoder_motion(g: Geometry, q_prev: np.ndarray, q: np.ndarray, qd: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(J q_dot, J(q_mid) (q - q_prev)) at attitude quat: the encoder-implied twist (`encoder_twist`)
     and the pose increment [P0 change, body rotation vector] of the last interval."""

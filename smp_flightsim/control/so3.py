@@ -1,4 +1,5 @@
-"""Tracking errors and the inverse dynamics on SO(3), shared by the default controllers.
+"""Tracking errors on SO(3), shared by the default controllers (their inverse dynamics is
+`model.dynamics.inverse_dynamics`).
 
 With the measured pose [P0, q] and twist [v, omega], the reference [P0_d, q_d] with its rate
 [v_d, omega_d] and acceleration [a_d, omega_d_dot] (omega_d in the desired body frame; Lee, Leok
@@ -17,15 +18,14 @@ noise at 180 deg cannot make the controller chatter between the two ways (no unw
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.dynamics import Inertia, gyroscopic_into
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
 
 HYSTERESIS = 0.3  # delta of `attitude.error_hysteresis_into`
 
 
-@njit(cache=True)
+@kernel
 def tracking_errors(
     pose: np.ndarray, rate: np.ndarray, rpose: np.ndarray, rrate: np.ndarray, racc: np.ndarray, h: float, delta: float,
     e: np.ndarray, ed: np.ndarray, a_ff: np.ndarray,
@@ -50,20 +50,7 @@ def tracking_errors(
     return h
 
 
-@njit(cache=True)
+@kernel
 def initial_memory(pose: np.ndarray, rpose: np.ndarray) -> float:
     """The hysteresis memory to start with: the short way to the first reference."""
     return 1.0 if np.dot(pose[3:7], rpose[3:7]) >= 0.0 else -1.0
-
-
-@njit(cache=True)
-def inverse_dynamics(b: Inertia, acc: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
-    """out = [m acc[0:3] + m g e_z, I acc[3:6] + omega x I omega]: the force and body torque
-    that give the twist acceleration acc on the nominal model (Eq. 2 in body form, weight held)."""
-    gyroscopic_into(b, omega, out[3:6])
-    out[0] = b.mass * acc[0]
-    out[1] = b.mass * acc[1]
-    out[2] = b.mass * (acc[2] + b.gravity)
-    out[3] += b.axial * acc[3]
-    out[4] += b.transverse * acc[4]
-    out[5] += b.transverse * acc[5]

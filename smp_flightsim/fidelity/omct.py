@@ -104,15 +104,15 @@ from scipy.spatial.transform import Rotation
 from aircraft.trajectory import FlightTrajectory
 from cueing.rotation import FeasibilityParams
 from cueing.washout import Washout, WashoutParams, aircraft_to_platform_axes
+from smp_flightsim.closedloop.flight import initial_state, reference_from_trajectory
+from smp_flightsim.closedloop.loop import SimConfig, simulate, substeps
+from smp_flightsim.closedloop.platform import platform_limits, rotation_capability
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.experiments import parallel_map
 from smp_flightsim.fidelity.motion import head_motion, specific_force_at_head
-from smp_flightsim.flight import initial_state, platform_limits, reference_from_trajectory
-from smp_flightsim.loop import SimConfig, simulate, substeps
-from smp_flightsim.model.capability import rotation_capability
 from smp_flightsim.model.params import GRAVITY_M_S2, MechanicalParams
 from smp_flightsim.model.plant import PlantParams, describe_flags, neutral_pose
 from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.pool import parallel_map
 from smp_flightsim.runlog.columns import QUAT
 
 FREQUENCIES_RAD_S: tuple[float, ...] = tuple(10.0 ** (k / 5.0) for k in range(-5, 7))

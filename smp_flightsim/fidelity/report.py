@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 from cueing.perception import CanalParams, OtolithParams, perceived_rotation, perceived_specific_force
-from smp_flightsim.atomicfile import write_atomic
 from smp_flightsim.fidelity.motion import HeadMotion, on_step
+from smp_flightsim.files import write_atomic
 from smp_flightsim.model.params import GRAVITY_M_S2
 
 CHANNELS = ("roll", "pitch", "yaw", "surge", "sway", "heave")

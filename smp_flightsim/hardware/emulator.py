@@ -7,7 +7,7 @@ What it emulates (the paper's cRIO-9082 target with its velocity-controlled driv
   (k) acting on the plant of Eq. (2) in body form with the nominal model: with the twist error
   e = J(q, R) q_dot_drive - v (v the drive-imposed twist [P0_dot, omega_body]),
   u = [m a + m g e_z, I a + omega x I omega], a = k e + k^2/4 int e (critically damped;
-  `control.so3.inverse_dynamics`), so the rig preset's friction, CoM offset, inertia and slip
+  `model.dynamics.inverse_dynamics`), so the rig preset's friction, CoM offset, inertia and slip
   act as they would on the rig. Disabled drives servo to zero velocity (holding still as brakes
   would).
 - Modes: HOLD enables the drives at zero velocity (and clears a tripped watchdog); ENABLE
@@ -50,10 +50,8 @@ from functools import partial
 
 import numpy as np
 
-from smp_flightsim.control.so3 import inverse_dynamics
 from smp_flightsim.hardware.auth import HELLO_MAGIC, RigAuthenticator, magic_of
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
-from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import (
     VERSION,
     VERSION_AUTH,
@@ -67,10 +65,11 @@ from smp_flightsim.hardware.protocol import (
     decode_command,
     encode_feedback,
 )
-from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.dynamics import inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
 from smp_flightsim.model.uncertainty import ControlDelay, preset
+from smp_flightsim.realtime.priority import realtime_priority
 
 
 @dataclass(frozen=True)

@@ -45,19 +45,18 @@ import gc
 import math
 import signal
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from smp_flightsim.closedloop.reference import SampledReference
 from smp_flightsim.control.interface import Controller, Measurement, ReferenceSample
-from smp_flightsim.control.kernels import OUT_SIZE
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware.auth import REJECT_MAGIC, WELCOME_MAGIC, ClientHandshake, Rejected, key_id, magic_of
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.measurement import FeedbackFilter
-from smp_flightsim.hardware.priority import realtime_priority
 from smp_flightsim.hardware.protocol import (
     VERSION,
     VERSION_AUTH,
@@ -75,13 +74,13 @@ from smp_flightsim.hardware.protocol import (
 )
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
-from smp_flightsim.model import attitude as att
 from smp_flightsim.model.plant import LimitFlag, neutral_pose
-from smp_flightsim.reference import SampledReference
+from smp_flightsim.realtime.clock import Clock, RealtimeClock
+from smp_flightsim.realtime.motion import minimum_jerk
+from smp_flightsim.realtime.priority import realtime_priority
 from smp_flightsim.runlog.columns import COLUMNS, INDEX
 from smp_flightsim.runlog.rows import AT, record, reference_table
 
-_SPIN_NS = 300_000
 _STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
 _QA = INDEX["qa1_rad_s"]
 _NAN6 = np.full(6, np.nan)
@@ -132,62 +131,6 @@ class AuthenticationFailed(HardwareAbort):
     """The rig refused this key (it holds another): nothing was enabled."""
 
 
-@dataclass
-class LoopStats:
-    """Timing of the control periods."""
-
-    period_ns: int
-    lateness_ns: list[int] = field(default_factory=list)
-    missed_deadlines: int = 0
-
-    def summary(self) -> dict[str, Any]:
-        late = np.asarray(self.lateness_ns, dtype=float) * 1e-6
-        pct = (lambda p: float(np.percentile(late, p))) if late.size else (lambda p: math.nan)
-        return {
-            "periods": int(late.size),
-            "jitter_p50_ms": pct(50),
-            "jitter_p99_ms": pct(99),
-            "jitter_max_ms": float(late.max()) if late.size else math.nan,
-            "missed_deadlines": self.missed_deadlines,
-        }
-
-
-class Clock(Protocol):
-    """The loop's time: `now_ns` (ns, any origin), `wait` for the next period (returns how many
-    periods it advanced), and the timing it recorded."""
-
-    stats: LoopStats
-
-    def now_ns(self) -> int: ...
-
-    def wait(self) -> int: ...
-
-
-class RealtimeClock:
-    """Deadlines every `period_ns` on the monotonic clock, from its creation."""
-
-    def __init__(self, period_ns: int) -> None:
-        self.period_ns = period_ns
-        self.stats = LoopStats(period_ns)
-        self.next_ns = time.monotonic_ns() + period_ns
-
-    def now_ns(self) -> int:
-        return time.monotonic_ns()
-
-    def wait(self) -> int:
-        """Sleep until the next deadline; the number of periods it advances (> 1 after a miss)."""
-        while (left := self.next_ns - time.monotonic_ns()) > _SPIN_NS:
-            time.sleep((left - _SPIN_NS) * 1e-9)
-        while time.monotonic_ns() < self.next_ns:
-            pass
-        late = time.monotonic_ns() - self.next_ns
-        self.stats.lateness_ns.append(late)
-        periods = 1 + late // self.period_ns
-        self.stats.missed_deadlines += periods - 1
-        self.next_ns += periods * self.period_ns
-        return periods
-
-
 @dataclass(frozen=True)
 class StopReport:
     reason: str | None  # None: the flight ended normally
@@ -208,16 +151,6 @@ class HardwareRun:
     approach_s: float
     protocol: int | None  # the version the rig spoke (None: no valid feedback)
     authentication_failed: bool = False  # the rig refused the key (`AuthenticationFailed`)
-
-
-def minimum_jerk(duration_s: float, t_s: float) -> tuple[float, float, float]:
-    """(s, s_dot, s_ddot) of the minimum-jerk law from 0 to 1 over duration_s (zero rate and
-    acceleration at both ends; held at the ends outside it); peak s_dot 1.875 / duration_s."""
-    tau = min(max(t_s / duration_s, 0.0), 1.0)
-    s = tau**3 * (10 - 15 * tau + 6 * tau * tau)
-    sd = 30 * tau**2 * (1 - tau) ** 2 / duration_s
-    sdd = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration_s**2
-    return s, sd, sdd
 
 
 @dataclass(frozen=True)
@@ -502,14 +435,10 @@ def _log_row(row: np.ndarray, near: np.ndarray, meas: Measurement, cmd: Any, fla
     """The platform's and the command's cells of one row (the reference's are in it): as the
     simulated loop writes them, with the measured pose and twist as the true ones, the true
     Delta_K unknown (NaN), and the motor set-points sent as the motor rates."""
-    out = np.full(OUT_SIZE, np.nan)
-    out[0:6] = cmd.u
-    if cmd.dk_hat is not None:
-        out[6:12] = cmd.dk_hat
-    if cmd.sigma is not None:
-        out[12:18] = cmd.sigma
+    dk_hat = _NAN6 if cmd.dk_hat is None else cmd.dk_hat
+    sigma = _NAN6 if cmd.sigma is None else cmd.sigma
     # the motor cells get the set-points below, whatever record writes there
-    if record(AT, row, near, meas.pose, meas.rate, meas.pose, meas.rate, meas.q, meas.qdot, out, flags, _NAN6, _NAN6) != 0:
+    if record(AT, row, near, meas.pose, meas.rate, meas.pose, meas.rate, meas.q, meas.qdot, cmd.u, dk_hat, sigma, flags, _NAN6, _NAN6) != 0:
         raise UnsafeCommand(f"non-finite measurement at t = {row[0]:.3f} s")
     row[_QA : _QA + 6] = qa
 

@@ -24,11 +24,12 @@ from typing import Any
 
 import numpy as np
 
+from smp_flightsim.closedloop.reference import SampledReference
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.hardware.emulator import EmulatorParams, RigEmulator
 from smp_flightsim.hardware.endpoint import Address
-from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, LoopStats, fly_hardware
-from smp_flightsim.reference import SampledReference
+from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
+from smp_flightsim.realtime.clock import LoopStats
 
 
 class MemorySocket:

@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from smp_flightsim.control.interface import Measurement
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware.protocol import Feedback, joints_from_counts
-from smp_flightsim.model import attitude as att
 from smp_flightsim.model.kinematics import geometry
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.sensors import SensorParams, assemble_measurement, lowpass_alpha

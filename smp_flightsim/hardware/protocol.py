@@ -30,7 +30,7 @@ from enum import IntEnum, IntFlag
 
 import numpy as np
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.model.params import MechanicalParams
 
 VERSION = 2

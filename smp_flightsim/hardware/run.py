@@ -13,16 +13,17 @@ from aircraft.modes import ModeFit
 from aircraft.trajectory import FlightTrajectory
 from cueing.washout import WashoutResult
 from smp_flightsim import __version__
+from smp_flightsim.closedloop.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
+from smp_flightsim.closedloop.reference import SampledReference, sample
+from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.interface import Controller
-from smp_flightsim.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
 from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.endpoint import Transport
-from smp_flightsim.hardware.link import Clock, HardwareConfig, HardwareRun, RealtimeClock, ReferenceFeed, fly_hardware
-from smp_flightsim.hardware.log_thread import LogThread
+from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, ReferenceFeed, fly_hardware
 from smp_flightsim.model.plant import neutral_pose
-from smp_flightsim.reference import SampledReference, sample
+from smp_flightsim.realtime.clock import Clock, RealtimeClock
+from smp_flightsim.realtime.log_thread import LogThread
 from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
-from smp_flightsim.summary import summarise
 
 
 def fly_hardware_logged(

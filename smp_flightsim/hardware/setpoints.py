@@ -3,7 +3,7 @@
 The rig's drives follow velocity commands; the controllers output u = [F (N, base frame),
 tau (N m, body axes)] for the plant of Eq. (2) in body form. The outer loop turns one into the
 other with the nominal model the controllers use (Table I), the inverse of
-`control.so3.inverse_dynamics`:
+`model.dynamics.inverse_dynamics`:
 1. the commanded twist acceleration a = [(F - m g e_z) / m, I^-1 (tau - omega x I omega)] with
    omega the commanded body rate;
 2. integrated over the control interval: v_cmd <- v_cmd + a dt (v_cmd = [P0_dot (base frame),
@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smp_flightsim.control.so3 import inverse_dynamics
-from smp_flightsim.model.dynamics import inertia
+from smp_flightsim.model.dynamics import inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import JacobianParts, geometry, jacobian_parts, joint_rates, pose_rates
 from smp_flightsim.model.params import MechanicalParams
 

@@ -59,14 +59,14 @@ from cueing.washout import (
     heading_rad,
     platform_quaternion,
 )
+from smp_flightsim.closedloop.platform import rotation_capability
+from smp_flightsim.closedloop.reference import CUE_WIDTH
 from smp_flightsim.control.interface import ReferenceSample
-from smp_flightsim.hardware.link import minimum_jerk
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.live.telemetry import Arrival
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.capability import rotation_capability
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import neutral_pose
-from smp_flightsim.reference import CUE_WIDTH
+from smp_flightsim.realtime.motion import minimum_jerk
 
 GRAVITY_M_S2 = 9.80665
 PERIOD_HISTORY = 15  # arrival intervals the sender's period is the median of

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 
 VERSION = 24
 LAYOUT = struct.Struct("!II3d22fI4I36fI4fI3I9fIif10f")  # 408 bytes

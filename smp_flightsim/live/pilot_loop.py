@@ -1,6 +1,7 @@
 """`live --pilot`: the pilot's JSBSim flown in real time in a thread of its own, its samples sent
 as net-FDM datagrams to the live loop's own UDP port (so they pass the same gate as any
-simulator's), its controls on the viewer's Pilot panel.
+simulator's); its controls come from whoever holds the `Pilot` (the viewer's Pilot panel, wired
+by `launch.py live --pilot`), its status goes to `on_status`.
 
 A Reset puts the aircraft back at its start, behind where it flew: the gate drops the first
 packets as late ones, then takes the new track (`telemetry.REJOIN_PACKETS`). A Trim restarts the
@@ -13,24 +14,22 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from typing import Any
+from collections.abc import Callable
 
 from smp_flightsim.live.netfdm import encode
 from smp_flightsim.live.pilot import Pilot
-from smp_flightsim.viewer.pilot_panel import add_pilot_panel
 
 STEP_S = 0.02
 
 
 class PilotThread:
-    """The pilot flying while the run lasts; ValueError (one line) for an unknown aircraft or one
-    that does not trim."""
+    """`pilot` flying while the run lasts, its samples sent to `address`; a diverged flight's one
+    line goes to `on_status` (nothing is sent until a Reset)."""
 
-    def __init__(self, viewer: Any, aircraft: str, address: tuple[str, int]) -> None:
-        self.pilot = Pilot(aircraft)
+    def __init__(self, pilot: Pilot, address: tuple[str, int], on_status: Callable[[str], None]) -> None:
+        self.pilot = pilot
         self.address = address
-        self.panel = add_pilot_panel(viewer.server.gui, self.pilot.set_controls, self.pilot.trim, self.pilot.reset, self.pilot.controls)
-        self.panel.set_status(f"flying the **{aircraft}**: move the stick; Trim levels it where it is, Reset starts again")
+        self.on_status = on_status
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="pilot", daemon=True)
         self._thread.start()
@@ -44,7 +43,7 @@ class PilotThread:
                     for s in self.pilot.advance(STEP_S):
                         sock.sendto(encode(s), self.address)
                 except ValueError as exc:  # a diverged flight: nothing is sent until Reset
-                    self.panel.set_status(f"**{exc}**")
+                    self.on_status(f"**{exc}**")
                     time.sleep(STEP_S)
                     continue
                 left = due - time.monotonic()

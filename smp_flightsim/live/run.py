@@ -21,13 +21,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from smp_flightsim.closedloop.loop import ClosedLoop
 from smp_flightsim.control.interface import Controller, ReferenceSample
-from smp_flightsim.hardware.link import Clock, LoopStats
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.live.cueing import LiveCueing
 from smp_flightsim.live.telemetry import Arrival
-from smp_flightsim.loop import ClosedLoop
-from smp_flightsim.model import attitude as att
 from smp_flightsim.model.plant import InitialState, PlantParams
+from smp_flightsim.realtime.clock import Clock, SteppedClock
 from smp_flightsim.runlog import COLUMNS, INDEX, RunLog
 from smp_flightsim.runlog.columns import REF_POSE_COLUMNS
 from smp_flightsim.runlog.rows import reference_table
@@ -222,23 +222,6 @@ def fly_live(
     meta = {"plant": "sim", "limit_counts": loop.plant.limit_counts()}
     log = RunLog(None, meta, {c: data[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
     return LiveResult(log, source.counts(), np.array(feed.latency_ms), clock.stats.summary(), stop, feed)
-
-
-class SteppedClock:
-    """Simulated time for `fly_live`: `wait` advances one period at once (no real time passes)."""
-
-    def __init__(self, period_ns: int) -> None:
-        self.period_ns = period_ns
-        self.next_ns = period_ns
-        self.stats = LoopStats(period_ns)
-
-    def now_ns(self) -> int:
-        return self.next_ns - self.period_ns
-
-    def wait(self) -> int:
-        self.next_ns += self.period_ns
-        self.stats.lateness_ns.append(0)
-        return 1
 
 
 def warm_up(controller: Controller[Any], plant: PlantParams, cueing: LiveCueing) -> None:

@@ -8,9 +8,9 @@ import math
 import numpy as np
 
 from aircraft.trajectory import FlightTrajectory
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.live.netfdm import NetFdmSample
 from smp_flightsim.live.telemetry import EARTH_RADIUS_M
-from smp_flightsim.model import attitude as att
 
 LATITUDE0_RAD, LONGITUDE0_RAD = math.radians(47.0), math.radians(8.0)
 
@@ -19,7 +19,7 @@ def netfdm_samples(tr: FlightTrajectory, rate_hz: float) -> list[tuple[float, Ne
     """(time s, sample) every 1 / rate_hz s of the trajectory (interpolated; the attitude by slerp)
     as a net-FDM sender would fill them: ZYX Euler angles and their rates, geodetic position from
     the NED track about (47 N, 8 E), body velocity, specific force at the pilot."""
-    from smp_flightsim.flight import slerp
+    from smp_flightsim.closedloop.flight import slerp
 
     t = np.arange(0.0, tr.time_s[-1], 1.0 / rate_hz)
     quat = slerp(t, tr.time_s, tr.quaternion_wxyz)

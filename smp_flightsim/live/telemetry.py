@@ -42,8 +42,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.live.netfdm import NetFdmSample, PacketError, decode
-from smp_flightsim.model import attitude as att
 
 Address = tuple[str, int]
 DUPLICATE_HISTORY = 16

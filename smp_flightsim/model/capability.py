@@ -1,5 +1,6 @@
-"""The SMP's angular capability along a translation reference, in the form the rotation stage
-takes (`cueing.rotation.RotationCapability`): the wheels' rates and their limits.
+"""The SMP's angular capability along a translation reference: the map from the base-frame angular
+velocity to the wheels' rates, and what the translation already takes from them (the rotation
+stage's `cueing.rotation.RotationCapability`, with the limits: `closedloop.platform`).
 
 With the stages at q (from the cockpit position by inverse kinematics) moving at q_dot_s =
 M(q)^-1 P0_dot (Eq. 1a), the base-frame angular velocity is Omega = W(q) q_dot_w + C(q) q_dot_s
@@ -12,15 +13,14 @@ the motor acceleration (`MechanicalParams.joint_accel_limits`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from cueing.rotation import RotationCapability
+from smp_flightsim.geometry.linalg3 import inv3_into, solve3_into
+from smp_flightsim.jit import kernel
 from smp_flightsim.model.kinematics import Geometry, geometry, jacobian_parts_into, new_jacobian_parts, stage_positions
-from smp_flightsim.model.linalg3 import inv3_into, solve3_into
 from smp_flightsim.model.params import MechanicalParams
 
 
-@njit(cache=True)
+@kernel
 def _maps(g: Geometry, position: np.ndarray, velocity: np.ndarray, amap: np.ndarray, boff: np.ndarray) -> bool:
     """A (n, 3, 3) and b (n, 3) for the cockpit positions (n, 3) (base frame, m) and velocities
     (n, 3) (m/s); False when a position has no stage solution."""
@@ -40,12 +40,12 @@ def _maps(g: Geometry, position: np.ndarray, velocity: np.ndarray, amap: np.ndar
     return True
 
 
-def rotation_capability(mech: MechanicalParams, position_m: np.ndarray, velocity_m_s: np.ndarray) -> RotationCapability:
-    """The capability along the cockpit positions (n, 3) (absolute, base frame, m) and velocities
-    (n, 3) (m/s) of a translation reference. ValueError when a position is outside the workspace."""
+def wheel_rate_maps(mech: MechanicalParams, position_m: np.ndarray, velocity_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A (n, 3, 3), b (n, 3)) along the cockpit positions (n, 3) (absolute, base frame, m) and
+    velocities (n, 3) (m/s) of a translation reference. ValueError when a position is outside the
+    workspace."""
     n = len(position_m)
     amap, boff = np.empty((n, 3, 3)), np.empty((n, 3))
     if not _maps(geometry(mech), np.ascontiguousarray(position_m, dtype=np.float64), np.ascontiguousarray(velocity_m_s, dtype=np.float64), amap, boff):
         raise ValueError("the translation reference leaves the workspace (no stage positions reach it)")
-    limits = mech.joint_rate_limits()[3:6]
-    return RotationCapability(amap, boff, limits.copy(), mech.joint_accel_limits()[3:6].copy())
+    return amap, boff

@@ -23,10 +23,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.compiled import inlined, inplace
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import inlined, inplace, kernel
 from smp_flightsim.model.params import MechanicalParams
 
 
@@ -49,7 +48,7 @@ def inertia(params: MechanicalParams) -> Inertia:
     )
 
 
-@njit(cache=True)
+@kernel
 def mass_matrix(b: Inertia, x: np.ndarray) -> np.ndarray:
     """M_A(x), Eq. (2)-(2a), 6x6."""
     st, ct = np.sin(x[4]), np.cos(x[4])
@@ -62,7 +61,7 @@ def mass_matrix(b: Inertia, x: np.ndarray) -> np.ndarray:
     return m
 
 
-@njit(cache=True)
+@kernel
 def mass_matrix_rate(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
     """d/dt M_A(x) along x_dot (used by Eqs. 6a and 16), 6x6."""
     st, ct, thd = np.sin(x[4]), np.cos(x[4]), xd[4]
@@ -83,7 +82,7 @@ def coriolis_into(b: Inertia, st: float, ct: float, xd: np.ndarray, f: np.ndarra
     f[5] = 2.0 * (b.axial - b.transverse) * st * ct * thd * psd - b.axial * ct * phd * thd
 
 
-@njit(cache=True)
+@kernel
 def coriolis(b: Inertia, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
     """f(x, x_dot) as a new array."""
     f = np.empty(6)
@@ -107,7 +106,7 @@ def gravity_vector_into(b: Inertia, sp: float, cp: float, st: float, ct: float, 
     g[4] = mg * (-ct * rx - st * sp * ry - st * cp * rz)
 
 
-@njit(cache=True)
+@kernel
 def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np.ndarray:
     """The gravity vector as a new array (see `gravity_vector_into`)."""
     g = np.empty(6)
@@ -115,7 +114,7 @@ def gravity_vector(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> np
     return g
 
 
-@njit(cache=True)
+@kernel
 def potential_energy(b: Inertia, x: np.ndarray, com_offset_body: np.ndarray) -> float:
     """m g (Z + (R r_c)_z) (J) at the Euler pose x, the potential whose gradient is `gravity_vector`
     (the tests check that it is)."""
@@ -148,7 +147,7 @@ def gravity_torque_into(b: Inertia, quat: np.ndarray, com_offset_body: np.ndarra
     out[2] = mg * (rx * u1 - ry * u0)
 
 
-@njit(cache=True)
+@kernel
 def body_energy(b: Inertia, pose: np.ndarray, twist: np.ndarray, com_offset_body: np.ndarray) -> float:
     """Kinetic plus potential energy (J) of the pose [P0, quat] (7,) moving with the twist
     [P0_dot, omega_body] (6,): 1/2 m |P0_dot|^2 + 1/2 omega^T I omega + m g (Z + (R r_c)_z)."""
@@ -158,3 +157,15 @@ def body_energy(b: Inertia, pose: np.ndarray, twist: np.ndarray, com_offset_body
     att.rotate_into(pose[3:7], com_offset_body, rc)
     return kinetic + b.mass * b.gravity * (pose[2] + rc[2])
 
+
+@kernel
+def inverse_dynamics(b: Inertia, acc: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
+    """out = [m acc[0:3] + m g e_z, I acc[3:6] + omega x I omega]: the force and body torque
+    that give the twist acceleration acc on the nominal model (Eq. 2 in body form, weight held)."""
+    gyroscopic_into(b, omega, out[3:6])
+    out[0] = b.mass * acc[0]
+    out[1] = b.mass * acc[1]
+    out[2] = b.mass * (acc[2] + b.gravity)
+    out[3] += b.axial * acc[3]
+    out[4] += b.transverse * acc[4]
+    out[5] += b.transverse * acc[5]

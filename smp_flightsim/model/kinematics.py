@@ -28,11 +28,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.compiled import inlined, inplace
-from smp_flightsim.model import attitude as att
-from smp_flightsim.model.linalg3 import inv3_into, matmul3_into, solve3_into
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.geometry.linalg3 import inv3_into, matmul3_into, solve3_into
+from smp_flightsim.jit import inlined, inplace, kernel
 from smp_flightsim.model.params import MechanicalParams
 
 _SQRT2 = np.sqrt(2.0)
@@ -80,7 +79,7 @@ def cockpit_position_into(g: Geometry, q: np.ndarray, out: np.ndarray) -> None:
     out[2] = g.wheel_height + np.sqrt(g.contact_distance**2 - rho2)
 
 
-@njit(cache=True)
+@kernel
 def cockpit_position(g: Geometry, q: np.ndarray) -> np.ndarray:
     """P0(q) as a new array (see `cockpit_position_into`)."""
     out = np.empty(3)
@@ -115,7 +114,7 @@ def position_jacobian_into(g: Geometry, q: np.ndarray, p0: np.ndarray, m: np.nda
         m[2, j] = -m[2, j] / (2.0 * dz)
 
 
-@njit(cache=True)
+@kernel
 def position_jacobian(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
     """M(q) as a new array (see `position_jacobian_into`)."""
     m = np.empty((3, 3))
@@ -132,7 +131,7 @@ def contact_directions_into(g: Geometry, q: np.ndarray, p0: np.ndarray, n: np.nd
         n[i, 2] = (g.wheel_height - p0[2]) / g.contact_distance
 
 
-@njit(cache=True)
+@kernel
 def contact_directions(g: Geometry, q: np.ndarray, p0: np.ndarray) -> np.ndarray:
     """The rows n_i as a new array (see `contact_directions_into`)."""
     n = np.empty((3, 3))
@@ -177,7 +176,7 @@ class JacobianParts(NamedTuple):
     n: np.ndarray  # rows: unit vectors from the cockpit centre to the small spheres
 
 
-@njit(cache=True)
+@kernel
 def new_jacobian_parts() -> JacobianParts:
     """Uninitialised storage for `jacobian_parts_into`."""
     e = np.empty((4, 3, 3))
@@ -195,7 +194,7 @@ def jacobian_parts_into(g: Geometry, q: np.ndarray, parts: JacobianParts, p0: np
     _coupling_matrix_into(g, parts.n, parts.m, parts.coupling)
 
 
-@njit(cache=True)
+@kernel
 def jacobian_parts(g: Geometry, q: np.ndarray) -> JacobianParts:
     """The blocks of J as new arrays (see `jacobian_parts_into`)."""
     parts = new_jacobian_parts()
@@ -203,7 +202,7 @@ def jacobian_parts(g: Geometry, q: np.ndarray) -> JacobianParts:
     return parts
 
 
-@njit(cache=True)
+@kernel
 def jacobian(g: Geometry, q: np.ndarray, quat: np.ndarray) -> np.ndarray:
     """J(q, R), 6x6: [P0_dot; omega_body] = J q_dot (+ Delta_K), at attitude quat (w, x, y, z)."""
     parts = jacobian_parts(g, q)
@@ -230,7 +229,7 @@ def joint_rates_into(parts: JacobianParts, quat: np.ndarray, v: np.ndarray, qd: 
     solve3_into(parts.wheel, qd[3:6], qd[3:6])
 
 
-@njit(cache=True)
+@kernel
 def joint_rates(parts: JacobianParts, quat: np.ndarray, v: np.ndarray) -> np.ndarray:
     """q_dot = J^-1 v as a new array."""
     qd = np.empty(6)
@@ -249,7 +248,7 @@ def pose_rates_into(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray, out:
     att.rotate_inv_into(quat, out[3:6], out[3:6])
 
 
-@njit(cache=True)
+@kernel
 def pose_rates(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """J q_dot as a new array."""
     out = np.empty(6)
@@ -257,7 +256,7 @@ def pose_rates(parts: JacobianParts, quat: np.ndarray, qd: np.ndarray) -> np.nda
     return out
 
 
-@njit(cache=True)
+@kernel
 def stage_positions(g: Geometry, p0: np.ndarray) -> np.ndarray:
     """Inverse kinematics: stage positions q1..q3 (m) that put the cockpit centre at p0.
 

@@ -32,8 +32,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from smp_flightsim.compiled import BoundKernel, compiled_entry, inlined, inplace
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import inlined, inplace
+from smp_flightsim.jit.entry import BoundKernel, compiled_entry
 from smp_flightsim.model import uncertainty as unc_mod
 from smp_flightsim.model.dynamics import Inertia, gravity_torque_into, gyroscopic_into, inertia
 from smp_flightsim.model.kinematics import (

@@ -21,10 +21,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.compiled import inlined, inplace
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import inlined, inplace, kernel
 from smp_flightsim.model.kinematics import Geometry, cockpit_position, position_jacobian
 from smp_flightsim.model.params import MechanicalParams
 
@@ -109,7 +108,7 @@ def quantise_into(sk: SensorKernel, q: np.ndarray, out: np.ndarray) -> None:
             out[i] = q[i]
 
 
-@njit(cache=True)
+@kernel
 def quantise(sk: SensorKernel, q: np.ndarray) -> np.ndarray:
     """The encoder reading as a new array (see `quantise_into`)."""
     out = np.empty(6)
@@ -137,7 +136,7 @@ def ahrs_sample_into(
         imu[4 + i] += sk.imu_alpha * (omega[i] + bias[3 + i] + noise[3 + i] * sk.imu_std[3 + i] - imu[4 + i])
 
 
-@njit(cache=True)
+@kernel
 def ahrs_start(quat: np.ndarray, omega: np.ndarray, bias: np.ndarray) -> np.ndarray:
     """The AHRS output (7,) at rest on its bias: q exp(bias_angle), omega + bias_rate."""
     imu = np.empty(7)
@@ -146,7 +145,7 @@ def ahrs_start(quat: np.ndarray, omega: np.ndarray, bias: np.ndarray) -> np.ndar
     return imu
 
 
-@njit(cache=True)
+@kernel
 def assemble_measurement(g: Geometry, q_enc: np.ndarray, qd_enc: np.ndarray, imu: np.ndarray, pose: np.ndarray, rate: np.ndarray) -> None:
     """Fill pose (7,) = [P0, quaternion] and rate (6,) = [P0_dot, body rate] with what the
     controller sees (see module docstring)."""

@@ -19,8 +19,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from smp_flightsim.compiled import inlined, inplace
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import inlined, inplace
 from smp_flightsim.model.dynamics import Inertia
 from smp_flightsim.model.kinematics import JacobianParts
 

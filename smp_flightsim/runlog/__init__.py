@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from aircraft.csvtable import TableError, check_magnitudes, read_table
-from smp_flightsim.atomicfile import write_atomic
+from smp_flightsim.files import write_atomic
 from smp_flightsim.runlog.columns import (
     COLUMNS,
     ERROR_COLUMNS,

@@ -11,7 +11,8 @@ The tables of 5^i and 2^k / 5^i are computed exactly here from Python integers.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from smp_flightsim.jit import kernel
 
 _POW5_INV_BITCOUNT = 125
 _POW5_BITCOUNT = 125
@@ -39,7 +40,7 @@ _DIGIT_PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode("asc
 _POW10 = np.array([10**i for i in range(20)], dtype=np.uint64)
 
 
-@njit(cache=True)
+@kernel
 def _umul128(a: np.uint64, b: np.uint64) -> tuple[np.uint64, np.uint64]:
     """The 128-bit product a b as (low, high) 64-bit words."""
     m32 = np.uint64(0xFFFFFFFF)
@@ -54,7 +55,7 @@ def _umul128(a: np.uint64, b: np.uint64) -> tuple[np.uint64, np.uint64]:
     return lo, hi
 
 
-@njit(cache=True)
+@kernel
 def _mul_shift(m: np.uint64, lo: np.uint64, hi: np.uint64, j: int) -> np.uint64:
     """(m * [hi:lo]) >> j for 64 < j < 128."""
     b0_lo, b0_hi = _umul128(m, lo)
@@ -65,7 +66,7 @@ def _mul_shift(m: np.uint64, lo: np.uint64, hi: np.uint64, j: int) -> np.uint64:
     return (s_hi << (np.uint64(64) - d)) | (s_lo >> d)
 
 
-@njit(cache=True)
+@kernel
 def _pow5_factor(v: np.uint64) -> int:
     n = 0
     while v % np.uint64(5) == np.uint64(0):
@@ -74,12 +75,12 @@ def _pow5_factor(v: np.uint64) -> int:
     return n
 
 
-@njit(cache=True)
+@kernel
 def _pow5_bits(e: int) -> int:
     return ((e * 1217359) >> 19) + 1
 
 
-@njit(cache=True)
+@kernel
 def shortest(bits: np.uint64) -> tuple[np.uint64, int]:
     """Ryu: (digits, e10) with x = digits 10^e10 for the positive finite double x of IEEE bit
     pattern `bits`, digits the shortest that reads back as x (the closest if several)."""
@@ -165,7 +166,7 @@ def shortest(bits: np.uint64) -> tuple[np.uint64, int]:
     return vr + np.uint64(1 if up else 0), e10 + removed
 
 
-@njit(cache=True)
+@kernel
 def _put_uint(out: np.ndarray, pos: int, v: np.uint64, n: int) -> None:
     """The n decimal digits of v at out[pos:pos + n] (zero-padded), two at a time."""
     i = pos + n
@@ -180,7 +181,7 @@ def _put_uint(out: np.ndarray, pos: int, v: np.uint64, n: int) -> None:
         out[pos] = 48 + int(v % np.uint64(10))
 
 
-@njit(cache=True)
+@kernel
 def _n_digits(v: np.uint64) -> int:
     n = 1
     while n < 20 and v >= _POW10[n]:
@@ -188,13 +189,13 @@ def _n_digits(v: np.uint64) -> int:
     return n
 
 
-@njit(cache=True)
+@kernel
 def _put3(out: np.ndarray, pos: int, a: int, b: int, c: int) -> int:
     out[pos], out[pos + 1], out[pos + 2] = a, b, c
     return pos + 3
 
 
-@njit(cache=True)
+@kernel
 def put_repr(out: np.ndarray, pos: int, x: float, bits: np.uint64) -> int:
     """Write repr(x) as ASCII at out[pos:] (uint8), bits being x's IEEE bit pattern; the position after it."""
     if x != x:
@@ -252,7 +253,7 @@ def put_repr(out: np.ndarray, pos: int, x: float, bits: np.uint64) -> int:
     return pos + ne
 
 
-@njit(cache=True)
+@kernel
 def _put_int(out: np.ndarray, pos: int, v: int) -> int:
     if v < 0:
         out[pos] = 45
@@ -263,7 +264,7 @@ def _put_int(out: np.ndarray, pos: int, v: int) -> int:
     return pos + n
 
 
-@njit(cache=True)
+@kernel
 def csv_rows(rows: np.ndarray, int_column: int, blank_nan: np.ndarray) -> np.ndarray:
     """CSV text (ASCII bytes) of rows (n, m), each cell as `repr`, column int_column as an
     integer (truncated), NaN as an empty cell in the columns where blank_nan (m,) is set; one

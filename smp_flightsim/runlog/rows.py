@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
+from smp_flightsim.jit import kernel
 from smp_flightsim.runlog.columns import (
     COLUMNS,
     CUE_COLUMNS,
@@ -37,7 +37,7 @@ _FIRSTS = ("x_m", "qw", "xdot_m_s", "meas_x_m", "meas_qw", "meas_xdot_m_s", "q1_
 AT = np.array([INDEX[c] for c in _FIRSTS])  # where `record` writes
 
 
-@njit(cache=True)
+@kernel
 def _pose_cells(row: np.ndarray, i_pose: int, i_quat: int, i_twist: int, pose: np.ndarray, twist: np.ndarray, near: np.ndarray) -> None:
     e = np.empty(3)
     att.euler_into(pose[3:7], near, e)
@@ -51,30 +51,31 @@ def _pose_cells(row: np.ndarray, i_pose: int, i_quat: int, i_twist: int, pose: n
         row[i_quat + j] = pose[3 + j]
 
 
-@njit(cache=True)
+@kernel
 def record(
     at: np.ndarray, row: np.ndarray, near: np.ndarray, x: np.ndarray, xd: np.ndarray, mpose: np.ndarray, mrate: np.ndarray,
-    q: np.ndarray, qd: np.ndarray, out: np.ndarray, flags: int, dk: np.ndarray, motor_factor: np.ndarray,
+    q: np.ndarray, qd: np.ndarray, u: np.ndarray, dk_hat: np.ndarray, sigma: np.ndarray, flags: int, dk: np.ndarray,
+    motor_factor: np.ndarray,
 ) -> int:
     """Write the platform's and the command's cells of one row (the reference's are in it already):
-    the true pose x (7,) and twist xd (6,), the measurement, the joints, out (18,) = u, Delta_K_hat,
-    sigma (NaN where a controller reports none), the limit bits, the true Delta_K (NaN on the rig)
+    the true pose x (7,) and twist xd (6,), the measurement, the joints, the command u (6,), the
+    Delta_K estimate and sigma (6,) (NaN where a controller reports none), the limit bits, the true Delta_K (NaN on the rig)
     and the motor rates; near (2, 3) holds the previous row's Euler angles (rad) of the true and
     measured attitude and receives this row's. Returns 1 (nothing written) if u is not finite, 2
     if the state is not finite, else 0."""
     for j in range(6):
-        if not np.isfinite(out[j]):
+        if not np.isfinite(u[j]):
             return 1
     _pose_cells(row, at[0], at[1], at[2], x, xd, near[0])
     _pose_cells(row, at[3], at[4], at[5], mpose, mrate, near[1])
     for j in range(6):
         row[at[6] + j] = q[j]
         row[at[7] + j] = qd[j]
-        row[at[8] + j] = out[j]
+        row[at[8] + j] = u[j]
         row[at[10] + j] = dk[j]
         row[at[11] + j] = motor_factor[j] * qd[j]
-        row[at[12] + j] = out[6 + j]
-        row[at[13] + j] = out[12 + j]
+        row[at[12] + j] = dk_hat[j]
+        row[at[13] + j] = sigma[j]
     row[at[9]] = flags
     e = np.empty(3)
     row[at[14]] = att.error_into(x[3:7], row[at[15] : at[15] + 4], e) * _DEG

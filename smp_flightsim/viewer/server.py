@@ -476,7 +476,7 @@ class Viewer:
 
 def fly_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, runs_dir: Path, progress: Callable[[float], None]) -> Path:
     """Fly as `launch.py fly` does and save its log in runs_dir (the viewer's Fly button)."""
-    from smp_flightsim.flight import FlightSpec, fly_logged
+    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
 
     m = resolve(maneuver).with_overrides(aircraft=aircraft)
     ctrl = make_controller(controller)

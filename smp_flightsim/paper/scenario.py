@@ -13,7 +13,7 @@ translation is about the neutral point):
     [[uncertainty_add]]      kind = "KinematicStep", start_s = 10.0, value = [...]   (SI fields)
     [[uncertainty_replace]]  kind = "CoulombFriction", torque = [...]                (SI fields)
 
-The built-in scenarios live in `smp_flightsim/scenarios/*.toml`.
+The built-in scenarios live in `smp_flightsim/paper/scenarios/*.toml`.
 """
 
 from __future__ import annotations
@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.metrics import AXES
+from smp_flightsim.closedloop.metrics import AXES
+from smp_flightsim.closedloop.reference import Hold, ReferenceTrajectory, Sinusoid
+from smp_flightsim.files import read_toml
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, component_from_dict, preset
-from smp_flightsim.reference import Hold, ReferenceTrajectory, Sinusoid
-from smp_flightsim.tomlfile import read_toml
 
 
 class ScenarioError(ValueError):
@@ -162,7 +162,7 @@ _ORDER = ("step-roll", "sine-roll", "circle", "robust-kinematic", "robust-dynami
 
 
 def _builtin_files() -> list[Path]:
-    folder = resources.files("smp_flightsim.scenarios")
+    folder = resources.files("smp_flightsim.paper.scenarios")
     return sorted(Path(str(folder / p.name)) for p in folder.iterdir() if p.name.endswith(".toml"))
 
 

@@ -21,9 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.jit import inplace, kernel
 
 _SMALL = 1e-8  # below this angle (rad) exp and log use their series
 
@@ -259,7 +258,7 @@ def generalised_to_body_torque_into(phi: float, theta: float, u_euler: np.ndarra
     out[2] = -sf * t1 + cf * t2 / ct
 
 
-@njit(cache=True)
+@kernel
 def euler_series(quat: np.ndarray, start: np.ndarray) -> np.ndarray:
     """(n, 3) ZYX Euler angles (rad) of the quaternions (n, 4), roll and yaw continuous from sample
     to sample, beginning on the branches nearest start (3,) (see `euler_into`)."""
@@ -282,7 +281,7 @@ def nearest_vertical(quat: np.ndarray) -> tuple[int, float]:
     return i, float(pitch[i])
 
 
-@njit(cache=True)
+@kernel
 def quaternions_from_euler(euler: np.ndarray) -> np.ndarray:
     """(n, 4) quaternions, each sign-continuous with the one before (the first with w >= 0), of
     ZYX Euler angles (n, 3) (rad)."""
@@ -296,7 +295,7 @@ def quaternions_from_euler(euler: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@kernel
 def body_rates_series(euler: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(omega, omega_dot), each (n, 3): the body rates and their derivatives of ZYX Euler angles,
     rates and accelerations (n, 3) (rad, rad/s, rad/s^2): omega = E eta_dot, omega_dot = E eta_ddot
@@ -311,7 +310,7 @@ def body_rates_series(euler: np.ndarray, eta_dot: np.ndarray, eta_ddot: np.ndarr
     return w, wd
 
 
-@njit(cache=True)
+@kernel
 def error_series(quat: np.ndarray, quat_d: np.ndarray) -> np.ndarray:
     """(n, 4) [geodesic angle, e_R] (rad) of each attitude against its desired one (`error_into`)."""
     n = quat.shape[0]

@@ -6,10 +6,9 @@ calls (zero-order hold). The plant rate must be a whole multiple of the control 
 the step count times the step: nothing here reads a clock, so a run replays bit-exactly.
 
 One loop, compiled: `SEGMENT_STEPS` control steps a call, each the sensors, the controller's
-kernel (`control.kernels.controller_step`, compiled for the controller's kind), the log row
+kernel (`control.registry.controller_step`, compiled for the controller's kind), the log row
 writer and the plant's step; between calls the finished rows go to the log and `on_row`. Every
-controller that implements `control.interface.KernelController` (all the shipped ones) flies
-here, and the rig link runs the same kernels from Python.
+controller of `control.registry` flies here, and the rig link runs the same kernels from Python.
 """
 
 from __future__ import annotations
@@ -17,17 +16,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import literally, njit
 
 from smp_flightsim import __version__
-from smp_flightsim.control.interface import Controller, KernelController, Measurement, ReferenceSample
-from smp_flightsim.control.kernels import OUT_SIZE, controller_step, literal_entry
+from smp_flightsim.closedloop.reference import ReferenceTrajectory, sample
+from smp_flightsim.control.interface import COMMAND_SIZE, DK_HAT, SIGMA, Controller, Measurement, ReferenceSample, U
+from smp_flightsim.control.registry import controller_step, kind
+from smp_flightsim.jit import kernel, literally
+from smp_flightsim.jit.entry import literal_entry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, advance_reserved, neutral_pose
 from smp_flightsim.model.sensors import assemble_measurement
-from smp_flightsim.reference import ReferenceTrajectory, sample
 from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
 from smp_flightsim.runlog.rows import AT, record, reference_table
 
@@ -63,25 +63,72 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
 SEGMENT_STEPS = 50  # control steps per call of the compiled loop
 
 
-@njit(cache=True)
-def _segment(
-    kind: int, k0: int, k1: int, table: np.ndarray, at: np.ndarray, near: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray,
-    ref_accel: np.ndarray, dt_c: float, geo: Any, inertia: Any, prm: np.ndarray, st: np.ndarray, pk: Any, uk: Any, sk: Any, b: Any,
-    w: Any, ou_on: bool, u_buf: np.ndarray, h: float, n_sub: int, noise: np.ndarray, first: int, rows_per: int, flags: int,
-    motor_factor: np.ndarray, pose: np.ndarray, rate: np.ndarray, out: np.ndarray,
-) -> tuple[int, int, int]:
-    """Control steps k0 .. k1 - 1: sensors, the controller, the row, the plant. Returns (the step
-    it stopped at, 0 or the row writer's error code there, the limit bits)."""
+class LoopRows(NamedTuple):
+    """The rows a call of the compiled loop flies: the log's rows (their time and reference cells
+    filled; `record` writes the rest at the columns `at`, its Euler memory `near` (2, 3) carried
+    from call to call) and the absolute reference, one row each (pose (n, 7), rate and accel (n, 6))."""
+
+    table: np.ndarray
+    at: np.ndarray
+    near: np.ndarray
+    pose: np.ndarray
+    rate: np.ndarray
+    accel: np.ndarray
+
+
+class LoopController(NamedTuple):
+    """A compiled controller's arguments (`control.interface.KernelController`): its nominal model,
+    gains, state (advanced in place) and step (s); `out` receives each step's command (`COMMAND_SIZE`)."""
+
+    geometry: Any
+    inertia: Any
+    params: np.ndarray
+    state: np.ndarray
+    dt_s: float
+    out: np.ndarray
+
+
+class LoopPlant(NamedTuple):
+    """The simulated plant's arguments (`model.plant`): its kernels, buffers and scratch, the held
+    command's buffer, whether the slip is random, the step h (s) and steps per control step, the
+    noise rows one control step draws, and the motor-rate factors of Eq. (13) for the log; `pose`
+    and `rate` receive each control step's measurement."""
+
+    kernel: Any
+    uncertainty: Any
+    sensors: Any
+    buffers: Any
+    work: Any
+    u: np.ndarray
+    ou_on: bool
+    h_s: float
+    substeps: int
+    rows_per: int
+    motor_factor: np.ndarray
+    pose: np.ndarray
+    rate: np.ndarray
+
+
+@kernel
+def _segment(kind: int, k0: int, k1: int, rows: LoopRows, c: LoopController, p: LoopPlant, noise: np.ndarray, first: int,
+             flags: int) -> tuple[int, int, int]:  # fmt: skip
+    """Control steps k0 .. k1 - 1: sensors, the controller (`kind`, `control.registry`), the row,
+    the plant (its noise from row `first` of `noise` on; `flags` the limit bits of the last step).
+    Returns (the step it stopped at, 0 or the row writer's error code there, the limit bits)."""
+    b, out = p.buffers, c.out
     for k in range(k0, k1):
-        assemble_measurement(pk.geo, b.enc_pos, b.enc_vel, b.imu, pose, rate)
-        out[6:18] = np.nan
-        controller_step(literally(kind), geo, inertia, prm, st, pose, rate, b.enc_pos, b.enc_vel, flags != 0, ref_pose[k], ref_rate[k],
-                        ref_accel[k], dt_c, out)  # fmt: skip
-        bad = record(at, table[k], near, b.x, b.xd, pose, rate, b.q, b.qd, out, flags, b.dk, motor_factor)
+        assemble_measurement(p.kernel.geo, b.enc_pos, b.enc_vel, b.imu, p.pose, p.rate)
+        out[DK_HAT] = np.nan
+        out[SIGMA] = np.nan
+        controller_step(literally(kind), c.geometry, c.inertia, c.params, c.state, p.pose, p.rate, b.enc_pos, b.enc_vel, flags != 0,
+                        rows.pose[k], rows.rate[k], rows.accel[k], c.dt_s, out)  # fmt: skip
+        bad = record(rows.at, rows.table[k], rows.near, b.x, b.xd, p.pose, p.rate, b.q, b.qd, out[U], out[DK_HAT], out[SIGMA], flags, b.dk,
+                     p.motor_factor)  # fmt: skip
         if bad != 0:
             return k, bad, flags
-        u_buf[:] = out[0:6]
-        flags = advance_reserved(pk, uk, sk, b, w, u_buf, h, n_sub, noise, first + (k - k0) * rows_per, ou_on)
+        p.u[:] = out[U]
+        flags = advance_reserved(p.kernel, p.uncertainty, p.sensors, b, p.work, p.u, p.h_s, p.substeps, noise, first + (k - k0) * p.rows_per,
+                                 p.ou_on)  # fmt: skip
     return k1, 0, flags
 
 
@@ -92,8 +139,7 @@ class ClosedLoop:
 
     def __init__(self, controller: Controller[Any], plant_params: PlantParams, control_rate_hz: float, seed: int, initial: InitialState,
                  first_reference: ReferenceSample) -> None:  # fmt: skip
-        if not isinstance(controller, KernelController):
-            raise TypeError(f"the simulated loop flies compiled controllers (control.interface.KernelController); {type(controller).__name__} is not one")
+        self.kind = kind(controller)
         self.controller = controller
         self.n_sub = substeps(plant_params.plant_rate_hz, control_rate_hz)
         self.dt_s = self.n_sub / plant_params.plant_rate_hz
@@ -103,10 +149,12 @@ class ClosedLoop:
         self._pose, self._rate = np.empty(7), np.empty(6)
         self.plant.measure(self._pose, self._rate)
         meas = Measurement(0.0, self._pose.copy(), self._rate.copy(), b.enc_pos.copy(), b.enc_vel.copy(), 0)
-        self._st = controller.initial_state(meas, first_reference).values
-        self._out = np.full(OUT_SIZE, np.nan)
-        self._motor_factor = plant_params.mechanical.motor_rate_factors()  # Eq. (13)
-        self._rows_per = self.plant.rows_per_advance(self.n_sub)
+        geo, inertia = controller.model
+        self._c = LoopController(geo, inertia, controller.params_array, controller.initial_state(meas, first_reference).values, self.dt_s,
+                                 np.full(COMMAND_SIZE, np.nan))  # fmt: skip
+        pk, uk, sk, b, w, u, ou_on = self.plant.kernel_args
+        self._p = LoopPlant(pk, uk, sk, b, w, u, ou_on, self.plant.dt_s, self.n_sub, self.plant.rows_per_advance(self.n_sub),
+                            plant_params.mechanical.motor_rate_factors(), self._pose, self._rate)  # fmt: skip
         self._flags = 0
         self._entry: Any = None
         self.steps = 0  # control steps flown
@@ -116,18 +164,13 @@ class ClosedLoop:
         absolute, C-contiguous rows), writing the rest of each row; near (2, 3) is `record`'s Euler
         memory, carried from call to call. On a non-finite command or a diverged plant the rows
         before it are written (`steps` counts them) and the error is returned."""
-        c, p = self.controller, self.plant
         n = len(table)
-        noise, first = p.reserve(n, self.n_sub)
-        pk, uk, sk, b, w, u_buf, ou_on = p.kernel_args
-        geo, inertia = c.model
-        args = (0, n, table, AT, near, ref_pose, ref_rate, ref_accel, self.dt_s, geo, inertia, c.params_array, self._st, pk, uk, sk, b, w,
-                ou_on, u_buf, p.dt_s, self.n_sub, noise, first, self._rows_per, self._flags, self._motor_factor, self._pose, self._rate,
-                self._out)  # fmt: skip
-        self._entry = self._entry or literal_entry(_segment, c.kind, args)
-        k_end, bad, self._flags = self._entry(c.kind, *args)
+        noise, first = self.plant.reserve(n, self.n_sub)
+        args = (0, n, LoopRows(table, AT, near, ref_pose, ref_rate, ref_accel), self._c, self._p, noise, first, self._flags)
+        self._entry = self._entry or literal_entry(_segment, self.kind, args)
+        k_end, bad, self._flags = self._entry(self.kind, *args)
         self.steps += k_end
-        return _failure(bad, c, float(table[k_end, 0])) if bad else None
+        return _failure(bad, self.controller, float(table[k_end, 0])) if bad else None
 
 
 def simulate(

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.experiments import RunScore
-from smp_flightsim.metrics import AxisError, finite_time_bound, reaching_time, tracking_errors
+from smp_flightsim.closedloop.metrics import AxisError, finite_time_bound, reaching_time, tracking_errors
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.paper_values import (
+from smp_flightsim.paper.experiments import RunScore
+from smp_flightsim.paper.values import (
     SINE_DELAY_S,
     STEP_CONVERGENCE_S,
     TABLE_IV,

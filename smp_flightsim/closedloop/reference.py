@@ -18,7 +18,7 @@ import numpy as np
 
 from aircraft.trajectory import continuous
 from smp_flightsim.control.interface import ReferenceSample
-from smp_flightsim.model import attitude as att
+from smp_flightsim.geometry import attitude as att
 
 Vec6 = tuple[float, float, float, float, float, float]
 ZERO6: Vec6 = (0.0,) * 6

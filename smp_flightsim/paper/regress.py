@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.metrics import ALL_AXES
+from smp_flightsim.closedloop.metrics import ALL_AXES
 
 FORMAT = "smp-flightsim-regress-baseline"
 VERSION = 2

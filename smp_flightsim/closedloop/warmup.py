@@ -20,14 +20,15 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-import numba
 import numpy as np
+
+from smp_flightsim.jit import cache_dir
 
 GROUPS = ("plant", "control", "rotation")
 
 
 def _marker() -> Path:
-    return Path(numba.config.CACHE_DIR) / "warm"
+    return Path(cache_dir()) / "warm"
 
 
 def ensure_compiled(stream: TextIO = sys.stderr) -> None:
@@ -43,7 +44,7 @@ def ensure_compiled(stream: TextIO = sys.stderr) -> None:
         for group in GROUPS + ("loop",):
             compile_group(group)
     else:
-        procs = [subprocess.Popen([sys.executable, "-m", "smp_flightsim.warmup", g], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        procs = [subprocess.Popen([sys.executable, "-m", "smp_flightsim.closedloop.warmup", g], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
                  for g in GROUPS]  # fmt: skip
         failed = [(g, p.communicate()[1]) for g, p in zip(GROUPS, procs) if p.wait() != 0]
         if failed:
@@ -60,7 +61,7 @@ def ensure_compiled(stream: TextIO = sys.stderr) -> None:
 def compile_group(group: str) -> None:
     """Compile (into the cache) one group of the main job's kernels by running them once."""
     if group == "plant":
-        from smp_flightsim.flight import platform_limits
+        from smp_flightsim.closedloop.platform import platform_limits
         from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
         from smp_flightsim.model.uncertainty import preset
 
@@ -69,7 +70,7 @@ def compile_group(group: str) -> None:
         plant.advance(np.zeros(6), 2)
         plant.measure(np.empty(7), np.empty(6))
         platform_limits()
-        from smp_flightsim.model.capability import rotation_capability  # shares the kinematics
+        from smp_flightsim.closedloop.platform import rotation_capability  # shares the kinematics
 
         rotation_capability(plant.params.mechanical, np.tile(neutral_pose(plant.params.mechanical)[0:3], (2, 1)), np.zeros((2, 3)))
     elif group == "rotation":
@@ -85,9 +86,9 @@ def compile_group(group: str) -> None:
 
         from cueing.filters import translation_filter
         from cueing.washout import _filter_states
+        from smp_flightsim.closedloop.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
         from smp_flightsim.control.dob_smc import DobSmc
         from smp_flightsim.control.interface import Measurement, ReferenceSample
-        from smp_flightsim.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
         from smp_flightsim.runlog import RunLogWriter
         from smp_flightsim.runlog.rows import AT, record, reference_table
 
@@ -97,18 +98,19 @@ def compile_group(group: str) -> None:
         c = DobSmc()
         c.step(c.initial_state(meas, ref), meas, ref, 0.02)
         table, near = reference_table(np.zeros(2), np.tile(pose, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)))
-        record(AT, table[0], near, pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(18), 0, np.zeros(6),
+        out = np.zeros(18)
+        record(AT, table[0], near, pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), out[0:6], out[6:12], out[12:18], 0, np.zeros(6),
                np.ones(6))  # fmt: skip
         f = translation_filter(2.5, 1.0, 0.25, 0.02)
         _filter_states(np.zeros((3, f.order)), np.zeros((2, 3)), f.a, f.b)
         with tempfile.TemporaryDirectory() as tmp, RunLogWriter(Path(tmp) / "warm.csv", {}) as writer:
             writer.write(table[0])
     elif group == "loop":
+        from smp_flightsim.closedloop.loop import SimConfig, simulate
+        from smp_flightsim.closedloop.reference import Hold
         from smp_flightsim.control.dob_smc import DobSmc
-        from smp_flightsim.loop import SimConfig, simulate
         from smp_flightsim.model.plant import PlantParams
         from smp_flightsim.model.uncertainty import preset
-        from smp_flightsim.reference import Hold
 
         simulate(DobSmc(), Hold(), PlantParams(uncertainty=preset("rig")), SimConfig(0.1))
     else:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smp_flightsim.compiled import inplace
+from smp_flightsim.jit import inplace
 
 
 @inplace

@@ -14,9 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from smp_flightsim.closedloop.metrics import ALL_AXES, axis_errors  # noqa: E402
 from smp_flightsim.control.registry import SO3_PAPER_CONTROLLERS  # noqa: E402
-from smp_flightsim.metrics import ALL_AXES, axis_errors  # noqa: E402
-from smp_flightsim.paper_report import Results, controller_order  # noqa: E402
+from smp_flightsim.paper.report import Results, controller_order  # noqa: E402
 
 _ROT = ("roll", "pitch", "yaw")
 

@@ -1,7 +1,7 @@
 """The one procedure that chooses the default DOB-SMC's gains and its estimator's jerk density.
 
 **Training set**, disjoint from what the product is judged on: the scenarios in
-`smp_flightsim/scenarios/training/` (a hold, a yaw step with friction and more inertia, slip and
+`smp_flightsim/paper/scenarios/training/` (a hold, a yaw step with friction and more inertia, slip and
 torque steps, sines on three axes, a fast yaw sine, translation, friction with less inertia;
 none is a paper experiment or a flight), every one on the rig preset, with seeds
 `TRAINING_SEEDS` (`paper --seeds` and `regress` use seeds from 0).
@@ -9,10 +9,10 @@ none is a paper experiment or a flight), every one on the rig preset, with seeds
 **Grid** (`GRID`): c1 (shared by position and orientation, as in Table III), c2 and k1 as
 multiples of Table III's (position, orientation) values, and the estimator's jerk density
 (`estimator.EstimatorParams`); p and rho_D stay (Table III's p, rho_D from Theorem 1's condition,
-`params.RHO_D_ALL_ATTITUDES`). Every candidate flies every training scenario with every seed.
+`gains.RHO_D_ALL_ATTITUDES`). Every candidate flies every training scenario with every seed.
 c1 stops at 25 1/s: c1 tau <= 0.25 rad of phase at the sliding surface's bandwidth for the
 zero-order hold's delay tau = 10 ms (half the 50 Hz period), leaving margin for delays the
-simulation does not have. The winner (`params.DOB_SMC_TUNED`, c1 12, c2 15 x, k1 27 x, jerk 0.01)
+simulation does not have. The winner (`gains.DOB_SMC_TUNED`, c1 12, c2 15 x, k1 27 x, jerk 0.01)
 sits at the grid's top for c2 and k1; the cost there is flat (the best ten within 1.2 of about
 -171), and larger gains were not tried: c2 = 15 x already makes the surface's poles complex for
 c1 < 23 (c2 > c1^2 / 4 for the position), and k1 = 27 x Table III's is 108 N m per (rad/s)^p.
@@ -29,7 +29,7 @@ scenario's metric_from_s): a step may saturate the drives at its start, as it do
 gain, but not the hold after it, and a reference followed from t = 0 never. Without the step the
 training set chose a weak reaching gain (k1 3 x) that recovers slowly after a saturated step
 (measured on the paper's 30 deg friction and inertia steps: e_Max 0.32 deg against 0.034 with 9 x). The candidate of lowest cost is
-`params.DOB_SMC_TUNED`; `launch.py tune` runs the procedure again and says whether the shipped
+`gains.DOB_SMC_TUNED`; `launch.py tune` runs the procedure again and says whether the shipped
 default is still its winner.
 """
 
@@ -44,9 +44,9 @@ import numpy as np
 
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.estimator import EstimatorParams
-from smp_flightsim.experiments import RunScore, run_seeds
-from smp_flightsim.model.params import DobSmcTuning
-from smp_flightsim.scenario import Scenario, load_scenario
+from smp_flightsim.control.gains import DobSmcTuning
+from smp_flightsim.paper.experiments import RunScore, run_seeds
+from smp_flightsim.paper.scenario import Scenario, load_scenario
 
 TRAINING_SEEDS = (100, 101, 102, 103, 104)
 GRID: dict[str, tuple[float, ...]] = {
@@ -70,7 +70,7 @@ def grid(spec: dict[str, tuple[float, ...]] = GRID) -> list[DobSmcTuning]:
 
 
 def training_scenarios() -> list[Scenario]:
-    folder = resources.files("smp_flightsim.scenarios") / "training"
+    folder = resources.files("smp_flightsim.paper.scenarios") / "training"
     return [load_scenario(Path(str(folder / p.name))) for p in sorted(folder.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")]
 
 

@@ -2,25 +2,30 @@
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import re
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.metrics import (
+    AxisError,
+    Effort,
+    control_effort,
+    convergence_time,
+    lag_s,
+    torque_chatter,
+    tracking_errors,
+)
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.loop import SimConfig, run_metadata, simulate
-from smp_flightsim.metrics import AxisError, Effort, control_effort, convergence_time, lag_s, torque_chatter, tracking_errors
 from smp_flightsim.model.plant import PlantParams
+from smp_flightsim.paper.scenario import Scenario
+from smp_flightsim.pool import parallel_map
 from smp_flightsim.runlog import RunLog, RunLogWriter
-from smp_flightsim.scenario import Scenario
 
-T = TypeVar("T")
-R = TypeVar("R")
 CONVERGENCE_BAND = {"x": 5e-3, "y": 5e-3, "z": 5e-3, "roll": 0.5, "pitch": 0.5, "yaw": 0.5}  # m, deg
 
 
@@ -88,14 +93,6 @@ def _run_and_score(spec: RunSpec) -> tuple[RunScore, RunLog]:
     log = run_scenario(spec)
     mech = PlantParams().mechanical
     return score(spec.scenario, spec.controller.name, log, mech.mass_kg * mech.gravity_m_s2), log
-
-
-def parallel_map(fn: Callable[[T], R], items: list[T], jobs: int) -> list[R]:
-    """[fn(x) for x in items], in `jobs` forked processes when there is more than one item."""
-    if jobs > 1 and len(items) > 1:
-        with mp.get_context("fork").Pool(min(jobs, len(items))) as pool:
-            return pool.map(fn, items, chunksize=1)
-    return [fn(x) for x in items]
 
 
 def run_pairs(pairs: list[tuple[Scenario, Controller[Any]]], jobs: int = 2, log_dir: Path | None = None) -> dict[tuple[str, str], tuple[RunScore, RunLog]]:

@@ -22,39 +22,18 @@ from aircraft.jsbsim_source import fly as fly_jsbsim
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
-from cueing.limits import TranslationLimits
 from cueing.rotation import CueGapSummary, FeasibilityParams, FeasibleRotation, RotationResult, RotationState, cue_gap_summary
 from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, aircraft_to_platform_axes, run_batch
+from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate, substeps
+from smp_flightsim.closedloop.platform import platform_limits, rotation_capability
+from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.interface import Controller
-from smp_flightsim.experiments import parallel_map
-from smp_flightsim.loop import SimConfig, run_metadata, simulate, substeps
-from smp_flightsim.model.attitude import EULER_MARGIN_RAD, nearest_vertical
-from smp_flightsim.model.capability import rotation_capability
-from smp_flightsim.model.params import MechanicalParams, MotionCapability
+from smp_flightsim.geometry.attitude import EULER_MARGIN_RAD, nearest_vertical
+from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.model.workspace import inscribed_box
+from smp_flightsim.pool import parallel_map
 from smp_flightsim.runlog import RunLog, RunLogWriter
-from smp_flightsim.summary import summarise
-
-TRANSLATION_SHARE = (0.3, 0.3, 0.5)  # of Table II's X, Y, Z velocity given to the washout (`platform_limits`)
-
-
-def platform_limits(mech: MechanicalParams = MechanicalParams(), table: MotionCapability = MotionCapability()) -> TranslationLimits:
-    """The washout's workspace: the box inscribed in the reachable workspace (not Table II's
-    unreachable Y), Table II's acceleration limits, and a share of its velocity limits.
-
-    Moving the stages rolls the sphere over its wheels (the coupling C of Eq. 1b: 1.33 rad/s of
-    pitch per m/s of X at mid-travel, NOTES.md 1), so holding the attitude while translating takes
-    wheel rate: at Table II's 0.5 m/s of X, all of the wheels' 600 deg/s. The washout gets
-    `TRANSLATION_SHARE` of it: 30 % of the X and Y velocity (about 11 deg/s of the wheels' roughly
-    32-37 deg/s of roll and pitch, the rest left for the rotation the aircraft asks for), and half
-    of Z's (Z couples into no rotation, but Table II's 0.57 m/s holds only at the stages' far end;
-    at mid-travel they give 0.30 m/s). Measured with DOB-SMC on the rig preset, seeds 0-5, attitude
-    e_Max with Table II's full velocities / these shares: loop 0.42-0.77 / 0.36-0.50 deg, slow
-    roll 5.1-5.5 / 0.42-0.53 deg (the wheels saturate when the Y translation adds to the roll)."""
-    v = tuple(s * v for s, v in zip(TRANSLATION_SHARE, table.max_velocity_m_s))
-    return TranslationLimits(inscribed_box(mech), v, table.max_acceleration_m_s2)  # type: ignore[arg-type]
 
 
 def _lin(t_s: np.ndarray, t: np.ndarray, a: np.ndarray) -> np.ndarray:

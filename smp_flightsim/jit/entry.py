@@ -1,15 +1,5 @@
-"""Helpers for calling numba-compiled kernels: the in-place decorator and compiled entry points.
-
-The `inplace` kernels write into arrays they are given and allocate nothing, so they compile
-without numba's reference counting (`_nrt=False`): the plant's step calls them about 60000 times
-per simulated minute, and NRT's out-of-line incref/decref calls on every array view and tuple
-member were half of its time. Such a kernel may not allocate, copy slices or return an array.
-
-The `inlined` kernels are `inplace` kernels that numba inlines into every compiled caller at the
-level of its own IR (`inline="always"`): numba does not inline compiled calls at LLVM level, and
-such a call copies every array of its tuple arguments onto the stack (about 7 words each). Called
-from Python they compile on their own as usual.
-"""
+"""Compiled entry points: calling a kernel from Python without numba's per-call typing of its
+arguments (about 10 us for the plant's tuples of arrays)."""
 
 from __future__ import annotations
 
@@ -19,15 +9,10 @@ from functools import partial
 from typing import Any
 
 import numpy as np
-from numba import njit, typeof
+from numba import typeof, types
 
-try:  # numba's dispatcher's own type check; private, so without it every call takes the dispatcher
-    from numba._dispatcher import compute_fingerprint
-except ImportError:  # pragma: no cover - only on a numba that moved it
-    compute_fingerprint = None
-
-inplace = njit(cache=True, _nrt=False)
-inlined = njit(cache=True, _nrt=False, inline="always")
+from smp_flightsim.jit.private import entry_point
+from smp_flightsim.jit.private import fingerprint as compute_fingerprint
 
 
 def signature_entry(kernel: Any, sig: tuple[Any, ...]) -> Callable[..., Any]:
@@ -35,8 +20,7 @@ def signature_entry(kernel: Any, sig: tuple[Any, ...]) -> Callable[..., Any]:
     loaded from the cache if need be). Calling it skips numba's per-call typing of the arguments
     (about 10 us for the plant's tuples of arrays); every call must pass arguments of exactly
     these types (same array dtypes, dimensions and layouts), which nothing checks."""
-    kernel.compile(sig)
-    return kernel.overloads[sig].entry_point
+    return entry_point(kernel, sig)
 
 
 def compiled_entry(kernel: Any, *args: Any) -> Callable[..., Any]:
@@ -80,3 +64,16 @@ class BoundKernel:
 def _bound_kernel(module: str, name: str, bound: tuple[Any, ...], example: tuple[Any, ...]) -> BoundKernel:
     """A `BoundKernel` again, its kernel looked up by module and name (unpickling)."""
     return BoundKernel(getattr(importlib.import_module(module), name), bound, example)
+
+
+_LITERAL_ENTRIES: dict[tuple[str, int], Any] = {}
+
+
+def literal_entry(kernel: Any, kind: int, example: tuple[Any, ...]) -> Any:
+    """`signature_entry` of `kernel` for the literal `kind` (its first argument, `jit.literally`)
+    and the types of `example` (the remaining arguments), looked up once per process and kind:
+    every call must pass the same types."""
+    key = (kernel.py_func.__qualname__, kind)
+    if key not in _LITERAL_ENTRIES:
+        _LITERAL_ENTRIES[key] = signature_entry(kernel, (types.literal(kind), *(typeof(a) for a in example)))
+    return _LITERAL_ENTRIES[key]

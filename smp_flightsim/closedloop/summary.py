@@ -7,11 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.metrics import ALL_AXES, control_effort, tracking_errors
+from smp_flightsim.closedloop.metrics import ALL_AXES, control_effort, tracking_errors
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import LimitFlag, describe_flags
 from smp_flightsim.runlog import RunLog
-
 
 CUE_KEYS = ("cue_gap", "aircraft_rates", "drive_demand")  # the rotation stage's figures (`flight.cue_report`)
 

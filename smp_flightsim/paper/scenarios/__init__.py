@@ -1,0 +1,1 @@
+"""The paper's experiments as data: one TOML file per scenario (see `smp_flightsim.paper.scenario`)."""

@@ -1,1 +1,0 @@
-"""The paper's experiments as data: one TOML file per scenario (see `smp_flightsim.scenario`)."""
