@@ -14,7 +14,7 @@ import pytest
 from aircraft.maneuver import resolve
 from cueing.washout import WashoutParams
 from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
-from smp_flightsim.closedloop.platform import platform_limits
+from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.live.cueing import LiveCueing, LiveParams, Mode
 from smp_flightsim.live.netfdm import LAYOUT, SIZE, NetFdmSample, encode
@@ -49,7 +49,7 @@ def _datagrams(tr, rate_hz, gaps=(), sender=SENDER):
 
 def _fly(datagrams, until_s, seed=0, params=LiveParams()) -> tuple[LiveResult, LiveCueing]:
     clock = SteppedClock(DT_NS)
-    cueing = LiveCueing(0.02, WashoutParams(), platform_limits(), params)
+    cueing = LiveCueing(0.02, WashoutParams(), smp_platform(), params)
     res = fly_live(make_controller("dob-smc"), ScriptedTelemetry(datagrams, clock.now_ns), cueing, PlantParams(uncertainty=preset("rig")), clock,
                    seed=seed, should_stop=lambda t: "the test's end" if t >= until_s else None)  # fmt: skip
     return res, cueing

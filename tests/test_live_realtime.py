@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from cueing.washout import WashoutParams
-from smp_flightsim.closedloop.platform import platform_limits
+from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.commands.replay import ReplayArgs
 from smp_flightsim.commands.replay import run as replay
 from smp_flightsim.control.registry import make_controller
@@ -88,9 +88,9 @@ def _jsbsim_sender(tmp_path: Path, port: int) -> subprocess.Popen[bytes]:
 @pytest.mark.skipif(shutil.which("jsbsim") is None, reason="the jsbsim console script is not installed")
 def test_a_jsbsim_process_streams_to_live_the_log_replays_and_tracks_within_1_5x_of_the_offline_fly(tmp_path):
     plant = PlantParams(uncertainty=preset("rig"))
-    warm_up(make_controller("dob-smc"), plant, LiveCueing(0.02, WashoutParams(), platform_limits()))  # what `launch.py live` does first
+    warm_up(make_controller("dob-smc"), plant, LiveCueing(0.02, WashoutParams(), smp_platform()))  # what `launch.py live` does first
     telemetry = UdpTelemetry(("127.0.0.1", 0))
-    cueing = LiveCueing(0.02, WashoutParams(), platform_limits())
+    cueing = LiveCueing(0.02, WashoutParams(), smp_platform())
     path = tmp_path / "live.csv"
     try:
         sender = _jsbsim_sender(tmp_path, telemetry.address[1])

@@ -10,7 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
-from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, closing_time, cue_gap_summary
+from cueing.cue_gap import cue_gap_summary
+from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, closing_time
 from smp_flightsim.closedloop.flight import FlightSpec, feasible_reference, fly, initial_state, prepare
 from smp_flightsim.closedloop.loop import SimConfig, simulate
 from smp_flightsim.closedloop.platform import rotation_capability

@@ -22,10 +22,12 @@ from aircraft.jsbsim_source import fly as fly_jsbsim
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
-from cueing.rotation import CueGapSummary, FeasibilityParams, FeasibleRotation, RotationResult, RotationState, cue_gap_summary
-from cueing.washout import CueSeries, Washout, WashoutParams, WashoutResult, aircraft_to_platform_axes, run_batch
+from cueing.chain import CUE_QUAT, CUE_RATE, ChainResult
+from cueing.cue_gap import CueGapSummary, cue_gap_summary
+from cueing.rotation import FeasibilityParams, RotationResult
+from cueing.washout import CueSeries, WashoutParams, WashoutResult
 from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate, substeps
-from smp_flightsim.closedloop.platform import platform_limits, rotation_capability
+from smp_flightsim.closedloop.platform import platform_chain, platform_limits
 from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.geometry.attitude import EULER_MARGIN_RAD, nearest_vertical
@@ -62,7 +64,7 @@ class CueReport:
 class TabulatedReference:
     """The reference on a time grid (pose (n, 7) with translation about neutral, twist and its
     derivative (n, 6)), as the loop's `ReferenceTrajectory`; other grids interpolate (`slerp`).
-    `cue` (n, `reference.CUE_WIDTH`), when the reference comes from an aircraft: its attitude
+    `cue` (n, `cueing.chain.CUE_WIDTH`), when the reference comes from an aircraft: its attitude
     and body rates after the frame change and the cue gap (`reference.CuedTrajectory`);
     `rotation`, the rotation stage's output and its cue-gap figures when computed here."""
 
@@ -85,7 +87,7 @@ class TabulatedReference:
     def cue_at(self, t_s: np.ndarray) -> np.ndarray | None:
         if self.cue is None or self._same_grid(t_s):
             return self.cue
-        return np.hstack([slerp(t_s, self.time_s, self.cue[:, 0:4]), _lin(t_s, self.time_s, self.cue[:, 4:])])
+        return np.hstack([slerp(t_s, self.time_s, self.cue[:, CUE_QUAT]), _lin(t_s, self.time_s, self.cue[:, CUE_QUAT.stop :])])
 
 
 def cue_series(tr: FlightTrajectory, t_s: np.ndarray) -> CueSeries:
@@ -122,33 +124,31 @@ class FlightRun:
 
 def feasible_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, mech: MechanicalParams = MechanicalParams(),
                        feasibility: FeasibilityParams = FeasibilityParams(), specific_force: np.ndarray | None = None) -> TabulatedReference:  # fmt: skip
-    """The platform reference from the washout's output on the uniform grid t (pose (n, 7) with
+    """The platform reference from a washout's output on the uniform grid t (pose (n, 7) with
     translation about neutral and the aircraft's attitude one to one, twist and its derivative
-    (n, 6)): its translation, and its attitude made feasible at the stage positions that
-    translation takes (`cueing.rotation`); the aircraft's attitude, rates, the cue gap and its
-    specific force (n, 3) in the platform's body axes (NaN when not given) kept beside it."""
+    (n, 6)): the chain's rotation stage on it (`cueing.chain.CueChain.make_feasible`), the
+    aircraft's specific force (n, 3) in the platform's body axes kept beside it (NaN when not given)."""
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.02
-    cap = rotation_capability(mech, pose[:, 0:3] + neutral_pose(mech)[0:3], rate[:, 0:3])
-    rot = FeasibleRotation(feasibility, dt).run(RotationState(), pose[:, 3:7], rate[:, 3:6], accel[:, 3:6], cap)
-    force = np.full((len(t), 3), np.nan) if specific_force is None else specific_force
-    cue = np.hstack([pose[:, 3:7], rate[:, 3:6], rot.gap_rad[:, None], force])
-    gap = cue_gap_summary(t, rot, pose[:, 3:7], rate[:, 3:6], cap, feasibility)
-    return TabulatedReference(t, np.hstack([pose[:, 0:3], rot.quat]), np.hstack([rate[:, 0:3], rot.rate]), np.hstack([accel[:, 0:3], rot.accel]),
-                              cue, CueReport(rot, gap, feasibility))  # fmt: skip
+    return _tabulated(t, platform_chain(WashoutParams(), dt, feasibility, mech).make_feasible(pose, rate, accel, specific_force), feasibility)
 
 
 def reference_from_trajectory(
     tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0, plant_rate_hz: float = 1000.0
 ) -> tuple[WashoutResult, TabulatedReference]:
-    """Wash out a flight trajectory onto the control grid and make its attitude feasible: the
-    platform reference (`feasible_reference`), with the aircraft's specific force unless the
-    trajectory's was made up (`meta["specific_force_assumed"]`)."""
+    """A flight trajectory on the control grid through the cueing chain (`cueing.chain`): the
+    washout's output and the platform reference, with the aircraft's specific force unless the
+    trajectory's was made up (`meta["specific_force_assumed"]`: not logged)."""
     dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
     t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
-    series = cue_series(tr, t)
-    res = run_batch(Washout(params, platform_limits(), dt), series)
-    force = None if tr.meta.get("specific_force_assumed") else aircraft_to_platform_axes(series.specific_force_body_m_s2)  # unknown: not logged
-    return res, feasible_reference(t, res.pose, res.rate, res.accel, specific_force=force)
+    res = platform_chain(params, dt).run(cue_series(tr, t), specific_force_known=not tr.meta.get("specific_force_assumed"))
+    assert res.washout is not None
+    return res.washout, _tabulated(t, res, FeasibilityParams())
+
+
+def _tabulated(t: np.ndarray, res: ChainResult, feasibility: FeasibilityParams) -> TabulatedReference:
+    """The chain's output on the grid t as the loop's reference, with the cue-gap figures."""
+    gap = cue_gap_summary(t, res.rotation, res.cue[:, CUE_QUAT], res.cue[:, CUE_RATE], res.capability, feasibility)
+    return TabulatedReference(t, res.pose, res.rate, res.accel, res.cue, CueReport(res.rotation, gap, feasibility))
 
 
 AXES = ("roll", "pitch", "yaw")
@@ -160,7 +160,7 @@ def cue_report(ref: TabulatedReference) -> dict[str, Any]:
     that axis then and its least over the run (deg/s, the full wheel limits)."""
     if ref.rotation is None or ref.cue is None:
         return {}
-    rates = np.degrees(np.abs(ref.cue[:, 4:7]))
+    rates = np.degrees(np.abs(ref.cue[:, CUE_RATE]))
     cap = np.degrees(ref.rotation.result.axis_capability_rad_s)
     peaks = rates.argmax(axis=0)
     p = ref.rotation.params

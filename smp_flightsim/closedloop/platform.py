@@ -1,16 +1,21 @@
 """The SMP as the cueing sees it: the washout's workspace (`platform_limits`) and the rotation
-stage's capability along a translation (`rotation_capability`), from the platform's model. Cueing
-itself knows no platform (`cueing`): these are handed to it.
+stage's capability along a translation (`rotation_capability`), from the platform's model, handed
+to the cueing chain (`platform_chain`). Cueing itself knows no platform (`cueing`).
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
+from cueing.chain import CueChain, Platform
 from cueing.limits import TranslationLimits
-from cueing.rotation import RotationCapability
+from cueing.rotation import FeasibilityParams, RotationCapability
+from cueing.washout import WashoutParams
 from smp_flightsim.model.capability import wheel_rate_maps
 from smp_flightsim.model.params import MechanicalParams, MotionCapability
+from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.model.workspace import inscribed_box
 
 TRANSLATION_SHARE = (0.3, 0.3, 0.5)  # of Table II's X, Y, Z velocity given to the washout (`platform_limits`)
@@ -40,3 +45,14 @@ def rotation_capability(mech: MechanicalParams, position_m: np.ndarray, velocity
     (`MechanicalParams.joint_accel_limits`). ValueError when a position is outside the workspace."""
     amap, boff = wheel_rate_maps(mech, position_m, velocity_m_s)
     return RotationCapability(amap, boff, mech.joint_rate_limits()[3:6].copy(), mech.joint_accel_limits()[3:6].copy())
+
+
+def smp_platform(mech: MechanicalParams = MechanicalParams()) -> Platform:
+    """The SMP as the cueing chain takes it: `platform_limits`, the neutral position, `rotation_capability`."""
+    return Platform(platform_limits(mech), neutral_pose(mech)[0:3], partial(rotation_capability, mech))
+
+
+def platform_chain(washout: WashoutParams, dt_s: float, feasibility: FeasibilityParams = FeasibilityParams(),
+                   mech: MechanicalParams = MechanicalParams()) -> CueChain:  # fmt: skip
+    """The cueing chain for the SMP (`cueing.chain`), one control period dt_s."""
+    return CueChain(washout, smp_platform(mech), dt_s, feasibility)

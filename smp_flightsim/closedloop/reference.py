@@ -17,6 +17,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from aircraft.trajectory import continuous
+from cueing.chain import CUE_FORCE, CUE_WIDTH
 from smp_flightsim.control.interface import ReferenceSample
 from smp_flightsim.geometry import attitude as att
 
@@ -32,13 +33,12 @@ class ReferenceTrajectory(Protocol):
         ...
 
 
-CUE_WIDTH = 11  # aircraft quaternion (4), its body rates (3, rad/s), the cue gap (rad), its specific force (3, m/s^2)
 
 
 @runtime_checkable
 class CuedTrajectory(Protocol):
     """A reference made from an aircraft's motion, which also yields on a time grid what the
-    aircraft did (n, `CUE_WIDTH`): its attitude after the frame change (w, x, y, z), its body rates
+    aircraft did (n, `cueing.chain.CUE_WIDTH`): its attitude after the frame change (w, x, y, z), its body rates
     (rad/s), the cue gap (rad, the geodesic angle between it and the reference) and its specific
     force at the pilot (m/s^2, gravity included, in the platform's body axes; NaN where unknown);
     None when it has none."""
@@ -92,7 +92,7 @@ class Sinusoid:
 @dataclass(frozen=True)
 class SampledReference:
     """The reference on the control grid, absolute (base frame): pose (n, 7), rate and accel (n, 6);
-    `cue` (n, `CUE_WIDTH`) what the aircraft did, when it comes from one (`CuedTrajectory`)."""
+    `cue` (n, `cueing.chain.CUE_WIDTH`) what the aircraft did, when it comes from one (`CuedTrajectory`)."""
 
     pose: np.ndarray
     rate: np.ndarray
@@ -115,7 +115,7 @@ def sample(reference: ReferenceTrajectory, t_s: np.ndarray, neutral: np.ndarray)
         raise ValueError("reference attitude must be unit quaternions")
     pose[:, 3:7] = continuous(pose[:, 3:7])
     cue = reference.cue_at(t_s) if isinstance(reference, CuedTrajectory) else None
-    if cue is not None and (cue.shape != (len(t_s), CUE_WIDTH) or not np.all(np.isfinite(cue[:, 0:8]))
-                            or not np.all(np.isnan(cue[:, 8:11]).all(axis=1) | np.isfinite(cue[:, 8:11]).all(axis=1))):  # fmt: skip
+    if cue is not None and (cue.shape != (len(t_s), CUE_WIDTH) or not np.all(np.isfinite(cue[:, : CUE_FORCE.start]))
+                            or not np.all(np.isnan(cue[:, CUE_FORCE]).all(axis=1) | np.isfinite(cue[:, CUE_FORCE]).all(axis=1))):  # fmt: skip
         raise ValueError("the reference's aircraft motion (cue) is not finite (its specific force may only be unknown, NaN) or has the wrong shape")
     return SampledReference(pose, np.ascontiguousarray(rate, dtype=np.float64), np.ascontiguousarray(accel, dtype=np.float64), cue)

@@ -74,7 +74,8 @@ def compile_group(group: str) -> None:
 
         rotation_capability(plant.params.mechanical, np.tile(neutral_pose(plant.params.mechanical)[0:3], (2, 1)), np.zeros((2, 3)))
     elif group == "rotation":
-        from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, cue_gap_summary
+        from cueing.cue_gap import cue_gap_summary
+        from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState
 
         cap = RotationCapability(np.tile(np.eye(3), (3, 1, 1)), np.zeros((3, 3)), np.ones(3), np.ones(3))
         quat, fast = np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), np.array([[3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])

@@ -17,7 +17,7 @@ import numpy as np
 
 from cueing.washout import WashoutParams
 from smp_flightsim import __version__
-from smp_flightsim.closedloop.platform import platform_limits
+from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.closedloop.summary import render, summarise
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
@@ -127,7 +127,7 @@ def run(args: LiveArgs) -> int:
             raise UserError(f"refused: {why}; on the rig that would turn the cockpit over")
         print(f"warning: {why}", file=sys.stderr)
     plant = PlantParams(uncertainty=uncertainty)
-    cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), platform_limits(), LiveParams())
+    cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), smp_platform(), LiveParams())
     ensure_compiled()
     warm_up(make_controller(args.controller), plant, LiveCueing(*cueing_args))
     path = args.log or default_log_path(args.runs_dir, f"live-{'pilot-' + args.aircraft + '-' if args.pilot else ''}{controller.name}")

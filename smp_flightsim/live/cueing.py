@@ -31,9 +31,10 @@ Per control period at time t (s, the live loop's clock; packets' arrival times o
      q_from), and the inertial acceleration w a_aircraft, w rising by the minimum-jerk law over
      max(`move_min_s`, 1.875 |phi_0| / `move_rate_rad_s`). Then LIVE.
    A park request (Ctrl-C, SIGTERM) moves to PARKING from any mode and ignores telemetry after it.
-3. **Washout** (`cueing.washout`, translation high-passed, attitude one to one) and **the
-   rotation stage** (`cueing.rotation`, with the capability at the washout's stage positions) on
-   that input: the reference never asks the platform for more than the stage allows.
+3. **The cueing chain** on that input, one sample at a time (`cueing.chain.CueChain.step`, the
+   chain `fly` runs on a whole flight): the washout (translation high-passed, attitude one to one)
+   and the rotation stage (the capability at the washout's stage positions): the reference never
+   asks the platform for more than the stage allows.
 
 The aircraft's own attitude (after the washout's frame change), its body rates and the cue gap to
 the reference are reported beside it while it is known (LIVE and RESUMING), NaN otherwise.
@@ -48,24 +49,12 @@ from enum import IntEnum
 
 import numpy as np
 
-from cueing.limits import TranslationLimits
-from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationState
-from cueing.washout import (
-    CueSample,
-    Washout,
-    WashoutParams,
-    WashoutState,
-    aircraft_to_platform_axes,
-    heading_rad,
-    platform_quaternion,
-)
-from smp_flightsim.closedloop.platform import rotation_capability
-from smp_flightsim.closedloop.reference import CUE_WIDTH
+from cueing.chain import CUE_WIDTH, AircraftMotion, ChainState, CueChain, Platform
+from cueing.rotation import FeasibilityParams
+from cueing.washout import CueSample, WashoutParams
 from smp_flightsim.control.interface import ReferenceSample
 from smp_flightsim.geometry import attitude as att
 from smp_flightsim.live.telemetry import Arrival
-from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.realtime.motion import minimum_jerk
 
 GRAVITY_M_S2 = 9.80665
@@ -168,7 +157,7 @@ class AircraftTrack:
 @dataclass(frozen=True)
 class LiveReference:
     """One period's platform reference (absolute pose (7,), twist and its derivative (6,)), what
-    the aircraft did (`reference.CUE_WIDTH`, NaN while it is unknown) and the mode."""
+    the aircraft did (`cueing.chain.CUE_WIDTH`, NaN while it is unknown) and the mode."""
 
     sample: ReferenceSample
     cue: np.ndarray
@@ -206,20 +195,18 @@ class _Move:
 class LiveCueing:
     """The chain of the module docstring for one control period dt_s; `step` once a period."""
 
-    def __init__(self, dt_s: float, washout: WashoutParams, limits: TranslationLimits, params: LiveParams = LiveParams(),
-                 feasibility: FeasibilityParams = FeasibilityParams(), mech: MechanicalParams = MechanicalParams()) -> None:  # fmt: skip
-        self.dt_s, self.params, self.mech = dt_s, params, mech
-        self.washout = Washout(washout, limits, dt_s)
-        self.rotation = FeasibleRotation(feasibility, dt_s)
+    def __init__(self, dt_s: float, washout: WashoutParams, platform: Platform, params: LiveParams = LiveParams(),
+                 feasibility: FeasibilityParams = FeasibilityParams()) -> None:  # fmt: skip
+        self.dt_s, self.params = dt_s, params
+        self.chain = CueChain(washout, platform, dt_s, feasibility)
         self.track = AircraftTrack(params)
-        self.neutral = neutral_pose(mech)
+        self.neutral = np.concatenate([platform.neutral_m, [1.0, 0.0, 0.0, 0.0]])  # the park pose: neutral, level
         self.mode = Mode.WAITING
         self.events: list[ModeChange] = []
         self.park_requested: str | None = None
         self.released = False  # set when the platform parks after a loss (the gate may take a new sender)
         self._healthy = 0
-        self._wstate: WashoutState | None = None
-        self._rstate = RotationState()
+        self._state: ChainState | None = None
         self._park_quat = np.array([1.0, 0.0, 0.0, 0.0])  # the input (aircraft frame) that puts the platform level
         self._input = self._park_quat.copy()  # the last attitude fed to the chain (aircraft frame)
         self._input_rate = np.zeros(3)
@@ -291,8 +278,8 @@ class LiveCueing:
             first = self.track.at(t_s)
             r = np.empty((3, 3))
             att.matrix_into(first.quat, r)
-            yaw0 = heading_rad(r) if self.washout.params.heading_offset else 0.0
-            self._wstate = WashoutState(np.zeros((3, self.washout.filt.order)), yaw0)
+            self._state = self.chain.initial_state(CueSample(r, first.specific_force, GRAVITY_M_S2, first.rate, first.accel))
+            yaw0 = self._state.washout.yaw0_rad
             self._park_quat = np.array([math.cos(0.5 * yaw0), 0.0, 0.0, math.sin(0.5 * yaw0)])  # Rz(psi_0): the platform level
             self._input = self._park_quat.copy()
             self._start_resume(t_s, first, f"telemetry: {self._healthy} packets in a row")
@@ -348,24 +335,14 @@ class LiveCueing:
         (their arrival times in ns on the clock whose t = 0 is t0_ns)."""
         self._last_t = t_s
         self._supervise(arrivals, t_s, t0_ns)
-        cue = np.full(CUE_WIDTH, np.nan)
-        if self._wstate is None:  # WAITING: hold the park pose
-            return LiveReference(self.park_sample(), cue, self.mode)
+        if self._state is None:  # WAITING: hold the park pose
+            return LiveReference(self.park_sample(), np.full(CUE_WIDTH, np.nan), self.mode)
         sample, q_in, known = self._chain_input(t_s)
         self._input_rate = sample.body_rates_rad_s.copy()
         self._input = q_in if float(q_in @ self._input) >= 0.0 else -q_in
-        out, self._wstate = self.washout.step(self._wstate, sample)
-        position = out.pose[0:3] + self.neutral[0:3]
-        cap = rotation_capability(self.mech, position[None, :], out.rate[None, 0:3])
-        rot, self._rstate = self.rotation.step(self._rstate, out.pose[3:7], out.rate[3:6], out.accel[3:6], cap)
-        pose = np.concatenate([position, rot.quat[0]])
-        rate = np.concatenate([out.rate[0:3], rot.rate[0]])
-        self._out = (pose, rate)
-        if known is not None:
-            q_ac = platform_quaternion(known.quat[None, :], self._wstate.yaw0_rad)[0]
-            cue[0:4] = q_ac if float(q_ac @ rot.quat[0]) >= 0.0 else -q_ac
-            cue[4:7] = aircraft_to_platform_axes(known.rate)
-            cue[7] = att.geodesic(rot.quat[0], q_ac)
-            cue[8:11] = aircraft_to_platform_axes(known.specific_force)
-        return LiveReference(ReferenceSample(pose, rate, np.concatenate([out.accel[0:3], rot.accel[0]])), cue, self.mode)
-
+        aircraft = None if known is None else AircraftMotion(known.quat, known.rate, known.specific_force)
+        out, self._state = self.chain.step(self._state, sample, aircraft)
+        pose = out.pose.copy()
+        pose[0:3] += self.neutral[0:3]
+        self._out = (pose, out.rate)
+        return LiveReference(ReferenceSample(pose, out.rate, out.accel), out.cue, self.mode)

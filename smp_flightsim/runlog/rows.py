@@ -87,7 +87,7 @@ def record(
 def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, cue: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(table, near): the log's rows (n, len(COLUMNS)) for the times t (n,) (s), NaN but for the
     time and the reference's cells, filled from the absolute reference pose (n, 7), rate and accel
-    (n, 6) (SI) and, when given, the aircraft's cells from cue (n, `reference.CUE_WIDTH`: quaternion,
+    (n, 6) (SI) and, when given, the aircraft's cells from cue (n, `cueing.chain.CUE_WIDTH`: quaternion,
     body rates rad/s, cue gap rad, specific force m/s^2); and `record`'s Euler memory near (2, 3) for the first row: the
     platform's angles start on the reference's branches."""
     table = empty_table(len(t))
