@@ -23,8 +23,9 @@ from smp_flightsim.hardware.auth import (
     key_id,
     read_key_file,
 )
+from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults
-from smp_flightsim.hardware.link import HardwareConfig, fly_hardware
+from smp_flightsim.hardware.link import fly_hardware
 from smp_flightsim.hardware.lockstep import Lockstep, MemorySocket
 from smp_flightsim.hardware.protocol import (
     Command,

@@ -13,9 +13,10 @@ from scipy.spatial.transform import Rotation
 from smp_flightsim.closedloop.reference import from_euler
 from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware import protocol as p
+from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, LossyChannel, RigEmulator
 from smp_flightsim.hardware.endpoint import Endpoint, parse_address
-from smp_flightsim.hardware.link import Approach, HardwareConfig, v1_refusal
+from smp_flightsim.hardware.link import Approach, v1_refusal
 from smp_flightsim.hardware.lockstep import LockstepClock, socket_pair
 from smp_flightsim.hardware.measurement import FeedbackFilter
 from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog

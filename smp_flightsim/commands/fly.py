@@ -102,8 +102,8 @@ def hardware_config(plant: str, hardware: str | None, viewer_option: str | None,
         raise UserError(f"{viewer_option} is not available with --plant hardware (the viewer would share the real-time loop's process); "
                         "open the log with `launch.py view` afterwards")  # fmt: skip
     from smp_flightsim.commands.keyfile import rig_key
+    from smp_flightsim.hardware.config import HardwareConfig
     from smp_flightsim.hardware.endpoint import parse_address
-    from smp_flightsim.hardware.link import HardwareConfig
 
     try:
         address = parse_address(hardware)

@@ -3,19 +3,12 @@
 Every control period (50 Hz) it takes the newest valid feedback, runs the controller, turns u
 into velocity set-points (`setpoints`), passes them through the safety layer (`safety`, the one
 place limits are enforced) and sends them. A run goes:
-1. connect: with the rig's key (`HardwareConfig.key`), the handshake first (`hardware.auth`: one
-   HELLO, sent again every `hello_interval_s` until the rig's WELCOME opens a session; two
-   REJECTs, the rig holding another key, end the run with `AuthenticationFailed` before anything
-   is enabled),
-   then every packet both ways is version 3 of that session; without a key, STOP packets (they
-   move nothing, and tell the rig where to answer) in protocol versions 2 and 1 alternately
-   until the first valid feedback says which one the rig speaks (from then on only that one,
-   both ways). Then STOP until `healthy_packets` valid feedback packets in a row without FAULT
-   or ESTOP, else abort. A version-1 rig reports ZYX Euler angles, singular at
+1. connect (`session.Session.connect`: the handshake with the rig's key, or the protocol
+   version found, then healthy feedback). A version-1 rig reports ZYX Euler angles, singular at
    pitch +/-90 deg: a flight whose reference (or the approach to it) comes within
    `attitude.EULER_MARGIN_RAD` (5 deg) of pitch +/-90 deg is refused there, before its drives are
    enabled;
-2. enable: HOLD until the rig reports its drives enabled;
+2. enable (`session.Session.enable`): HOLD until the rig reports its drives enabled;
 3. approach: when the rig is further than the start tolerance (distance, and geodesic angle)
    from the reference's first pose, a minimum-jerk move to it (`Approach`: position along the
    straight line, attitude along the geodesic) at `approach_speed_m_s` / `approach_rate_rad_s`
@@ -23,10 +16,10 @@ place limits are enforced) and sends them. A run goes:
 4. fly: the reference, one row per control period in the run log (written as the simulated
    loop writes them, `runlog.rows.record`; the true-pose and twist columns hold the measured
    ones, `dk1..6` are NaN, `qa1..6` are the motor set-points sent);
-5. stop: the controlled stop (every set-point ramped to zero at its acceleration limit, at most
-   0.5 s), then STOP. The same stop ends a run early on: no valid feedback for
-   `SafetyParams.watchdog_cycles` periods, a fault, e-stop or watchdog reported by the rig, a
-   non-finite command, SIGINT (Ctrl-C) or SIGTERM; the run is then `aborted` with the reason.
+5. stop: the session's controlled stop (`session.Session.controlled_stop`). The same stop ends a
+   run early on: no valid feedback for `SafetyParams.watchdog_cycles` periods, a fault, e-stop or
+   watchdog reported by the rig, a non-finite command, SIGINT (Ctrl-C) or SIGTERM; the run is
+   then `aborted` with the reason.
 
 Time: the loop's clock is a parameter (`Clock`), and everything that reads time reads it (the
 connect and enable deadlines, the commands' send time, the stop's ramp time). `RealtimeClock`
@@ -46,7 +39,7 @@ import math
 import signal
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -54,96 +47,28 @@ import numpy as np
 from smp_flightsim.closedloop.reference import SampledReference
 from smp_flightsim.control.interface import Controller, Measurement, ReferenceSample
 from smp_flightsim.geometry import attitude as att
-from smp_flightsim.hardware.auth import REJECT_MAGIC, WELCOME_MAGIC, ClientHandshake, Rejected, key_id, magic_of
-from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
+from smp_flightsim.hardware.config import HardwareConfig
+from smp_flightsim.hardware.endpoint import Transport
 from smp_flightsim.hardware.measurement import FeedbackFilter
-from smp_flightsim.hardware.protocol import (
-    VERSION,
-    VERSION_AUTH,
-    VERSIONS,
-    Command,
-    DriveStatus,
-    Feedback,
-    Mode,
-    ProtocolError,
-    SessionKeys,
-    counts_from_joints,
-    decode_feedback,
-    encode_command,
-    motor_rates,
-)
-from smp_flightsim.hardware.safety import SafetyLimiter, SafetyParams, UnsafeCommand, Watchdog
+from smp_flightsim.hardware.protocol import DriveStatus, Feedback, counts_from_joints
+from smp_flightsim.hardware.safety import UnsafeCommand
+from smp_flightsim.hardware.session import AuthenticationFailed, HardwareAbort, Session, StopReport
 from smp_flightsim.hardware.setpoints import VelocityIntegrator
-from smp_flightsim.model.plant import LimitFlag, neutral_pose
+from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.realtime.clock import Clock, RealtimeClock
 from smp_flightsim.realtime.motion import minimum_jerk
 from smp_flightsim.realtime.priority import realtime_priority
 from smp_flightsim.runlog.columns import COLUMNS, INDEX
 from smp_flightsim.runlog.rows import AT, record, reference_table
 
-_STATUS_END = ((DriveStatus.STAGE1_LIMIT, LimitFlag.STAGE1_END), (DriveStatus.STAGE2_LIMIT, LimitFlag.STAGE2_END), (DriveStatus.STAGE3_LIMIT, LimitFlag.STAGE3_END))
 _QA = INDEX["qa1_rad_s"]
 _NAN6 = np.full(6, np.nan)
 
 
 @dataclass(frozen=True)
-class HardwareConfig:
-    """How the outer loop reaches and drives the rig (SI)."""
-
-    rig: Address
-    control_rate_hz: float = 50.0
-    safety: SafetyParams = field(default_factory=SafetyParams)
-    connect_timeout_s: float = 3.0
-    healthy_packets: int = 5
-    approach_speed_m_s: float = 0.02
-    approach_rate_rad_s: float = math.radians(5.0)
-    start_tolerance_m: float = 0.005
-    start_tolerance_rad: float = math.radians(0.5)  # geodesic angle
-    bind_host: str | None = None  # None: 127.0.0.1 for a loopback rig, else every interface
-    realtime_priority: bool = True  # ask the OS for SCHED_FIFO while flying (needs root or CAP_SYS_NICE)
-    key: bytes | None = field(default=None, repr=False)  # the rig's secret key (`hardware.auth`); None: unauthenticated
-    hello_interval_s: float = 0.25  # the handshake's HELLO is sent again (the same one) this often until answered
-
-    def __post_init__(self) -> None:
-        if not (self.control_rate_hz > 0 and math.isfinite(self.control_rate_hz)):
-            raise ValueError("control_rate_hz must be positive")
-        if not (self.connect_timeout_s > 0 and self.healthy_packets >= 1):
-            raise ValueError("connect_timeout_s must be positive and healthy_packets at least 1")
-        if not (self.approach_speed_m_s > 0 and self.approach_rate_rad_s > 0):
-            raise ValueError("approach speeds must be positive")
-        if self.key is not None and len(self.key) != 32:
-            raise ValueError("the rig's key must be 32 bytes")
-
-    @property
-    def rig_text(self) -> str:
-        return f"{self.rig[0]}:{self.rig[1]}"
-
-    def local_address(self) -> Address:
-        host = self.bind_host if self.bind_host is not None else ("127.0.0.1" if self.rig[0].startswith("127.") else "0.0.0.0")
-        return host, 0
-
-
-class HardwareAbort(RuntimeError):
-    """The run stopped early; the message is the reason recorded in the log."""
-
-
-class AuthenticationFailed(HardwareAbort):
-    """The rig refused this key (it holds another): nothing was enabled."""
-
-
-@dataclass(frozen=True)
-class StopReport:
-    reason: str | None  # None: the flight ended normally
-    ramp_s: float  # from the decision to stop to zero set-points
-    confirmed: bool  # the rig reported its drives disabled
-    at_s: float  # flight time of the decision (negative: before the flight)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"reason": self.reason, "ramp_s": self.ramp_s, "confirmed_by_rig": self.confirmed, "at_flight_time_s": self.at_s}
-
-
-@dataclass(frozen=True)
 class HardwareRun:
+    """One run on the rig: the rows flown, how it stopped, the loop's timing and the link's counts."""
+
     table: np.ndarray  # (rows, len(COLUMNS)) in log units; the rows flown
     stop: StopReport
     loop: dict[str, Any]
@@ -251,186 +176,6 @@ def v1_refusal(attitudes: np.ndarray | None, approach: Approach | None, dt_s: fl
     return None
 
 
-class _Session:
-    """One run's link, sensor stage, safety layer and clock."""
-
-    def __init__(
-        self, config: HardwareConfig, should_stop: Callable[[], str | None], clock: Callable[[int], Clock], transport: Transport | None
-    ) -> None:
-        self.config = config
-        self.dt = 1.0 / config.control_rate_hz
-        self.versions = (VERSION_AUTH,) if config.key is not None else VERSIONS  # the feedback versions accepted: all until the rig's is known
-        self.version: int | None = None
-        self.keys: SessionKeys | None = None  # the authenticated session, once the handshake opened it
-        self.endpoint: Endpoint[Feedback] = Endpoint(config.local_address(), lambda data: decode_feedback(data, self.versions, self.keys),
-                                                     peer=config.rig, transport=transport)  # fmt: skip
-        self.hellos = 0
-        self.filter = FeedbackFilter(config.safety.mechanical)
-        self.limiter = SafetyLimiter(config.safety)
-        self.watchdog = Watchdog(config.safety.watchdog_cycles)
-        self.should_stop = should_stop
-        self.sequence = dict.fromkeys((*VERSIONS, VERSION_AUTH), 0)  # per version: the rig sees an unbroken sequence in its own
-        self.status_flags = 0  # LimitFlag END bits of the limit switches the rig reports
-        self.safety_flags = 0  # LimitFlag bits the safety layer set in the last period
-        self.clock = clock(round(1e9 / config.control_rate_hz))  # the clock starts here
-
-    def tick(self) -> tuple[int, bool]:
-        """Wait for the next period and take the feedback that arrived; (periods elapsed, fresh)."""
-        periods = self.clock.wait()
-        packets = self.endpoint.poll()
-        for fb in packets:
-            self.filter.update(fb)
-        return periods, bool(packets)
-
-    def send(self, mode: Mode, joint_rates: np.ndarray, version: int | None = None) -> np.ndarray:
-        """Send one command (in `version`, by default the rig's); the motor set-points sent."""
-        v = version or self.version or VERSION
-        self.sequence[v] += 1
-        rates = motor_rates(joint_rates, self.config.safety.mechanical)
-        cmd = Command(self.sequence[v], self.clock.now_ns(), mode, tuple(float(r) for r in rates), v)  # type: ignore[arg-type]
-        self.endpoint.send(encode_command(cmd, self.keys))
-        return rates
-
-    def check(self, fresh: bool, watch: bool = True, rig_watchdog: bool = True) -> None:
-        """HardwareAbort on a stop request, a lost link or a rig reporting trouble; with
-        `rig_watchdog` False its WATCHDOG bit is not trouble (before the drives are enabled it is
-        left from an earlier run, and the HOLD that enables them clears it)."""
-        if (why := self.should_stop()) is not None:
-            raise HardwareAbort(why)
-        if watch and self.watchdog.cycle(fresh):
-            n = self.config.safety.watchdog_cycles
-            raise HardwareAbort(f"feedback lost: no valid feedback from {self.config.rig_text} for {n} control periods ({n * self.dt * 1e3:.0f} ms)")
-        fb = self.filter.last
-        if fb is not None and fresh:
-            for bit, what in ((DriveStatus.FAULT, "a drive fault"), (DriveStatus.ESTOP, "the emergency stop"), (DriveStatus.WATCHDOG, "its watchdog tripped (no valid command for 100 ms)")):
-                if fb.status & bit and (rig_watchdog or bit != DriveStatus.WATCHDOG):
-                    raise HardwareAbort(f"the rig reported {what}")
-            self.status_flags = 0
-            for bit, flag in _STATUS_END:
-                if fb.status & bit:
-                    self.status_flags |= flag
-
-    def _deadline_ns(self) -> int:
-        return self.clock.now_ns() + round(self.config.connect_timeout_s * 1e9)
-
-    def handshake(self, key: bytes) -> None:
-        """Open an authenticated session (`hardware.auth`): one HELLO, sent again every
-        `hello_interval_s` until its WELCOME (the rig answers a repeated HELLO with the same
-        WELCOME, so a slow link completes); AuthenticationFailed when the rig REJECTs it twice (one
-        REJECT could answer a HELLO damaged on the way), HardwareAbort when nothing answers within
-        the connect timeout. Other datagrams are counted and dropped."""
-        deadline, every = self._deadline_ns(), max(1, round(self.config.hello_interval_s / self.dt))
-        hello, c = ClientHandshake(key), self.endpoint.counts
-        k, rejects = 0, 0
-        while self.keys is None:
-            if self.clock.now_ns() > deadline:
-                answers = sum(v for n, v in c.items() if n.startswith("handshake"))
-                raise HardwareAbort(f"no authenticated answer from {self.config.rig_text} within {self.config.connect_timeout_s:g} s "
-                                    f"({self.hellos} HELLOs sent, {answers} handshake answers and {c['received']} other datagrams received): "
-                                    "the rig is not there, busy with another session, or runs without a key (start it with --key-file)")  # fmt: skip
-            if k % every == 0:
-                self.endpoint.send(hello.hello)
-                self.hellos += 1
-            k += 1
-            self.clock.wait()
-            if (why := self.should_stop()) is not None:
-                raise HardwareAbort(why)
-            for data, addr in self.endpoint.receive_raw():
-                if addr != self.config.rig or magic_of(data) not in (WELCOME_MAGIC, REJECT_MAGIC):
-                    self.endpoint.accept(data, addr)  # counted (stranger, or a stray packet before the session)
-                    continue
-                try:
-                    self.keys = hello.answer(data)
-                except Rejected:
-                    rejects += 1
-                    c["handshake_rejected"] += 1
-                    if rejects >= 2:
-                        raise AuthenticationFailed(f"authentication failed: the rig at {self.config.rig_text} refused key {key_id(key)} "
-                                                   "(it holds another key; nothing was enabled)") from None  # fmt: skip
-                    continue
-                except ProtocolError as exc:
-                    c[f"handshake_{exc.reason}"] += 1  # a WELCOME with a wrong tag, or to another HELLO
-                    continue
-                c["handshake"] += 1  # the WELCOME (not among the feedback received)
-                break
-
-    def connect(self) -> None:
-        if self.config.key is not None:
-            self.handshake(self.config.key)
-            self.version = VERSION_AUTH
-        healthy, deadline, tries = 0, self._deadline_ns(), 0
-        while healthy < self.config.healthy_packets:
-            if self.clock.now_ns() > deadline:
-                c = self.endpoint.counts
-                raise HardwareAbort(
-                    f"no healthy feedback from {self.config.rig_text} within {self.config.connect_timeout_s:g} s "
-                    f"({c['accepted']} valid packets, {self.endpoint.dropped()} dropped"
-                    + ("" if self.version else f"; protocol versions {' and '.join(str(v) for v in VERSIONS)} tried") + ")"
-                )
-            self.send(Mode.STOP, np.zeros(6), self.version or VERSIONS[tries % len(VERSIONS)])
-            tries += 1
-            _, fresh = self.tick()
-            self.check(fresh, watch=False, rig_watchdog=False)
-            fb = self.filter.last
-            if fb is not None and self.version is None:
-                self.version, self.versions = fb.version, (fb.version,)
-            bad = fb is None or bool(fb.status & (DriveStatus.FAULT | DriveStatus.ESTOP))
-            healthy = 0 if (bad or not fresh) else healthy + 1
-
-    def enable(self) -> None:
-        deadline = self._deadline_ns()
-        while True:
-            self.send(Mode.HOLD, np.zeros(6))
-            _, fresh = self.tick()
-            self.check(fresh, rig_watchdog=False)
-            fb = self.filter.last
-            if fb is not None and fb.status & DriveStatus.ENABLED:
-                return
-            if self.clock.now_ns() > deadline:
-                raise HardwareAbort(f"the rig at {self.config.rig_text} did not enable its drives within {self.config.connect_timeout_s:g} s")
-
-    def control_period(self, controller: Controller[Any], state: Any, integrator: VelocityIntegrator, rk: ReferenceSample,
-                       t_s: float, step_s: float) -> tuple[Measurement, Any, Any, int, np.ndarray]:  # fmt: skip
-        """Measure, run the controller, limit and send its set-points: (measurement, command,
-        state, LimitFlag bits the safety layer set, motor set-points sent)."""
-        meas = self.filter.measure(t_s, self.safety_flags | self.status_flags)
-        cmd, state = controller.step(state, meas, rk, step_s)
-        u = np.asarray(cmd.u, dtype=float)
-        if u.shape != (6,) or not np.all(np.isfinite(u)):
-            raise UnsafeCommand(f"controller {controller.name} returned a non-finite command at t = {t_s:.3f} s")
-        safe, self.safety_flags = self.limiter.limit(meas.q, integrator.joint_rates(u, meas.pose, meas.q, self.dt), self.dt)
-        integrator.project(safe)
-        return meas, cmd, state, self.safety_flags, self.send(Mode.ENABLE, safe)
-
-    def wait_and_check(self) -> int:
-        """The next period (how many elapsed), after the checks of `check`."""
-        periods, fresh = self.tick()
-        self.check(fresh)
-        return periods
-
-    def controlled_stop(self, reason: str | None, at_s: float) -> StopReport:
-        """Ramp every set-point to zero at its acceleration limit, then STOP (sent three times);
-        nothing when the rig needs a session and none was opened (nothing was enabled)."""
-        t0 = self.clock.now_ns()
-        if self.config.key is not None and self.keys is None:
-            return StopReport(reason, 0.0, False, at_s)
-        while not self.limiter.stopped:
-            self.send(Mode.ENABLE, self.limiter.stop_ramp(self.dt))
-            self.tick()
-        ramp = (self.clock.now_ns() - t0) * 1e-9
-        confirmed = False
-        for i in range(int(0.5 / self.dt)):
-            if i < 3 or not confirmed:
-                self.send(Mode.STOP, np.zeros(6))
-            _, fresh = self.tick()
-            fb = self.filter.last
-            if fresh and fb is not None and not fb.status & DriveStatus.ENABLED:
-                confirmed = True
-                if i >= 2:
-                    break
-        return StopReport(reason, ramp, confirmed, at_s)
-
-
 def _log_row(row: np.ndarray, near: np.ndarray, meas: Measurement, cmd: Any, flags: int, qa: np.ndarray) -> None:
     """The platform's and the command's cells of one row (the reference's are in it): as the
     simulated loop writes them, with the measured pose and twist as the true ones, the true
@@ -487,7 +232,7 @@ def fly_hardware(
         if stop_requests is None:
             stop_requests, restore = _stop_requests()
             cleanup.callback(restore)
-        session = _Session(config, stop_requests, clock, transport)
+        session = Session(config, stop_requests, clock, transport)
         cleanup.callback(session.endpoint.close)
         reason, at_s, approach_s, auth_failed = None, -1.0, 0.0, False
         try:
@@ -524,7 +269,7 @@ def fly_hardware(
     return HardwareRun(table, stop, loop, link, approach_s, session.version, auth_failed)
 
 
-def _approach(session: _Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:
+def _approach(session: Session, controller: Controller[Any], start: ReferenceSample) -> tuple[float, Any, VelocityIntegrator]:
     """Move slowly to the reference's first pose if the rig is not there, then hold it for 0.5 s.
     Returns the time it took (0 when the rig already is at the start pose), the controller's
     state and the set-point integrator, which the flight continues (bumpless: the controller's

@@ -26,9 +26,10 @@ import numpy as np
 
 from smp_flightsim.closedloop.reference import SampledReference
 from smp_flightsim.control.interface import Controller
+from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.emulator import EmulatorParams, RigEmulator
 from smp_flightsim.hardware.endpoint import Address
-from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, fly_hardware
+from smp_flightsim.hardware.link import HardwareRun, fly_hardware
 from smp_flightsim.realtime.clock import LoopStats
 
 

@@ -18,8 +18,9 @@ from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.hardware.auth import key_id
+from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.endpoint import Transport
-from smp_flightsim.hardware.link import HardwareConfig, HardwareRun, ReferenceFeed, fly_hardware
+from smp_flightsim.hardware.link import HardwareRun, ReferenceFeed, fly_hardware
 from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.realtime.clock import Clock, RealtimeClock
 from smp_flightsim.realtime.log_thread import LogThread
