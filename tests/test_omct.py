@@ -42,30 +42,32 @@ from cueing.rotation import FeasibilityParams
 from cueing.washout import WashoutParams
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import omct as omct_command
-from smp_flightsim.fidelity import omct
 from smp_flightsim.fidelity.motion import specific_force_at_head
-from smp_flightsim.fidelity.omct import (
-    CROSS,
-    DIRECT,
+from smp_flightsim.fidelity.omct.design import (
     FREQUENCIES_RAD_S,
     INPUTS,
-    LINEAR_SHARE_WARN,
     NEIGHBOURS,
-    RESPONSES,
     ROTATIONS,
-    TRANSLATION_LIMITS,
     TRANSLATIONS,
-    CaseMeasurement,
     OmctConfig,
+    rotation_allowance,
+)
+from smp_flightsim.fidelity.omct.measure import (
+    CROSS,
+    DIRECT,
+    LINEAR_SHARE_WARN,
+    RESPONSES,
+    TRANSLATION_LIMITS,
+    CaseMeasurement,
     OmctResult,
     Response,
+    amplitude_warning,
     assemble,
     force_coefficients,
     fourier_coefficient,
-    rotation_allowance,
     run_omct,
-    to_json,
 )
+from smp_flightsim.fidelity.omct.output import render_tables, to_json
 from smp_flightsim.model.params import GRAVITY_M_S2
 
 DT = OmctConfig().dt_s  # the control step, 20 ms
@@ -211,7 +213,7 @@ def test_the_amplitude_dependence_is_flagged_where_it_is_measured(measured: Omct
         assert 0.1 < measured.responses[n].dependence[3] < 0.2, (n, measured.responses[n].dependence)
     for n in ("surge->pitch", "sway->roll"):
         assert not measured.responses[n].dependence_resolved.any(), n
-    warning = omct.amplitude_warning(measured)
+    warning = amplitude_warning(measured)
     assert warning is not None and warning.startswith("8 of 40 points") and "exit status stays 0" in warning
 
 
@@ -293,9 +295,9 @@ def test_a_point_is_flagged_only_beyond_the_bound_and_its_noise(
         resp = r.responses[n]
         assert resp.dependence[0] == pytest.approx(abs(1.0 / factor - 1.0), rel=1e-9), n
         assert (bool(resp.amplitude_dependent[0]), bool(resp.dependence_resolved[0])) == (flagged, decided), n
-    assert (omct.amplitude_warning(r) is not None) == flagged
+    assert (amplitude_warning(r) is not None) == flagged
     rows = [
-        line for line in omct.render_tables(r).splitlines() if line.startswith("| 1.000 |")
+        line for line in render_tables(r).splitlines() if line.startswith("| 1.000 |")
     ]  # the direct and cross tables' rows
     assert len(rows) == 3 and [("!" in row) for row in rows[:2]] == [flagged, flagged]
 

@@ -15,17 +15,9 @@ from pathlib import Path
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
-from smp_flightsim.fidelity.omct import (
-    FREQUENCIES_RAD_S,
-    INPUTS,
-    LINEAR_SHARE_WARN,
-    OmctConfig,
-    amplitude_warning,
-    render_tables,
-    run_omct,
-    to_json,
-    write_bode,
-)
+from smp_flightsim.fidelity.omct.design import FREQUENCIES_RAD_S, INPUTS, OmctConfig
+from smp_flightsim.fidelity.omct.measure import LINEAR_SHARE_WARN, amplitude_warning, run_omct
+from smp_flightsim.fidelity.omct.output import render_tables, to_json, write_bode
 from smp_flightsim.files import write_atomic
 
 RESULTS = ("omct.json", "omct-direct.png", "omct-cross.png")
