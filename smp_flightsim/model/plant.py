@@ -310,32 +310,42 @@ def advance(
                 ring[r, i] = u[i]
         b.u_primed[0] = 1
     ua = ring[0]
-    for s in range(n_steps):
-        t = b.step[0] * h
-        slot = b.step[0] % n_ring
-        for i in range(6):
-            ring[slot, i] = u[i]
-        ua = ring[(b.step[0] - unc_mod.delay_steps(uk, t, h) + n_ring) % n_ring]
-        if qd_valid:  # b.qd is the saturated J^-1 v at this very state (the previous step's end)
+    s, st = 0, 0
+    while True:  # the steps' RK4 stages, then the derivative at the end state: one call site of the inlined _rhs
+        final = s == n_steps
+        if st == 0 and not final:
+            t = b.step[0] * h
+            slot = b.step[0] % n_ring
             for i in range(6):
-                kq[0, i] = b.qd[i]
-        for st in range(4):  # the RK4 stages, one call site of the inlined _rhs: the state, then the state + a k[st - 1]
-            if st == 0:
-                ts, xs, vs, qs, known = t, x, v, q, qd_valid
-            else:
-                if st == 1 and b.step[0] % sk.imu_div == 0:  # the AHRS samples the state and its true twist
-                    ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
-                    imu_row += 1
-                a = h if st == 3 else hh
-                for i in range(7):
-                    sx[i] = x[i] + a * kx[st - 1, i]
-                att.normalize(sx[3:7])  # its quaternion renormalised, J's blocks there
+                ring[slot, i] = u[i]
+            ua = ring[(b.step[0] - unc_mod.delay_steps(uk, t, h) + n_ring) % n_ring]
+            if qd_valid:  # b.qd is the saturated J^-1 v at this very state (the previous step's end)
                 for i in range(6):
-                    sv[i] = v[i] + a * kv[st - 1, i]
-                    sq[i] = q[i] + a * kq[st - 1, i]
-                _parts_at(pk.geo, sq, parts, w.p0, w.jac, w.parts_q)
-                ts, xs, vs, qs, known = t + a, sx, sv, sq, False
-            _rhs(pk, uk, parts, w.forces, w.tmp, ts, xs, vs, qs, ua, b.ou, kx[st], kv[st], kq[st], kdk[st], ktw[st], known)
+                    kq[0, i] = b.qd[i]
+        if final:  # the end state's derivative (its true twist and Delta_K are the rows' b.xd and b.dk), J's blocks already there
+            ts, xs, vs, qs, known = b.step[0] * h, x, v, q, False
+        elif st == 0:
+            ts, xs, vs, qs, known = t, x, v, q, qd_valid
+        else:
+            if st == 1 and b.step[0] % sk.imu_div == 0:  # the AHRS samples the state and its true twist
+                ahrs_sample_into(sk, x[3:7], ktw[0, 3:6], b.imu_bias, noise[imu_row], b.imu, w.ahrs)
+                imu_row += 1
+            a = h if st == 3 else hh
+            for i in range(7):
+                sx[i] = x[i] + a * kx[st - 1, i]
+            att.normalize(sx[3:7])  # its quaternion renormalised, J's blocks there
+            for i in range(6):
+                sv[i] = v[i] + a * kv[st - 1, i]
+                sq[i] = q[i] + a * kq[st - 1, i]
+            _parts_at(pk.geo, sq, parts, w.p0, w.jac, w.parts_q)
+            ts, xs, vs, qs, known = t + a, sx, sv, sq, False
+        _rhs(pk, uk, parts, w.forces, w.tmp, ts, xs, vs, qs, ua, b.ou, kx[st], kv[st], kq[st], kdk[st], ktw[st], known)
+        if final:
+            break
+        st += 1
+        if st < 4:
+            continue
+        st, s = 0, s + 1
         for i in range(7):
             x[i] += c * (kx[0, i] + 2.0 * kx[1, i] + 2.0 * kx[2, i] + kx[3, i])
         att.normalize(x[3:7])
@@ -363,7 +373,7 @@ def advance(
         mask_all |= mask
         if ou_row >= 0 and uk.win[unc_mod.W_OU, 0] <= t < uk.win[unc_mod.W_OU, 1]:
             for i in range(6):
-                b.ou[i] = ou_a * b.ou[i] + ou_b * ou_std[i] * noise[ou_row + s, i]
+                b.ou[i] = ou_a * b.ou[i] + ou_b * ou_std[i] * noise[ou_row + s - 1, i]
         enc = w.enc
         quantise_into(sk, q, enc)
         for i in range(6):
@@ -371,7 +381,6 @@ def advance(
             b.enc_vel[i] += sk.enc_alpha * ((enc[i] - b.enc_prev[i]) / h - b.enc_vel[i])
             b.enc_prev[i] = enc[i]
         b.step[0] += 1
-    _derivative(pk, uk, w, b.step[0] * h, x, v, q, ua, b.ou, kx[0], kv[0], kq[0], kdk[0], ktw[0])
     for i in range(6):
         b.xd[i] = ktw[0, i]
         b.dk[i] = kdk[0, i]
