@@ -106,7 +106,7 @@ def fly(m: Maneuver) -> FlightTrajectory:
             fdm.set_output_filename(0, os.devnull)  # aircraft with a built-in <output> would write into the cwd
         fdm.disable_output()
         fdm.set_dt(1.0 / m.rate_hz)
-        # position before airspeed (NOTES.md 2: the other order changes vc)
+        # position before airspeed (docs/jsbsim.md, Initial conditions and trim: the other order changes vc)
         write(fdm, "ic_latitude", m.latitude_rad)
         write(fdm, "ic_longitude", m.longitude_rad)
         write(fdm, "ic_altitude", m.altitude_m)

@@ -1,7 +1,7 @@
 """The one catalog of JSBSim properties this project reads or writes, with units and SI conversion.
 
 JSBSim's imperial units stop here: `read(fdm, name)` returns SI, `write(fdm, name, si_value)`
-converts back. Property names were checked against JSBSim 1.3.3 (NOTES.md 2).
+converts back. Property names were checked against JSBSim 1.3.3 (docs/jsbsim.md, Properties).
 """
 
 from __future__ import annotations

@@ -85,7 +85,7 @@ def test_the_papers_euler_rate_matrix_is_e_inverse_r_transpose():
 
 
 def test_coupling_at_symmetric_stages():
-    """1 m/s of X at q = 0.515 rolls the cockpit at +1.33 rad/s about Y (NOTES.md 1); Z motion none."""
+    """1 m/s of X at q = 0.515 rolls the cockpit at +1.33 rad/s about Y (docs/paper-notes.md, The coupling N_T); Z motion none."""
     q = np.array([0.515] * 3 + [0.0] * 3)
     parts = k.jacobian_parts(G, q)
     per_x = parts.coupling @ np.linalg.solve(parts.m, np.array([1.0, 0.0, 0.0]))

@@ -1,4 +1,4 @@
-"""The workspace computed from the stage limits, against NOTES.md 1 and Table II."""
+"""The workspace computed from the stage limits, against docs/paper-notes.md (The workspace and Table II) and Table II."""
 
 import math
 

@@ -26,7 +26,7 @@ def platform_limits(mech: MechanicalParams = MechanicalParams(), table: MotionCa
     unreachable Y), Table II's acceleration limits, and a share of its velocity limits.
 
     Moving the stages rolls the sphere over its wheels (the coupling C of Eq. 1b: 1.33 rad/s of
-    pitch per m/s of X at mid-travel, NOTES.md 1), so holding the attitude while translating takes
+    pitch per m/s of X at mid-travel, docs/paper-notes.md, The coupling N_T), so holding the attitude while translating takes
     wheel rate: at Table II's 0.5 m/s of X, all of the wheels' 600 deg/s. The washout gets
     `TRANSLATION_SHARE` of it: 30 % of the X and Y velocity (about 11 deg/s of the wheels' roughly
     32-37 deg/s of roll and pitch, the rest left for the rotation the aircraft asks for), and half

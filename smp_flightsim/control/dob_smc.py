@@ -35,7 +35,7 @@ e = x_d - x and e_dot_hat = x_d_dot - J q_dot - Delta_K_hat:
               tau_A as Eq. (6a) (+Delta_K_hat_dot), so time-varying slip is rejected only through
               the integral.
 The consistent form is the one for which Theorem 1's argument holds and the only one that rejects
-slip which changes or steps (NOTES.md 1). The printed form is steadier under sensor noise, since
+slip which changes or steps (docs/paper-notes.md, DOB-SMC). The printed form is steadier under sensor noise, since
 its sigma does not contain the noisy estimate.
 
 `dob-smc-levant` keeps Table III's gains but for rho_D, which Theorem 1 needs above |Delta_D|

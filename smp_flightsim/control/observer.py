@@ -14,7 +14,7 @@ attitude, which replaces z0 - x with its sign turned; z0's attitude is carried b
 body-frame rotation it implies, q_hat <- q_hat exp(.), so the observer is the same per-axis
 Levant differentiator on the body-frame slip, with no Euler angle anywhere.
 
-Variants of the paper's Euler form (`observer_update`; NOTES.md 1):
+Variants of the paper's Euler form (`observer_update`; docs/paper-notes.md, The observer):
 - **printed**: as in the paper, lambda = (3, 1, 1) and no L in the third row (c = 0). Without it
   the estimate cannot follow a changing slip, and lambda2 = 1 is on the stability boundary.
 - **corrected** (default): L in the third row (c = 1, Levant's differentiator), lambda = (3, 1.5, 1.1),

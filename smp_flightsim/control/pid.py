@@ -8,7 +8,7 @@ the twist acceleration. **Euler form** (`pid-euler`): on x = [X, Y, Z, roll, pit
 `euler_form`.
 
 Table III's gains cannot be torques (on 77.4 kg m^2 they put the poles near -0.005 +/- 0.1j and
-the loop diverges under Fig. 6's disturbance, NOTES.md 1), so by default a is an acceleration
+the loop diverges under Fig. 6's disturbance, docs/paper-notes.md, The baselines), so by default a is an acceleration
 command, u = inverse dynamics of a with the weight held (`output="acceleration"`);
 `output="torque"` is the literal reading u = a + g. w_dot is the backward difference of w.
 Conditional integration against wind-up.

@@ -3,7 +3,7 @@
 
 With the measured pose [P0, q] and twist [v, omega], the reference [P0_d, q_d] with its rate
 [v_d, omega_d] and acceleration [a_d, omega_d_dot] (omega_d in the desired body frame; Lee, Leok
-& McClamroch 2010, NOTES.md 6):
+& McClamroch 2010, docs/model.md, Attitude on SO(3)):
 
     e        = [P0_d - P0,  e_R = log(R^T R_d)]            e_R with hysteresis (`attitude`)
     e_dot    = [v_d - v,    e_W = R^T R_d omega_d - omega]  (body frame)

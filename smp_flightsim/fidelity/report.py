@@ -45,7 +45,7 @@ from smp_flightsim.files import write_atomic
 from smp_flightsim.model.params import GRAVITY_M_S2
 
 CHANNELS = ("roll", "pitch", "yaw", "surge", "sway", "heave")
-FAA_DELAY_S = 0.150  # 14 CFR Part 60, Levels C/D (NOTES.md 3)
+FAA_DELAY_S = 0.150  # 14 CFR Part 60, Levels C/D (docs/model.md, Washout values and the FAA delay limit)
 REPORT_FORMAT, REPORT_VERSION = "smp-flightsim-report", 1
 MAX_POINTS = 6000  # per plotted series (every k-th sample); the figures of merit use every sample
 FIGURE_KINDS = ("rates", "specific-force")  # each plotted raw (its name) and perceived ("perceived-" + its name)

@@ -1,6 +1,6 @@
 """FlightGear's net-FDM packet, version 24, as JSBSim's `<output type="FLIGHTGEAR">` and FlightGear's
 native-fdm output send it: 408 bytes, big-endian (FlightGear's `net_fdm.hxx`; layout checked in
-NOTES.md 7).
+docs/live.md, The net-FDM packet).
 
 `decode` turns one datagram into a `NetFdmSample` in SI units and the aircraft's own conventions
 (NED world, forward-right-down body), or raises `PacketError` naming why it is dropped: the wrong

@@ -131,7 +131,7 @@ class Pilot:
         import jsbsim
 
         fdm = self._fdm
-        # position before airspeed (NOTES.md 2)
+        # position before airspeed (docs/jsbsim.md, Initial conditions and trim)
         ic = (("ic_latitude", latitude_rad), ("ic_longitude", longitude_rad), ("ic_altitude", altitude_m), ("ic_heading", heading_rad),
               ("ic_calibrated_airspeed", cas_m_s), ("engines_running", -1))  # fmt: skip
         for name, value in ic:

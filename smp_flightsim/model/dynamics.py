@@ -8,11 +8,11 @@ Eq. (2) are Euler's equations
     m P0_ddot + m g e_z + Delta_D = F                              (base frame, N)
 
 with tau_g = m g r_c x (R^T e_z) the torque a centre-of-mass offset r_c (body axes) needs
-(Lee, Leok & McClamroch 2010; NOTES.md 6). Nothing here is singular.
+(Lee, Leok & McClamroch 2010; docs/model.md, Attitude on SO(3)). Nothing here is singular.
 
 **Euler form** (Eq. 2 as printed, for the paper's Euler-form controllers): M_A(x) x_ddot +
 f(x, x_dot) + g(x) + Delta_D = u with M_A and f exactly the Euler-Lagrange equations of the same
-body in ZYX Euler angles (NOTES.md 1), so u[3:6] is a generalised torque conjugate to
+body in ZYX Euler angles (docs/paper-notes.md, Dynamics), so u[3:6] is a generalised torque conjugate to
 (phi, theta, psi): u = E^T tau (`attitude.generalised_to_body_torque_into` inverts it). M_A is
 singular at theta = +/-90 deg. The paper leaves gravity out; `gravity_vector` adds m g on the Z
 row and the torque of an optional centre-of-mass offset.

@@ -4,7 +4,7 @@ Frames and units are those of `params` (base frame Z up, SI) and `attitude` (qua
 rates). Every function here is `numba.njit`-compiled and callable from Python alike: the
 simulated plant, the controllers and the tests use the same implementation of each equation.
 
-Conventions (NOTES.md section 1):
+Conventions (docs/paper-notes.md, Geometry and kinematics):
 - Wheel centre i sits at q_i [cos a_i, sin a_i] at height h; the cockpit centre P0 is the
   circumcentre of the three wheel centres (Eq. 1, printed X and Y) at the height where every small
   sphere touches the cockpit sphere: Z = h + sqrt((R + r_s)^2 - (X - q1)^2 - Y^2) (the printed

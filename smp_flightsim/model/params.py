@@ -32,7 +32,7 @@ class MechanicalParams:
 
     The unlabelled first row of Table I is the mass (150 kg); "gamma_1 = 5 mm" is the
     ball-screw lead. The wheel-rate limit of 600 deg/s is on the wheel side of the 60:1
-    gearbox (NOTES.md 1: this reproduces Table II's angular rates and equals the motor speed of
+    gearbox (docs/paper-notes.md, Table I's parameters: this reproduces Table II's angular rates and equals the motor speed of
     0.5 m/s through the 5 mm lead).
     """
 
@@ -49,7 +49,7 @@ class MechanicalParams:
     stage_max_m: float = 0.745  # q reverse limit
     stage_rate_max_m_s: float = 0.5  # Table I, q_dot_sat for i = 1..3
     wheel_rate_max_rad_s: float = math.radians(600.0)  # Table I, q_dot_sat for i = 4..6
-    # Table I lists no stage acceleration; 4.9 m/s^2 reproduces Table II's X and Y rows (NOTES.md 1).
+    # Table I lists no stage acceleration; 4.9 m/s^2 reproduces Table II's X and Y rows (docs/paper-notes.md, Table I's parameters).
     stage_accel_max_m_s2: float = 4.9
     stage_angles_rad: tuple[float, float, float] = (0.0, 2 * math.pi / 3, 4 * math.pi / 3)
     gravity_m_s2: float = GRAVITY_M_S2

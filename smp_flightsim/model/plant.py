@@ -1,7 +1,7 @@
 """The simulated rig: dynamics, kinematics, uncertainties, actuator limits and sensors in one
 compiled fixed-step integrator, with the attitude on SO(3).
 
-Model (NOTES.md 1 and 6; consistent with the observer of Eq. 3 and the controllers of Eqs. 5-6):
+Model (docs/model.md, Plant; consistent with the observer of Eq. 3 and the controllers of Eqs. 5-6):
 
     M v_dot  = u - f(twist) - gravity(x) - Delta_D     (Eq. 2 in body form, `dynamics`)
     q_dot    = sat(J(q, R)^-1 v)                       (Table I rate limits, stages stop at their ends)

@@ -1,5 +1,5 @@
 """The reachable workspace, computed from the kinematics of Eq. (1) and the limits of Table I,
-shown beside the paper's Table II (whose Y range is not reachable: NOTES.md 1)."""
+shown beside the paper's Table II (whose Y range is not reachable: docs/paper-notes.md, The workspace and Table II)."""
 
 from __future__ import annotations
 
