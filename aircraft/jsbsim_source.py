@@ -1,9 +1,11 @@
 """JSBSim as the trajectory source: fly a `Maneuver` and return a `FlightTrajectory` in SI.
 
 JSBSim's data (aircraft, engines, systems) come from the pip wheel (`jsbsim.get_default_root_dir()`).
-Runs are deterministic. JSBSim's start-up banner and its messages about its own output files go
-to the process's stdout from C++; they are captured here so that a command's output stays clean
-(and quoted in the error when loading fails).
+Runs are deterministic. Every JSBSim instance of the product is made by `load_aircraft`, which
+points the aircraft's own <output> directives into a folder of the caller's before the model is
+loaded (an aircraft such as the c172x would otherwise write JSBout172B.csv into the working
+directory; a folder where it cannot be written makes JSBSim print an error) and disables them. JSBSim's start-up banner and its messages go to the process's stdout from C++; they are
+captured (`captured_stdout`) so that a command's output stays clean.
 
 The attitude is JSBSim's own direction-cosine matrix (`get_propagate().get_Tl2b()`, NED -> body,
 the matrix of its attitude quaternion), turned into a quaternion; the body rates p, q, r and their
@@ -47,7 +49,7 @@ def known_aircraft() -> list[str]:
 
 
 @contextlib.contextmanager
-def _captured_stdout() -> Iterator[list[str]]:
+def captured_stdout() -> Iterator[list[str]]:
     """Redirect file descriptor 1 (C++ std::cout) to a temporary file; yields a list that holds
     the captured text afterwards."""
     sys.stdout.flush()
@@ -67,6 +69,24 @@ def _captured_stdout() -> Iterator[list[str]]:
 
 _STATE = ("time", "p", "q", "r", "pdot", "qdot", "rdot", "f_pilot_x", "f_pilot_y", "f_pilot_z", "gravity", "north", "east", "up",
           "v_north", "v_east", "v_down", "airspeed", "alpha", "beta")  # fmt: skip
+
+
+def load_aircraft(aircraft: str, output_dir: str) -> Any:
+    """A JSBSim FGFDMExec with `aircraft` loaded from the wheel's data, quiet: debug output off, the
+    aircraft's own outputs pointed into output_dir (a temporary folder of the caller's, kept while
+    the instance lives) before the model is loaded, then disabled (module docstring). Call it
+    inside `captured_stdout`. FlightError for an aircraft JSBSim does not ship or cannot load."""
+    import jsbsim
+
+    if aircraft not in known_aircraft():
+        raise FlightError(f"unknown aircraft {aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
+    jsbsim.FGJSBBase().debug_lvl = 0
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_output_path(output_dir)
+    if not fdm.load_model(aircraft):
+        raise FlightError(f"JSBSim could not load aircraft {aircraft!r}")
+    fdm.disable_output()
+    return fdm
 
 
 def check_finite(rec: np.ndarray, attitude: np.ndarray, rate_hz: float) -> None:
@@ -94,17 +114,9 @@ def fly(m: Maneuver) -> FlightTrajectory:
     """Trim, excite and fly `m` in JSBSim; `FlightError` with a one-line reason on failure."""
     import jsbsim
 
-    if m.aircraft not in known_aircraft():
-        raise FlightError(f"unknown aircraft {m.aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
     n = int(round(m.duration_s * m.rate_hz))
-    with _captured_stdout() as captured, warnings.catch_warnings():
-        jsbsim.FGJSBBase().debug_lvl = 0
-        fdm = jsbsim.FGFDMExec(None)
-        if not fdm.load_model(m.aircraft):
-            raise FlightError(f"JSBSim could not load aircraft {m.aircraft!r}")
-        with contextlib.suppress(Exception):
-            fdm.set_output_filename(0, os.devnull)  # aircraft with a built-in <output> would write into the cwd
-        fdm.disable_output()
+    with tempfile.TemporaryDirectory(prefix="smp-jsbsim-") as outputs, captured_stdout() as captured, warnings.catch_warnings():
+        fdm = load_aircraft(m.aircraft, outputs)
         fdm.set_dt(1.0 / m.rate_hz)
         # position before airspeed (docs/jsbsim.md, Initial conditions and trim: the other order changes vc)
         write(fdm, "ic_latitude", m.latitude_rad)

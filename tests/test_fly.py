@@ -62,9 +62,11 @@ def test_every_controller_flies_inside_the_workspace(prepared_flights, controlle
 
 
 def test_fly_command_writes_a_log_and_a_summary(tmp_path):
-    log = tmp_path / "f.csv"
-    r = _cli("fly", "--maneuver", "dutch-roll", "--duration", "15", "--log", str(log))
+    log, cwd = tmp_path / "f.csv", tmp_path / "cwd"
+    cwd.mkdir()
+    r = _cli("fly", "--maneuver", "dutch-roll", "--duration", "15", "--log", str(log), cwd=cwd)
     assert r.returncode == 0, r.stderr
+    assert not list(cwd.iterdir())  # nothing in the working directory: the c172x's own <output> (JSBout172B.csv) is pointed nowhere
     assert "measured dutch roll mode" in r.stdout and "e_Max" in r.stdout and "wall time" in r.stdout
     back = read_run_log(log)
     assert back.meta["status"] == "complete" and back.meta["maneuver"] == "dutch-roll" and back.meta["aircraft"] == "c172x"

@@ -16,13 +16,12 @@ resets, so it never goes back.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
+import tempfile
 import threading
 from dataclasses import dataclass
 
-from aircraft.jsbsim_source import FlightError, _captured_stdout, known_aircraft
+from aircraft.jsbsim_source import FlightError, captured_stdout, known_aircraft, load_aircraft
 from aircraft.properties import FT, KT, read, write
 from smp_flightsim.live import netfdm
 
@@ -72,6 +71,7 @@ class Pilot:
         self._initial = (0.0, 0.0, altitude_ft * FT, 0.0, airspeed_kcas * KT)  # latitude, longitude, altitude, heading, CAS (SI)
         self._rate_hz = output_rate_hz
         self._lock = threading.Lock()
+        self._outputs = tempfile.TemporaryDirectory(prefix="smp-jsbsim-")  # where JSBSim's own outputs point (`load_aircraft`), removed with the pilot
         self._steps = 0  # JSBSim steps since the start
         self._last_output = 0  # index of the last output boundary passed (k / output_rate_hz)
         self.reset()
@@ -110,17 +110,9 @@ class Pilot:
     def reset(self) -> PilotControls:
         """A fresh JSBSim at the initial conditions, trimmed (a diverged flight recovers only this
         way; time requested and not flown is dropped); returns the controls, as `trim`."""
-        import jsbsim
-
         with self._lock:
-            with _captured_stdout():  # JSBSim's banner
-                jsbsim.FGJSBBase().debug_lvl = 0
-                fdm = jsbsim.FGFDMExec(jsbsim.get_default_root_dir())
-                if not fdm.load_model(self._aircraft):
-                    raise FlightError(f"JSBSim could not load aircraft {self._aircraft!r}")
-                with contextlib.suppress(Exception):
-                    fdm.set_output_filename(0, os.devnull)  # aircraft with a built-in <output> would write into the cwd
-                fdm.disable_output()
+            with captured_stdout():  # JSBSim's banner
+                fdm = load_aircraft(self._aircraft, self._outputs.name)
             self._fdm, self._dt = fdm, fdm.get_delta_t()
             self._requested_s = self._steps * self._dt  # the time asked for by advance, summed (less any not flown before a reset)
             self._engines = fdm.get_propulsion().get_num_engines()
@@ -136,7 +128,7 @@ class Pilot:
               ("ic_calibrated_airspeed", cas_m_s), ("engines_running", -1))  # fmt: skip
         for name, value in ic:
             write(fdm, name, value)
-        with _captured_stdout():
+        with captured_stdout():
             fdm.run_ic()  # it reopens the aircraft's own output, and says so on stdout
             try:
                 write(fdm, "trim", 1)
