@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from smp_flightsim.runlog import INDEX, read_run_log
-from smp_flightsim.viewer.server import Viewer, fly_to_log
+from smp_flightsim.viewer.server import Viewer
+from smp_flightsim.viewer.transfer import fly_to_log
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -102,9 +103,9 @@ def test_time_slider_moves_the_cockpit(page, viewer):
     pause = page.get_by_role("button", name="Pause")
     if pause.count():
         pause.click()
-        _wait(lambda: not viewer._playing, 10, "the pause to reach the server")
+        _wait(lambda: not viewer.playback.playing, 10, "the pause to reach the server")
     viewer.set_frame(0)
-    before = np.array(viewer._cockpit.wxyz, dtype=float)
+    before = np.array(viewer.nodes.cockpit.wxyz, dtype=float)
     slider = page.get_by_role("slider")
     slider.focus()
     for _ in range(3):  # three steps of 0.02 s (each key press costs the software renderer about 0.5 s)
@@ -112,7 +113,7 @@ def test_time_slider_moves_the_cockpit(page, viewer):
     _wait(lambda: viewer.frame > 0, 20, "the arrow keys to move the playback on the server")
     slider.press("End")
     _wait(lambda: viewer.frame > 100, 20, "the slider to move the playback on the server")
-    after = np.array(viewer._cockpit.wxyz, dtype=float)
+    after = np.array(viewer.nodes.cockpit.wxyz, dtype=float)
     assert not np.allclose(before, after, atol=1e-6)
 
 
@@ -122,11 +123,11 @@ def test_attitude_error_readout_shows(page, viewer):
     pause = page.get_by_role("button", name="Pause")
     if pause.count():
         pause.click()
-        _wait(lambda: not viewer._playing, 10, "the pause to reach the server")
-    k = viewer._rows // 2
+        _wait(lambda: not viewer.playback.playing, 10, "the pause to reach the server")
+    k = viewer.run.rows // 2
     viewer.set_frame(k)
-    now, emax = viewer._table[k, INDEX["att_err_deg"]], viewer._emax[k, 0]
-    assert emax == pytest.approx(np.abs(viewer._table[: k + 1, INDEX["att_err_deg"]]).max())
+    now, emax = viewer.run.table[k, INDEX["att_err_deg"]], viewer.run.emax[k, 0]
+    assert emax == pytest.approx(np.abs(viewer.run.table[: k + 1, INDEX["att_err_deg"]]).max())
     row = page.get_by_role("row").filter(has_text="attitude").filter(has_text=f"{emax:.3f} deg")
     row.wait_for(timeout=10000)
     assert f"{now:.3f} deg" in row.inner_text()

@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 from smp_flightsim.runlog import COLUMNS, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import V1_COLUMNS
 from smp_flightsim.viewer.scene import ahead_points, geometry, scene_pose
-from smp_flightsim.viewer.server import ERROR_ROWS, Viewer
+from smp_flightsim.viewer.server import Viewer
+from smp_flightsim.viewer.shown_run import ERROR_ROWS
 from tests.conftest import run_to_file
 
 G = geometry()
@@ -102,7 +103,7 @@ def test_a_version_1_log_opens_in_the_viewer(tmp_path):
         euler = np.radians([v2.data[c][k] for c in ("yaw_deg", "pitch_deg", "roll_deg")])
         assert Rotation.from_quat(pose.cockpit_wxyz, scalar_first=True).approx_equal(Rotation.from_euler("ZYX", euler), atol=1e-9)
         # the upgraded attitude error is the run's own
-        assert viewer._emax[-1, ERROR_ROWS.index("attitude")] == pytest.approx(v2.data["att_err_deg"].max(), abs=1e-6)
+        assert viewer.run.emax[-1, ERROR_ROWS.index("attitude")] == pytest.approx(v2.data["att_err_deg"].max(), abs=1e-6)
         assert "**attitude**" in viewer.status.content
     finally:
         viewer.stop()
@@ -115,12 +116,12 @@ def test_a_live_run_reads_out_as_its_log_does(tmp_path):
         viewer.begin_live("test")
         for row in log.array(list(COLUMNS)):
             viewer.append_row(row)
-        live = viewer._emax[: log.rows].copy(), viewer.status.content
+        live = viewer.run.emax[: log.rows].copy(), viewer.status.content
         viewer.show_log(log)
         viewer.set_frame(log.rows - 1)
-        np.testing.assert_array_equal(live[0], viewer._emax)
+        np.testing.assert_array_equal(live[0], viewer.run.emax)
         assert live[1] == viewer.status.content
-        assert viewer._emax[-1, 0] == log.data["att_err_deg"].max()
+        assert viewer.run.emax[-1, 0] == log.data["att_err_deg"].max()
     finally:
         viewer.stop()
 
@@ -145,13 +146,13 @@ def test_the_aircraft_is_drawn_beside_the_reference_only_when_the_log_has_one(tm
         viewer.show_log(flight)
         k = int(np.nanargmax(flight.data["cue_gap_deg"]))
         pose = viewer.set_frame(k)
-        assert viewer._aircraft.visible and "| cue gap |" in viewer.status.content
+        assert viewer.nodes.aircraft.visible and "| cue gap |" in viewer.status.content
         wxyz = [flight.data[f"aircraft_q{a}"][k] for a in "wxyz"]
-        assert Rotation.from_quat(np.asarray(viewer._aircraft.wxyz), scalar_first=True).approx_equal(Rotation.from_quat(wxyz, scalar_first=True), atol=1e-9)
-        np.testing.assert_allclose(viewer._aircraft.position, pose.reference_position, atol=1e-9)  # (viser drops a 3e-18)
+        assert Rotation.from_quat(np.asarray(viewer.nodes.aircraft.wxyz), scalar_first=True).approx_equal(Rotation.from_quat(wxyz, scalar_first=True), atol=1e-9)
+        np.testing.assert_allclose(viewer.nodes.aircraft.position, pose.reference_position, atol=1e-9)  # (viser drops a 3e-18)
         np.testing.assert_allclose(viewer.plot_gap.data[1], flight.data["cue_gap_deg"])
         viewer.show_log(scenario)
         viewer.set_frame(10)
-        assert not viewer._aircraft.visible and "cue gap" not in viewer.status.content
+        assert not viewer.nodes.aircraft.visible and "cue gap" not in viewer.status.content
     finally:
         viewer.stop()

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from smp_flightsim.viewer.server import Viewer, fly_to_log
+from smp_flightsim.viewer.server import Viewer
+from smp_flightsim.viewer.transfer import fly_to_log
 
 LOCAL = ("127.0.0.1", "localhost", "::1")
 
