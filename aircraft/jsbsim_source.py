@@ -110,8 +110,8 @@ def _commands(base: float, inputs: Sequence[ControlInput], to_si: float, n: int,
     return out
 
 
-def fly(m: Maneuver) -> FlightTrajectory:
-    """Trim, excite and fly `m` in JSBSim; `FlightError` with a one-line reason on failure."""
+def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
+    """The trajectory JSBSim flies for `m` (trimmed, excited by its inputs); `FlightError` with a one-line reason on failure."""
     import jsbsim
 
     n = int(round(m.duration_s * m.rate_hz))

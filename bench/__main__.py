@@ -47,19 +47,19 @@ def _median_wall(fn: Any, repeats: int) -> float:
     return float(np.median(times))
 
 
-def fly_factor(repeats: int) -> tuple[float, float]:
+def realtime_factor(repeats: int) -> tuple[float, float]:
     from aircraft.maneuver import resolve
-    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
+    from smp_flightsim.closedloop.flight import FlightSpec, simulate_flight_logged
     from smp_flightsim.control.registry import make_controller
 
     spec = FlightSpec(resolve("phugoid").with_overrides(duration_s=60.0))
     with tempfile.TemporaryDirectory() as tmp:
-        fly_logged(spec, make_controller("dob-smc"), Path(tmp) / "warm.csv")  # compile and cache
+        simulate_flight_logged(spec, make_controller("dob-smc"), Path(tmp) / "warm.csv")  # compile and cache
         k = [0]
 
         def once() -> None:
             k[0] += 1
-            fly_logged(spec, make_controller("dob-smc"), Path(tmp) / f"run{k[0]}.csv")
+            simulate_flight_logged(spec, make_controller("dob-smc"), Path(tmp) / f"run{k[0]}.csv")
 
         wall = _median_wall(once, repeats)
     return 60.0 / wall, wall
@@ -136,7 +136,7 @@ def plant_step(blocks: int) -> float:
 
 def transport_delays() -> dict[str, dict[str, float | None]]:
     from aircraft.maneuver import resolve
-    from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+    from smp_flightsim.closedloop.flight import FlightSpec, prepare, simulate_flight
     from smp_flightsim.closedloop.metrics import lag_s
     from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
     from smp_flightsim.paper.experiments import RunSpec, run_scenario
@@ -149,7 +149,7 @@ def transport_delays() -> dict[str, dict[str, float | None]]:
     for name in PAPER_CONTROLLERS:
         c = make_controller(name)
         s = lag_s(run_scenario(RunSpec(sine, c)), "roll")
-        d = lag_s(fly(spec, c, prepared=prepared).log, "yaw")
+        d = lag_s(simulate_flight(spec, c, prepared=prepared).log, "yaw")
         out[name] = {"sine-roll": None if s is None else 1000 * s, "dutch-roll": None if d is None else 1000 * d}
     return out
 
@@ -174,7 +174,7 @@ def main() -> int:
     # this VM stalls whole processes for tens of milliseconds now and then
     loop = None if args.quick else hardware_loop.measure(60.0)
     live = live_latency.measure(10.0 if args.quick else 20.0)
-    factor, fly_wall = fly_factor(repeats)
+    factor, fly_wall = realtime_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
     campaign = campaign_throughput.measure(30 if args.quick else 100, dask=not args.quick)

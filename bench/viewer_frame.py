@@ -26,13 +26,13 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from aircraft.maneuver import resolve
-    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
+    from smp_flightsim.closedloop.flight import FlightSpec, simulate_flight_logged
     from smp_flightsim.control.registry import make_controller
     from smp_flightsim.viewer.server import Viewer
 
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "dutch.csv"
-        fly_logged(FlightSpec(resolve("dutch-roll").with_overrides(duration_s=20.0)), make_controller("dob-smc"), log)
+        simulate_flight_logged(FlightSpec(resolve("dutch-roll").with_overrides(duration_s=20.0)), make_controller("dob-smc"), log)
         viewer = Viewer(port=0, runs_dir=Path(tmp))
         viewer.load_log(log)
         with sync_playwright() as p:

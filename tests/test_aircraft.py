@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aircraft.jsbsim_source import FlightError, _commands, check_finite, fly, known_aircraft
+from aircraft.jsbsim_source import FlightError, _commands, check_finite, jsbsim_trajectory, known_aircraft
 from aircraft.maneuver import ControlInput, ManeuverError, builtin_maneuvers, load_maneuver, resolve
 from aircraft.modes import fit_mode
 from aircraft.properties import CATALOG
@@ -17,13 +17,13 @@ from aircraft.trajectory import continuous, quaternions_from_matrices
 @pytest.fixture(scope="module")
 def phugoid():
     m = resolve("phugoid").with_overrides(duration_s=70.0)
-    return m, fly(m)
+    return m, jsbsim_trajectory(m)
 
 
 @pytest.fixture(scope="module")
 def dutch_roll():
     m = resolve("dutch-roll").with_overrides(duration_s=20.0)
-    return m, fly(m)
+    return m, jsbsim_trajectory(m)
 
 
 def test_catalog_converts_imperial_to_si():
@@ -86,7 +86,7 @@ def _assert_attitude_and_rates_agree(tr) -> None:
 def test_a_loop_through_the_vertical_keeps_its_attitude():
     """The f16 loop passes pitch +/-90 deg: the attitude stays a continuous rotation (JSBSim's own
     Euler angles force yaw to 0 there, but they are not used), consistent with the body rates."""
-    tr = fly(resolve("loop"))
+    tr = jsbsim_trajectory(resolve("loop"))
     pitch = np.degrees(tr.euler_rad[:, 1])
     assert pitch.max() > 85 and pitch.min() < -85
     up = Rotation.from_quat(tr.quaternion_wxyz, scalar_first=True).apply([0.0, 0.0, -1.0])  # the aircraft's body up, in NED
@@ -96,20 +96,20 @@ def test_a_loop_through_the_vertical_keeps_its_attitude():
 
 def test_jsbsim_is_quiet_and_writes_nothing(tmp_path, capfd, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    fly(resolve("dutch-roll").with_overrides(duration_s=2.0))
+    jsbsim_trajectory(resolve("dutch-roll").with_overrides(duration_s=2.0))
     out, _ = capfd.readouterr()
     assert out == "" and os.listdir(tmp_path) == []
 
 
 def test_unknown_aircraft_and_failed_trim():
     with pytest.raises(FlightError, match="unknown aircraft 'nope'"):
-        fly(resolve("phugoid").with_overrides(aircraft="nope"))
+        jsbsim_trajectory(resolve("phugoid").with_overrides(aircraft="nope"))
     with pytest.raises(FlightError, match="does not trim"):
-        fly(resolve("phugoid").with_overrides(altitude_ft=25000.0, duration_s=5.0))
+        jsbsim_trajectory(resolve("phugoid").with_overrides(altitude_ft=25000.0, duration_s=5.0))
 
 
 def test_other_aircraft_fly():
-    tr = fly(resolve("dutch-roll").with_overrides(aircraft="737", altitude_ft=20000.0, airspeed_kcas=280.0, duration_s=30.0))
+    tr = jsbsim_trajectory(resolve("dutch-roll").with_overrides(aircraft="737", altitude_ft=20000.0, airspeed_kcas=280.0, duration_s=30.0))
     fit = fit_mode(tr, "dutch roll", "beta", 2.5)
     assert fit.period_s == pytest.approx(3.2, rel=0.15)
 
@@ -135,9 +135,9 @@ signal = "beta"
     ("text", "message"),
     [
         (GOOD.replace("duration_s = 10.0", 'duration_s = "ten"'), ":3: duration_s must be a number"),
-        (GOOD.replace("altitude_ft = 4000.0", "altitude_ft = 4000.0\nspeed = 3"), ":6: unknown key 'speed'"),
-        (GOOD.replace('signal = "beta"', 'signal = "gamma"'), ":7: mode signal"),
-        (GOOD + '[[inputs]]\ncontrol = "flaps"\nstart_s = 1\nstop_s = 2\nvalue = 0.1\n', ":9: control must be one of"),
+        (GOOD.replace("altitude_ft = 4000.0", "altitude_ft = 4000.0\nspeed = 3"), ":6: [initial]: unknown key 'speed' (known: altitude_ft, airspeed_kcas"),
+        (GOOD.replace('signal = "beta"', 'signal = "gamma"'), ":7: [mode]: signal must be one of airspeed, theta, phi, beta, r, got 'gamma'"),
+        (GOOD + '[[inputs]]\ncontrol = "flaps"\nstart_s = 1\nstop_s = 2\nvalue = 0.1\n', ":9: [[inputs]] 1: control must be one of"),
         (GOOD.replace('aircraft = "c172x"\n', ""), "missing key 'aircraft'"),
         (GOOD.replace("[mode]", "[mode"), "line 6"),
     ],

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
-from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+from smp_flightsim.closedloop.flight import FlightSpec, prepare, simulate_flight
 from smp_flightsim.closedloop.metrics import tracking_errors
 from smp_flightsim.closedloop.platform import platform_limits
 from smp_flightsim.control.registry import make_controller
@@ -31,11 +31,11 @@ def prepared_flights():
 
 def test_dob_smc_meets_the_papers_flight_results(prepared_flights):
     spec, prep = prepared_flights["phugoid"]
-    log = fly(spec, make_controller("dob-smc"), prepared=prep).log
+    log = simulate_flight(spec, make_controller("dob-smc"), prepared=prep).log
     e = tracking_errors(log)
     assert max(e[a].emax for a in ("roll", "pitch", "yaw", "attitude")) <= 1.3
     spec, prep = prepared_flights["dutch-roll"]
-    log = fly(spec, make_controller("dob-smc"), prepared=prep).log
+    log = simulate_flight(spec, make_controller("dob-smc"), prepared=prep).log
     first, after = tracking_errors(log, 0.0, 50.0), tracking_errors(log, 50.0)
     assert max(first[a].emax for a in ("roll", "pitch", "yaw")) <= 6.0
     assert max(after[a].emax for a in ("roll", "pitch", "yaw")) <= 1.0
@@ -49,8 +49,8 @@ def test_every_controller_flies_inside_the_workspace(prepared_flights, controlle
     n = int(20.0 * 50)
     from smp_flightsim.closedloop.flight import TabulatedReference
 
-    cut = (tr, mode, err, res, TabulatedReference(ref.time_s[:n], ref.pose[:n], ref.rate[:n], ref.accel[:n]))
-    log = fly(short, make_controller(controller), prepared=cut).log
+    cut = prepared_flights[maneuver][1]._replace(reference=TabulatedReference(ref.time_s[:n], ref.pose[:n], ref.rate[:n], ref.accel[:n]))
+    log = simulate_flight(short, make_controller(controller), prepared=cut).log
     assert not any(log.meta["limit_counts"].values())
     box = platform_limits().position_m
     assert np.all(np.abs(ref.pose[:, 0:3]) < np.array(box))
@@ -113,7 +113,7 @@ def test_loops_through_the_vertical_track_within_a_degree(overrides):
     default controller keeps the attitude within 1 deg of it on the rig preset; the reference and the
     platform's attitude are continuous all the way (consecutive samples a small rotation apart)."""
     spec = FlightSpec(resolve("loop").with_overrides(**overrides))
-    run = fly(spec, make_controller("dob-smc"))
+    run = simulate_flight(spec, make_controller("dob-smc"))
     pitch = _pitch_deg(run.reference.pose[:, 3:7])
     assert pitch.max() > 89.0 and pitch.min() < -89.0
     e = tracking_errors(run.log)["attitude"]
@@ -126,7 +126,7 @@ def test_loops_through_the_vertical_track_within_a_degree(overrides):
 
 @pytest.mark.parametrize("maneuver", ["split-s", "slow-roll"])
 def test_split_s_and_slow_roll_through_inverted(maneuver):
-    run = fly(FlightSpec(resolve(maneuver)), make_controller("dob-smc"))
+    run = simulate_flight(FlightSpec(resolve(maneuver)), make_controller("dob-smc"))
     up = Rotation.from_quat(run.reference.pose[:, 3:7], scalar_first=True).apply([0.0, 0.0, 1.0])
     assert up[:, 2].min() < -0.95  # the cockpit is upside down at some point
     assert tracking_errors(run.log)["attitude"].emax <= 1.0

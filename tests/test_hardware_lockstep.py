@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from aircraft.maneuver import resolve
 from aircraft.trajectory import continuous
-from smp_flightsim.closedloop.flight import FlightSpec, fly_logged, prepare
+from smp_flightsim.closedloop.flight import FlightSpec, prepare, simulate_flight_logged
 from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.geometry import attitude as att
@@ -70,7 +70,7 @@ def test_dutch_roll_in_lockstep_is_deterministic_and_tracks_like_the_simulation(
     for true, meas in (("x_m", "meas_x_m"), ("qw", "meas_qw"), ("p_deg_s", "meas_p_deg_s"), ("roll_deg", "meas_roll_deg")):
         np.testing.assert_array_equal(hw.data[true], hw.data[meas])
     assert_within_limits(hw.array(list(COLUMNS)))
-    sim = fly_logged(spec, make_controller("dob-smc"), tmp_path / "sim.csv", prepared=prepared)[0].log
+    sim = simulate_flight_logged(spec, make_controller("dob-smc"), tmp_path / "sim.csv", prepared=prepared)[0].log
     e_hw, e_sim = emax_measured(hw), emax_measured(sim)
     assert e_hw["attitude"] == pytest.approx(float(np.max(hw.data["att_err_deg"])))
     for axes in (("roll", "pitch", "yaw", "attitude"), ("x", "y", "z")):  # the orientation's worst e_Max, and the position's
@@ -116,7 +116,7 @@ def test_a_loop_through_the_vertical_tracks_on_a_v2_rig():
 def test_a_v1_rig_flies_the_dutch_roll_but_is_refused_a_flight_through_the_vertical(tmp_path, dutch_roll):
     prepared = dutch_roll[1]
     old = EmulatorParams(protocol=1)
-    reference = sample(prepared[4], prepared[4].time_s, neutral_pose(MechanicalParams()))
+    reference = sample(prepared.reference, prepared.reference.time_s, neutral_pose(MechanicalParams()))
     short = SampledReference(reference.pose[:250], reference.rate[:250], reference.accel[:250])
     run, emu = fly_lockstep(make_controller("dob-smc"), short, old)
     assert run.stop.reason is None and run.protocol == 1 and len(run.table) == 250 and emu["protocol"] == 1
@@ -162,8 +162,8 @@ def test_a_fighter_roll_beyond_the_rig_flies_through_the_link_within_its_limits(
     rig.close()
     assert run.stop.reason is None and summary["limit_rows"] == {}
     back = read_run_log(log.path)
-    assert back.meta["summary"]["cue_gap"] == prepared[4].rotation.gap.as_dict()
-    np.testing.assert_allclose(back.data["cue_gap_deg"], np.degrees(prepared[4].rotation.result.gap_rad), rtol=0, atol=1e-12)
+    assert back.meta["summary"]["cue_gap"] == prepared.reference.rotation.gap.as_dict()
+    np.testing.assert_allclose(back.data["cue_gap_deg"], np.degrees(prepared.reference.rotation.result.gap_rad), rtol=0, atol=1e-12)
     assert_within_limits(run.table)
     assert emax_measured(back)["attitude"] < 1.0
 

@@ -13,7 +13,7 @@ import pytest
 
 from aircraft.maneuver import resolve
 from cueing.washout import WashoutParams
-from smp_flightsim.closedloop.flight import FlightSpec, fly, prepare
+from smp_flightsim.closedloop.flight import FlightSpec, prepare, simulate_flight
 from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.live.cueing import LiveCueing, LiveParams, Mode
@@ -38,8 +38,8 @@ def slow_roll():
     per seed."""
     spec = FlightSpec(resolve("slow-roll"))
     prep = prepare(spec)
-    emax = {seed: float(fly(replace(spec, seed=seed), make_controller("dob-smc"), prepared=prep).log.data["att_err_deg"].max()) for seed in (0, 1, 2)}
-    return prep[0], spec.maneuver.duration_s, emax
+    emax = {seed: float(simulate_flight(replace(spec, seed=seed), make_controller("dob-smc"), prepared=prep).log.data["att_err_deg"].max()) for seed in (0, 1, 2)}
+    return prep.trajectory, spec.maneuver.duration_s, emax
 
 
 def _datagrams(tr, rate_hz, gaps=(), sender=SENDER):
@@ -47,7 +47,7 @@ def _datagrams(tr, rate_hz, gaps=(), sender=SENDER):
     return [(round((t + LEAD_S) * 1e9), encode(s), sender) for t, s in netfdm_samples(tr, rate_hz) if not any(a <= t < b for a, b in gaps)]
 
 
-def _fly(datagrams, until_s, seed=0, params=LiveParams()) -> tuple[LiveResult, LiveCueing]:
+def _fly_live(datagrams, until_s, seed=0, params=LiveParams()) -> tuple[LiveResult, LiveCueing]:
     clock = SteppedClock(DT_NS)
     cueing = LiveCueing(0.02, WashoutParams(), smp_platform(), params)
     res = fly_live(make_controller("dob-smc"), ScriptedTelemetry(datagrams, clock.now_ns), cueing, PlantParams(uncertainty=preset("rig")), clock,
@@ -135,7 +135,7 @@ def test_fuzz_two_hundred_malformed_packets_in_a_flight_none_crashes_or_moves_th
         t, before, _ = good[60 + 4 * j]
         script.append((t + 1_000_000, before if why == "duplicate" else data, SENDER))
     other = [(t + 500_000, d, ("10.0.0.9", 5500)) for t, d, _ in good[100:140]]  # a second sender mid-run
-    res, cueing = _fly(script + other, 16.0)
+    res, cueing = _fly_live(script + other, 16.0)
     expect = {r: sum(1 for _, why in bad if why == r) for r in DROP_REASONS} | {"other-sender": len(other)}
     assert {r: res.telemetry[r] for r in DROP_REASONS} == expect
     assert res.telemetry["accepted"] == len(good)
@@ -149,7 +149,7 @@ def test_a_streamed_flight_is_tracked_within_1_5x_of_the_offline_fly_over_seeds(
     tr, duration, offline = slow_roll
     ratios = []
     for seed in (0, 1, 2):
-        res, cueing = _fly(_datagrams(tr, rate_hz), duration + LEAD_S + 0.5, seed=seed)
+        res, cueing = _fly_live(_datagrams(tr, rate_hz), duration + LEAD_S + 0.5, seed=seed)
         assert _modes(cueing)[:2] == [Mode.RESUMING, Mode.LIVE]
         ratios.append(float(res.log.data["att_err_deg"].max()) / offline[seed])
     assert max(ratios) <= 1.5, f"live e_Max / offline e_Max per seed: {ratios}"
@@ -159,7 +159,7 @@ def test_a_slow_sender_is_followed_too(slow_roll):
     """20 Hz: a step of the aircraft's rate reaches the reference up to 50 ms late (the offline run
     interpolates and sees it coming): e_Max is larger, the motion still follows."""
     tr, duration, offline = slow_roll
-    res, cueing = _fly(_datagrams(tr, 20.0), duration + LEAD_S + 0.5)
+    res, cueing = _fly_live(_datagrams(tr, 20.0), duration + LEAD_S + 0.5)
     assert [e.mode for e in cueing.events if e.t_s < duration + LEAD_S] == [Mode.RESUMING, Mode.LIVE]
     assert float(res.log.data["att_err_deg"].max()) < 4.0 * offline[0]
     cue_gap = res.log.data["cue_gap_deg"]
@@ -170,7 +170,7 @@ def test_a_slow_sender_is_followed_too(slow_roll):
 def test_telemetry_loss_holds_then_parks_smoothly_and_resumes_with_a_ramp(slow_roll):
     tr, _, _ = slow_roll
     p = LiveParams()
-    res, cueing = _fly(_datagrams(tr, 60.0, gaps=[(10.0, 24.0)]), 30.0)  # lost rolled 150 deg at 10 s of flight, back at 24 s
+    res, cueing = _fly_live(_datagrams(tr, 60.0, gaps=[(10.0, 24.0)]), 30.0)  # lost rolled 150 deg at 10 s of flight, back at 24 s
     ev = cueing.events
     assert [e.mode for e in ev] == [Mode.RESUMING, Mode.LIVE, Mode.HOLD, Mode.PARKING, Mode.PARKED, Mode.RESUMING, Mode.LIVE, Mode.PARKING, Mode.PARKED]
     hold, parking, parked, resume = ev[2], ev[3], ev[4], ev[5]
@@ -193,7 +193,7 @@ def test_telemetry_loss_holds_then_parks_smoothly_and_resumes_with_a_ramp(slow_r
 
 
 def test_the_platform_waits_at_park_without_telemetry_and_a_park_request_ends_the_run():
-    res, cueing = _fly([], 2.0)
+    res, cueing = _fly_live([], 2.0)
     assert cueing.events == [] and res.log.rows == 100  # periods 0 .. 1.98 s; the request at 2 s ends it at once (parked already)
     assert np.allclose(res.log.array(["ref_qw", "ref_qx", "ref_qy", "ref_qz"]), [1.0, 0.0, 0.0, 0.0])
 
@@ -203,7 +203,7 @@ def test_a_live_run_log_replays_and_its_telemetry_flies_offline(slow_roll, tmp_p
     from smp_flightsim.commands.replay import run as replay
 
     tr, _, _ = slow_roll
-    res, _ = _fly(_datagrams(tr, 60.0)[:600], 13.0)
+    res, _ = _fly_live(_datagrams(tr, 60.0)[:600], 13.0)
     path = tmp_path / "live.csv"
     with RunLogWriter(path, {"plant": "sim", "maneuver": "live", "scenario": None, "controller": {"name": "dob-smc"}}) as w:
         for row in res.log.array(list(res.log.data)):
@@ -235,7 +235,7 @@ def _stepped(datagrams, at_s, roll_rad):
 def test_an_attitude_that_jumps_is_blended_to_not_followed_in_a_step(slow_roll):
     """A simulator's reset or trim, or bad data that passes the gate: the aircraft's roll steps by 30 deg."""
     tr, _, _ = slow_roll
-    res, cueing = _fly(_stepped(_datagrams(tr, 60.0)[:900], 8.0, math.radians(30.0)), 13.0)
+    res, cueing = _fly_live(_stepped(_datagrams(tr, 60.0)[:900], 8.0, math.radians(30.0)), 13.0)
     jump = next(e for e in cueing.events if "jumped" in e.reason)
     assert jump.mode == Mode.RESUMING and jump.t_s == pytest.approx(LEAD_S + 8.0, abs=0.05) and "30.0 deg" in jump.reason
     assert [e.mode for e in cueing.events][:4] == [Mode.RESUMING, Mode.LIVE, Mode.RESUMING, Mode.LIVE]
@@ -268,7 +268,7 @@ def test_a_park_after_the_aircraft_outran_the_platform_ends_only_at_the_park_pos
     reference, not only its input, is level and still."""
     spec = FlightSpec(resolve("fighter-roll"))
     tr = prepare(spec)[0]
-    res, cueing = _fly(_datagrams(tr, 60.0), LEAD_S + 4.0)
+    res, cueing = _fly_live(_datagrams(tr, 60.0), LEAD_S + 4.0)
     parked = cueing.events[-1]
     assert parked.mode == Mode.PARKED and cueing.finished
     d = res.log.data
@@ -294,5 +294,5 @@ def test_bursts_of_packets_read_together_do_not_blow_up_the_acceleration_estimat
 
 
 def test_a_park_request_before_the_first_period_ends_the_run_without_a_row():
-    res, cueing = _fly([], 0.0)
+    res, cueing = _fly_live([], 0.0)
     assert res.log.rows == 0 and cueing.finished

@@ -10,6 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from smp_flightsim.closedloop.flight import TabulatedReference
+from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig, simulate, substeps
 from smp_flightsim.closedloop.metrics import tracking_errors
 from smp_flightsim.closedloop.reference import Hold, Sinusoid, sample
@@ -20,7 +21,7 @@ from smp_flightsim.control.registry import make_controller
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.paper.scenario import builtin_scenarios
-from smp_flightsim.runlog import RunLogWriter, read_run_log
+from smp_flightsim.runlog import read_run_log
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,8 +128,7 @@ def test_the_compiled_loop_is_the_plant_and_the_controller_stepped_in_turn(scena
 def test_the_compiled_loop_writes_the_log_rows_it_flies(tmp_path):
     s = builtin_scenarios()["sine-roll"]
     rows: list[np.ndarray] = []
-    with RunLogWriter(tmp_path / "c.csv", {}) as writer:
-        log = simulate(DobSmc(), s.reference, PlantParams(), SimConfig(3.0), s.initial, log=writer, on_row=lambda r: rows.append(r.copy()))
+    log = simulate_logged(DobSmc(), s.reference, PlantParams(), SimConfig(3.0), s.initial, tmp_path / "c.csv", {}, on_row=lambda r: rows.append(r.copy())).log
     back = read_run_log(tmp_path / "c.csv")
     assert back.rows == log.rows == len(rows) == 150
     for name in ("u4", "roll_deg", "qw", "meas_qz", "att_err_deg", "sigma1", "dk_hat6", "limit_flags", "p_deg_s"):

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from aircraft.maneuver import resolve
 from cueing.cue_gap import cue_gap_summary
 from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationState, closing_time
-from smp_flightsim.closedloop.flight import FlightSpec, feasible_reference, fly, initial_state, prepare
+from smp_flightsim.closedloop.flight import FlightSpec, feasible_reference, initial_state, prepare, simulate_flight
 from smp_flightsim.closedloop.loop import SimConfig, simulate
 from smp_flightsim.closedloop.platform import rotation_capability
 from smp_flightsim.control.registry import make_controller
@@ -213,15 +213,15 @@ def test_builtin_maneuvers_beyond_the_rig_fly_within_its_limits(maneuver):
     the plant without uncertainty no rate or end-stop limit fires."""
     spec = FlightSpec(resolve(maneuver))
     prepared = prepare(spec)
-    ref = prepared[4]
+    ref = prepared.reference
     gap = ref.rotation.gap
     assert gap.max_deg > 5.0 and gap.above_1deg_s > 0.2
     peaks = np.degrees(np.abs(ref.cue[:, 4:7])).max(axis=0)
     assert peaks.max() > 60.0  # the aircraft really outruns the rig's 32-40 deg/s
     controller = make_controller("dob-smc")
-    rig = fly(spec, controller, prepared=prepared).log
+    rig = simulate_flight(spec, controller, prepared=prepared).log
     assert float(rig.data["att_err_deg"].max()) <= 1.0
-    ideal = fly(FlightSpec(spec.maneuver, uncertainty=preset("none")), controller, prepared=prepared).log
+    ideal = simulate_flight(FlightSpec(spec.maneuver, uncertainty=preset("none")), controller, prepared=prepared).log
     assert not any(ideal.meta["limit_counts"].values()), ideal.meta["limit_counts"]
     if maneuver != "spin-entry":  # the spin does not recover within the flight
         assert gap.closed_in_s is not None and gap.closed_in_s <= 1.1 * gap.limits_allow_s + 2 * DT

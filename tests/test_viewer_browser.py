@@ -15,7 +15,7 @@ import pytest
 
 from smp_flightsim.runlog import INDEX, read_run_log
 from smp_flightsim.viewer.server import Viewer
-from smp_flightsim.viewer.transfer import fly_to_log
+from smp_flightsim.viewer.transfer import simulate_maneuver_to_log
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
@@ -38,7 +38,7 @@ def _wait(predicate, timeout=60.0, what="condition"):
 
 @pytest.fixture(scope="module")
 def viewer(tmp_path_factory):
-    v = Viewer(host="127.0.0.1", port=0, runs_dir=tmp_path_factory.mktemp("runs"), fly_runner=fly_to_log)
+    v = Viewer(host="127.0.0.1", port=0, runs_dir=tmp_path_factory.mktemp("runs"), fly_runner=simulate_maneuver_to_log)
     yield v
     v.stop()
 

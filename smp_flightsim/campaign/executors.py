@@ -18,7 +18,7 @@ import itertools
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from smp_flightsim.campaign.run import Prepared, SampleResult, Task, fly_task, installation, warm
+from smp_flightsim.campaign.run import Prepared, SampleResult, Task, installation, simulate_sample, warm
 from smp_flightsim.pool import Stopped, as_completed
 
 
@@ -28,7 +28,7 @@ class DaskError(RuntimeError):
 
 def run_local(prepared: Prepared, tasks: list[Task], jobs: int) -> Iterator[SampleResult]:
     """The results as they finish, in `jobs` forked processes of the one pool (`smp_flightsim.pool`)."""
-    stream = as_completed(fly_task, tasks, jobs, context=prepared)
+    stream = as_completed(simulate_sample, tasks, jobs, context=prepared)
     try:
         for _, result in stream:
             yield result
@@ -103,18 +103,18 @@ class DaskCluster:
             raise Stopped(f"the Dask workers could not be made ready ({_line(exc)})") from None
         todo = iter(tasks)
         window = max(16, 4 * sum(int(w.get("nthreads", 1)) for w in c.scheduler_info().get("workers", {}).values()))
-        running = as_completed([c.submit(fly_task, shared, t, pure=False) for t in itertools.islice(todo, window)])
+        running = as_completed([c.submit(simulate_sample, shared, t, pure=False) for t in itertools.islice(todo, window)])
         try:
             for future in running:
                 try:
                     result = future.result()
-                except Exception as exc:  # fly_task keeps a flight's own errors: this is the cluster's (a worker lost, ...)
+                except Exception as exc:  # simulate_sample keeps a flight's own errors: this is the cluster's (a worker lost, ...)
                     raise Stopped(f"the Dask cluster could not run a task ({_line(exc)})") from None
                 future.release()
                 yield result
                 nxt = next(todo, None)
                 if nxt is not None:
-                    running.add(c.submit(fly_task, shared, nxt, pure=False))
+                    running.add(c.submit(simulate_sample, shared, nxt, pure=False))
         finally:
             c.cancel(list(running.futures))
 

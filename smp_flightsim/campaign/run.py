@@ -17,15 +17,15 @@ import numpy as np
 from smp_flightsim import SOURCE_DIGEST, __version__
 from smp_flightsim.campaign.spec import Campaign, Sample, apply, draw
 from smp_flightsim.closedloop.flight import FlightSpec, euler_singularity, flight_metadata, initial_state, prepare
-from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig, simulate
 from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.closedloop.reference import ReferenceTrajectory
-from smp_flightsim.closedloop.summary import summarise
+from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.jit import compiler
 from smp_flightsim.model.plant import InitialState, PlantParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.runlog import RunLogWriter
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def tasks(campaign: Campaign, prepared: Prepared) -> list[Task]:
     return [Task(case, ctrl, s) for case in prepared.cases for ctrl in campaign.controllers if (case, ctrl) not in out for s in samples]
 
 
-def fly_task(prepared: Prepared, task: Task, log_path: Path | None = None, campaign: dict[str, Any] | None = None) -> SampleResult:
+def simulate_sample(prepared: Prepared, task: Task, log_path: Path | None = None, campaign: dict[str, Any] | None = None) -> SampleResult:
     """Fly one task on the simulated plant (and write its run log at `log_path` if given, with
     `campaign` in its sidecar). A flight that fails is a result with its failure, not an error:
     a diverged plant or a non-finite command (FloatingPointError) as its message, anything else
@@ -119,10 +119,9 @@ def fly_task(prepared: Prepared, task: Task, log_path: Path | None = None, campa
         if log_path is None:
             log = simulate(controller, case.reference, plant, config, case.initial)
         else:
-            meta = run_metadata(controller, plant, config) | case.meta | {"campaign": (campaign or {}) | {"sample": sample.index, "values": sample.values}}
-            with RunLogWriter(log_path, meta) as writer:
-                log = simulate(controller, case.reference, plant, config, case.initial, log=writer)
-                writer.close("complete", summary=summarise(log, case.metric_from_s) | {"limit_counts": log.meta["limit_counts"]})
+            meta = case.meta | {"campaign": (campaign or {}) | {"sample": sample.index, "values": sample.values}}
+            log = simulate_logged(controller, case.reference, plant, config, case.initial, log_path, meta,
+                                  lambda log: run_summary(log, case.metric_from_s)).log  # fmt: skip
         errors = tracking_errors(log, case.metric_from_s)
     except OSError:
         raise  # the run log cannot be written: the caller says so

@@ -13,12 +13,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from aircraft.jsbsim_source import fly as fly_jsbsim
+from aircraft.jsbsim_source import jsbsim_trajectory
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
@@ -26,16 +26,17 @@ from cueing.chain import CUE_QUAT, CUE_RATE, ChainResult
 from cueing.cue_gap import CueGapSummary, cue_gap_summary
 from cueing.rotation import FeasibilityParams, RotationResult
 from cueing.washout import CueSeries, WashoutParams, WashoutResult
-from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate, substeps
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig, simulate, substeps
 from smp_flightsim.closedloop.platform import platform_chain, platform_limits
-from smp_flightsim.closedloop.summary import summarise
+from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.geometry.attitude import EULER_MARGIN_RAD, nearest_vertical
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.pool import parallel_map
-from smp_flightsim.runlog import RunLog, RunLogWriter
+from smp_flightsim.runlog import RunLog
 
 
 def _lin(t_s: np.ndarray, t: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -190,16 +191,27 @@ def cue_warning(report: dict[str, Any]) -> str | None:
             f"{gap['above_1deg_s']:.2f} s, at most {gap['max_deg']:.1f} deg")  # fmt: skip
 
 
-def prepare(spec: FlightSpec) -> tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference]:
-    """JSBSim and the washout: the trajectory, its mode fit and the platform reference."""
+class PreparedFlight(NamedTuple):
+    """A maneuver flown in JSBSim and through the cueing chain, ready for the platform: the
+    aircraft's trajectory, its mode fit (or why none), the washout's output and the reference."""
+
+    trajectory: FlightTrajectory
+    mode: ModeFit | None
+    mode_error: str | None
+    washout: WashoutResult
+    reference: TabulatedReference
+
+
+def prepare(spec: FlightSpec) -> PreparedFlight:
+    """JSBSim and the cueing chain: the trajectory, its mode fit and the platform reference."""
     m = spec.maneuver
-    tr = fly_jsbsim(m)
+    tr = jsbsim_trajectory(m)
     try:
         mode, mode_error = fit_mode(tr, m.mode_name, m.mode_signal, m.mode_fit_from_s), None
     except (ValueError, RuntimeError) as exc:
         mode, mode_error = None, str(exc)
     res, ref = reference_from_trajectory(tr, spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
-    return tr, mode, mode_error, res, ref
+    return PreparedFlight(tr, mode, mode_error, res, ref)
 
 
 def euler_singularity(controller: Controller[Any], ref: TabulatedReference) -> str | None:
@@ -243,67 +255,52 @@ def flight_metadata(spec: FlightSpec, tr: FlightTrajectory, mode: ModeFit | None
     }  # fmt: skip
 
 
-def fly(
-    spec: FlightSpec,
-    controller: Controller[Any],
-    log: RunLogWriter | None = None,
-    on_row: Any = None,
-    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
-    initial: InitialState | None = None,
-) -> FlightRun:
-    """Fly `spec` with `controller` on the simulated plant (from `initial`, by default on the reference)."""
-    tr, mode, mode_error, res, ref = prepared or prepare(spec)
+def simulate_flight(spec: FlightSpec, controller: Controller[Any], prepared: PreparedFlight | None = None, initial: InitialState | None = None,
+                    on_row: Any = None) -> FlightRun:  # fmt: skip
+    """Fly `spec` with `controller` on the simulated plant, unlogged (from `initial`, by default on
+    the reference; JSBSim and the washout again unless `prepared`)."""
+    p = prepared or prepare(spec)
     plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
     config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
-    run_log = simulate(controller, ref, plant, config, initial or initial_state(ref, plant), log=log, on_row=on_row)
-    return FlightRun(tr, mode, mode_error, res, ref, run_log)
+    log = simulate(controller, p.reference, plant, config, initial or initial_state(p.reference, plant), on_row=on_row)
+    return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, log)
 
 
-def _fly_one(job: tuple[FlightSpec, Controller[Any], Any]) -> RunLog:
+def _simulate_one(job: tuple[FlightSpec, Controller[Any], PreparedFlight]) -> RunLog:
     spec, controller, prepared = job
-    return fly(spec, controller, prepared=prepared).log
+    return simulate_flight(spec, controller, prepared).log
 
 
-def fly_many(specs: list[FlightSpec], controllers: list[Controller[Any]], jobs: int = 2, seeds: tuple[int, ...] = (0,)) -> dict[tuple[str, str], list[RunLog]]:
+def simulate_flights(specs: list[FlightSpec], controllers: list[Controller[Any]], jobs: int = 2,
+                     seeds: tuple[int, ...] = (0,)) -> dict[tuple[str, str], list[RunLog]]:  # fmt: skip
     """Every flight with every controller and each seed (JSBSim once per flight), in `jobs`
     processes; keyed by (maneuver, controller) names, the logs in the order of `seeds`. An
     Euler-form controller is left out of a flight through the vertical (`euler_singularity`)."""
     work = [(replace(spec, seed=k), c, prepared) for spec in specs for prepared in [prepare(spec)] for c in controllers
-            if not euler_singularity(c, prepared[4]) for k in seeds]  # fmt: skip
-    logs = parallel_map(_fly_one, work, jobs)
+            if not euler_singularity(c, prepared.reference) for k in seeds]  # fmt: skip
+    logs = parallel_map(_simulate_one, work, jobs)
     out: dict[tuple[str, str], list[RunLog]] = {}
     for (spec, c, _), log in zip(work, logs):
         out.setdefault((spec.maneuver.name, c.name), []).append(log)
     return out
 
 
-def fly_logged(
-    spec: FlightSpec,
-    controller: Controller[Any],
-    path: Path,
-    on_row: Any = None,
-    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
-    initial: InitialState | None = None,
-) -> tuple[FlightRun, dict[str, Any]]:
-    """Fly and write the run log at `path` with the flight's metadata and summary (what `launch.py
-    fly` and the viewer's Fly button do). ValueError (before anything is written) when the platform
-    cannot start on the reference; OSError when the log cannot be written. `initial` is the one
-    `initial_state` already gave, if the caller checked it."""
-    prepared = prepared or prepare(spec)
-    tr, mode, _, _, ref = prepared
+def simulate_flight_logged(spec: FlightSpec, controller: Controller[Any], path: Path, on_row: Any = None, prepared: PreparedFlight | None = None,
+                           initial: InitialState | None = None) -> tuple[FlightRun, dict[str, Any]]:  # fmt: skip
+    """`simulate_flight` into the run log at `path` with the flight's metadata and summary (what
+    `launch.py fly` and the viewer's Fly button do). ValueError (before anything is written) when
+    the platform cannot start on the reference; OSError when the log cannot be written. `initial`
+    is the one `initial_state` already gave, if the caller checked it."""
+    p = prepared or prepare(spec)
     plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
-    initial = initial or initial_state(ref, plant)
+    initial = initial or initial_state(p.reference, plant)
     config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
-    meta = run_metadata(controller, plant, config) | flight_metadata(spec, tr, mode)
-    singular = euler_singularity(controller, ref)
+    meta = flight_metadata(spec, p.trajectory, p.mode)
+    singular = euler_singularity(controller, p.reference)
     if singular:
         meta["warnings"] = [singular]
-    with RunLogWriter(path, meta) as writer:
-        result = fly(spec, controller, log=writer, on_row=on_row, prepared=prepared, initial=initial)
-        summary = summarise(result.log) | cue_report(ref) | {
-            "limit_counts": result.log.meta["limit_counts"],
-            "washout_velocity_exceeded_samples": result.washout.final_state.exceed_velocity,
-            "washout_acceleration_exceeded_samples": result.washout.final_state.exceed_acceleration,
-        }
-        writer.close("complete", summary=summary)
-    return result, summary
+    washout = p.washout.final_state
+    extra = cue_report(p.reference) | {"washout_velocity_exceeded_samples": washout.exceed_velocity,
+                                       "washout_acceleration_exceeded_samples": washout.exceed_acceleration}  # fmt: skip
+    run = simulate_logged(controller, p.reference, plant, config, initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
+    return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, run.log), run.summary

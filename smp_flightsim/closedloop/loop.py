@@ -28,7 +28,7 @@ from smp_flightsim.jit import kernel, literally
 from smp_flightsim.jit.entry import literal_entry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, advance_reserved, neutral_pose
 from smp_flightsim.model.sensors import assemble_measurement
-from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
+from smp_flightsim.runlog import COLUMNS, RunLog
 from smp_flightsim.runlog.rows import AT, record, reference_table
 
 
@@ -133,7 +133,7 @@ def _segment(kind: int, k0: int, k1: int, rows: LoopRows, c: LoopController, p: 
 
 
 class ClosedLoop:
-    """The simulated closed loop, flown a stretch of control steps at a time (`fly`): `simulate`
+    """The simulated closed loop, flown a stretch of control steps at a time (`control_steps`): `simulate`
     flies a whole reference through it in segments, the live loop one control period at a time.
     TypeError for a controller without a compiled kernel."""
 
@@ -159,7 +159,7 @@ class ClosedLoop:
         self._entry: Any = None
         self.steps = 0  # control steps flown
 
-    def fly(self, table: np.ndarray, near: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray) -> FloatingPointError | None:
+    def control_steps(self, table: np.ndarray, near: np.ndarray, ref_pose: np.ndarray, ref_rate: np.ndarray, ref_accel: np.ndarray) -> FloatingPointError | None:
         """One control step per row of table (its time and reference cells filled; the reference
         absolute, C-contiguous rows), writing the rest of each row; near (2, 3) is `record`'s Euler
         memory, carried from call to call. On a non-finite command or a diverged plant the rows
@@ -179,10 +179,9 @@ def simulate(
     plant_params: PlantParams,
     config: SimConfig,
     initial: InitialState = InitialState(),
-    log: RunLogWriter | None = None,
     on_row: Callable[[np.ndarray], None] | None = None,
 ) -> RunLog:
-    """Run the closed loop and return its log (in memory; also written to `log` if given).
+    """Run the closed loop and return its log (in memory; `logged.simulate_logged` writes it too).
 
     `on_row` receives each finished row (log units), in bursts of `SEGMENT_STEPS` rows after the
     compiled loop has flown them. TypeError for a controller without a compiled kernel.
@@ -196,19 +195,17 @@ def simulate(
     k = 0
     while k < n:
         k1 = min(n, k + SEGMENT_STEPS)
-        failure = loop.fly(table[k:k1], near, ref.pose[k:k1], ref.rate[k:k1], ref.accel[k:k1])
+        failure = loop.control_steps(table[k:k1], near, ref.pose[k:k1], ref.rate[k:k1], ref.accel[k:k1])
         k_end = loop.steps
-        for row in table[k:k_end]:
-            if log is not None:
-                log.write(row)
-            if on_row is not None:
+        if on_row is not None:
+            for row in table[k:k_end]:
                 on_row(row)
         if failure is not None:
             raise failure
         k = k_end
     meta = run_metadata(controller, plant_params, config)
     meta["limit_counts"] = loop.plant.limit_counts()
-    return RunLog(log.path if log else None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
+    return RunLog(None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
 
 
 def _failure(code: int, controller: Controller[Any], t_s: float) -> FloatingPointError:

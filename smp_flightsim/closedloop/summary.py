@@ -39,6 +39,12 @@ def summarise(log: RunLog, t_from_s: float = 0.0, mech: MechanicalParams = Mecha
     }
 
 
+def run_summary(log: RunLog, t_from_s: float = 0.0, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A simulated run's sidecar summary: `summarise` over t >= t_from_s, `extra` (the rotation
+    stage's figures, ...), and the plant steps per limit that acted (the whole run)."""
+    return summarise(log, t_from_s) | (extra or {}) | {"limit_counts": log.meta["limit_counts"]}
+
+
 def render(summary: dict[str, Any]) -> str:
     lines = [f"errors over t >= {summary['metric_from_s']:g} s (roll, pitch, yaw: the attitude error about the body axes; attitude: its angle)",
              "axis     RMSE        e_Max"]  # fmt: skip

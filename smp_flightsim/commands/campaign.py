@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from smp_flightsim.campaign import results as res
 from smp_flightsim.campaign.executors import DaskCluster, DaskError, Stopped, run_local
-from smp_flightsim.campaign.run import SampleResult, Task, fly_task, prepare_cases, tasks, warm
+from smp_flightsim.campaign.run import SampleResult, Task, prepare_cases, simulate_sample, tasks, warm
 from smp_flightsim.campaign.spec import Campaign, CampaignError, draw, load_campaign
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
@@ -59,7 +59,7 @@ def run(args: CampaignArgs) -> int:
     try:
         out = _claim(args.out, args.runs_dir, campaign.name)
         try:
-            return _fly(campaign, args, cluster, out)
+            return _run_campaign(campaign, args, cluster, out)
         finally:
             _release(out)
     finally:
@@ -106,7 +106,7 @@ def _release(out: Path) -> None:
             out.rmdir()
 
 
-def _fly(campaign: Campaign, args: CampaignArgs, cluster: DaskCluster | None, out: Path) -> int:
+def _run_campaign(campaign: Campaign, args: CampaignArgs, cluster: DaskCluster | None, out: Path) -> int:
     ensure_compiled()
     try:
         prepared = prepare_cases(campaign)
@@ -230,7 +230,7 @@ def refly(campaign: Campaign, args: CampaignArgs) -> int:
     if log.suffix != ".csv":
         raise UserError(f"--log {log}: a run log must end in .csv")
     try:
-        r = fly_task(prepared, Task(args.case, args.controller, sample), log,
+        r = simulate_sample(prepared, Task(args.case, args.controller, sample), log,
                      {"name": campaign.name, "file": campaign.source, "seed": campaign.seed, "digest": campaign.digest})  # fmt: skip
     except OSError as exc:
         raise UserError(f"cannot write the run log {log}: {exc.strerror or exc}") from None

@@ -12,7 +12,14 @@ from typing import Any
 
 from aircraft.maneuver import ManeuverError, resolve
 from cueing.washout import WashoutParams, washout_params_from_dict
-from smp_flightsim.closedloop.flight import FlightSpec, cue_warning, euler_singularity, fly_logged, initial_state, prepare
+from smp_flightsim.closedloop.flight import (
+    FlightSpec,
+    cue_warning,
+    euler_singularity,
+    initial_state,
+    prepare,
+    simulate_flight_logged,
+)
 from smp_flightsim.closedloop.summary import render
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
@@ -149,7 +156,7 @@ def run(args: FlyArgs) -> int:
         live.begin(f"{maneuver.name} ({maneuver.aircraft}, {controller.name})")
     on_row = (lambda row: (progress(row), live.row(row))) if live else progress  # type: ignore[union-attr]
     try:
-        result, summary = fly_logged(spec, controller, path, on_row=on_row, prepared=prepared, initial=initial)
+        result, summary = simulate_flight_logged(spec, controller, path, on_row=on_row, prepared=prepared, initial=initial)
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
     finally:

@@ -162,7 +162,7 @@ def run(args: LiveArgs) -> int:
               "(a second Ctrl-C stops at once)", flush=True)  # fmt: skip
         packet_rows = LogThread(packets.write, name="telemetry-csv")
         cleanup.callback(packet_rows.close)
-        fly = _fly_hardware if hardware else _fly_sim
+        fly = _live_on_rig if hardware else _live_on_plant
         return fly(args, controller, telemetry, cueing, plant, hardware, path, meta, viewer, packet_rows.put)
     raise AssertionError("unreachable")
 
@@ -192,7 +192,7 @@ def _print_live(summary: dict[str, Any]) -> None:
         print(f"packet arrival -> command: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, max {lat['max']:.1f} ms")
 
 
-def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
+def _live_on_plant(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
              meta: dict[str, Any], viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
     """On the simulated plant: exit 0 when it ended parked, 1 when a second signal stopped it where it was."""
     meta = {"software_version": __version__, "controller": controller.describe(), "plant": "sim", "uncertainty": plant.uncertainty.describe(),
@@ -233,7 +233,7 @@ def _fly_sim(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: L
     return 0 if parked else 1
 
 
-def _fly_hardware(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
+def _live_on_rig(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
                   meta: dict[str, Any], _viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
     """On the rig: `commands.fly.report_hardware`'s exit status."""
     from smp_flightsim.commands.fly import report_hardware

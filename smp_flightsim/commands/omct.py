@@ -75,14 +75,14 @@ def run(args: OmctArgs) -> int:
                      frequencies_rad_s=args.frequencies_rad_s)  # fmt: skip
     out = _results_folder(args)
     try:
-        return _fly(cfg, args, out)
+        return _measure(cfg, args, out)
     finally:
         with contextlib.suppress(OSError):
             if not any(out.iterdir()):
                 out.rmdir()
 
 
-def _fly(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
+def _measure(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
     ensure_compiled()
     start = time.perf_counter()
     runs = len(cfg.frequencies_rad_s) * (2 * len(INPUTS) + 1)

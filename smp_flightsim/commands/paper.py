@@ -9,7 +9,7 @@ from typing import Any
 
 from aircraft.maneuver import resolve
 from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
-from smp_flightsim.closedloop.flight import FlightSpec, fly_many
+from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
@@ -56,7 +56,7 @@ def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[s
         rows = seed_rows({key: [score] + more[key] for key, (score, _) in results.items()})
         rep["seeds"] = _seed_section(rows, seeds, None, f", median and worst of {seeds} seeds")
     if flights:
-        logs = fly_many([FlightSpec(resolve(f)) for f in flights], [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
+        logs = simulate_flights([FlightSpec(resolve(f)) for f in flights], [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
         frows = flight_rows(logs)
         title = (f"Flights (rig preset) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
                  "(attitude: the angle to the reference, deg; x, y, z in m; dutch roll over its first 50 s)")  # fmt: skip

@@ -9,7 +9,7 @@ from typing import Any
 
 from aircraft.maneuver import resolve
 from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
-from smp_flightsim.closedloop.flight import FlightSpec, fly_many
+from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
@@ -30,7 +30,7 @@ def measure(scenarios: list[Scenario], flights: list[FlightSpec], controllers: l
     table: Table = {}
     for (scen, ctrl), scores in run_seeds([(s, c) for s in scenarios for c in controllers], list(SEEDS), jobs).items():
         table.setdefault(scen, {})[ctrl] = {a: cell([s.errors[a].emax for s in scores]) for a in ALL_AXES}
-    for (name, ctrl), logs in fly_many(flights, controllers, jobs, SEEDS).items():
+    for (name, ctrl), logs in simulate_flights(flights, controllers, jobs, SEEDS).items():
         errors = [tracking_errors(log) for log in logs]
         table.setdefault(name, {})[ctrl] = {a: cell([e[a].emax for e in errors]) for a in ALL_AXES}
     return table

@@ -27,9 +27,10 @@ from smp_flightsim.closedloop.flight import (
     initial_state,
     reference_from_trajectory,
 )
-from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig
 from smp_flightsim.closedloop.metrics import ALL_AXES
-from smp_flightsim.closedloop.summary import render, stored_cue, summarise
+from smp_flightsim.closedloop.summary import render, run_summary, stored_cue, summarise
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import FACTORIES, make_controller
@@ -37,7 +38,7 @@ from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
-from smp_flightsim.runlog import RunLog, RunLogError, RunLogWriter, default_log_path, read_run_log, sidecar_path
+from smp_flightsim.runlog import RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import (
     CUE_COLUMNS,
     CUE_FORCE,
@@ -145,14 +146,7 @@ def _initial_from_log(log: RunLog, plant: PlantParams) -> InitialState:
     return initial
 
 
-def _writer(path: Path, meta: dict[str, Any]) -> RunLogWriter:
-    try:
-        return RunLogWriter(path, meta)
-    except (OSError, ValueError) as exc:
-        raise UserError(f"cannot write the log {path}: {exc}") from None
-
-
-def _fly_logged(controller: Any, ref: TabulatedReference, plant: PlantParams, config: SimConfig, initial: InitialState, out: Path,
+def _simulate_logged(controller: Any, ref: TabulatedReference, plant: PlantParams, config: SimConfig, initial: InitialState, out: Path,
                 meta: dict[str, Any], t_from_s: float, cue: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
     """Fly ref on the simulated plant into the run log `out` (metadata `meta` and the run's);
     returns its summary over t >= t_from_s, with the rotation stage's figures `cue`
@@ -162,11 +156,10 @@ def _fly_logged(controller: Any, ref: TabulatedReference, plant: PlantParams, co
     if singular:
         print(f"warning: {singular}", file=sys.stderr)
         meta = meta | {"warnings": [singular]}
-    with _writer(out, meta | run_metadata(controller, plant, config)) as writer:
-        log = simulate(controller, ref, plant, config, initial, log=writer)
-        summary = summarise(log, t_from_s) | cue | {"limit_counts": log.meta["limit_counts"]}
-        writer.close("complete", summary=summary)
-    return summary
+    try:
+        return simulate_logged(controller, ref, plant, config, initial, out, meta, lambda log: run_summary(log, t_from_s, cue)).summary
+    except OSError as exc:
+        raise UserError(f"cannot write the log {out}: {exc}") from None
 
 
 def replay_run_log(args: ReplayArgs) -> Path:
@@ -202,7 +195,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     initial = _initial_from_log(log, plant)
     out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
     new_meta = {"scenario": meta.get("scenario"), "maneuver": meta.get("maneuver"), "aircraft": meta.get("aircraft"), "replay_of": str(args.path)}
-    again = _fly_logged(controller, ref, plant, config, initial, out, new_meta, t_from, stored_cue(meta))
+    again = _simulate_logged(controller, ref, plant, config, initial, out, new_meta, t_from, stored_cue(meta))
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
     print(f"errors over t >= {t_from:g} s: RMSE / e_Max")
     print(f"{'axis':<8} {ctrl_name + ' (log)':<26} {controller.name + ' (re-flown)':<26}")
@@ -241,7 +234,7 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
             "flight_log_notes": list(tr.meta.get("notes", []))}
-    summary = _fly_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
+    summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
         print(f"note: {note}")

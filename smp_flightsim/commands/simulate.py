@@ -10,15 +10,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
-from smp_flightsim.closedloop.summary import render, summarise
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig
+from smp_flightsim.closedloop.summary import render, run_summary
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.paper.scenario import Scenario, builtin_scenarios, load_scenario
-from smp_flightsim.runlog import RunLogWriter, default_log_path
+from smp_flightsim.runlog import default_log_path
 
 
 @dataclass(frozen=True)
@@ -63,16 +64,12 @@ def run(args: SimulateArgs) -> int:
         raise UserError(str(exc)) from None
     ensure_compiled()
     path = args.log or default_log_path(args.runs_dir, f"{scen.name}-{controller.name}")
-    meta = {"scenario": scen.name, "maneuver": None, "aircraft": None} | run_metadata(controller, plant, config)
+    meta = {"scenario": scen.name, "maneuver": None, "aircraft": None}
     start = time.perf_counter()
     try:
-        writer = RunLogWriter(path, meta)
-    except (OSError, ValueError) as exc:
+        summary = simulate_logged(controller, scen.reference, plant, config, scen.initial, path, meta, lambda log: run_summary(log, scen.metric_from_s)).summary
+    except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
-    with writer:
-        log = simulate(controller, scen.reference, plant, config, scen.initial, log=writer)
-        summary = summarise(log, scen.metric_from_s) | {"limit_counts": log.meta["limit_counts"]}
-        writer.close("complete", summary=summary)
     wall = time.perf_counter() - start
     print(f"{scen.name}: {controller.name} on the simulated plant, uncertainty '{scen.uncertainty.name}', {config.duration_s:g} s")
     print(render(summary))

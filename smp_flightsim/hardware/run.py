@@ -14,6 +14,7 @@ from aircraft.trajectory import FlightTrajectory
 from cueing.washout import WashoutResult
 from smp_flightsim import __version__
 from smp_flightsim.closedloop.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
+from smp_flightsim.closedloop.logged import record
 from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.closedloop.summary import summarise
 from smp_flightsim.control.interface import Controller
@@ -24,7 +25,7 @@ from smp_flightsim.hardware.link import HardwareRun, ReferenceFeed, fly_hardware
 from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.realtime.clock import Clock, RealtimeClock
 from smp_flightsim.realtime.log_thread import LogThread
-from smp_flightsim.runlog import COLUMNS, RunLog, RunLogWriter
+from smp_flightsim.runlog import COLUMNS, RunLog
 
 
 def fly_hardware_logged(
@@ -73,8 +74,10 @@ def fly_reference_logged(
         "control_rate_hz": config.control_rate_hz,
         "duration_s": reference.pose.shape[0] / config.control_rate_hz if isinstance(reference, SampledReference) else None,
     } | (meta or {})  # fmt: skip
-    with RunLogWriter(path, meta) as writer:
-        rows = LogThread(writer.write)  # disk writes off the real-time thread
+    runs: list[HardwareRun] = []
+
+    def fly(write: Callable[[np.ndarray], None]) -> RunLog:
+        rows = LogThread(write)  # disk writes off the real-time thread
 
         def row(r: np.ndarray) -> None:
             rows.put(r)
@@ -82,16 +85,15 @@ def fly_reference_logged(
                 on_row(r)
 
         try:
-            run = fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport, stop_requests=stop_requests)
+            runs.append(fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport, stop_requests=stop_requests))
         finally:
             rows.close()
-        log = RunLog(path, writer.meta, {c: run.table[:, j] for j, c in enumerate(COLUMNS)})
-        summary = (summarise(log) if log.rows else {}) | (cue or {}) | {
-            "loop": run.loop,
-            "link": run.link,
-            "protocol_version": run.protocol,
-            "stop": run.stop.as_dict(),
-            "approach_s": run.approach_s,
-        } | more_summary()
-        writer.close("aborted" if run.stop.reason else "complete", reason=run.stop.reason, summary=summary)
-    return run, log, summary
+        return RunLog(path, meta, {c: runs[0].table[:, j] for j, c in enumerate(COLUMNS)})
+
+    def summary(log: RunLog) -> dict[str, Any]:
+        run = runs[0]
+        return (summarise(log) if log.rows else {}) | (cue or {}) | {"loop": run.loop, "link": run.link, "protocol_version": run.protocol,
+                                                                     "stop": run.stop.as_dict(), "approach_s": run.approach_s} | more_summary()  # fmt: skip
+
+    done = record(path, meta, fly, summary, lambda log: ("aborted" if runs[0].stop.reason else "complete", runs[0].stop.reason))
+    return runs[0], done.log, done.summary

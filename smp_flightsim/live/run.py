@@ -206,7 +206,7 @@ def fly_live(
             stop = cueing.park_requested or ""
             break
         s, row = got
-        if (failure := loop.fly(row[None, :], near, s.pose[None, :], s.rate[None, :], s.accel[None, :])) is not None:
+        if (failure := loop.control_steps(row[None, :], near, s.pose[None, :], s.rate[None, :], s.accel[None, :])) is not None:
             raise failure
         feed.commanded(clock.now_ns())
         rows.append(row)

@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from smp_flightsim.closedloop.loop import SimConfig, run_metadata, simulate
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig, simulate
 from smp_flightsim.closedloop.metrics import (
     AxisError,
     Effort,
@@ -24,7 +25,7 @@ from smp_flightsim.control.registry import make_controller
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.paper.scenario import Scenario
 from smp_flightsim.pool import parallel_map
-from smp_flightsim.runlog import RunLog, RunLogWriter
+from smp_flightsim.runlog import RunLog
 
 CONVERGENCE_BAND = {"x": 5e-3, "y": 5e-3, "z": 5e-3, "roll": 0.5, "pitch": 0.5, "yaw": 0.5}  # m, deg
 
@@ -67,11 +68,8 @@ def run_scenario(spec: RunSpec) -> RunLog:
     if spec.log_dir is None:
         return simulate(spec.controller, s.reference, plant, config, s.initial)
     path = spec.log_dir / f"{slug(s.name)}-{slug(spec.controller.name)}.csv"
-    meta = {"scenario": s.name, "maneuver": None, "aircraft": None} | run_metadata(spec.controller, plant, config)
-    with RunLogWriter(path, meta) as writer:
-        log = simulate(spec.controller, s.reference, plant, config, s.initial, log=writer)
-        writer.close("complete", summary={"limit_counts": log.meta["limit_counts"]})
-    return log
+    meta = {"scenario": s.name, "maneuver": None, "aircraft": None}
+    return simulate_logged(spec.controller, s.reference, plant, config, s.initial, path, meta, lambda log: {"limit_counts": log.meta["limit_counts"]}).log
 
 
 def score(scenario: Scenario, controller: str, log: RunLog, weight_n: float) -> RunScore:

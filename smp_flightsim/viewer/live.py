@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from smp_flightsim.viewer.server import Viewer
-from smp_flightsim.viewer.transfer import fly_to_log
+from smp_flightsim.viewer.transfer import simulate_maneuver_to_log
 
 LOCAL = ("127.0.0.1", "localhost", "::1")
 
@@ -22,7 +22,7 @@ def start_viewer(host: str, port: int, runs_dir: Path) -> Viewer:
     """A viewer with flying from the browser; prints its URL (viser moves to the next free port)."""
     if host not in LOCAL:
         print(f"warning: the viewer listens on {host}: anyone who can reach this address can use it (viser has no authentication)", file=sys.stderr)
-    viewer = Viewer(host=host, port=port, runs_dir=runs_dir, fly_runner=fly_to_log)
+    viewer = Viewer(host=host, port=port, runs_dir=runs_dir, fly_runner=simulate_maneuver_to_log)
     print(f"viewer: {viewer.url}", flush=True)
     return viewer
 

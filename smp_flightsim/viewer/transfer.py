@@ -1,5 +1,5 @@
 """Logs into and out of the viewer: the "Fly" folder (a maneuver flown from the browser to a log,
-in a background thread, by the same library function as `launch.py fly`: `fly_to_log`) and the
+in a background thread, by the same library function as `launch.py fly`: `simulate_maneuver_to_log`) and the
 "Logs" folder (the runs folder's list, opening, uploading and downloading logs, the messages).
 """
 
@@ -21,7 +21,7 @@ from smp_flightsim.viewer.shown_run import ShownRun
 
 
 class FlyPanel:
-    """The "Fly" folder. `runner` flies (`fly_to_log`'s signature; None: not offered); the flown log
+    """The "Fly" folder. `runner` flies (`simulate_maneuver_to_log`'s signature; None: not offered); the flown log
     is opened with `open_log` and played with `play`; `message` reports, `runs_changed` relists."""
 
     def __init__(
@@ -57,9 +57,9 @@ class FlyPanel:
         self.fly_button.disabled = True
         self.progress.value = 0.0
         args = (str(self.maneuver.value), str(self.aircraft.value), str(self.controller.value), str(self.uncertainty.value))
-        threading.Thread(target=self._fly, args=args, name="viewer-fly", daemon=True).start()
+        threading.Thread(target=self._simulate, args=args, name="viewer-fly", daemon=True).start()
 
-    def _fly(self, maneuver: str, aircraft: str, controller: str, uncertainty: str) -> None:
+    def _simulate(self, maneuver: str, aircraft: str, controller: str, uncertainty: str) -> None:
         self.fly_status.content = f"flying **{maneuver}** ({aircraft}, {controller}, {uncertainty}) ..."
         try:
             path = self._runner(maneuver, aircraft, controller, uncertainty, self._runs_dir, self._progress)  # type: ignore[misc]
@@ -161,9 +161,9 @@ class LogsPanel:
             client.send_file_download(side.name, side.read_bytes())
 
 
-def fly_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, runs_dir: Path, progress: Callable[[float], None]) -> Path:
+def simulate_maneuver_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, runs_dir: Path, progress: Callable[[float], None]) -> Path:
     """Fly as `launch.py fly` does and save its log in runs_dir (the viewer's Fly button)."""
-    from smp_flightsim.closedloop.flight import FlightSpec, fly_logged
+    from smp_flightsim.closedloop.flight import FlightSpec, simulate_flight_logged
 
     m = resolve(maneuver).with_overrides(aircraft=aircraft)
     ctrl = make_controller(controller)
@@ -177,5 +177,5 @@ def fly_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, 
         if count[0] % 50 == 0:
             progress(count[0] / total)
 
-    fly_logged(spec, ctrl, path, on_row=on_row)
+    simulate_flight_logged(spec, ctrl, path, on_row=on_row)
     return path
