@@ -15,14 +15,13 @@ Units at this edge are those named in the keys (ft, kt, deg); `Maneuver` holds S
 
 from __future__ import annotations
 
-import math
-import re
-import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from aircraft.properties import CONTROLS, DEG, FT, KT
+from smp_flightsim.files import Table, load_toml
 
 TRIM_MODES = {"full": 1, "longitudinal": 0, "none": None}
 MODE_SIGNALS = ("airspeed", "theta", "phi", "beta", "r")
@@ -81,107 +80,47 @@ class Maneuver:
         return replace(self, **changes)
 
 
-def _line_of(text: str, key: str) -> int | None:
-    for i, line in enumerate(text.splitlines(), start=1):
-        if re.match(rf"\s*{re.escape(key)}\s*=", line) or line.strip() == f"[{key}]" or line.strip() == f"[[{key}]]":
-            return i
-    return None
-
-
-def _number(d: dict[str, Any], key: str, lo: float, hi: float, default: float | None = None) -> float:
-    if key not in d:
-        if default is None:
-            raise KeyError(key)
-        return default
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-        raise ValueError(key, f"{key} must be a number in [{lo:g}, {hi:g}], got {v!r}")
-    return float(v)
-
-
-def _check_keys(d: Any, allowed: set[str], where: str) -> None:
-    if not isinstance(d, dict):
-        raise ValueError(where, f"{where} must be a table")
-    for k in d:
-        if k not in allowed:
-            raise ValueError(k, f"unknown key {k!r} in {where}")
-
-
-def maneuver_from_dict(d: dict[str, Any], source: str) -> Maneuver:
-    """Validate parsed TOML; raises ValueError(key, message)."""
-    _check_keys(d, {"name", "description", "aircraft", "duration_s", "rate_hz", "initial", "trim", "perturbation", "inputs", "mode"}, "the file")
-    for key in ("name", "aircraft", "initial", "mode"):
-        if key not in d:
-            raise ValueError(key, f"missing key {key!r}")
-    ini = d["initial"]
-    _check_keys(ini, {"altitude_ft", "airspeed_kcas", "heading_deg", "latitude_deg", "longitude_deg"}, "[initial]")
-    trim = d.get("trim", {"mode": "full"})
-    _check_keys(trim, {"mode"}, "[trim]")
-    if trim.get("mode", "full") not in TRIM_MODES:
-        raise ValueError("mode", f"trim mode must be one of {', '.join(TRIM_MODES)}")
-    pert = d.get("perturbation", {})
-    _check_keys(pert, {"airspeed_delta_kt"}, "[perturbation]")
-    duration = _number(d, "duration_s", 1.0, 3600.0, 60.0)
+def maneuver_from_dict(d: Mapping[str, Any] | Table, source: str) -> Maneuver:
+    """A `Maneuver` from parsed TOML (edge units -> SI); the table's error naming the key."""
+    t = Table.of(d).only("name", "description", "aircraft", "duration_s", "rate_hz", "initial", "trim", "perturbation", "inputs", "mode")
+    name, aircraft = t.text("name"), t.text("aircraft")
+    if not aircraft:
+        raise t.error("aircraft must be a name such as c172x", "aircraft")
+    ini = t.table("initial", ("altitude_ft", "airspeed_kcas", "heading_deg", "latitude_deg", "longitude_deg"))
+    trim = t.table("trim", ("mode",), optional=True).text("mode", "full", TRIM_MODES)
+    pert = t.table("perturbation", ("airspeed_delta_kt",), optional=True)
+    mode = t.table("mode", ("name", "signal", "fit_from_s"))
+    duration = t.number("duration_s", 60.0, 1.0, 3600.0)
     inputs = []
-    raw_inputs = d.get("inputs", [])
-    if not isinstance(raw_inputs, list):
-        raise ValueError("inputs", "inputs must be an array of tables ([[inputs]])")
-    for item in raw_inputs:
-        _check_keys(item, {"control", "start_s", "stop_s", "value"}, "[[inputs]]")
-        if item.get("control") not in CONTROLS:
-            raise ValueError("control", f"control must be one of {', '.join(CONTROLS)}, got {item.get('control')!r}")
-        start = _number(item, "start_s", 0.0, duration)
-        stop = _number(item, "stop_s", start, 1e9)
-        inputs.append(ControlInput(item["control"], start, stop, _number(item, "value", -1.0, 1.0)))
-    mode = d["mode"]
-    _check_keys(mode, {"name", "signal", "fit_from_s"}, "[mode]")
-    if mode.get("signal") not in MODE_SIGNALS:
-        raise ValueError("signal", f"mode signal must be one of {', '.join(MODE_SIGNALS)}")
-    aircraft = d["aircraft"]
-    if not isinstance(aircraft, str) or not aircraft:
-        raise ValueError("aircraft", "aircraft must be a name such as c172x")
+    for item in t.tables("inputs", ("control", "start_s", "stop_s", "value")):
+        control = item.text("control", choices=CONTROLS)
+        start = item.number("start_s", lo=0.0, hi=duration)
+        inputs.append(ControlInput(control, start, item.number("stop_s", lo=start, hi=1e9), item.number("value", lo=-1.0, hi=1.0)))
     return Maneuver(
-        name=str(d["name"]),
-        description=str(d.get("description", "")),
+        name=name,
+        description=t.text("description", ""),
         aircraft=aircraft,
         duration_s=duration,
-        rate_hz=_number(d, "rate_hz", 10.0, 1000.0, 120.0),
-        altitude_m=_number(ini, "altitude_ft", -1000.0, 100000.0, 4000.0) * FT,
-        airspeed_cas_m_s=_number(ini, "airspeed_kcas", 10.0, 1000.0, 100.0) * KT,
-        heading_rad=_number(ini, "heading_deg", -360.0, 360.0, 0.0) * DEG,
-        latitude_rad=_number(ini, "latitude_deg", -89.0, 89.0, 0.0) * DEG,
-        longitude_rad=_number(ini, "longitude_deg", -180.0, 180.0, 0.0) * DEG,
-        trim=trim.get("mode", "full"),
-        airspeed_delta_m_s=_number(pert, "airspeed_delta_kt", -100.0, 100.0, 0.0) * KT,
+        rate_hz=t.number("rate_hz", 120.0, 10.0, 1000.0),
+        altitude_m=ini.number("altitude_ft", 4000.0, -1000.0, 100000.0) * FT,
+        airspeed_cas_m_s=ini.number("airspeed_kcas", 100.0, 10.0, 1000.0) * KT,
+        heading_rad=ini.number("heading_deg", 0.0, -360.0, 360.0) * DEG,
+        latitude_rad=ini.number("latitude_deg", 0.0, -89.0, 89.0) * DEG,
+        longitude_rad=ini.number("longitude_deg", 0.0, -180.0, 180.0) * DEG,
+        trim=trim,
+        airspeed_delta_m_s=pert.number("airspeed_delta_kt", 0.0, -100.0, 100.0) * KT,
         inputs=tuple(inputs),
-        mode_name=str(mode.get("name", d["name"])),
-        mode_signal=mode["signal"],
-        mode_fit_from_s=_number(mode, "fit_from_s", 0.0, duration, 0.0),
+        mode_name=mode.text("name", name),
+        mode_signal=mode.text("signal", choices=MODE_SIGNALS),
+        mode_fit_from_s=mode.number("fit_from_s", 0.0, 0.0, duration),
         source=source,
     )
 
 
 def load_maneuver(path: str | Path) -> Maneuver:
-    """A maneuver file; `ManeuverError` naming the file and line on any problem."""
+    """A maneuver file; `ManeuverError` naming the file and, where known, the line on any problem."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ManeuverError(f"{path}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ManeuverError(f"{path}: not a text file") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ManeuverError(f"{path}: {exc}") from None
-    try:
-        return maneuver_from_dict(d, str(path))
-    except KeyError as exc:
-        raise ManeuverError(f"{path}: missing key {exc.args[0]!r}") from None
-    except ValueError as exc:
-        key, message = exc.args if len(exc.args) == 2 else (None, str(exc))
-        line = _line_of(text, key) if key else None
-        raise ManeuverError(f"{path}:{line}: {message}" if line else f"{path}: {message}") from None
+    return load_toml(path, ManeuverError, lambda t: maneuver_from_dict(t, str(path)))
 
 
 def builtin_maneuvers() -> dict[str, Path]:

@@ -34,14 +34,16 @@ and output stages are elementwise over all of them.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
 
 import numpy as np
 
 from aircraft.trajectory import quaternions_from_matrices
 from cueing.filters import DiscreteFilter, translation_filter
 from cueing.limits import TranslationLimits, soft_clip, soft_limit
+from smp_flightsim.files import Table, load_toml
 from smp_flightsim.jit import kernel
 
 _FLIP = np.array([1.0, -1.0, -1.0])  # NED / FRD -> X forward, Y left, Z up
@@ -260,29 +262,29 @@ def run_batch(washout: Washout, samples: CueSeries | Sequence[CueSample]) -> Was
     return washout.run(washout.initial_state(first), series)
 
 
-def washout_params_from_dict(d: dict[str, object], base: WashoutParams = WashoutParams()) -> WashoutParams:
-    """Override `base` with the keys of a parsed file ({"scale": [..], "omega_n_rad_s": .., ...}).
-    ValueError naming an unknown key or a bad value."""
-    allowed = {"scale", "omega_n_rad_s", "zeta", "omega_b_rad_s", "heading_offset"}
-    unknown = set(d) - allowed
-    if unknown:
-        raise ValueError(f"unknown washout key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(allowed))}")
-    changes: dict[str, object] = {}
-    for key, value in d.items():
-        if key == "scale":
-            if not (isinstance(value, list) and len(value) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-                raise ValueError("washout scale must be a list of three numbers")
-            changes[key] = tuple(float(v) for v in value)
-        elif key == "heading_offset":
-            if not isinstance(value, bool):
-                raise ValueError("washout heading_offset must be true or false")
-            changes[key] = value
-        elif key == "omega_b_rad_s" and value in (0, False):
-            changes[key] = None
-        else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"washout {key} must be a number")
-            changes[key] = float(value)
-    from dataclasses import replace
+class WashoutFileError(ValueError):
+    """A washout file that cannot be used; one line naming the file (and the line where known)."""
 
+
+def washout_params_from_dict(d: Mapping[str, object] | Table, base: WashoutParams = WashoutParams()) -> WashoutParams:
+    """Override `base` with the keys of a parsed file: scale = [x, y, z], omega_n_rad_s, zeta,
+    omega_b_rad_s (0 or false: no first-order stage), heading_offset = true | false. The table's
+    error naming an unknown key or a bad value (`WashoutParams` checks the ranges)."""
+    t = Table.of(d).only("scale", "omega_n_rad_s", "zeta", "omega_b_rad_s", "heading_offset")
+    changes: dict[str, object] = {}
+    if "scale" in t:
+        changes["scale"] = t.numbers("scale", 3)
+    for key in ("omega_n_rad_s", "zeta"):
+        if key in t:
+            changes[key] = t.number(key)
+    if "omega_b_rad_s" in t:
+        changes["omega_b_rad_s"] = None if t.data["omega_b_rad_s"] in (0, False) else t.number("omega_b_rad_s")
+    if "heading_offset" in t:
+        changes["heading_offset"] = t.flag("heading_offset")
     return replace(base, **changes)  # type: ignore[arg-type]
+
+
+def load_washout_params(path: str | Path, base: WashoutParams = WashoutParams()) -> WashoutParams:
+    """A washout file (the keys of `washout_params_from_dict`) over `base`; `WashoutFileError`
+    naming the file (and the line where known) on any problem."""
+    return load_toml(Path(path), WashoutFileError, lambda t: washout_params_from_dict(t, base))

@@ -15,7 +15,7 @@ import pytest
 
 from smp_flightsim.campaign import results as res
 from smp_flightsim.campaign.executors import DaskCluster, run_local
-from smp_flightsim.campaign.run import SampleResult, fly_task, prepare_cases, tasks, warm
+from smp_flightsim.campaign.run import SampleResult, simulate_sample, prepare_cases, tasks, warm
 from smp_flightsim.campaign.spec import CATALOGUE, CampaignError, apply, draw, load_campaign
 from smp_flightsim.model.uncertainty import ControlDelay, CoulombFriction, InertiaMismatch, KinematicStep, WheelSlip, preset
 
@@ -80,13 +80,13 @@ def test_the_shipped_campaigns_load():
 @pytest.mark.parametrize(
     "change, message",
     [
-        ('samples = 4', "unknown key(s) sampels"),
-        ('controllers = ["dob-smc", "pid"]', "unknown controller(s) dob-smx"),
+        ('samples = 4', "unknown key 'sampels'"),
+        ('controllers = ["dob-smc", "pid"]', "controllers: 'dob-smx' is not one of dob-smc"),
         ('wheel_slip = { distribution = "uniform", low = 0.0, high = 0.06 }', "wheel_slip must lie in [0, 0.5]"),
         ('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }', "a normal distribution needs low"),
         ('name = "tiny"', "name must be letters, digits"),
-        ('control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }', "unknown parameter(s) control_delay"),
-        ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', "a fixed distribution takes value"),
+        ('control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }', "[parameters]: unknown key 'control_delay'"),
+        ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', "unknown key 'low' (known: distribution, value)"),
         ('maneuvers = ["loop"]', "unknown maneuver 'lop'"),
         ('seed = 7', "Invalid"),
     ],
@@ -287,7 +287,7 @@ def test_failures_rank_first_and_leave_empty_cells_and_an_interrupt_keeps_what_f
     from smp_flightsim.commands.campaign import _collect
 
     campaign, prepared, todo = tiny
-    good = fly_task(prepared, todo[0])
+    good = simulate_sample(prepared, todo[0])
     nan = {k: float("nan") for k in good.emax}
     bad = SampleResult(good.case, good.controller, 3, 1, good.values, nan, nan, 0, "the plant state diverged at t = 1.000 s")
     assert res.worst(campaign, [good, bad]) == [bad, good]

@@ -8,7 +8,17 @@ from scipy.spatial.transform import Rotation
 
 from cueing.filters import controllable_form, translation_filter, zero_order_hold
 from cueing.limits import TranslationLimits, soft_limit
-from cueing.washout import CueSample, Washout, WashoutParams, heading_rad, run_batch, velocity_gain, washout_params_from_dict
+from cueing.washout import (
+    CueSample,
+    Washout,
+    WashoutFileError,
+    WashoutParams,
+    heading_rad,
+    load_washout_params,
+    run_batch,
+    velocity_gain,
+    washout_params_from_dict,
+)
 
 DT = 0.02
 LIMITS = TranslationLimits((0.1, 0.1, 0.04), (0.5, 0.58, 0.57), (4.9, 5.7, 2.5))
@@ -141,10 +151,34 @@ def test_streaming_equals_batch():
 def test_params_from_file_dict():
     p = washout_params_from_dict({"scale": [0.5, 0.4, 0.3], "omega_b_rad_s": 0})
     assert p.scale == (0.5, 0.4, 0.3) and p.omega_b_rad_s is None
-    with pytest.raises(ValueError, match="unknown washout key"):
+    with pytest.raises(ValueError, match="unknown key 'gain' \\(known: scale, omega_n_rad_s"):
         washout_params_from_dict({"gain": 1})
     with pytest.raises(ValueError):
         WashoutParams(omega_n_rad_s=-1.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("zeta = 0.7\nscale = [0.5, 0.5]\n", ":2: scale must be a list of 3 finite numbers, got [0.5, 0.5]"),
+        ("heading_offset = 1\n", ":1: heading_offset must be true or false, got 1"),
+        ("zeta = -1.0\n", ": washout omega_n must lie in (0, 100) rad/s and zeta in (0, 10)"),  # WashoutParams' own check
+        ("zeta = = 1\n", "(at line 1, column 8)"),
+    ],
+)
+def test_a_bad_washout_file_is_one_line_naming_it(tmp_path, text, message):
+    path = tmp_path / "w.toml"
+    path.write_text(text)
+    with pytest.raises(WashoutFileError) as info:
+        load_washout_params(path)
+    assert str(info.value).startswith(str(path)) and message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_washout_file_overrides_its_base(tmp_path):
+    path = tmp_path / "w.toml"
+    path.write_text("omega_b_rad_s = false\nheading_offset = false\n")
+    p = load_washout_params(path, WashoutParams(zeta=0.8))
+    assert (p.zeta, p.omega_b_rad_s, p.heading_offset, p.scale) == (0.8, None, False, WashoutParams().scale)
 
 
 @pytest.mark.parametrize("omega_n, zeta, omega_b, dt", [(2.5, 1.0, 0.5, 0.02), (1.0, 0.7, None, 0.02), (3.0, 0.5, 0.2, 0.001)])

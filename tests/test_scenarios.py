@@ -44,10 +44,10 @@ def test_a_user_file_loads(tmp_path):
         (GOOD + "\nbogus = 1\n", "unknown key"),
         (GOOD.replace("duration_s = 5.0", "duration_s = -5.0"), "duration_s"),
         (GOOD.replace('["roll"]', '["spin"]'), "commanded_axes"),
-        (GOOD.replace("[0, 0, 0, 10, 0, 0]", "[0, 0, 10]"), "6 numbers"),
-        (GOOD + '\n[[uncertainty_add]]\nkind = "Gremlin"\n', "unknown uncertainty component"),
-        (GOOD + '\n[[uncertainty_add]]\nkind = "KinematicStep"\nvalue = [1, 2]\n', "6 numbers"),
-        (GOOD.replace('"hold"', '"spiral"'), "reference.kind"),
+        (GOOD.replace("[0, 0, 0, 10, 0, 0]", "[0, 0, 10]"), r":7: \[reference\]: pose_m_deg must be a list of 6 finite numbers"),
+        (GOOD + '\n[[uncertainty_add]]\nkind = "Gremlin"\n', r":10: \[\[uncertainty_add\]\] 1: kind must be one of KinematicStep"),
+        (GOOD + '\n[[uncertainty_add]]\nkind = "KinematicStep"\nvalue = [1, 2]\n', r":11: \[\[uncertainty_add\]\] 1: value must be a list of 6 numbers"),
+        (GOOD.replace('"hold"', '"spiral"'), r":6: \[reference\]: kind must be one of hold, sinusoid, got 'spiral'"),
     ],
 )
 def test_bad_files(tmp_path, text, message):

@@ -15,6 +15,7 @@ import functools
 import hashlib
 import math
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ from scipy import stats
 from aircraft.maneuver import Maneuver, ManeuverError, resolve
 from smp_flightsim.closedloop.loop import substeps
 from smp_flightsim.control.registry import FACTORIES
-from smp_flightsim.files import read_toml
+from smp_flightsim.files import Table, load_toml
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import (
     PRESETS,
@@ -99,6 +100,9 @@ CATALOGUE: tuple[Parameter, ...] = (
 BY_NAME = {p.name: p for p in CATALOGUE}
 
 
+DISTRIBUTION_KEYS = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}
+
+
 @dataclass(frozen=True)
 class Distribution:
     """`fixed` (value), `uniform` (low, high) or `normal` (mean, std, truncated to [low, high]:
@@ -118,8 +122,7 @@ class Distribution:
         return np.asarray(_frozen(self).ppf(u))
 
     def describe(self) -> dict[str, Any]:
-        keys = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}[self.kind]
-        return {"distribution": self.kind} | {k: getattr(self, k) for k in keys}
+        return {"distribution": self.kind} | {k: getattr(self, k) for k in DISTRIBUTION_KEYS[self.kind]}
 
 
 @functools.cache
@@ -219,60 +222,38 @@ def apply(sample: Sample, base: Uncertainty, sensors: SensorParams = SensorParam
 
 # --- the file --------------------------------------------------------------------------------------
 
-_KEYS = {"name", "description", "seed", "samples", "controllers", "maneuvers", "scenarios", "uncertainty", "duration_s",
-         "control_rate_hz", "plant_rate_hz", "worst", "parameters"}  # fmt: skip
+_KEYS = ("name", "description", "seed", "samples", "controllers", "maneuvers", "scenarios", "uncertainty", "duration_s",
+         "control_rate_hz", "plant_rate_hz", "worst", "parameters")  # fmt: skip
 
 
-def _number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _distribution(p: Parameter, d: Any) -> Distribution:
-    where = f"parameters.{p.name}"
-    if not isinstance(d, dict):
-        raise ValueError(f"{where} must be a table such as {{ distribution = \"uniform\", low = {p.low:g}, high = {p.high:g} }}")
-    kind = d.get("distribution")
-    allowed = {"fixed": {"value"}, "uniform": {"low", "high"}, "normal": {"mean", "std", "low", "high"}}
-    if kind not in allowed:
-        raise ValueError(f"{where}.distribution must be fixed, uniform or normal, got {kind!r}")
-    unknown = set(d) - allowed[kind] - {"distribution"}
-    if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} in {where} (a {kind} distribution takes {', '.join(sorted(allowed[kind]))})")
-    needed = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}[kind]
+def _distribution(p: Parameter, t: Table) -> Distribution:
+    kind = t.text("distribution", choices=DISTRIBUTION_KEYS)
+    needed = DISTRIBUTION_KEYS[kind]
+    t.only("distribution", *needed)
     for key in needed:
-        if key not in d:
-            raise ValueError(f"{where}: a {kind} distribution needs {key}" + (
+        if key not in t:
+            raise t.error(f"a {kind} distribution needs {key}" + (
                 f" ({p.name} must lie in [{p.low:g}, {p.high:g}], so a normal distribution is truncated to [low, high] within it)"
                 if kind == "normal" and key in ("low", "high") else ""))  # fmt: skip
-    for key, v in d.items():
-        if key != "distribution" and not _number(v):
-            raise ValueError(f"{where}.{key} must be a finite number")
-    dist = Distribution(kind, **{k: float(v) for k, v in d.items() if k != "distribution"})
-    span = f"[{p.low:g}, {p.high:g}]"
     if kind == "fixed":
+        dist = Distribution(kind, value=t.number("value"))
         lo = hi = dist.value
-    elif kind == "uniform":
-        if not dist.low < dist.high:
-            raise ValueError(f"{where}: low must be below high")
-        lo, hi = dist.low, dist.high
     else:
-        if not dist.std > 0:
-            raise ValueError(f"{where}: std must be positive")
-        if not dist.low < dist.high:
-            raise ValueError(f"{where}: low must be below high")
+        low = t.number("low")
+        normal = {"mean": t.number("mean"), "std": t.number("std", above=0.0)} if kind == "normal" else {}
+        dist = Distribution(kind, low=low, high=t.number("high", above=low), **normal)
         lo, hi = dist.low, dist.high
     if lo < p.low or hi > p.high:
-        raise ValueError(f"{where}: {p.name} must lie in {span} ({p.doc}), this distribution reaches [{lo:g}, {hi:g}]")
+        raise t.error(f"{p.name} must lie in [{p.low:g}, {p.high:g}] ({p.doc}), this distribution reaches [{lo:g}, {hi:g}]")
     return dist
 
 
-def _names(d: dict[str, Any], key: str) -> list[str]:
-    v = d.get(key, [])
-    if not (isinstance(v, list) and all(isinstance(x, str) and x for x in v)):
-        raise ValueError(f"{key} must be a list of names")
-    if len(set(v)) != len(v):
-        raise ValueError(f"{key} names one twice")
-    return list(v)
+def _names(t: Table, key: str, default: tuple[str, ...] | None = (), choices: Iterable[str] | None = None) -> tuple[str, ...]:
+    names = t.texts(key, default, choices)
+    twice = [n for i, n in enumerate(names) if n in names[:i]]
+    if twice:
+        raise t.error(f"{key} names {twice[0]!r} twice", key)
+    return names
 
 
 def _relative(name: str, folder: Path) -> str:
@@ -282,82 +263,52 @@ def _relative(name: str, folder: Path) -> str:
     return name
 
 
-def campaign_from_dict(d: dict[str, Any], source: str, folder: Path = Path(".")) -> Campaign:
-    """A `Campaign` from parsed TOML; ValueError naming the offending key."""
-    unknown = set(d) - _KEYS
-    if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(_KEYS))})")
-    for key in ("name", "samples", "controllers"):
-        if key not in d:
-            raise ValueError(f"missing key {key!r}")
-    if not (isinstance(d["name"], str) and NAME.fullmatch(d["name"])):
-        raise ValueError(f"name must be letters, digits, '.', '_' or '-' (it names the results folder), got {d['name']!r}")
-    samples, seed, worst = d["samples"], d.get("seed", 0), d.get("worst", 3)
-    if not (isinstance(samples, int) and not isinstance(samples, bool) and 1 <= samples <= MAX_SAMPLES):
-        raise ValueError(f"samples must be a whole number from 1 to {MAX_SAMPLES}")
-    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        raise ValueError("seed must be a whole number >= 0")
-    if not (isinstance(worst, int) and not isinstance(worst, bool) and 0 <= worst <= 100):
-        raise ValueError("worst must be a whole number from 0 to 100")
-    controllers = _names(d, "controllers")
+def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path = Path(".")) -> Campaign:
+    """A `Campaign` from parsed TOML; the table's error naming the key."""
+    t = Table.of(d).only(*_KEYS)
+    name = t.text("name")
+    if not NAME.fullmatch(name):
+        raise t.error(f"name must be letters, digits, '.', '_' or '-' (it names the results folder), got {name!r}", "name")
+    samples, seed, worst = t.integer("samples", lo=1, hi=MAX_SAMPLES), t.integer("seed", 0, lo=0), t.integer("worst", 3, 0, 100)
+    controllers = _names(t, "controllers", None, FACTORIES)
     if not controllers:
-        raise ValueError("controllers must name at least one controller")
-    bad = [c for c in controllers if c not in FACTORIES]
-    if bad:
-        raise ValueError(f"unknown controller(s) {', '.join(bad)}; choose from {', '.join(FACTORIES)}")
-    base = d.get("uncertainty", "rig")
-    if base not in PRESETS:
-        raise ValueError(f"uncertainty must be a preset: {', '.join(PRESETS)}; got {base!r}")
-    duration = d.get("duration_s")
-    if duration is not None and not (_number(duration) and 0 < duration <= 3600):
-        raise ValueError("duration_s must be a number of seconds in (0, 3600]")
+        raise t.error("controllers must name at least one controller", "controllers")
+    base = t.text("uncertainty", "rig", PRESETS)
+    duration = t.number("duration_s", above=0.0, hi=3600.0) if "duration_s" in t else None
     maneuvers = []
-    for name in _names(d, "maneuvers"):
+    for case in _names(t, "maneuvers"):
         try:
-            m = resolve(_relative(name, folder))
-            maneuvers.append(m if duration is None else m.with_overrides(duration_s=min(float(duration), m.duration_s)))
+            m = resolve(_relative(case, folder))
+            maneuvers.append(m if duration is None else m.with_overrides(duration_s=min(duration, m.duration_s)))
         except (ManeuverError, OSError) as exc:
-            raise ValueError(f"maneuvers: {exc}") from None
+            raise t.error(f"maneuvers: {exc}", "maneuvers") from None
     scenarios = []
-    for name in _names(d, "scenarios"):
+    for case in _names(t, "scenarios"):
         try:
-            scenarios.append(load_scenario(_relative(name, folder)) if name.endswith(".toml") else suite([name])[0])
+            scenarios.append(load_scenario(_relative(case, folder)) if case.endswith(".toml") else suite([case])[0])
         except ScenarioError as exc:
-            raise ValueError(f"scenarios: {exc}") from None
+            raise t.error(f"scenarios: {exc}", "scenarios") from None
     if not maneuvers and not scenarios:
-        raise ValueError("a campaign needs maneuvers or scenarios to fly")
+        raise t.error("a campaign needs maneuvers or scenarios to fly")
     names = [m.name for m in maneuvers] + [s.name for s in scenarios]
     if len(set(names)) != len(names):
-        raise ValueError(f"two cases share a name: {', '.join(sorted({n for n in names if names.count(n) > 1}))}")
-    params = d.get("parameters", {})
-    if not isinstance(params, dict):
-        raise ValueError("[parameters] must be a table of distributions")
-    unknown = [k for k in params if k not in BY_NAME]
-    if unknown:
-        raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; choose from {', '.join(BY_NAME)}")
-    rates = {}
-    for key in ("control_rate_hz", "plant_rate_hz"):
-        v = d.get(key, {"control_rate_hz": 50.0, "plant_rate_hz": 1000.0}[key])
-        if not (_number(v) and v > 0):
-            raise ValueError(f"{key} must be a positive number")
-        rates[key] = float(v)
+        raise t.error(f"two cases share a name: {', '.join(sorted({n for n in names if names.count(n) > 1}))}")
+    params = t.table("parameters", BY_NAME, optional=True)
+    rates = {"control_rate_hz": t.number("control_rate_hz", 50.0, above=0.0), "plant_rate_hz": t.number("plant_rate_hz", 1000.0, above=0.0)}
     substeps(rates["plant_rate_hz"], rates["control_rate_hz"])
     return Campaign(
-        name=str(d["name"]), description=str(d.get("description", "")), source=source, maneuvers=tuple(maneuvers),
-        scenarios=tuple(scenarios), controllers=tuple(controllers), samples=samples, seed=seed, uncertainty=base,
-        parameters={p.name: _distribution(p, params[p.name]) for p in CATALOGUE if p.name in params},
-        duration_s=None if duration is None else float(duration), worst=worst, **rates,
+        name=name, description=t.text("description", ""), source=source, maneuvers=tuple(maneuvers),
+        scenarios=tuple(scenarios), controllers=controllers, samples=samples, seed=seed, uncertainty=base,
+        parameters={p.name: _distribution(p, params.table(p.name)) for p in CATALOGUE if p.name in params},
+        duration_s=duration, worst=worst, **rates,
     )  # fmt: skip
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Load a campaign file; `CampaignError` naming the file (and the line, for TOML syntax)."""
+    """Load a campaign file; `CampaignError` naming the file (and the line where known)."""
     path = Path(path)
-    d = read_toml(path, CampaignError)
-    try:
-        return replace(campaign_from_dict(d, str(path.resolve()), path.parent), digest=file_digest(path.read_bytes()))
-    except ValueError as exc:
-        raise CampaignError(f"{path}: {exc}") from None
+    return load_toml(path, CampaignError, lambda t: replace(campaign_from_dict(t, str(path.resolve()), path.parent),
+                                                              digest=file_digest(path.read_bytes())))  # fmt: skip
 
 
 def file_digest(data: bytes) -> str:

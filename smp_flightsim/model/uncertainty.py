@@ -14,11 +14,13 @@ Randomness (`RandomSlip`) is drawn by the simulator from its seeded generator, n
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from smp_flightsim.files import Table
 from smp_flightsim.geometry import attitude as att
 from smp_flightsim.jit import inlined, inplace
 from smp_flightsim.model.dynamics import Inertia
@@ -253,29 +255,21 @@ class Uncertainty:
         return Uncertainty(tuple(component_from_dict(item) for item in desc.get("components", [])), desc.get("name", "custom"))
 
 
-def component_from_dict(item: dict[str, Any]) -> Component:
-    """One component from {"kind": NAME, field: value, ...}; ValueError naming what is wrong."""
-    item = dict(item)
-    kind = item.pop("kind", None)
-    if kind not in COMPONENT_TYPES:
-        raise ValueError(f"unknown uncertainty component {kind!r}; choose from {', '.join(COMPONENT_TYPES)}")
-    cls = COMPONENT_TYPES[kind]
-    names = {f.name: f for f in fields(cls)}
+def component_from_dict(item: Mapping[str, Any] | Table) -> Component:
+    """One component from {"kind": NAME, field: value, ...} (a vector field a list of its length, a
+    scalar one a number, infinity also as "inf", the sidecar's spelling); the table's error naming
+    what is wrong."""
+    t = Table.of(item)
+    cls = COMPONENT_TYPES[t.text("kind", choices=COMPONENT_TYPES)]
+    t.only("kind", *(f.name for f in fields(cls)))
     args: dict[str, Any] = {}
-    for key, value in item.items():
-        if key not in names:
-            raise ValueError(f"{kind} has no field {key!r}; fields: {', '.join(names)}")
-        if isinstance(value, (list, tuple)):
-            expected = len(getattr(cls(), key))
-            if len(value) != expected or not all(isinstance(v, (int, float)) for v in value):
-                raise ValueError(f"{kind}.{key} must be {expected} numbers")
-            args[key] = tuple(float(v) for v in value)
-        elif value == "inf":
-            args[key] = math.inf
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            args[key] = float(value)
+    for f in fields(cls):
+        if f.name not in t:
+            continue
+        if isinstance(f.default, tuple):
+            args[f.name] = t.numbers(f.name, len(f.default), infinite=True)
         else:
-            raise ValueError(f"{kind}.{key} must be a number or a list of numbers")
+            args[f.name] = math.inf if t.data[f.name] == "inf" else t.number(f.name, infinite=True)
     return cls(**args)
 
 

@@ -19,7 +19,7 @@ The built-in scenarios live in `smp_flightsim/paper/scenarios/*.toml`.
 from __future__ import annotations
 
 import math
-import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -29,14 +29,14 @@ import numpy as np
 
 from smp_flightsim.closedloop.metrics import AXES
 from smp_flightsim.closedloop.reference import Hold, ReferenceTrajectory, Sinusoid
-from smp_flightsim.files import read_toml
+from smp_flightsim.files import Table, load_toml, read_toml
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, neutral_pose
-from smp_flightsim.model.uncertainty import Uncertainty, component_from_dict, preset
+from smp_flightsim.model.uncertainty import PRESETS, Uncertainty, component_from_dict, preset
 
 
 class ScenarioError(ValueError):
-    """A scenario file that cannot be used; the message names the file (and line for TOML errors)."""
+    """A scenario file that cannot be used; one line naming the file (and the line where known)."""
 
 
 @dataclass(frozen=True)
@@ -52,110 +52,72 @@ class Scenario:
     paper: str | None = None
 
 
-def _six(values: Any, what: str) -> list[float]:
-    if not (isinstance(values, list) and len(values) == 6 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
-        raise ValueError(f"{what} must be a list of 6 numbers")
-    out = [float(v) for v in values]
-    if not all(math.isfinite(v) for v in out):
-        raise ValueError(f"{what} must be finite")
-    return out
+def _si(t: Table, key: str, default: tuple[float, ...] | None = (0.0,) * 6) -> tuple[float, ...]:
+    """The 6-vector at `key` (`default` when absent; None: required), [m, m, m, deg, deg, deg] -> SI."""
+    v = t.numbers(key, 6, default)
+    return v[:3] + tuple(math.radians(x) for x in v[3:])
 
 
-def _si(values: Any, what: str) -> tuple[float, ...]:
-    """[m, m, m, deg, deg, deg] -> SI."""
-    out = _six(values, what)
-    return tuple(out[:3] + [math.radians(v) for v in out[3:]])
+def _reference(t: Table) -> ReferenceTrajectory:
+    t.only("kind", "pose_m_deg", "amplitude_m_deg", "frequency_hz", "phase_deg", "offset_m_deg")
+    if t.text("kind", choices=("hold", "sinusoid")) == "hold":
+        return Hold(_si(t, "pose_m_deg"))  # type: ignore[arg-type]
+    return Sinusoid(
+        _si(t, "amplitude_m_deg", None),  # type: ignore[arg-type]
+        t.number("frequency_hz"),
+        tuple(math.radians(v) for v in t.numbers("phase_deg", 6, (0.0,) * 6)),  # type: ignore[arg-type]
+        _si(t, "offset_m_deg"),  # type: ignore[arg-type]
+    )
 
 
-def _check_keys(d: Any, allowed: set[str], where: str) -> None:
-    if not isinstance(d, dict):
-        raise ValueError(f"{where} must be a table")
-    unknown = set(d) - allowed
-    if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))} in {where}")
-
-
-def _reference(d: dict[str, Any]) -> ReferenceTrajectory:
-    _check_keys(d, {"kind", "pose_m_deg", "amplitude_m_deg", "frequency_hz", "phase_deg", "offset_m_deg"}, "[reference]")
-    kind = d.get("kind")
-    if kind == "hold":
-        return Hold(_si(d.get("pose_m_deg", [0] * 6), "reference.pose_m_deg"))  # type: ignore[arg-type]
-    if kind == "sinusoid":
-        phase = tuple(math.radians(v) for v in _six(d.get("phase_deg", [0] * 6), "reference.phase_deg"))
-        f = d.get("frequency_hz")
-        if not isinstance(f, (int, float)):
-            raise ValueError("reference.frequency_hz must be a number")
-        return Sinusoid(
-            _si(d.get("amplitude_m_deg"), "reference.amplitude_m_deg"),  # type: ignore[arg-type]
-            float(f),
-            phase,  # type: ignore[arg-type]
-            _si(d.get("offset_m_deg", [0] * 6), "reference.offset_m_deg"),  # type: ignore[arg-type]
-        )
-    raise ValueError(f"reference.kind must be hold or sinusoid, got {kind!r}")
-
-
-_KEYS = {
+_KEYS = (
     "name", "description", "paper", "duration_s", "metric_from_s", "uncertainty", "commanded_axes",
     "start_on_reference", "reference", "initial", "uncertainty_add", "uncertainty_replace",
-}  # fmt: skip
+)  # fmt: skip
 
 
-def scenario_from_dict(d: dict[str, Any], mech: MechanicalParams = MechanicalParams()) -> Scenario:
-    """Build a `Scenario` from parsed TOML; ValueError naming the offending key."""
-    unknown = set(d) - _KEYS
-    if unknown:
-        raise ValueError(f"unknown key(s) {', '.join(sorted(unknown))}")
-    for key in ("name", "duration_s", "reference"):
-        if key not in d:
-            raise ValueError(f"missing key {key!r}")
-    duration = d["duration_s"]
-    if not (isinstance(duration, (int, float)) and 0 < duration < 1e5):
-        raise ValueError("duration_s must be a positive number of seconds")
-    metric_from = float(d.get("metric_from_s", 0.0))
-    if not 0 <= metric_from < duration:
-        raise ValueError("metric_from_s must lie in [0, duration_s)")
-    axes = tuple(d.get("commanded_axes", []))
-    if not axes or any(a not in AXES for a in axes):
-        raise ValueError(f"commanded_axes must name some of {', '.join(AXES)}")
-    unc = preset(str(d.get("uncertainty", "rig")))
-    for item in d.get("uncertainty_add", []):
+def scenario_from_dict(d: Mapping[str, Any] | Table, mech: MechanicalParams = MechanicalParams()) -> Scenario:
+    """A `Scenario` from parsed TOML; the table's error naming the key."""
+    t = Table.of(d).only(*_KEYS)
+    name = t.text("name")
+    duration = t.number("duration_s", above=0.0, below=1e5)
+    metric_from = t.number("metric_from_s", 0.0, lo=0.0, below=duration)
+    axes = t.texts("commanded_axes", (), AXES)
+    if not axes:
+        raise t.error(f"commanded_axes must name some of {', '.join(AXES)}", "commanded_axes")
+    unc = preset(t.text("uncertainty", "rig", PRESETS))
+    for item in t.tables("uncertainty_add"):
         unc = unc + component_from_dict(item)
-    for item in d.get("uncertainty_replace", []):
+    for item in t.tables("uncertainty_replace"):
         unc = unc.replacing(component_from_dict(item))
-    reference = _reference(d["reference"])
+    reference = _reference(t.table("reference"))
     neutral = neutral_pose(mech)
-    if d.get("start_on_reference", False):
+    if t.flag("start_on_reference", False):
         pose, rate, _ = reference.offsets(np.zeros(1))
         start = pose[0].copy()
         start[0:3] += neutral[0:3]
         initial = InitialState(tuple(float(v) for v in start), tuple(float(v) for v in rate[0]))
     else:
-        init = d.get("initial", {})
-        _check_keys(init, {"pose_m_deg", "rate_m_deg_s"}, "[initial]")
-        pose6 = np.asarray(_si(init.get("pose_m_deg", [0] * 6), "initial.pose_m_deg"))
+        init = t.table("initial", ("pose_m_deg", "rate_m_deg_s"), optional=True)
+        pose6 = np.asarray(_si(init, "pose_m_deg"))
         pose6[0:3] += neutral[0:3]
-        initial = InitialState.from_euler(tuple(float(v) for v in pose6), _si(init.get("rate_m_deg_s", [0] * 6), "initial.rate_m_deg_s"))
+        initial = InitialState.from_euler(tuple(float(v) for v in pose6), _si(init, "rate_m_deg_s"))
     return Scenario(
-        name=str(d["name"]),
-        description=str(d.get("description", "")),
-        duration_s=float(duration),
+        name=name,
+        description=t.text("description", ""),
+        duration_s=duration,
         reference=reference,
         initial=initial,
         uncertainty=unc,
         metric_from_s=metric_from,
         commanded_axes=axes,
-        paper=d.get("paper"),
+        paper=t.text("paper") if "paper" in t else None,
     )
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load a scenario file; `ScenarioError` with the file (and line, for TOML syntax) on failure."""
-    path = Path(path)
-    d = read_toml(path, ScenarioError)
-    try:
-        return scenario_from_dict(d)
-    except ValueError as exc:
-        raise ScenarioError(f"{path}: {exc}") from None
+    """Load a scenario file; `ScenarioError` naming the file (and the line where known) on failure."""
+    return load_toml(Path(path), ScenarioError, scenario_from_dict)
 
 
 _ORDER = ("step-roll", "sine-roll", "circle", "robust-kinematic", "robust-dynamic", "friction", "inertia", "inertia-minus")
@@ -168,7 +130,7 @@ def _builtin_files() -> list[Path]:
 
 def builtin_scenario_names() -> list[str]:
     """The built-in scenarios' names in the order of the paper, without building them (for help texts)."""
-    names = [str(tomllib.loads(p.read_text()).get("name", p.stem)) for p in _builtin_files()]
+    names = [read_toml(p, ScenarioError).text("name", p.stem) for p in _builtin_files()]
     return [n for n in _ORDER if n in names] + [n for n in names if n not in _ORDER]
 
 
