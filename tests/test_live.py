@@ -199,8 +199,7 @@ def test_the_platform_waits_at_park_without_telemetry_and_a_park_request_ends_th
 
 
 def test_a_live_run_log_replays_and_its_telemetry_flies_offline(slow_roll, tmp_path):
-    from smp_flightsim.commands.replay import ReplayArgs
-    from smp_flightsim.commands.replay import run as replay
+    import launch
 
     tr, _, _ = slow_roll
     res, _ = _fly_live(_datagrams(tr, 60.0)[:600], 13.0)
@@ -211,10 +210,10 @@ def test_a_live_run_log_replays_and_its_telemetry_flies_offline(slow_roll, tmp_p
         w.close("complete")
     log = read_run_log(path)
     assert log.rows == res.log.rows and np.allclose(log.data["att_err_deg"], res.log.data["att_err_deg"], rtol=1e-6, atol=1e-9)
-    assert replay(ReplayArgs(path)) == 0
+    assert launch.main(["replay", str(path)]) == 0
     tel = tmp_path / "live.telemetry.csv"
     write_telemetry_csv(tel, res.packets)
-    assert replay(ReplayArgs(tel, log=tmp_path / "offline.csv", uncertainty="rig")) == 0
+    assert launch.main(["replay", str(tel), "--log", str(tmp_path / "offline.csv"), "--uncertainty", "rig"]) == 0
     offline = read_run_log(tmp_path / "offline.csv")
     assert offline.rows > 400 and float(offline.data["att_err_deg"].max()) < 1.0
 

@@ -319,8 +319,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Capture
 def test_the_command_writes_tables_json_and_bode_and_keeps_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out, extra = tmp_path / "out", tmp_path / "elsewhere" / "omct.json"
     one = (FREQUENCIES_RAD_S[11],)  # the shortest run of the 12
-    args = omct_command.OmctArgs(out=out, json_path=extra, jobs=2, frequencies_rad_s=one)
-    assert omct_command.run(args) == 0  # amplitude-dependent points there, yet exit 0
+    assert omct_command.measure_into(OmctConfig(frequencies_rad_s=one), out, extra, 2) == 0  # amplitude-dependent points there, yet exit 0
     captured = capsys.readouterr()
     assert "| w rad/s | roll gain | roll phase deg | roll amp dep % |" in captured.out and "| 15.849 |" in captured.out
     assert "8 of 10 points depend on the input's amplitude" in captured.err and "exit status stays 0" in captured.err
@@ -342,7 +341,7 @@ def test_a_failed_run_check_is_exit_1_and_says_why(
 
     monkeypatch.setattr(omct_command, "run_omct", fake_run)
     monkeypatch.setattr(omct_command, "write_bode", lambda r, out: [])  # the fake's zero cross-couplings have no log scale
-    assert omct_command.run(omct_command.OmctArgs(out=tmp_path / "out", frequencies_rad_s=(1.0,))) == 1
+    assert omct_command.measure_into(OmctConfig(frequencies_rad_s=(1.0,)), tmp_path / "out", None, 2) == 1
     err = capsys.readouterr().err
     assert "a platform limit acted on 3 control steps (position)" in err
     assert (

@@ -58,15 +58,15 @@ def test_regress_passes_against_the_committed_baseline():
 
 def test_regress_fails_when_the_controller_is_weakened(capsys):
     weak = DobSmc(gains=dataclasses.replace(DobSmc().gains, c1=1.0, rho_d=0.0))  # same name, weaker surface and no robust term
-    status = regress.run(None, False, 0.10, ["robust-kinematic"], [weak, make_controller("pid")], jobs=1)
+    status = regress.check(None, False, 0.10, ["robust-kinematic"], [weak, make_controller("pid")], jobs=1)
     out = capsys.readouterr().out
     assert status == 1 and "REGRESSED" in out
 
 
 def test_update_baseline_round_trip(tmp_path):
     path = tmp_path / "b.json"
-    assert regress.run(path, True, 0.1, ["friction"], [make_controller("pid")], jobs=1) == 0
-    assert regress.run(path, False, 0.0, ["friction"], [make_controller("pid")], jobs=1) == 0
+    assert regress.check(path, True, 0.1, ["friction"], [make_controller("pid")], jobs=1) == 0
+    assert regress.check(path, False, 0.0, ["friction"], [make_controller("pid")], jobs=1) == 0
 
 
 @pytest.mark.parametrize(

@@ -136,10 +136,9 @@ def test_the_aircraft_is_drawn_beside_the_reference_only_when_the_log_has_one(tm
     src = tmp_path / "fast.csv"
     src.write_text("time_s,qw,qx,qy,qz,p_deg_s,q_deg_s,r_deg_s\n"
                    + "".join(f"{a:.2f},{w:.17g},{x:.17g},{y:.17g},{z:.17g},{pd:.6g},0,0\n" for a, (w, x, y, z), pd in zip(t, q, p)))  # fmt: skip
-    from smp_flightsim.commands.replay import ReplayArgs
-    from smp_flightsim.commands.replay import run as replay
+    import launch
 
-    assert replay(ReplayArgs(src, log=tmp_path / "flight.csv", uncertainty="none")) == 0
+    assert launch.main(["replay", str(src), "--log", str(tmp_path / "flight.csv"), "--uncertainty", "none"]) == 0
     flight = read_run_log(tmp_path / "flight.csv")
     viewer = Viewer(port=0, runs_dir=tmp_path)
     try:

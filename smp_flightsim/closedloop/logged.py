@@ -68,4 +68,4 @@ def simulate_logged(controller: Controller[Any], reference: ReferenceTrajectory,
     def fly(write: Row) -> RunLog:
         return simulate(controller, reference, plant, config, initial, on_row=write if on_row is None else lambda row: (write(row), on_row(row)))
 
-    return record(path, run_metadata(controller, plant, config) | meta, fly, summary)
+    return record(path, run_metadata(controller, plant, config.control_rate_hz, config.seed, config.duration_s) | meta, fly, summary)

@@ -203,7 +203,7 @@ def simulate(
         if failure is not None:
             raise failure
         k = k_end
-    meta = run_metadata(controller, plant_params, config)
+    meta = run_metadata(controller, plant_params, config.control_rate_hz, config.seed, config.duration_s)
     meta["limit_counts"] = loop.plant.limit_counts()
     return RunLog(None, meta, {c: table[:, j] for j, c in enumerate(COLUMNS)})  # type: ignore[arg-type]
 
@@ -215,16 +215,18 @@ def _failure(code: int, controller: Controller[Any], t_s: float) -> FloatingPoin
     return FloatingPointError(f"the plant state diverged at t = {t_s:.3f} s")
 
 
-def run_metadata(controller: Controller[Any], plant_params: PlantParams, config: SimConfig) -> dict[str, Any]:
-    """The sidecar fields that describe a simulated run (without scenario or maneuver names)."""
+def run_metadata(controller: Controller[Any], plant_params: PlantParams, control_rate_hz: float, seed: int,
+                 duration_s: float | None) -> dict[str, Any]:  # fmt: skip
+    """The sidecar fields that describe a run on the simulated plant (without what was flown:
+    scenario, maneuver, live); duration None for a run that lasts until it is stopped (`live`)."""
     return {
         "software_version": __version__,
         "controller": controller.describe(),
         "plant": "sim",
         "uncertainty": plant_params.uncertainty.describe(),
         "sensors": asdict(plant_params.sensors),
-        "seed": config.seed,
+        "seed": seed,
         "plant_rate_hz": plant_params.plant_rate_hz,
-        "control_rate_hz": config.control_rate_hz,
-        "duration_s": config.duration_s,
+        "control_rate_hz": control_rate_hz,
+        "duration_s": duration_s,
     }

@@ -3,13 +3,14 @@ or a Dask cluster), or one of its samples flown again with its run log (`--sampl
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import signal
 import sys
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -20,23 +21,27 @@ from smp_flightsim.campaign.executors import DaskCluster, DaskError, Stopped, ru
 from smp_flightsim.campaign.run import SampleResult, Task, prepare_cases, simulate_sample, tasks, warm
 from smp_flightsim.campaign.spec import Campaign, CampaignError, draw, load_campaign
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.runlog import default_log_path
 
+HELP = "a Monte Carlo campaign: maneuvers and scenarios x controllers x samples of the rig's uncertainty (local pool or Dask)"
+DESCRIPTION = ("Flies every case x controller x sample of a campaign file (docs/campaign-format.md; examples in campaigns/) and writes "
+               "samples.csv, summary.json, report.txt and a PNG per case in --out. With --sample, --case and --controller it flies that one sample "
+               "again and writes its run log.")  # fmt: skip
 
-@dataclass(frozen=True)
-class CampaignArgs:
-    path: Path
-    out: Path | None = None
-    dask: str | None = None
-    jobs: int | None = None  # default: every core this process may use
-    sample: int | None = None  # re-fly this sample ...
-    case: str | None = None  # ... of this case
-    controller: str | None = None  # ... with this controller
-    log: Path | None = None  # its run log
-    digest: str | None = None  # the campaign file's digest when it ran (the summary's command gives it)
-    runs_dir: Path = Path("runs")
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", type=Path, metavar="FILE.toml", help="the campaign file")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default runs/campaign-<name>-<time>)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler (e.g. tcp://127.0.0.1:8786)")
+    options.jobs(p, None, "local processes (default: every core)")
+    p.add_argument("--sample", type=int, default=None, metavar="I", help="fly sample I again (with --case and --controller) and log it")
+    p.add_argument("--case", default=None, metavar="NAME", help="with --sample: the maneuver or scenario")
+    p.add_argument("--controller", default=None, metavar="C", help="with --sample: the controller")
+    options.log(p, "with --sample: the run log (default runs/campaign-<name>-<case>-<controller>-sample<I>-<time>.csv)")
+    p.add_argument("--digest", default=None, metavar="D", help="with --sample: refuse unless the campaign file is the one that ran (the summary's commands give it)")
 
 
 def _load(path: Path) -> Campaign:
@@ -46,7 +51,7 @@ def _load(path: Path) -> Campaign:
         raise UserError(str(exc)) from None
 
 
-def run(args: CampaignArgs) -> int:
+def run(args: argparse.Namespace) -> int:
     """Exit status: 0 done (failed samples are results), 1 stopped early (what finished is written)."""
     campaign = _load(args.path)
     if any(v is not None for v in (args.sample, args.case, args.controller, args.log, args.digest)):
@@ -57,7 +62,7 @@ def run(args: CampaignArgs) -> int:
         raise UserError("--jobs is for the local pool; a Dask cluster runs as many tasks as it has workers")
     cluster = _connect(args.dask) if args.dask else None  # before anything is flown: a bad address is bad input
     try:
-        out = _claim(args.out, args.runs_dir, campaign.name)
+        out = _claim(args.out, options.RUNS_DIR, campaign.name)
         try:
             return _run_campaign(campaign, args, cluster, out)
         finally:
@@ -106,7 +111,7 @@ def _release(out: Path) -> None:
             out.rmdir()
 
 
-def _run_campaign(campaign: Campaign, args: CampaignArgs, cluster: DaskCluster | None, out: Path) -> int:
+def _run_campaign(campaign: Campaign, args: argparse.Namespace, cluster: DaskCluster | None, out: Path) -> int:
     ensure_compiled()
     try:
         prepared = prepare_cases(campaign)
@@ -200,7 +205,7 @@ def _collect(stream: Iterable[SampleResult], total: int, partial: res.PartialTab
     return done, stop
 
 
-def refly(campaign: Campaign, args: CampaignArgs) -> int:
+def refly(campaign: Campaign, args: argparse.Namespace) -> int:
     """Fly one sample of one case and controller again and write its run log."""
     if args.sample is None or args.case is None or args.controller is None:
         raise UserError("re-flying a sample needs --sample, --case and --controller (the summary's worst samples give them)")
@@ -226,7 +231,7 @@ def refly(campaign: Campaign, args: CampaignArgs) -> int:
         if ctrl == args.controller:
             raise UserError(f"the campaign skips {case} x {ctrl}: {why}")
     sample = draw(campaign, args.sample)
-    log = args.log or default_log_path(args.runs_dir, f"campaign-{campaign.name}-{args.case}-{args.controller}-sample{args.sample}")
+    log = args.log or default_log_path(options.RUNS_DIR, f"campaign-{campaign.name}-{args.case}-{args.controller}-sample{args.sample}")
     if log.suffix != ".csv":
         raise UserError(f"--log {log}: a run log must end in .csv")
     try:

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 import threading
-from dataclasses import dataclass
 from pathlib import Path
 
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.keyfile import rig_key, warn_unauthenticated
 from smp_flightsim.hardware.auth import key_id
@@ -16,25 +17,33 @@ from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 
-
-@dataclass(frozen=True)
-class EmulateArgs:
-    port: int
-    host: str = "127.0.0.1"
-    uncertainty: str = "rig"
-    seed: int = 0
-    feedback_rate_hz: float = 250.0
-    drop: float = 0.0
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    corrupt: float = 0.0
-    die_after_s: float | None = None
-    protocol: int = 2  # without a key: the protocol version the emulated target speaks (1: an old rig, Euler-angle AHRS)
-    key_file: Path | None = None  # the rig's key: version 3, authenticated
-    insecure_no_key: bool = False
+NAME = "emulate-hardware"
+HELP = "the simulated rig behind the UDP hardware protocol, in real time (for fly --plant hardware)"
+DESCRIPTION = ("Steps the simulated plant in real time behind docs/hardware-protocol.md: velocity-controlled drives, "
+               "a 100 ms command watchdog, feedback at 250 Hz to the first host that sends a valid command, and fault injection.")
 
 
-def run(args: EmulateArgs) -> int:
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", type=int, required=True, help="UDP port to listen on (0: any free port, printed)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    options.uncertainty(p)
+    options.seed(p)
+    p.add_argument("--feedback-rate", dest="feedback_rate_hz", type=float, default=250.0, metavar="HZ",
+                   help="feedback packets per second (default 250; must divide the 1 kHz plant rate)")  # fmt: skip
+    p.add_argument("--drop", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams lost, each direction")
+    p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="added latency, each direction")
+    p.add_argument("--jitter-ms", type=float, default=0.0, metavar="MS", help="extra latency, uniform in [0, MS]")
+    p.add_argument("--corrupt", type=float, default=0.0, metavar="FRAC", help="fraction of datagrams with one bit flipped")
+    p.add_argument("--die-after", dest="die_after_s", type=float, default=None, metavar="S", help="stop dead after S seconds (a crashed target)")
+    p.add_argument("--protocol", type=int, choices=(1, 2), default=2,
+                   help="with --insecure-no-key: the protocol version to speak (default 2; 1: an old rig whose AHRS reports Euler angles)")  # fmt: skip
+    p.add_argument("--key-file", type=Path, default=None, metavar="PATH",
+                   help="the rig's secret key: only an outer loop holding it can enable or move the rig (protocol version 3)")  # fmt: skip
+    p.add_argument("--insecure-no-key", action="store_true",
+                   help="serve the unauthenticated protocol (versions 2 or 1): whoever sends a valid command first takes the rig")  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port < 65536:
         raise UserError(f"--port must be 0..65535 (0: any free port), got {args.port}")
     if args.key_file is not None and args.protocol != 2:

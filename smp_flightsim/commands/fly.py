@@ -3,15 +3,15 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
-import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from aircraft.maneuver import ManeuverError, resolve
-from cueing.washout import WashoutParams, washout_params_from_dict
+from cueing.washout import WashoutFileError, WashoutParams, load_washout_params
 from smp_flightsim.closedloop.flight import (
     FlightSpec,
     cue_warning,
@@ -22,6 +22,7 @@ from smp_flightsim.closedloop.flight import (
 )
 from smp_flightsim.closedloop.summary import render
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
@@ -29,47 +30,44 @@ from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
 
-
-@dataclass(frozen=True)
-class FlyArgs:
-    maneuver: str = "phugoid"
-    aircraft: str | None = None
-    altitude_ft: float | None = None
-    airspeed_kcas: float | None = None
-    controller: str = "dob-smc"
-    plant: str = "sim"
-    hardware: str | None = None
-    key_file: Path | None = None
-    insecure_no_key: bool = False
-    uncertainty: str = "rig"
-    duration_s: float | None = None
-    seed: int = 0
-    log: Path | None = None
-    view: bool = False
-    host: str = "127.0.0.1"
-    port: int = 8080
-    pace: bool = True
-    washout_file: Path | None = None
-    washout_scale: tuple[float, float, float] | None = None
-    runs_dir: Path = Path("runs")
+HELP = "fly a JSBSim maneuver through the washout and a controller on the simulated plant (the main job)"
 
 
-def _washout(args: FlyArgs) -> WashoutParams:
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from aircraft.maneuver import builtin_maneuvers
+
+    p.add_argument("--maneuver", default="phugoid", metavar="NAME|FILE",
+                   help=f"{', '.join(builtin_maneuvers())} (`launch.py maneuvers` describes them) or a maneuver .toml (default phugoid)")  # fmt: skip
+    p.add_argument("--aircraft", default=None, metavar="NAME", help="any aircraft shipped with JSBSim (default: the maneuver's, c172x)")
+    p.add_argument("--altitude", dest="altitude_ft", type=float, default=None, metavar="FT", help="initial altitude, ft (default: the maneuver's)")
+    p.add_argument("--airspeed", dest="airspeed_kcas", type=float, default=None, metavar="KT", help="initial calibrated airspeed, kt (default: the maneuver's)")
+    options.controller(p)
+    options.rig_link(p, "sim: the simulated plant; hardware: the rig over UDP (docs/hardware-protocol.md)",
+                     "the rig's address, with --plant hardware (e.g. an emulate-hardware on 127.0.0.1:9870)",
+                     "with --plant hardware: fly over the unauthenticated link (any process that can reach it could command the rig)")  # fmt: skip
+    options.uncertainty(p)
+    options.duration(p, "flight seconds (default: the maneuver's)")
+    options.seed(p)
+    options.log(p, "run log CSV (default runs/<maneuver>-<aircraft>-<controller>-<time>.csv)")
+    p.add_argument("--washout", dest="washout_file", type=Path, default=None, metavar="FILE",
+                   help="TOML overriding washout parameters (scale, omega_n_rad_s, zeta, omega_b_rad_s, heading_offset)")  # fmt: skip
+    p.add_argument("--washout-scale", default=None, metavar="SX,SY,SZ", help="translational scale per axis")
+    options.view_switch(p, "watch the run live in the browser, then replay it there (Ctrl-C to stop)", "no viewer (the default)")
+    options.viewer(p)
+    p.add_argument("--no-pace", dest="pace", action="store_false", help="with --view: do not slow the run to real time")
+
+
+def _washout(args: argparse.Namespace) -> WashoutParams:
     params = WashoutParams()
     if args.washout_file is not None:
         try:
-            d = tomllib.loads(args.washout_file.read_text())
-        except OSError as exc:
-            raise UserError(f"{args.washout_file}: cannot read ({exc.strerror})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise UserError(f"{args.washout_file}: {exc}") from None
+            params = load_washout_params(args.washout_file, params)
+        except WashoutFileError as exc:
+            raise UserError(str(exc)) from None
+    scale = options.three_numbers(args.washout_scale, "--washout-scale", "SX,SY,SZ")
+    if scale is not None:
         try:
-            params = washout_params_from_dict(d, params)
-        except ValueError as exc:
-            raise UserError(f"{args.washout_file}: {exc}") from None
-    if args.washout_scale is not None:
-        try:
-            params = replace(params, scale=args.washout_scale)
+            params = replace(params, scale=scale)
         except ValueError as exc:
             raise UserError(str(exc)) from None
     return params
@@ -119,7 +117,7 @@ def hardware_config(plant: str, hardware: str | None, viewer_option: str | None,
     return HardwareConfig(address, key=rig_key(key_file, insecure))
 
 
-def run(args: FlyArgs) -> int:
+def run(args: argparse.Namespace) -> int:
     hardware = hardware_config(args.plant, args.hardware, "--view" if args.view else None, args.key_file, args.insecure_no_key)
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
@@ -131,27 +129,27 @@ def run(args: FlyArgs) -> int:
     start = time.perf_counter()
     try:
         prepared = prepare(spec)
-        initial = initial_state(prepared[4], PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz))
+        initial = initial_state(prepared.reference, PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz))
     except ManeuverError as exc:
         raise UserError(str(exc)) from None
     except ValueError as exc:
         raise UserError(f"{maneuver.source}: {exc}") from None
     jsbsim_s = time.perf_counter() - start
-    mode, mode_error = prepared[1], prepared[2]
-    singular = euler_singularity(controller, prepared[4])
+    mode, mode_error = prepared.mode, prepared.mode_error
+    singular = euler_singularity(controller, prepared.reference)
     if singular and hardware is not None:
         raise UserError(f"refused: {singular}; on the rig that would turn the cockpit over")
     if singular:
         print(f"warning: {singular}", file=sys.stderr)
-    path = args.log or default_log_path(args.runs_dir, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
+    path = args.log or default_log_path(options.RUNS_DIR, f"{maneuver.name}-{maneuver.aircraft}-{controller.name}")
     if hardware is not None:
         return _run_hardware(args, spec, controller, hardware, prepared, path)
-    progress = _Progress(len(prepared[4].time_s), f"flying {maneuver.name}")
+    progress = _Progress(len(prepared.reference.time_s), f"flying {maneuver.name}")
     viewer = live = None
     if args.view:
         from smp_flightsim.viewer.live import LiveView
 
-        live = LiveView(args.host, args.port, args.runs_dir, pace=args.pace)
+        live = LiveView(args.host, args.port, options.RUNS_DIR, pace=args.pace)
         viewer = live.viewer
         live.begin(f"{maneuver.name} ({maneuver.aircraft}, {controller.name})")
     on_row = (lambda row: (progress(row), live.row(row))) if live else progress  # type: ignore[union-attr]
@@ -182,7 +180,7 @@ def run(args: FlyArgs) -> int:
     return 0
 
 
-def _run_hardware(args: FlyArgs, spec: FlightSpec, controller: Controller[Any], config: Any, prepared: Any, path: Path) -> int:
+def _run_hardware(args: argparse.Namespace, spec: FlightSpec, controller: Controller[Any], config: Any, prepared: Any, path: Path) -> int:
     """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early, 2 when the
     rig refused the key."""
     from smp_flightsim.commands.keyfile import warn_unauthenticated

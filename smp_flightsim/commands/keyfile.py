@@ -3,14 +3,23 @@ link's commands turn --key-file / --insecure-no-key into a key (`hardware.auth`)
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.hardware.auth import KeyFileError, create_key_file, key_id, read_key_file
 
+NAME = "key-file"
+HELP = "make a new rig key file (owner-only permissions) for emulate-hardware and fly / live --plant hardware --key-file"
 
-def run(path: Path) -> int:
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", type=Path, metavar="PATH", help="the key file to create (never overwritten)")
+
+
+def run(args: argparse.Namespace) -> int:
+    path = args.path
     try:
         key = create_key_file(path)
     except KeyFileError as exc:

@@ -3,23 +3,26 @@ plant (or fly JSBSim here from the browser with `--pilot`), logging the run as i
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import math
 import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from cueing.washout import WashoutParams
-from smp_flightsim import __version__
+from smp_flightsim.closedloop.logged import record
+from smp_flightsim.closedloop.loop import run_metadata
 from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.closedloop.summary import render, summarise
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.live.cueing import LiveCueing, LiveParams
@@ -29,29 +32,33 @@ from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.realtime.clock import RealtimeClock
 from smp_flightsim.realtime.log_thread import LogThread
-from smp_flightsim.runlog import RunLog, RunLogWriter, default_log_path
+from smp_flightsim.runlog import RunLog, default_log_path
 
 CONTROL_RATE_HZ = 50.0
 
 
-@dataclass(frozen=True)
-class LiveArgs:
-    listen: str = "127.0.0.1:5500"
-    controller: str = "dob-smc"
-    uncertainty: str = "rig"
-    seed: int = 0
-    log: Path | None = None
-    duration_s: float | None = None
-    view: bool = False
-    host: str = "127.0.0.1"
-    port: int = 8080
-    pilot: bool = False
-    aircraft: str = "c172x"
-    plant: str = "sim"
-    hardware: str | None = None
-    key_file: Path | None = None
-    insecure_no_key: bool = False
-    runs_dir: Path = Path("runs")
+HELP = "follow a running simulator's net-FDM telemetry (JSBSim, FlightGear) in real time, or fly JSBSim here from the browser (--pilot)"
+DESCRIPTION = ("Listens on UDP for FlightGear net-FDM packets (version 24, 408 bytes; JSBSim: <output type=\"FLIGHTGEAR\" protocol=\"UDP\" "
+               "port=\"PORT\" rate=\"60\"/>) at 20 to 240 Hz; washout and rotation stage on the stream, the controller at 50 Hz on the simulated "
+               "plant paced to the wall clock or on the rig. Bad packets are dropped and counted; when telemetry stops the platform holds, then parks; it "
+               "resumes with a ramp. Ctrl-C or SIGTERM parks the platform and closes the log as complete.")  # fmt: skip
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--listen", default="127.0.0.1:5500", metavar="HOST:PORT", help="UDP address to listen on (default 127.0.0.1:5500; port 0: any free one, printed)")
+    options.controller(p)
+    options.rig_link(p, "sim: the simulated plant paced to the wall clock; hardware: the rig over UDP", "the rig's address, with --plant hardware",
+                     "with --plant hardware: the unauthenticated link")  # fmt: skip
+    options.uncertainty(p, help="the simulated plant's uncertainty (default rig)")
+    options.seed(p)
+    options.log(p, "run log CSV (default runs/live-<controller>-<time>.csv)")
+    options.duration(p, "park and end after S seconds (default: until Ctrl-C)")
+    options.view_switch(p, "watch the platform live in the browser", "no viewer (the default, as for fly)")
+    p.add_argument("--pilot", action="store_true", help="run JSBSim here in real time, flown from the viewer's Pilot controls (opens the viewer)")
+    p.add_argument("--aircraft", default="c172x", metavar="NAME", help="with --pilot: any aircraft shipped with JSBSim (default c172x)")
+    options.viewer(p, "viewer address (default 127.0.0.1)")
+    p.add_argument("--runs", dest="runs_dir", type=Path, default=options.RUNS_DIR, metavar="DIR",
+                   help="the viewer's runs folder and where logs go by default (default runs/)")  # fmt: skip
 
 
 def telemetry_path(log: Path) -> Path:
@@ -89,12 +96,12 @@ class _Rows:
     simulated plant; the rig's loop writes its own), the viewer, and the supervisor's mode changes
     printed as they happen."""
 
-    def __init__(self, cueing: LiveCueing, viewer: Any | None, writer: RunLogWriter | None) -> None:
-        self.cueing, self.viewer, self.writer, self.shown = cueing, viewer, writer, 0
+    def __init__(self, cueing: LiveCueing, viewer: Any | None, write: Callable[[np.ndarray], None] | None) -> None:
+        self.cueing, self.viewer, self.write, self.shown = cueing, viewer, write, 0
 
     def __call__(self, row: np.ndarray) -> None:
-        if self.writer is not None:
-            self.writer.write(row)
+        if self.write is not None:
+            self.write(row)
         if self.viewer is not None:
             self.viewer.append_row(row)
         while self.shown < len(self.cueing.events):
@@ -103,7 +110,7 @@ class _Rows:
             self.shown += 1
 
 
-def run(args: LiveArgs) -> int:
+def run(args: argparse.Namespace) -> int:
     from smp_flightsim.commands.fly import hardware_config
     from smp_flightsim.hardware.endpoint import parse_address
 
@@ -167,7 +174,7 @@ def run(args: LiveArgs) -> int:
     raise AssertionError("unreachable")
 
 
-def _should_stop(args: LiveArgs, signals: _Signals) -> Callable[[float], str | None]:
+def _should_stop(args: argparse.Namespace, signals: _Signals) -> Callable[[float], str | None]:
     d = args.duration_s
     return lambda t: signals.park(t) or ("the --duration elapsed" if d is not None and t >= d else None)
 
@@ -192,37 +199,37 @@ def _print_live(summary: dict[str, Any]) -> None:
         print(f"packet arrival -> command: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, max {lat['max']:.1f} ms")
 
 
-def _live_on_plant(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
+def _live_on_plant(args: argparse.Namespace, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, plant: PlantParams, _hw: Any, path: Path,
              meta: dict[str, Any], viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
     """On the simulated plant: exit 0 when it ended parked, 1 when a second signal stopped it where it was."""
-    meta = {"software_version": __version__, "controller": controller.describe(), "plant": "sim", "uncertainty": plant.uncertainty.describe(),
-            "sensors": asdict(plant.sensors), "seed": args.seed, "control_rate_hz": CONTROL_RATE_HZ, "plant_rate_hz": plant.plant_rate_hz,
-            "duration_s": None} | meta  # fmt: skip
-    try:
-        writer = RunLogWriter(path, meta)
-    except OSError as exc:
-        raise UserError(f"cannot write the log {path}: {exc}") from None
-    rows = LogThread(_Rows(cueing, viewer, writer))
-    result: LiveResult | None = None
+    meta = run_metadata(controller, plant, CONTROL_RATE_HZ, args.seed, None) | meta
+    results: list[LiveResult] = []
     start = time.perf_counter()
     signals = _Signals(lambda: True)
+
+    def fly(write: Callable[[np.ndarray], None]) -> RunLog:
+        rows = LogThread(_Rows(cueing, viewer, write))
+        try:
+            results.append(fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed, rows.put,
+                                    _should_stop(args, signals), signals.now, on_packet))  # fmt: skip
+        finally:
+            rows.close()
+        return results[0].log
+
+    def summarise_live(log: RunLog) -> dict[str, Any]:
+        r = results[0]
+        return (summarise(log) if log.rows else {}) | {"limit_counts": log.meta["limit_counts"], "loop": _finite(r.loop)} | _live_summary(
+            cueing, telemetry, r.feed, r.stop_reason)  # fmt: skip
+
     try:
-        result = fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed, rows.put,
-                          _should_stop(args, signals), signals.now, on_packet)  # fmt: skip
+        summary = record(path, meta, fly, summarise_live, lambda log: ("complete" if cueing.finished else "aborted", results[0].stop_reason)).summary
+    except OSError as exc:
+        raise UserError(f"cannot write the log {path}: {exc}") from None
     except FloatingPointError as exc:
         raise UserError(f"the live run failed: {exc}; log {path}") from None
     finally:
         signals.restore()
-        try:
-            rows.close()
-        finally:
-            if result is None:
-                writer.close("aborted", reason="the live loop failed (see the error)")
-    parked = cueing.finished
-    summary = (summarise(RunLog(path, writer.meta, result.log.data)) if result.log.rows else {}) | {
-        "limit_counts": result.log.meta["limit_counts"], "loop": _finite(result.loop)} | _live_summary(cueing, telemetry, result.feed,
-                                                                                                      result.stop_reason)  # fmt: skip
-    writer.close("complete" if parked else "aborted", reason=result.stop_reason, summary=summary)
+    result, parked = results[0], cueing.finished
     if result.log.rows and result.telemetry["accepted"]:
         print(render(summary))
     _print_live(summary)
@@ -233,7 +240,7 @@ def _live_on_plant(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cue
     return 0 if parked else 1
 
 
-def _live_on_rig(args: LiveArgs, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
+def _live_on_rig(args: argparse.Namespace, controller: Any, telemetry: UdpTelemetry, cueing: LiveCueing, _plant: PlantParams, config: Any, path: Path,
                   meta: dict[str, Any], _viewer: Any | None, on_packet: Callable[[np.ndarray], None]) -> int:  # fmt: skip
     """On the rig: `commands.fly.report_hardware`'s exit status."""
     from smp_flightsim.commands.fly import report_hardware

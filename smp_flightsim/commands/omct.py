@@ -4,18 +4,19 @@ Bode PNGs in the results folder."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import math
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
-from smp_flightsim.fidelity.omct.design import FREQUENCIES_RAD_S, INPUTS, OmctConfig
+from smp_flightsim.fidelity.omct.design import INPUTS, OmctConfig
 from smp_flightsim.fidelity.omct.measure import LINEAR_SHARE_WARN, amplitude_warning, run_omct
 from smp_flightsim.fidelity.omct.output import render_tables, to_json, write_bode
 from smp_flightsim.files import write_atomic
@@ -23,75 +24,84 @@ from smp_flightsim.files import write_atomic
 RESULTS = ("omct.json", "omct-direct.png", "omct-cross.png")
 
 
-@dataclass(frozen=True)
-class OmctArgs:
-    controller: str = "dob-smc"
-    uncertainty: str = "rig"
-    seed: int = 0
-    out: Path | None = None
-    json_path: Path | None = None
-    jobs: int = 2
-    runs_dir: Path = Path("runs")
-    frequencies_rad_s: tuple[float, ...] = FREQUENCIES_RAD_S  # the test's 12; fewer only from code (tests)
+HELP = "the objective motion cueing test: frequency response of washout, rotation stage, controller and plant (Bode PNGs, JSON)"
+DESCRIPTION = ("Drives the whole motion system with one sine at a time at the 12 frequencies 10^(k/5) rad/s, k = -5..6 "
+               "(ICAO Doc 9625's OMCT): roll, pitch and yaw rate in -> platform rate; surge, sway and heave specific force in -> platform "
+               "specific force at the pilot; the cross-couplings pitch->surge, roll->sway, surge->pitch, sway->roll. Amplitudes within 10 % of the "
+               "tightest translational limit and 25 % of the rotation stage's allowance while measured, and each input again at a quarter of "
+               "that (the amplitude dependence, flagged beyond 2 %); prints the gain/phase tables and writes omct.json and Bode PNGs in --out. "
+               "Exit 1 when a run had a limit flag, a cue gap, or used a translational limit beyond 20 % while measured.")  # fmt: skip
 
 
-def _results_folder(args: OmctArgs) -> Path:
-    """--out (created; refused when it already holds a test's results), or a new
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    options.controller(p)
+    options.uncertainty(p)
+    options.seed(p)
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default runs/omct-<controller>-<UTC time>)")
+    p.add_argument("--json", dest="json_path", type=Path, default=None, metavar="FILE", help="also write the JSON to FILE")
+    options.jobs(p)
+
+
+def _results_folder(out: Path | None, controller: str) -> Path:
+    """`out` (created; refused when it already holds a test's results), or a new
     runs/omct-<controller>-<UTC time>."""
-    if args.out is not None:
-        if args.out.exists() and not args.out.is_dir():
-            raise UserError(f"--out {args.out} is a file; give a folder")
-        taken = sorted(name for name in RESULTS if (args.out / name).exists())
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise UserError(f"--out {out} is a file; give a folder")
+        taken = sorted(name for name in RESULTS if (out / name).exists())
         if taken:
-            raise UserError(f"--out {args.out} already holds OMCT results ({', '.join(taken)}): choose another folder or remove them")  # fmt: skip
+            raise UserError(f"--out {out} already holds OMCT results ({', '.join(taken)}): choose another folder or remove them")  # fmt: skip
         try:
-            args.out.mkdir(parents=True, exist_ok=True)
+            out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise UserError(f"cannot create the results folder {args.out}: {exc.strerror or exc}") from None
-        return args.out
-    return new_results_folder(args.runs_dir, f"omct-{args.controller}")
+            raise UserError(f"cannot create the results folder {out}: {exc.strerror or exc}") from None
+        return out
+    return new_results_folder(options.RUNS_DIR, f"omct-{controller}")
 
 
-def run(args: OmctArgs) -> int:
-    """The test with the given controller and uncertainty. Exit 1 when any run (at the rule's or
-    the small amplitude, or a null run) had a limit flag on a control step, when the rotation stage
-    cut the aircraft's motion (a cue gap), or when a translational limit (the washout's input clip,
-    position, velocity, acceleration) was used beyond `LINEAR_SHARE_WARN` (20 %) in a measurement
-    window; each said on stderr (the figures then are not the response the test means). Points
-    flagged amplitude-dependent are a warning on stderr too, but exit 0: that is the controlled
-    platform's property, not a failure of the test. Exit 2 on bad arguments (`UserError`)."""
+def run(args: argparse.Namespace) -> int:
+    """The test with the given controller and uncertainty (`measure_into`). Exit 2 on bad arguments (`UserError`)."""
     if args.jobs < 1:
         raise UserError("--jobs must be at least 1")
     if args.seed < 0:
         raise UserError("--seed must be at least 0")
-    if args.json_path is not None:
-        if args.json_path.is_dir():
-            raise UserError(f"--json {args.json_path} is a folder; give a file name")
+    return measure_into(OmctConfig(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed), args.out, args.json_path, args.jobs)
+
+
+def measure_into(cfg: OmctConfig, out: Path | None, json_path: Path | None, jobs: int) -> int:
+    """The test of `cfg` in `jobs` processes, its results in `out` (default: a new results folder)
+    and `json_path`. Exit 1 when any run (at the rule's or the small amplitude, or a null run) had a
+    limit flag on a control step, when the rotation stage cut the aircraft's motion (a cue gap), or
+    when a translational limit (the washout's input clip, position, velocity, acceleration) was used
+    beyond `LINEAR_SHARE_WARN` (20 %) in a measurement window; each said on stderr (the figures then
+    are not the response the test means). Points flagged amplitude-dependent are a warning on
+    stderr too, but exit 0: that is the controlled platform's property, not a failure of the test."""
+    if json_path is not None:
+        if json_path.is_dir():
+            raise UserError(f"--json {json_path} is a folder; give a file name")
         try:
-            args.json_path.parent.mkdir(parents=True, exist_ok=True)
+            json_path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise UserError(f"--json {args.json_path}: cannot create its folder ({exc.strerror or exc})") from None
-    cfg = OmctConfig(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed,
-                     frequencies_rad_s=args.frequencies_rad_s)  # fmt: skip
-    out = _results_folder(args)
+            raise UserError(f"--json {json_path}: cannot create its folder ({exc.strerror or exc})") from None
+    out = _results_folder(out, cfg.controller)
     try:
-        return _measure(cfg, args, out)
+        return _measure(cfg, out, json_path, jobs)
     finally:
         with contextlib.suppress(OSError):
             if not any(out.iterdir()):
                 out.rmdir()
 
 
-def _measure(cfg: OmctConfig, args: OmctArgs, out: Path) -> int:
+def _measure(cfg: OmctConfig, out: Path, json_path: Path | None, jobs: int) -> int:
     ensure_compiled()
     start = time.perf_counter()
     runs = len(cfg.frequencies_rad_s) * (2 * len(INPUTS) + 1)
     print(f"OMCT of {cfg.controller} (uncertainty {cfg.uncertainty}, seed {cfg.seed}): {len(cfg.frequencies_rad_s)} frequencies x "
-          f"{len(INPUTS)} inputs at two amplitudes and a null run each, {runs} runs on {args.jobs} process{'es' if args.jobs > 1 else ''}",
+          f"{len(INPUTS)} inputs at two amplitudes and a null run each, {runs} runs on {jobs} process{'es' if jobs > 1 else ''}",
           flush=True)  # fmt: skip
-    result = run_omct(cfg, args.jobs)
+    result = run_omct(cfg, jobs)
     doc = json.dumps(to_json(result), indent=2, allow_nan=False) + "\n"
-    written = [out / "omct.json"] + ([args.json_path] if args.json_path is not None else [])
+    written = [out / "omct.json"] + ([json_path] if json_path is not None else [])
     try:
         for path in written:
             write_atomic(path, doc)

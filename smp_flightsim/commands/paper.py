@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 from pathlib import Path
@@ -11,6 +12,7 @@ from aircraft.maneuver import resolve
 from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
 from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
@@ -23,10 +25,30 @@ from smp_flightsim.paper.scenario import suite
 ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-smc-euler", "pid-euler")}
 
 
-def run(out_dir: Path, json_path: Path | None, jobs: int, scenario_names: list[str] | None = None, seeds: int = 1) -> int:
+HELP = "run the paper's experiments with every controller: Tables IV-V, robustness, effort, lag, T1, figures"
+DESCRIPTION = ("Runs every scenario of the paper on the simulated plant under the rig preset with both families of controllers: "
+               "on SO(3) (pid, i-smc, i-smc-encoder, dob-smc) and the paper's forms on ZYX Euler angles (pid-euler, i-smc-euler, "
+               "i-smc-encoder-euler, dob-smc-euler, dob-smc-printed). JSON shape: {table_iv: {step|sine: {ctrl: {roll|pitch|yaw: {rmse_deg, emax_deg}}}}, "
+               "table_v: {position: {ctrl: {x|y|z: {rmse_m, emax_m}}}, coupled_rotation: {...}}, robustness: {scenario: {ctrl: {roll: ...}}}, "
+               "effort, lag_s, convergence_s, limit_steps, t1, ordering: {so3|euler: {scenario: {axis: {rmse, emax}}}}, "
+               "and with --seeds N: seeds: {n, rows: {scenario: {ctrl: {axis: {rmse_median, rmse_worst, emax_median, emax_worst}}}}, ordering}}.")  # fmt: skip
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=options.RUNS_DIR / "paper", metavar="DIR", help="figures and logs (default runs/paper)")
+    p.add_argument("--json", dest="json_path", type=Path, default=None, metavar="FILE", help="write the results as JSON")
+    options.jobs(p)
+    p.add_argument("--scenarios", default=None, metavar="A,B",
+                   help="only these scenarios or flights (comma-separated; default all, with the flights phugoid, dutch-roll, loop)")  # fmt: skip
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="also fly seeds 1..N-1 and report RMSE and e_Max as the median and the worst of the N seeds (default 1)")  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
     """The suite with seed 0 (tables, figures, logs); with seeds > 1 also every pair with seeds
     1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`). The
     flights (`FLIGHTS`, or those named among scenario_names) fly with seeds 0 .. seeds - 1."""
+    out_dir, json_path, jobs, scenario_names, seeds = args.out, args.json_path, args.jobs, options.names(args.scenarios), args.seeds
     if jobs < 1:
         raise UserError("--jobs must be at least 1")
     if seeds < 1:

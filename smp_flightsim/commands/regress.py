@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 from importlib import resources
 from pathlib import Path
@@ -12,12 +13,27 @@ from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
 from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.paper.experiments import run_seeds
 from smp_flightsim.paper.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
 from smp_flightsim.paper.scenario import Scenario, suite
+
+HELP = "e_Max of the regression suite against the committed baseline (exit 0 ok, 1 regressed, 2 bad input)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--baseline", type=Path, default=None, metavar="FILE", help="baseline JSON (default: the committed one)")
+    p.add_argument("--update-baseline", action="store_true", help="rewrite the baseline with the values measured now")
+    p.add_argument("--tolerance", type=float, default=0.10, metavar="FRAC", help="allowed relative increase (default 0.10)")
+    p.add_argument("--scenarios", default=None, metavar="A,B", help="only these scenarios or flights (comma-separated; flights: phugoid, dutch-roll, loop)")
+    options.jobs(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    return check(args.baseline, args.update_baseline, args.tolerance, options.names(args.scenarios), jobs=args.jobs)
 
 
 def default_baseline() -> Path:
@@ -36,7 +52,7 @@ def measure(scenarios: list[Scenario], flights: list[FlightSpec], controllers: l
     return table
 
 
-def run(
+def check(
     baseline: Path | None,
     update: bool,
     tolerance: float,

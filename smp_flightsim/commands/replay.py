@@ -7,10 +7,10 @@ validated before anything is written: bad input is one line on stderr and exit s
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from smp_flightsim.closedloop.loop import SimConfig
 from smp_flightsim.closedloop.metrics import ALL_AXES
 from smp_flightsim.closedloop.summary import render, run_summary, stored_cue, summarise
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
@@ -55,17 +56,21 @@ _LOG_TO_SI = np.array([1.0, 1.0, 1.0, math.pi / 180, math.pi / 180, math.pi / 18
 ALL_FORMATS = (RUN_LOG, *FORMATS)
 
 
-@dataclass(frozen=True)
-class ReplayArgs:
-    path: Path
-    controller: str | None = None
-    refly: bool = False
-    view: bool = False
-    log: Path | None = None
-    fmt: str | None = None
-    uncertainty: str | None = None
-    seed: int = 0
-    runs_dir: Path = Path("runs")
+HELP = "recompute a run log's metrics (--refly: fly its reference again), or fly a JSBSim / simple flight CSV"
+DESCRIPTION = ("PATH is a run log (CSV with its JSON sidecar), a JSBSim CSV (<output type=\"CSV\">; its Q(1..4)_{LOCAL} quaternion "
+               "when present, else Phi, Theta, Psi) or a simple flight CSV (time_s and qw, qx, qy, qz or roll_deg, pitch_deg, yaw_deg; optional "
+               "p_deg_s q_deg_s r_deg_s, fx_m_s2 fy_m_s2 fz_m_s2 or north_m east_m down_m). Flights through the vertical and inverted replay.")  # fmt: skip
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", type=Path, metavar="PATH")
+    options.controller(p, None, "controller for a flight log or --refly")
+    p.add_argument("--refly", action="store_true", help="fly a run log's reference again and print both side by side")
+    options.uncertainty(p, None, "plant uncertainty (default: the log's, or rig)")
+    p.add_argument("--format", dest="fmt", choices=ALL_FORMATS, default=None, help="override the detected format")
+    options.seed(p)
+    options.log(p, "run log to write (default under runs/)", "OUT")
+    p.add_argument("--view", action="store_true", help="then play it (or the re-flown / replayed run) in the browser viewer at 127.0.0.1:8080")
 
 
 def detect_format(path: Path) -> str:
@@ -162,7 +167,7 @@ def _simulate_logged(controller: Any, ref: TabulatedReference, plant: PlantParam
         raise UserError(f"cannot write the log {out}: {exc}") from None
 
 
-def replay_run_log(args: ReplayArgs) -> Path:
+def replay_run_log(args: argparse.Namespace) -> Path:
     """Print the log's metrics (and re-fly it); returns the log to show: the re-flown one or PATH."""
     log = _read_run_log(args.path)
     meta = log.meta
@@ -193,7 +198,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     ensure_compiled()
     ref = _reference_from_log(log, neutral_pose(plant.mechanical))
     initial = _initial_from_log(log, plant)
-    out = args.log or default_log_path(args.runs_dir, f"{args.path.stem}-refly-{controller.name}")
+    out = args.log or default_log_path(options.RUNS_DIR, f"{args.path.stem}-refly-{controller.name}")
     new_meta = {"scenario": meta.get("scenario"), "maneuver": meta.get("maneuver"), "aircraft": meta.get("aircraft"), "replay_of": str(args.path)}
     again = _simulate_logged(controller, ref, plant, config, initial, out, new_meta, t_from, stored_cue(meta))
     print(f"re-flown with {controller.name} under '{unc.name}' -> {out}")
@@ -207,7 +212,7 @@ def replay_run_log(args: ReplayArgs) -> Path:
     return out
 
 
-def replay_flight(args: ReplayArgs, fmt: str) -> Path:
+def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     """Fly a flight log like `fly`; returns the run log written."""
     if args.refly:
         raise UserError("--refly re-flies a run log; a flight log is always flown: drop --refly")
@@ -231,7 +236,7 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     except ValueError as exc:
         raise UserError(f"{args.path}: {exc}") from None
     config = SimConfig(duration, 50.0, args.seed)
-    out = args.log or default_log_path(args.runs_dir, f"replay-{args.path.stem}-{controller.name}")
+    out = args.log or default_log_path(options.RUNS_DIR, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
             "flight_log_notes": list(tr.meta.get("notes", []))}
     summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
@@ -247,7 +252,7 @@ def replay_flight(args: ReplayArgs, fmt: str) -> Path:
     return out
 
 
-def run(args: ReplayArgs) -> int:
+def run(args: argparse.Namespace) -> int:
     if args.fmt is not None and args.fmt not in ALL_FORMATS:
         raise UserError(f"--format must be one of {', '.join(ALL_FORMATS)}")
     fmt = args.fmt or detect_format(args.path)
@@ -257,7 +262,7 @@ def run(args: ReplayArgs) -> int:
     if args.view:
         from smp_flightsim.viewer.live import serve_until_interrupted, start_viewer
 
-        viewer = start_viewer("127.0.0.1", 8080, args.runs_dir)
+        viewer = start_viewer("127.0.0.1", 8080, options.RUNS_DIR)
         viewer.load_log(shown)
         print("Ctrl-C to stop", flush=True)
         serve_until_interrupted(viewer)

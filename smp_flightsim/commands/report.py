@@ -3,6 +3,7 @@ the platform over a run log (`smp_flightsim.fidelity.report`)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from pathlib import Path
@@ -12,6 +13,18 @@ from smp_flightsim.commands.errors import UserError
 from smp_flightsim.fidelity.motion import head_motion
 from smp_flightsim.fidelity.report import REPORT_FILES, REPORT_FORMAT, analyse, headline, table_rows, write_report
 from smp_flightsim.runlog import RunLog, RunLogError, read_run_log
+
+HELP = "what the pilot perceives in the aircraft and on the platform over a run log: an HTML page, its figures' JSON and PNGs"
+DESCRIPTION = ("From a flight's run log: the aircraft's and the platform's body rates and specific force at the pilot's head, both "
+               "through the vestibular models (cueing.perception); per channel the perceived error, false cues and the motion delay against "
+               "FAA Part 60's 150 ms. Writes report.html (opens without a server), report.json and a PNG per figure in --out.")  # fmt: skip
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, metavar="LOG", help="a run log (CSV with its JSON sidecar) of a flight (fly, replay, live)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write (default: LOG's name with .report, beside it)")
+    p.add_argument("--head", default=None, metavar="X,Y,Z", help="where the platform's motion is taken: the pilot's head from the cockpit centre, m, "
+                   "cockpit axes forward-left-up (default 0,0,0; a negative first value as --head=-0.1,0,0.3); the aircraft's is at its pilot")
 
 
 def parse_head(text: str | None) -> tuple[float, float, float]:
@@ -53,8 +66,8 @@ def describe(log: RunLog) -> dict[str, Any]:
             "status": m.get("status"), "rows": log.rows}  # fmt: skip
 
 
-def run(log_path: Path, out: Path | None, head: str | None) -> int:
-    offset = parse_head(head)
+def run(args: argparse.Namespace) -> int:
+    log_path, out, offset = args.log, args.out, parse_head(args.head)
     try:
         log = read_run_log(log_path)
     except RunLogError as exc:

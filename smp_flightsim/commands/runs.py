@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.runlog import FORMAT, sidecar_path
+
+HELP = "list the runs folder: name, maneuver, aircraft, controller, e_Max, status"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("folder", type=Path, nargs="?", default=options.RUNS_DIR, metavar="DIR")
 
 
 def _row(csv: Path) -> tuple[str, ...]:
@@ -38,7 +46,8 @@ def _row(csv: Path) -> tuple[str, ...]:
     )
 
 
-def run(folder: Path) -> int:
+def run(args: argparse.Namespace) -> int:
+    folder = args.folder
     if not folder.exists():
         raise UserError(f"{folder}: no such folder (runs are written to runs/ by default)")
     if not folder.is_dir():

@@ -1,41 +1,40 @@
-"""`launch.py simulate`: one scenario with one controller on the simulated plant, logged and summarised.
-
-This is the end-to-end command until `fly` (JSBSim maneuvers) exists.
-"""
+"""`launch.py simulate`: one scenario with one controller on the simulated plant, logged and summarised."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
 from smp_flightsim.closedloop.summary import render, run_summary
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.paper.scenario import Scenario, builtin_scenarios, load_scenario
+from smp_flightsim.paper.scenario import Scenario, builtin_scenario_names, builtin_scenarios, load_scenario
 from smp_flightsim.runlog import default_log_path
 
-
-@dataclass(frozen=True)
-class SimulateArgs:
-    scenario: str = "sine-roll"  # a built-in name or a TOML file
-    controller: str = "dob-smc"
-    uncertainty: str | None = None  # None: the scenario's
-    duration_s: float | None = None  # None: the scenario's
-    seed: int = 0
-    plant_rate_hz: float = 1000.0
-    control_rate_hz: float = 50.0
-    log: Path | None = None
-    runs_dir: Path = Path("runs")
+HELP = "fly one of the paper's scenarios (or a scenario file) on the simulated plant and log it"
+DEFAULT_SCENARIO = "sine-roll"
 
 
-def resolve_scenario(args: SimulateArgs) -> Scenario:
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|FILE",
+                   help=f"{', '.join(builtin_scenario_names())} or a .toml file (default {DEFAULT_SCENARIO})")  # fmt: skip
+    options.controller(p)
+    options.uncertainty(p, None, "uncertainty preset (default: the scenario's, rig)")
+    options.duration(p, "simulated seconds (default: the scenario's)")
+    options.seed(p)
+    p.add_argument("--plant-rate", dest="plant_rate_hz", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--control-rate", dest="control_rate_hz", type=float, default=50.0, metavar="HZ")
+    options.log(p, "run log CSV (default runs/<scenario>-<controller>-<time>.csv)")
+
+
+def resolve_scenario(args: argparse.Namespace) -> Scenario:
     builtins = builtin_scenarios()
     if args.scenario in builtins:
         scen = builtins[args.scenario]
@@ -53,7 +52,7 @@ def resolve_scenario(args: SimulateArgs) -> Scenario:
     return dataclasses.replace(scen, **changes)
 
 
-def run(args: SimulateArgs) -> int:
+def run(args: argparse.Namespace) -> int:
     try:
         scen = resolve_scenario(args)
         controller = make_controller(args.controller)
@@ -63,7 +62,7 @@ def run(args: SimulateArgs) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     ensure_compiled()
-    path = args.log or default_log_path(args.runs_dir, f"{scen.name}-{controller.name}")
+    path = args.log or default_log_path(options.RUNS_DIR, f"{scen.name}-{controller.name}")
     meta = {"scenario": scen.name, "maneuver": None, "aircraft": None}
     start = time.perf_counter()
     try:

@@ -2,17 +2,31 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import time
 
 from smp_flightsim.closedloop.warmup import ensure_compiled
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.gains import DOB_SMC_TUNED
 from smp_flightsim.paper import tuning
 
+HELP = "run again the procedure that chose the default DOB-SMC's gains: a grid over the training scenarios (about 4 min)"
+DESCRIPTION = ("Flies every point of paper.tuning.GRID on the training scenarios (smp_flightsim/paper/scenarios/training) with the "
+               "training seeds, ranks them by the documented cost (errors and torque chatter; out if a limit acts while a run is judged) and says whether "
+               "the shipped default (control/gains.py DOB_SMC_TUNED) is the winner.")  # fmt: skip
 
-def run(jobs: int, top: int, n_seeds: int) -> int:
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    options.jobs(p)
+    p.add_argument("--top", type=int, default=10, metavar="N", help="show the best N (default 10)")
+    p.add_argument("--seeds", type=int, default=5, metavar="N", help="use the first N training seeds (default all 5)")
+
+
+def run(args: argparse.Namespace) -> int:
     """Rank the grid over the training set; say whether the shipped default is still the winner."""
+    jobs, top, n_seeds = args.jobs, args.top, args.seeds
     if jobs < 1:
         raise UserError("--jobs must be at least 1")
     if top < 1:

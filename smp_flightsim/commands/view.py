@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.runlog import RunLogError, read_run_log
 
+HELP = "the browser viewer: 3D cockpit, playback, plots, logs, and flying from the browser"
 
-def run(log: Path | None, host: str, port: int, runs_dir: Path) -> int:
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, nargs="?", default=None, metavar="LOG", help="a run log to open")
+    options.viewer(p, "address to bind (default 127.0.0.1)", "port (default 8080; viser takes the next free one if busy)")
+    p.add_argument("--runs", dest="runs_dir", type=Path, default=options.RUNS_DIR, metavar="DIR", help="runs folder (default runs/)")
+
+
+def run(args: argparse.Namespace) -> int:
+    log, host, port, runs_dir = args.log, args.host, args.port, args.runs_dir
     if not 0 <= port <= 65535:
         raise UserError(f"--port must be in 0..65535, got {port}")
     if log is not None:

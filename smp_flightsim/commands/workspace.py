@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
+
 from smp_flightsim.model.workspace import comparison_table, compute_workspace
 
+HELP = "print the reachable workspace computed from the kinematics beside Table II"
 
-def run() -> int:
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """No options."""
+
+
+def run(args: argparse.Namespace) -> int:
     rows = [("quantity", "computed from Eq. (1) and Table I", "Table II")] + comparison_table(compute_workspace())
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     for k, r in enumerate(rows):

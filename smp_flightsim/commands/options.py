@@ -1,0 +1,76 @@
+"""Options that several commands share, each written once: a command's `add_arguments` calls these."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from smp_flightsim.commands.errors import UserError
+
+RUNS_DIR = Path("runs")  # where logs and results go when the user names none (relative to the working directory)
+
+
+def controller(p: argparse.ArgumentParser, default: str | None = "dob-smc", help: str | None = None) -> None:
+    from smp_flightsim.control.registry import FACTORIES
+
+    p.add_argument("--controller", choices=sorted(FACTORIES), default=default, help=help)
+
+
+def uncertainty(p: argparse.ArgumentParser, default: str | None = "rig", help: str | None = None) -> None:
+    from smp_flightsim.model.uncertainty import PRESETS
+
+    p.add_argument("--uncertainty", choices=sorted(PRESETS), default=default, help=help)
+
+
+def seed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0)
+
+
+def jobs(p: argparse.ArgumentParser, default: int | None = 2, help: str = "processes (default 2)") -> None:
+    p.add_argument("--jobs", type=int, default=default, metavar="N" if default is None else None, help=help)
+
+
+def log(p: argparse.ArgumentParser, help: str, metavar: str = "PATH") -> None:
+    p.add_argument("--log", type=Path, default=None, metavar=metavar, help=help)
+
+
+def duration(p: argparse.ArgumentParser, help: str) -> None:
+    p.add_argument("--duration", dest="duration_s", type=float, default=None, metavar="S", help=help)
+
+
+def rig_link(p: argparse.ArgumentParser, plant_help: str, hardware_help: str, insecure_help: str) -> None:
+    """--plant sim|hardware, --hardware HOST:PORT, --key-file, --insecure-no-key (`hardware_config`)."""
+    p.add_argument("--plant", choices=("sim", "hardware"), default="sim", help=plant_help)
+    p.add_argument("--hardware", default=None, metavar="HOST:PORT", help=hardware_help)
+    p.add_argument("--key-file", type=Path, default=None, metavar="PATH", help="the rig's secret key (made by `launch.py key-file`): the link is authenticated (protocol version 3)")
+    p.add_argument("--insecure-no-key", action="store_true", help=insecure_help)
+
+
+def viewer(p: argparse.ArgumentParser, host_help: str = "viewer address (default 127.0.0.1; anything else is reachable by others)",
+           port_help: str = "viewer port (default 8080; the next free one if busy)") -> None:  # fmt: skip
+    p.add_argument("--host", default="127.0.0.1", help=host_help)
+    p.add_argument("--port", type=int, default=8080, help=port_help)
+
+
+def view_switch(p: argparse.ArgumentParser, view_help: str, no_view_help: str) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--view", action="store_true", help=view_help)
+    group.add_argument("--no-view", action="store_true", help=no_view_help)
+
+
+def names(text: str | None) -> list[str] | None:
+    """A comma-separated list of names (None when not given)."""
+    return [n for n in text.split(",") if n] if text else None
+
+
+def three_numbers(text: str | None, option: str, what: str) -> tuple[float, float, float] | None:
+    """Three comma-separated numbers (None when not given); UserError naming `option` otherwise."""
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise UserError(f"{option} must be three numbers {what}, got {text!r}")
+    return values  # type: ignore[return-value]
