@@ -1,7 +1,7 @@
 """Flying live on the simulated plant: telemetry -> `cueing.LiveCueing` -> the controller and the
 plant (`loop.ClosedLoop`), one control period at a time, paced by a clock, logged as it goes.
 
-The clock (`hardware.link.Clock`) is the only time: `RealtimeClock` paces the run to the wall
+The clock (`realtime.clock.Clock`) is the only time: `RealtimeClock` paces the run to the wall
 clock (`launch.py live`), a simulated clock steps it as fast as it computes (tests), and the
 telemetry's arrival times are read on the same clock. A period whose deadline was missed is still
 flown (the plant is simulated: it cannot skip time), right after.
