@@ -52,7 +52,7 @@ _FLIP = np.array([1.0, -1.0, -1.0])  # NED / FRD -> X forward, Y left, Z up
 @dataclass(frozen=True)
 class WashoutParams:
     """Tuning of the translational channel. Defaults: classical washout values (Reid & Nahon;
-    NOTES.md 3): omega_n = 2.5 rad/s, zeta = 1, a first-order stage at 0.25 rad/s, scale 0.6."""
+    docs/model.md, Washout values and the FAA delay limit): omega_n = 2.5 rad/s, zeta = 1, a first-order stage at 0.25 rad/s, scale 0.6."""
 
     scale: tuple[float, float, float] = (0.6, 0.6, 0.6)
     omega_n_rad_s: float = 2.5

@@ -117,7 +117,7 @@ class EllipsoidalSphere(_Scheduled):
 @dataclass(frozen=True)
 class CouplingError(_Scheduled):
     """The real translation-rotation coupling is (1 + fraction) C (the normalised coupling is 5-11 %
-    off away from symmetric stage positions, NOTES.md 1): Delta_K[3:6] = fraction R^T C q_dot[0:3]."""
+    off away from symmetric stage positions, docs/paper-notes.md, The coupling N_T): Delta_K[3:6] = fraction R^T C q_dot[0:3]."""
 
     fraction: float = 0.0
 
@@ -285,7 +285,7 @@ measured Delta_K (Fig. 5b shows a few deg/s), so each entry is an assumption wit
 - WheelSlip 3 % on every wheel: worn urethane contacts slip in proportion to drive speed.
 - EllipsoidalSphere, 1 % flattening (8.8 mm on the 0.88 m radius): the paper's GFRP sphere is
   "slightly distorted" at top and bottom.
-- CouplingError 8 %: the normalised coupling C is 5-11 % off away from symmetric stages (NOTES.md 1).
+- CouplingError 8 %: the normalised coupling C is 5-11 % off away from symmetric stages (docs/paper-notes.md, The coupling N_T).
 - RandomSlip 0.3 deg/s std per rotational axis, 2 s correlation: unmodelled contact effects.
 - CoulombFriction 1.5 N m per rotational axis: half of Fig. 7's 3 N m, always present.
 - EccentricMass 2 mm below the centre: what rho_D = 3 N m is sized for.
