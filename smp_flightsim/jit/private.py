@@ -1,6 +1,7 @@
 """The only uses of numba's private API, in one place, with the numba versions they are known to
-work with (`tests/test_jit.py` checks each against the installed numba; `pyproject.toml` bounds
-numba below the next minor release).
+work with: `tests/test_jit.py` checks each against the installed numba, and was run (2026-12-24,
+Python 3.11) on numba 0.60.0, 0.61.2, 0.62.1, 0.63.1, 0.64.0, 0.65.1, 0.66.0, 0.67.0 and 0.68.1;
+`pyproject.toml` bounds numba below the next minor release.
 
 - `NO_REFCOUNT`: the decorator option `_nrt=False` (compile without reference counting: `jit.inplace`).
 - `entry_point`: a compiled overload's native entry point (`Dispatcher.overloads[sig].entry_point`),
@@ -15,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-KNOWN_NUMBA = ("0.60", "0.61", "0.62", "0.63", "0.64", "0.65", "0.66", "0.67", "0.68")  # major.minor, checked by tests/test_jit.py
+KNOWN_NUMBA = ("0.60", "0.61", "0.62", "0.63", "0.64", "0.65", "0.66", "0.67", "0.68")  # major.minor (module docstring)
 
 NO_REFCOUNT: dict[str, Any] = {"_nrt": False}
 
