@@ -59,7 +59,7 @@ def emulator_stats(stderr: str) -> dict[str, float]:
     when it printed none (killed, or never started)."""
     ends = [line for line in stderr.splitlines() if line.startswith("emulator ") and "; " in line]
     stats: dict[str, float] = {}
-    for pair in ends[-1].split("; ", 1)[1].split(", ") if ends else []:
+    for pair in ends[-1].rpartition("; ")[2].split(", ") if ends else []:
         key, _, value = pair.rpartition(" ")
         with contextlib.suppress(ValueError):
             stats[key] = float(value)

@@ -3,8 +3,10 @@ running in its own process, in real time. These assert liveness and safety only 
 completes within the limits, the controlled stop is confirmed, losses are counted, signals, a
 dead or missing rig, a wrong key); tracking accuracy is asserted in lock-step
 (`test_hardware_lockstep.py`), where the machine's load cannot change it. The flights run on the
-authenticated link (a key file made here) but for the old rig of version 1. About a minute of
-wall time for the whole file."""
+authenticated link (a key file made here) but for the old rig of version 1. They read a clock
+(marked `realtime`): a flight stopped by a watchdog is flown again, once, on a fresh emulator, only
+when the loops' own records show a stall that explains it (`conftest.stopped_by_stall`); without
+them the stop fails the test. About 55 s of wall time for the whole file."""
 
 from __future__ import annotations
 
@@ -13,10 +15,11 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,6 +28,7 @@ import launch
 from smp_flightsim.hardware.auth import create_key_file
 from smp_flightsim.hardware.safety import SafetyParams
 from smp_flightsim.runlog import read_run_log
+from tests.conftest import stopped_by_stall
 
 ROOT = Path(__file__).resolve().parents[1]
 POSE = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "xdot_m_s", "p_deg_s")
@@ -69,11 +73,21 @@ def emulator(*args: str, key: str | None = "rig") -> Iterator[Emulator]:
         emu.stderr = proc.communicate(timeout=10)[1]
 
 
+def fly_args(port: int, seconds: float, log: Path, key: str | None) -> list[str]:
+    return ["fly", "--maneuver", "dutch-roll", "--duration", str(seconds), "--plant", "hardware", "--hardware", f"127.0.0.1:{port}",
+            "--log", str(log), *key_args(key)]  # fmt: skip
+
+
 def fly_hardware(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv", key: str | None = "rig") -> tuple[int, Path, dict]:
     log = tmp_path / name
-    rc = launch.main(["fly", "--maneuver", "dutch-roll", "--duration", str(seconds), "--plant", "hardware",
-                      "--hardware", f"127.0.0.1:{port}", "--log", str(log), *key_args(key)])  # fmt: skip
+    rc = launch.main(fly_args(port, seconds, log, key))
     return rc, log, json.loads(log.with_suffix(".json").read_text())
+
+
+def fly_in_a_process(tmp_path: Path, port: int, seconds: float, name: str, key: str | None) -> subprocess.Popen[str]:
+    """`launch.py fly` as `fly_hardware` flies it, in its own process (flown meanwhile)."""
+    return subprocess.Popen([sys.executable, str(ROOT / "launch.py"), *fly_args(port, seconds, tmp_path / name, key)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
 
 
 def assert_within_limits(log) -> None:
@@ -84,60 +98,66 @@ def assert_within_limits(log) -> None:
     assert np.all(np.abs(qa) <= s.mechanical.motor_rate_factors() * s.rate_limits() * (1 + 1e-6))
 
 
-STALLED = ("feedback lost", "its watchdog tripped")  # what a stall of either process stops a flight with
+def on_fresh_emulators(fly: Callable[[Emulator, str], list[Any]], *args: str, key: str | None = "rig") -> tuple[list[Any], Emulator]:
+    """`fly(emulator, tag)` against a fresh `emulate-hardware ARGS`: its flights, each a tuple whose
+    last item is the flight's sidecar, and the emulator (stopped, its stats line in `stderr`).
+    Flown once more, against another fresh emulator, only when a flight was stopped by a stall of
+    the machine that the loops' own records explain (`conftest.stopped_by_stall`, which fails the
+    test on a watchdog's stop without them, and on a stall of the flights flown again). Every
+    flight stopped safely: the set-points at zero within 0.2 s, the drives' stop confirmed by the
+    rig (a stalled one's is not asked: its rig may have stopped itself)."""
+    for attempt in range(2):
+        with emulator(*args, key=key) as emu:
+            flights = fly(emu, f"a{attempt}-")
+        stalled = [stopped_by_stall(f[-1]["summary"], emu.stderr, again=attempt == 1) for f in flights]  # every one judged
+        if not any(stalled):
+            for f in flights:
+                stop = f[-1]["summary"]["stop"]
+                assert stop["ramp_s"] <= 0.2 and stop["confirmed_by_rig"], stop
+            return flights, emu
+    raise AssertionError("unreachable: the flights flown again were judged above")
 
 
-def fly_unstalled(tmp_path: Path, port: int, seconds: float, name: str = "hw") -> tuple[int, Path, dict, int]:
-    """`fly_hardware` until a flight is not stopped by a stall, three flights at most; the last
-    one's (rc, log, sidecar) and how many were flown. A shared 2-core VM now and then stalls a
-    whole process for tens of milliseconds; a stall longer than the outer loop's feedback watchdog
-    (60 ms) or the rig's command watchdog (100 ms) rightly stops the flight. Such a flight must
-    still have stopped safely (asserted), and is flown again; the claim is that an unstalled
-    flight completes."""
-    for k in range(3):
-        rc, path, meta = fly_hardware(tmp_path, port, seconds, f"{name}{k}.csv")
-        stop = meta["summary"]["stop"]
-        stalled = any(why in str(stop["reason"]) for why in STALLED)
-        assert stop["ramp_s"] <= 0.2 and (stop["confirmed_by_rig"] or stalled)
-        if not stalled:
-            break
-    return rc, path, meta, k + 1
-
-
+@pytest.mark.realtime
 def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
-    with emulator() as emu:
-        rc, path, meta, flights = fly_unstalled(tmp_path, emu.port, 8.0)
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 4.0, f"{tag}hw.csv")])
     loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
     out = capsys.readouterr().out
     assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 3, out
     hw = read_run_log(path)
-    assert 400 - loop["missed_deadlines"] - 1 <= hw.rows <= 400 and np.all(np.isnan(hw.data["dk1"]))  # Delta_K is unknown on a rig
+    assert 200 - loop["missed_deadlines"] - 1 <= hw.rows <= 200 and np.all(np.isnan(hw.data["dk1"]))  # Delta_K is unknown on a rig
     np.testing.assert_array_equal(hw.array(list(POSE)), hw.array([f"meas_{a}" for a in POSE]))
     assert_within_limits(hw)
-    assert loop["periods"] >= 400 and stop["reason"] is None and stop["confirmed_by_rig"]
+    assert loop["periods"] >= 200 and stop["reason"] is None and stop["confirmed_by_rig"] and stop["ramp_s"] <= 0.2
     assert "jitter p50" in out and "missed deadlines" in out
-    assert f"drive_enables {flights}," in emu.stderr and "protocol 3," in emu.stderr  # one per flight
+    assert "drive_enables 1," in emu.stderr and "protocol 3," in emu.stderr
     assert meta["hardware"]["authenticated"] and meta["hardware"]["key_id"] and KEYS["rig"].read_text().split()[1] not in path.with_suffix(".json").read_text()
 
 
+@pytest.mark.realtime
 def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
-    with emulator("--protocol", "1", key=None) as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 2.0, key=None)
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 2.0, f"{tag}hw.csv", key=None)],
+                                                 "--protocol", "1", key=None)  # fmt: skip
     assert rc == 0 and meta["status"] == "complete" and meta["summary"]["protocol_version"] == 1, emu.stderr
     assert "protocol 1," in emu.stderr and "commands_dropped_version" in emu.stderr  # the first STOP went out in version 2
     assert_within_limits(read_run_log(path))
 
 
+@pytest.mark.realtime
 def test_one_emulator_serves_one_flight_after_another(tmp_path):
-    with emulator() as emu:
-        first = fly_unstalled(tmp_path, emu.port, 2.0, "first")
-        second = fly_unstalled(tmp_path, emu.port, 2.0, "second")  # from another port: taken once the first is silent
-    assert first[0] == 0 and second[0] == 0 and second[2]["status"] == "complete", emu.stderr
+    def two(emu: Emulator, tag: str) -> list[Any]:  # the second from another port: taken once the first is silent
+        return [fly_hardware(tmp_path, emu.port, 1.0, f"{tag}{name}.csv") for name in ("first", "second")]
+
+    (first, second), emu = on_fresh_emulators(two)
+    assert first[0] == 0 and second[0] == 0 and first[2]["status"] == second[2]["status"] == "complete", emu.stderr
+    assert "drive_enables 2," in emu.stderr and "hellos_welcomed 2," in emu.stderr
 
 
+@pytest.mark.realtime
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
-    with emulator("--drop", "0.1", "--seed", "4") as emu:
-        rc, path, meta, _ = fly_unstalled(tmp_path, emu.port, 5.0)  # a stall under load, not the losses, can trip the watchdog
+    # a stall under load, not the losses, can trip a watchdog: 3 periods of feedback (15 packets) or 5 commands lost in a row
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 3.0, f"{tag}hw.csv")], "--drop", "0.1",
+                                                 "--seed", "4")  # fmt: skip
     link = meta["summary"]["link"]
     assert rc == 0 and meta["status"] == "complete", capsys.readouterr()
     assert link["lost"] > 0.05 * link["accepted"]  # about 10 % of the feedback never arrived
@@ -146,12 +166,19 @@ def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
     assert "injected_drops" in emu.stderr and "injected_drops 0," not in emu.stderr
 
 
+@pytest.mark.realtime
 def test_a_dead_emulator_brings_a_controlled_stop_and_an_aborted_log(tmp_path, capsys):
-    with emulator("--die-after", "6") as emu:
-        t0 = time.monotonic()
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0)
-        assert time.monotonic() - t0 < 15  # it did not fly on blind
-    assert emu.proc.returncode == 0 and "died after 6 s" in emu.stderr
+    for attempt in range(2):
+        with emulator("--die-after", "5") as emu:  # 5 s after its line: after the connect and the approach (1.5 s)
+            t0 = time.monotonic()
+            rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0, f"a{attempt}-hw.csv")
+            flown_s = time.monotonic() - t0
+        # the death is the stop asked for (feedback lost once it died); a watchdog's stop before it only a stall may explain
+        died_first = "feedback lost" in str(meta["reason"]) and flown_s >= 4.5
+        if died_first or not stopped_by_stall(meta["summary"], emu.stderr, again=attempt == 1):
+            break
+    assert 4.5 <= flown_s < 15  # it flew until the emulator died, and not on blind
+    assert emu.proc.returncode == 0 and "died after 5 s" in emu.stderr
     assert rc == 1 and meta["status"] == "aborted" and "feedback lost" in meta["reason"]
     stop = meta["summary"]["stop"]
     assert stop["ramp_s"] <= 0.2 and not stop["confirmed_by_rig"]
@@ -161,32 +188,38 @@ def test_a_dead_emulator_brings_a_controlled_stop_and_an_aborted_log(tmp_path, c
     assert "ABORTED" in capsys.readouterr().err
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_sigterm_and_ctrl_c_stop_the_rig_and_mark_the_log(tmp_path, sig):
-    log = tmp_path / "term.csv"
-    with emulator() as emu:
-        fly = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", "dutch-roll", "--duration", "10", "--plant", "hardware",
-                                "--hardware", f"127.0.0.1:{emu.port}", "--log", str(log), *key_args("rig")], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    def signalled(emu: Emulator, tag: str) -> list[Any]:
+        log = tmp_path / f"{tag}term.csv"
+        fly = fly_in_a_process(tmp_path, emu.port, 10.0, log.name, "rig")
         deadline = time.monotonic() + 60
-        while not log.exists() or log.read_text().count("\n") < 50:  # flying for a second
-            assert time.monotonic() < deadline and fly.poll() is None
+        while (not log.exists() or log.read_text().count("\n") < 50) and fly.poll() is None:  # flying for a second (or stopped: judged below)
+            assert time.monotonic() < deadline
             time.sleep(0.2)
-        fly.send_signal(sig)
+        if fly.poll() is None:
+            fly.send_signal(sig)
         out, err = fly.communicate(timeout=10)
-    meta = json.loads(log.with_suffix(".json").read_text())
-    assert fly.returncode == 1, out + err
+        return [(fly.returncode, out + err, json.loads(log.with_suffix(".json").read_text()))]
+
+    [(rc, output, meta)], _ = on_fresh_emulators(signalled)
+    assert rc == 1, output
     assert meta["status"] == "aborted" and meta["reason"] == f"interrupted by {sig.name}"
     assert meta["summary"]["stop"]["confirmed_by_rig"]
 
 
+@pytest.mark.realtime
 def test_no_rig_is_a_clear_abort(tmp_path, capsys):
     import socket
 
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))  # a port nobody answers on
     port = s.getsockname()[1]
+    keyed = fly_in_a_process(tmp_path, port, 5.0, "keyed.csv", "rig")  # both wait out their connect timeout (3 s) at once
     rc, path, meta = fly_hardware(tmp_path, port, 5.0, key=None)
-    rc_key, _, meta_key = fly_hardware(tmp_path, port, 5.0, "keyed.csv")
+    keyed.communicate(timeout=60)
+    rc_key, meta_key = keyed.returncode, json.loads((tmp_path / "keyed.json").read_text())
     s.close()
     assert rc == 1 and meta["status"] == "aborted" and "no healthy feedback" in meta["reason"] and meta["rows"] == 0
     assert "protocol versions 2 and 1 tried" in meta["reason"]
@@ -194,6 +227,7 @@ def test_no_rig_is_a_clear_abort(tmp_path, capsys):
     assert "no healthy feedback from 127.0.0.1" in capsys.readouterr().err
 
 
+@pytest.mark.realtime
 def test_a_wrong_key_is_one_line_exit_2_and_the_rig_never_enables(tmp_path, capsys):
     """The issue's done-when: a different key ends with one authentication error line and exit 2,
     the emulator never having enabled its drives; an unauthenticated outer loop gets nothing."""

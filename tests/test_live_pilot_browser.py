@@ -3,7 +3,8 @@ its own process, the browser moves the viewer's stick, the aircraft banks and th
 follows; SIGTERM parks it and closes the log as complete.
 
 Skipped only outside CI when /usr/bin/chromium is missing; in CI (CI=true) a missing browser fails.
-Wall time only bounds the waits; what is asserted is read from the run log afterwards.
+The live loop runs in real time (marked `realtime`); wall time only bounds the waits; what is
+asserted is read from the run log afterwards.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def _rows_so_far(log: Path) -> np.ndarray:
     return np.array([float(x.split(",")[at]) for x in lines[1:] if x.count(",") == lines[0].count(",")])
 
 
+@pytest.mark.realtime
 def test_the_stick_in_the_browser_banks_the_aircraft_and_the_platform_follows(tmp_path):
     from playwright.sync_api import sync_playwright
 
@@ -62,14 +64,13 @@ def test_the_stick_in_the_browser_banks_the_aircraft_and_the_platform_follows(tm
         assert url is not None, proc.communicate(timeout=30)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page = browser.new_page(viewport={"width": 960, "height": 640})  # a smaller page renders faster in software: the keys are taken sooner
             page.goto(url)
             page.get_by_role("button", name="Reset").wait_for(timeout=60000)
-            time.sleep(3.0)  # the platform takes the aircraft on (the resume ramp) before the stick moves
-            roll = _slider(page, "Stick roll")
-            roll.focus()
-            for _ in range(20):  # 0.01 a press: stick 0.2 right
-                roll.press("ArrowRight")
+            time.sleep(1.0)  # the platform takes the aircraft on (the resume ramp, 2 s from the first packets) as the stick moves
+            _slider(page, "Stick roll").focus()
+            for _ in range(20):  # 0.01 a press: stick 0.2 right (to the focused slider: its locator is not resolved again for each)
+                page.keyboard.press("ArrowRight")
             deadline = time.monotonic() + 60.0
             while time.monotonic() < deadline and not (_rows_so_far(log) > 10.0).any():
                 time.sleep(0.5)

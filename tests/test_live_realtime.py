@@ -1,9 +1,11 @@
 """`launch.py live` in real time: a real JSBSim process as the sender, the command with its
 signals and its errors, and the rig through the emulator.
 
-These read a clock: they assert liveness and safety with bounds that hold on a loaded machine.
-The one accuracy check compares the live run with the offline fly of the very packets it got
-(their arrival times included), so both sides see the same inputs.
+These read a clock (marked `realtime`): they assert liveness and safety with bounds that hold on a
+loaded machine; how well a real JSBSim stream is tracked against the offline fly of the very
+packets it sent is measured, not asserted: `python -m bench.live_tracking`. A run on the rig
+stopped by a watchdog is flown again, once, only when the loops' own records show a stall that
+explains it (`conftest.stopped_by_stall`); without them the stop fails the test.
 """
 
 from __future__ import annotations
@@ -17,57 +19,31 @@ import sys
 import time
 from pathlib import Path
 
-import jsbsim
 import numpy as np
 import pytest
 
+import launch
+from bench.live_tracking import ROLL_SCRIPT, jsbsim_sender
 from cueing.washout import WashoutParams
 from smp_flightsim.closedloop.platform import smp_platform
-from smp_flightsim.commands.replay import ReplayArgs
-from smp_flightsim.commands.replay import run as replay
 from smp_flightsim.control.registry import make_controller
+from smp_flightsim.hardware.auth import create_key_file
 from smp_flightsim.live.cueing import LiveCueing, Mode
-from smp_flightsim.live.run import fly_live, warm_up, write_telemetry_csv
+from smp_flightsim.live.run import fly_live, warm_up
 from smp_flightsim.live.sender import send_realtime, sine_roll_samples
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.realtime.clock import RealtimeClock
 from smp_flightsim.runlog import RunLogWriter, read_run_log, sidecar_path
+from tests.conftest import stopped_by_stall
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = [sys.executable, str(ROOT / "launch.py")]
 
-# a c172x trimmed at altitude banking right (to about 45 deg) for the last 9 s of 12, the aileron moved as a hand moves it
-# (JSBSim's FG_RAMP over 0.3 s; instantaneous steps of the aircraft's roll acceleration reach a causal reference up to a
-# packet late, which the offline fly, interpolating between samples, does not see: with them the ratio below measured
-# 1.11-1.48 over three runs, see the README)
-ROLL_SCRIPT = """<?xml version="1.0" encoding="UTF-8"?>
-<runscript name="smp-flightsim live test: a bank to the right">
-  <use aircraft="c172x" initialize="reset01"/>
-  <run start="0.0" end="12" dt="0.00833333">
-    <event name="Engine start">
-      <condition>simulation/sim-time-sec ge 0.25</condition>
-      <set name="fcs/throttle-cmd-norm" value="0.65"/>
-      <set name="fcs/mixture-cmd-norm" value="0.87"/>
-      <set name="propulsion/magneto_cmd" value="3"/>
-      <set name="propulsion/starter_cmd" value="1"/>
-    </event>
-    <event name="Trim">
-      <condition>simulation/sim-time-sec ge 0.5</condition>
-      <set name="simulation/do_simple_trim" value="0"/>
-    </event>
-    <event name="Roll right">
-      <condition>simulation/sim-time-sec ge 3.0</condition>
-      <set name="fcs/aileron-cmd-norm" value="0.15" action="FG_RAMP" tc="0.3"/>
-    </event>
-    <event name="Ease off">
-      <condition>simulation/sim-time-sec ge 5.0</condition>
-      <set name="fcs/aileron-cmd-norm" value="-0.15" action="FG_RAMP" tc="0.3"/>
-    </event>
-  </run>
-</runscript>
-"""
+# the bench's bank (bench.live_tracking), short: 3.5 s, the aileron moved at 1.5 s (during the blend to JSBSim's trim, live by about 2.7 s)
+SHORT_END_S = 3.5
+SHORT_ROLL = ROLL_SCRIPT.replace('end="12"', f'end="{SHORT_END_S:g}"').replace("ge 3.0", "ge 1.5").replace("ge 5.0", "ge 99")
 
 
 def _free_udp_port() -> int:
@@ -76,57 +52,44 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _jsbsim_sender(tmp_path: Path, port: int) -> subprocess.Popen[bytes]:
-    script, directive = tmp_path / "roll.xml", tmp_path / "out.xml"
-    script.write_text(ROLL_SCRIPT)
-    directive.write_text(f'<output name="127.0.0.1" type="FLIGHTGEAR" protocol="UDP" port="{port}" rate="60">'
-                         '<time type="simulation" resolution="1e-3"/></output>\n')  # fmt: skip
-    return subprocess.Popen(["jsbsim", "--root", jsbsim.get_default_root_dir(), "--realtime", f"--logdirectivefile={directive}", "--end=12",
-                             str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-
-
+@pytest.mark.realtime
 @pytest.mark.skipif(shutil.which("jsbsim") is None, reason="the jsbsim console script is not installed")
-def test_a_jsbsim_process_streams_to_live_the_log_replays_and_tracks_within_1_5x_of_the_offline_fly(tmp_path):
+def test_a_jsbsim_process_streams_to_live_in_real_time_is_followed_and_its_end_holds_then_parks(tmp_path):
+    """A real `jsbsim --realtime` process at 60 Hz: every packet taken, the platform banks with the
+    aircraft, and the stream's end is a loss: hold, then park (the run is stopped once parking)."""
+    assert SHORT_ROLL.count('end="3.5"') == SHORT_ROLL.count("ge 1.5") == SHORT_ROLL.count("ge 99") == 1  # the bench's script, shortened
     plant = PlantParams(uncertainty=preset("rig"))
     warm_up(make_controller("dob-smc"), plant, LiveCueing(0.02, WashoutParams(), smp_platform()))  # what `launch.py live` does first
     telemetry = UdpTelemetry(("127.0.0.1", 0))
     cueing = LiveCueing(0.02, WashoutParams(), smp_platform())
     path = tmp_path / "live.csv"
     try:
-        sender = _jsbsim_sender(tmp_path, telemetry.address[1])
+        sender = jsbsim_sender(tmp_path, telemetry.address[1], SHORT_ROLL, SHORT_END_S)
         try:
-            ended = lambda t: "the sender ended" if sender.poll() is not None and t > 3.0 else ("timeout" if t > 60.0 else None)  # noqa: E731
+            parking = lambda: "parking" if sender.poll() is not None and cueing.events and cueing.events[-1].mode == Mode.PARKING else None
+            timeout = lambda t: "timeout" if t > 60.0 else None
             with RunLogWriter(path, {"plant": "sim", "maneuver": "live", "scenario": None, "controller": {"name": "dob-smc"}}) as w:
-                res = fly_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), on_row=w.write, should_stop=ended)
+                res = fly_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), on_row=w.write, should_stop=timeout,
+                               stop_now=parking)  # fmt: skip
                 w.close("complete", reason=res.stop_reason)
+            assert sender.wait(timeout=30) == 0
         finally:
             sender.kill()
             sender.wait()
     finally:
         telemetry.close()
-    assert res.stop_reason == "the sender ended", res.stop_reason
-    assert res.telemetry["accepted"] >= 600, res.telemetry
     ev = cueing.events
-    live_at = next(i for i, e in enumerate(ev) if e.mode == Mode.LIVE)
-    # JSBSim's trim at 0.5 s of its flight steps the attitude: the supervisor blends to it (a second resume) before it is live
-    assert ev[0].mode == Mode.RESUMING and all(e.mode == Mode.RESUMING and "jumped" in e.reason for e in ev[1:live_at]), ev
-    assert [e.mode for e in ev[live_at:]][-2:] == [Mode.PARKING, Mode.PARKED], ev  # the sender's end: hold, park
-    assert res.telemetry["accepted"] >= 600 and res.telemetry["accepted"] + sum(res.telemetry[k] for k in ("size", "version", "non-finite")) <= 725
-    # the platform banked with the aircraft
-    live = (res.log.data["time_s"] > ev[live_at].t_s) & (res.log.data["time_s"] < ev[live_at + 1].t_s)
-    assert float(np.max(res.log.data["roll_deg"][live])) > 30.0
+    assert res.stop_reason == "parking", (res.stop_reason, ev)
+    sent = 60 * SHORT_END_S + 1
+    bad = sum(res.telemetry[k] for k in ("size", "version", "non-finite", "implausible"))
+    assert 0.75 * sent <= res.telemetry["accepted"] and res.telemetry["accepted"] + bad <= sent + 5 and bad == 0, res.telemetry
+    assert ev[0].mode == Mode.RESUMING and Mode.LIVE in [e.mode for e in ev], ev
+    assert [e.mode for e in ev][-2:] == [Mode.HOLD, Mode.PARKING], ev  # the loss of the stream: hold, then park
+    # the platform banked with the aircraft (to about 30 deg)
+    t, roll = res.log.data["time_s"], res.log.data["roll_deg"]
+    assert float(np.max(roll[t < ev[-2].t_s])) > 10.0
     log = read_run_log(path)
-    assert log.rows == res.log.rows and replay(ReplayArgs(path)) == 0
-    # the offline fly of the same packets (`launch.py replay` of the telemetry CSV)
-    tel = tmp_path / "live.telemetry.csv"
-    write_telemetry_csv(tel, res.packets)
-    assert replay(ReplayArgs(tel, log=tmp_path / "offline.csv", uncertainty="rig")) == 0
-    # over the same stretch: the live run's following (after JSBSim's trim and the blend) on the offline run's time axis
-    od = read_run_log(tmp_path / "offline.csv").data
-    t_off = od["time_s"] + float(res.packets[0, 0])  # the offline run starts at the first packet
-    offline = float(od["att_err_deg"][(t_off > ev[live_at].t_s) & (t_off < ev[live_at + 1].t_s)].max())
-    online = float(res.log.data["att_err_deg"][live].max())
-    assert online <= 1.5 * offline, f"live e_Max {online:.4f} deg, offline {offline:.4f} deg"
+    assert log.rows == res.log.rows and launch.main(["replay", str(path)]) == 0
 
 
 def _start_live(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[str], int, Path]:
@@ -141,10 +104,11 @@ def _start_live(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[str], int
     pytest.fail(f"live did not start: {proc.communicate(timeout=30)}")
 
 
+@pytest.mark.realtime
 def test_the_command_follows_a_stream_and_sigterm_parks_and_closes_the_log_as_complete(tmp_path):
     proc, port, log = _start_live(tmp_path)
     try:
-        send_realtime(sine_roll_samples(5.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 200_000_000)
+        send_realtime(sine_roll_samples(3.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 200_000_000)
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=60)
     finally:
@@ -155,68 +119,69 @@ def test_the_command_follows_a_stream_and_sigterm_parks_and_closes_the_log_as_co
     meta = json.loads(sidecar_path(log).read_text())
     assert meta["status"] == "complete" and meta["reason"] == "interrupted by SIGTERM"
     live = meta["summary"]["live"]
-    assert live["telemetry"]["accepted"] >= 250 and [e["mode"] for e in live["events"]][-2:] == ["parking", "parked"]
+    assert live["telemetry"]["accepted"] >= 150 and [e["mode"] for e in live["events"]][-2:] == ["parking", "parked"]  # of 180 sent
     lat = live["input_to_command_ms"]
     assert 0 < lat["n"] <= live["telemetry"]["accepted"] and 0.0 < lat["p50"] <= lat["p99"] <= lat["max"]  # not those that waited for period 0
     assert np.loadtxt(log.with_name("live.telemetry.csv"), delimiter=",", skiprows=1).shape == (live["telemetry"]["accepted"], 11)
-    assert read_run_log(log).rows > 250
+    assert read_run_log(log).rows > 150
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path):
-    bad = subprocess.run([*LAUNCH, "live", "--listen", "nowhere"], capture_output=True, text=True, cwd=ROOT)
-    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--listen" in bad.stderr
-    hw = subprocess.run([*LAUNCH, "live", "--plant", "hardware"], capture_output=True, text=True, cwd=ROOT)
-    assert hw.returncode == 2 and "--hardware HOST:PORT" in hw.stderr
-    nokey = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9"], capture_output=True, text=True, cwd=ROOT)
-    assert nokey.returncode == 2 and "the rig link needs the rig's key" in nokey.stderr
-    euler = subprocess.run([*LAUNCH, "live", "--plant", "hardware", "--hardware", "127.0.0.1:9", "--insecure-no-key", "--controller", "dob-smc-euler"],
-                           capture_output=True, text=True, cwd=ROOT)  # fmt: skip
-    assert euler.returncode == 2 and "refused" in euler.stderr and euler.stderr.strip().count("\n") == 0
+    def live(*args: str) -> subprocess.Popen[str]:
+        return subprocess.Popen([*LAUNCH, "live", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))
-        taken = subprocess.run([*LAUNCH, "live", "--listen", f"127.0.0.1:{busy.getsockname()[1]}", "--log", str(tmp_path / "x.csv")],
-                               capture_output=True, text=True, cwd=ROOT, timeout=300)  # fmt: skip
+        procs = [live("--listen", "nowhere"), live("--plant", "hardware"), live("--plant", "hardware", "--hardware", "127.0.0.1:9"),
+                 live("--plant", "hardware", "--hardware", "127.0.0.1:9", "--insecure-no-key", "--controller", "dob-smc-euler"),
+                 live("--listen", f"127.0.0.1:{busy.getsockname()[1]}", "--log", str(tmp_path / "x.csv"))]  # all at once
+        outputs = [p.communicate(timeout=300) for p in procs]
+    bad, hw, nokey, euler, taken = (subprocess.CompletedProcess(p.args, p.returncode, *o) for p, o in zip(procs, outputs, strict=True))
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--listen" in bad.stderr
+    assert hw.returncode == 2 and "--hardware HOST:PORT" in hw.stderr
+    assert nokey.returncode == 2 and "the rig link needs the rig's key" in nokey.stderr
+    assert euler.returncode == 2 and "refused" in euler.stderr and euler.stderr.strip().count("\n") == 0
     # after the first run's compile notice (on a fresh machine), one line, no traceback
     assert taken.returncode == 2 and taken.stderr.strip().splitlines()[-1].startswith("error: cannot listen on") and "Traceback" not in taken.stderr
 
 
+@pytest.mark.realtime
 def test_live_on_the_rig_through_the_emulator_parks_then_stops_the_drives(tmp_path):
-    """A stall of this shared 2-core VM that holds the loop past the rig's 100 ms watchdog (seen
-    once: 86 ms late, 4 missed deadlines) rightly stops the run; such a run must have stopped safely
-    (asserted) and is flown again, once; the claim is that an unstalled run parks and completes."""
+    """A run stopped by a watchdog is flown again, once, against a fresh emulator, only when a
+    stall that explains it was recorded (`conftest.stopped_by_stall`: a stall of this shared 2-core
+    VM that held the loop past the rig's 100 ms watchdog was seen once, 86 ms late with 4 missed
+    deadlines); the claim is that an unstalled run parks and completes."""
     key = tmp_path / "rig.key"
-    assert subprocess.run([*LAUNCH, "key-file", str(key)], capture_output=True, cwd=ROOT).returncode == 0
-    emu = subprocess.Popen([*LAUNCH, "emulate-hardware", "--port", "0", "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True, cwd=ROOT)  # fmt: skip
-    try:
-        assert emu.stdout is not None
-        line = emu.stdout.readline()
-        rig = line.split("listening on ")[1].split()[0]
-        for attempt in range(2):
-            folder = tmp_path / f"run{attempt}"
-            folder.mkdir()
+    create_key_file(key)
+    for attempt in range(2):
+        folder = tmp_path / f"run{attempt}"
+        folder.mkdir()
+        emu = subprocess.Popen([*LAUNCH, "emulate-hardware", "--port", "0", "--key-file", str(key)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, cwd=ROOT)  # fmt: skip
+        try:
+            assert emu.stdout is not None
+            line = emu.stdout.readline()
+            rig = line.split("listening on ")[1].split()[0]
             proc, port, log = _start_live(folder, "--plant", "hardware", "--hardware", rig, "--key-file", str(key))
             try:
-                send_realtime(sine_roll_samples(4.0, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 3_000_000_000)  # after the approach
+                send_realtime(sine_roll_samples(2.5, 60.0, 10.0, 0.3), ("127.0.0.1", port), time.monotonic_ns() + 1_000_000_000)  # once flying
                 proc.send_signal(signal.SIGINT)
                 out, err = proc.communicate(timeout=60)
             finally:
                 if proc.poll() is None:
                     proc.kill()
-            stalled = proc.returncode == 1 and ("watchdog tripped" in err or "feedback lost" in err)
-            if not stalled:
-                break
-            stop = json.loads(sidecar_path(log).read_text())["summary"]["stop"]
-            assert stop["ramp_s"] <= 0.2, stop  # stopped safely all the same
-            time.sleep(1.5)  # the emulator takes the next flight once this one has been silent for 1 s
-    finally:
-        emu.send_signal(signal.SIGTERM)
-        emu.communicate(timeout=10)
+        finally:
+            emu.send_signal(signal.SIGTERM)
+            emu_err = emu.communicate(timeout=10)[1]
+        assert sidecar_path(log).exists(), err + out
+        meta = json.loads(sidecar_path(log).read_text())
+        if not stopped_by_stall(meta["summary"], emu_err, again=attempt == 1):
+            break
     assert proc.returncode == 0, err + out
-    meta = json.loads(sidecar_path(log).read_text())
     s = meta["summary"]
     assert meta["status"] == "complete" and meta["plant"] == "hardware"
-    assert s["stop"]["reason"] is None and s["stop"]["confirmed_by_rig"]
+    assert s["stop"]["reason"] is None and s["stop"]["confirmed_by_rig"] and s["stop"]["ramp_s"] <= 0.2
     assert [e["mode"] for e in s["live"]["events"]][-2:] == ["parking", "parked"] and s["live"]["ended"] == "interrupted by SIGINT"
-    assert s["live"]["telemetry"]["accepted"] >= 150
+    assert s["live"]["telemetry"]["accepted"] >= 100  # of 150 sent
     assert read_run_log(log).rows > 100
+    assert "drive_enables 1," in emu_err

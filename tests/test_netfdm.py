@@ -78,6 +78,7 @@ def test_fuzzed_datagrams_decode_or_are_dropped_never_crash(data):
     assert np.all(np.isfinite(s.quaternion())) and np.all(np.isfinite(s.body_rates_rad_s()))
 
 
+@pytest.mark.realtime
 @pytest.mark.skipif(shutil.which("jsbsim") is None, reason="the jsbsim console script is not installed")
 def test_a_real_jsbsim_streams_packets_that_decode(tmp_path):
     """JSBSim's own FLIGHTGEAR output in real time (NOTES.md 7): every datagram decodes, at about the
@@ -90,7 +91,7 @@ def test_a_real_jsbsim_streams_packets_that_decode(tmp_path):
         directive = tmp_path / "out.xml"
         directive.write_text(f'<output name="127.0.0.1" type="FLIGHTGEAR" protocol="UDP" port="{port}" rate="50">'
                              '<time type="simulation" resolution="1e-3"/></output>\n')  # fmt: skip
-        proc = subprocess.Popen(["jsbsim", "--root", root, "--realtime", f"--logdirectivefile={directive}", "--end=3",
+        proc = subprocess.Popen(["jsbsim", "--root", root, "--realtime", f"--logdirectivefile={directive}", "--end=2",
                                  os.path.join(root, "scripts", "c1722.xml")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
         samples, bad, start = [], [], time.monotonic()
         try:
@@ -106,7 +107,7 @@ def test_a_real_jsbsim_streams_packets_that_decode(tmp_path):
         finally:
             proc.kill()
             proc.wait()
-    assert not bad and len(samples) >= 50  # 3 s at 50 Hz, less whatever came before the socket listened
+    assert not bad and len(samples) >= 50  # 2 s at 50 Hz (100), less whatever came before the socket listened
     s = samples[-1]
     assert -math.radians(60) < s.euler_rad[1] < math.radians(60) and 0.0 < s.altitude_m < 5000.0
     assert 5.0 < np.linalg.norm(s.specific_force_body_m_s2) < 20.0  # about 1 g at the pilot

@@ -32,7 +32,12 @@ What it emulates (the paper's cRIO-9082 target with its velocity-controlled driv
 In real time (`run`) the physics steps at the plant rate on the monotonic clock. A real target
 does not freeze; when this process is held up for more than 20 ms (scheduler, machine load) its
 physics clock pauses instead of racing through the lost time without the commands that arrived
-meanwhile (which would trip its own watchdog); such stalls are counted. In lock-step
+meanwhile (which would trip its own watchdog); such stalls are counted. It also measures how
+late its loop ran: each pass of the loop against the time it meant to wake at (the next plant
+step, or a delayed datagram's due time); `stats()` reports the worst (`tick_late_max_ms`) and how
+many passes ran later than the outer loop's feedback watchdog (3 periods at 50 Hz: 60 ms) and
+than its own command watchdog (100 ms), the evidence that a stall of this process can explain a
+stop (only measured: the physics and the protocol do not depend on it). In lock-step
 (`run_until`, driven by `lockstep.LockstepClock`) the link's clock is the physics time: each
 plant step takes the datagrams that arrived, steps, and sends the feedback that is due.
 `step`, `apply` and `feedback` are plain methods so tests can drive it without a clock.
@@ -51,6 +56,7 @@ from functools import partial
 import numpy as np
 
 from smp_flightsim.hardware.auth import HELLO_MAGIC, RigAuthenticator, magic_of
+from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.endpoint import Address, Endpoint, Transport
 from smp_flightsim.hardware.protocol import (
     VERSION,
@@ -65,6 +71,7 @@ from smp_flightsim.hardware.protocol import (
     decode_command,
     encode_feedback,
 )
+from smp_flightsim.hardware.safety import SafetyParams
 from smp_flightsim.model.dynamics import inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant
@@ -126,6 +133,9 @@ class EmulatorParams:
 
 _MAX_CATCH_UP_STEPS = 20
 _PEER_SILENCE_NS = 1_000_000_000
+# the outer loop's feedback watchdog (SafetyParams.watchdog_cycles periods at the default control rate: 60 ms), a mark of
+# the loop's lateness (`RigEmulator.stats`): a stall of this process longer than that can explain a "feedback lost"
+OUTER_FEEDBACK_WATCHDOG_NS = round(1e9 * SafetyParams().watchdog_cycles / HardwareConfig.control_rate_hz)
 
 
 class LossyChannel:
@@ -203,6 +213,11 @@ class RigEmulator:
         self.ignored_while_disabled = 0
         self.stalls = 0  # times the process fell more than 20 ms behind the wall clock
         self.stalled_ms = 0
+        # how late the real-time loop ran (`run`): passes, the worst lateness, passes later than each mark
+        self._late_marks_ns = (OUTER_FEEDBACK_WATCHDOG_NS, round(params.watchdog_s * 1e9))
+        self.ticks = 0
+        self.late_max_ns = 0
+        self.late_over = [0, 0]  # passes later than the marks
         self._warm_up()
 
     def _decode_authentic(self, packet: bytes) -> Command:
@@ -371,8 +386,17 @@ class RigEmulator:
         gc.freeze()  # what exists now is never scanned again: collections stay short
         t0 = time.monotonic_ns()
         paused_ns = 0  # physics time lost to stalls of this process (the link's clock keeps going)
+        wake = 0  # link time this pass was meant to run at
+        over_outer, over_own = self._late_marks_ns
         while True:
             now = time.monotonic_ns() - t0
+            late = now - wake  # measured only: nothing below depends on it
+            self.ticks += 1
+            self.late_max_ns = max(self.late_max_ns, late)
+            if late > over_outer:
+                self.late_over[0] += 1
+            if late > over_own:
+                self.late_over[1] += 1
             if die is not None and now >= die * 1e9:
                 return f"died after {die:g} s as asked (--die-after)"
             if should_stop():
@@ -396,7 +420,7 @@ class RigEmulator:
             if pause > 0:
                 time.sleep(pause)
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> dict[str, int | float]:
         c = self.endpoint.counts
         auth = {} if self.auth is None else {"hellos_welcomed": self.auth.hellos, "hellos_rejected": self.auth.rejected,
                                                "hellos_repeated": self.auth.repeated, "hellos_replayed": self.auth.replayed,
@@ -416,6 +440,9 @@ class RigEmulator:
             "set_points_ignored_while_disabled": self.ignored_while_disabled,
             "stalls": self.stalls,
             "stalled_ms": self.stalled_ms,
+            "ticks": self.ticks,
+            "tick_late_max_ms": round(self.late_max_ns * 1e-6, 3),
+            **{f"ticks_late_over_{round(m * 1e-6)}ms": n for m, n in zip(self._late_marks_ns, self.late_over, strict=True)},
         }
 
     def close(self) -> None:
