@@ -3,7 +3,7 @@ the offline fly of the very packets it got.
 
 Per run (default 3): a `jsbsim --realtime` process flies `ROLL_SCRIPT` (a c172x trimmed at
 altitude, banking right to about 45 deg for the last 9 s of 12, the aileron moved over 0.3 s as a
-hand moves it: JSBSim's FG_RAMP) and streams it as net-FDM at 60 Hz on loopback to `fly_live`
+hand moves it: JSBSim's FG_RAMP) and streams it as net-FDM at 60 Hz on loopback to `run_live`
 (DOB-SMC, the simulated rig-preset plant, a real-time 50 Hz clock), in this process. When the
 sender has ended and the platform has parked, the packets it accepted (their arrival times
 included) are flown offline (`launch.py replay` of the run's telemetry CSV). Printed:
@@ -79,7 +79,7 @@ def measure_once(folder: Path) -> dict[str, Any]:
     from smp_flightsim.closedloop.platform import smp_platform
     from smp_flightsim.control.registry import make_controller
     from smp_flightsim.live.cueing import LiveCueing, Mode
-    from smp_flightsim.live.run import fly_live, warm_up, write_telemetry_csv
+    from smp_flightsim.live.run import run_live, warm_up, write_telemetry_csv
     from smp_flightsim.live.telemetry import UdpTelemetry
     from smp_flightsim.model.plant import PlantParams
     from smp_flightsim.model.uncertainty import preset
@@ -94,7 +94,7 @@ def measure_once(folder: Path) -> dict[str, Any]:
         sender = jsbsim_sender(folder, telemetry.address[1])
         try:
             ended = lambda t: "the sender ended" if sender.poll() is not None and t > 3.0 else ("timeout" if t > 60.0 else None)
-            res = fly_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), should_stop=ended)
+            res = run_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), should_stop=ended)
         finally:
             sender.kill()
             sender.wait()

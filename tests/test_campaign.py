@@ -15,7 +15,7 @@ import pytest
 
 from smp_flightsim.campaign import results as res
 from smp_flightsim.campaign.executors import DaskCluster, run_local
-from smp_flightsim.campaign.run import SampleResult, simulate_sample, prepare_cases, tasks, warm
+from smp_flightsim.campaign.run import SampleResult, prepare_cases, simulate_sample, tasks, warm
 from smp_flightsim.campaign.spec import CATALOGUE, CampaignError, apply, draw, load_campaign
 from smp_flightsim.model.uncertainty import ControlDelay, CoulombFriction, InertiaMismatch, KinematicStep, WheelSlip, preset
 

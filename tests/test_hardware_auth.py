@@ -25,7 +25,7 @@ from smp_flightsim.hardware.auth import (
 )
 from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults
-from smp_flightsim.hardware.link import fly_hardware
+from smp_flightsim.hardware.link import run_on_rig
 from smp_flightsim.hardware.lockstep import Lockstep, MemorySocket
 from smp_flightsim.hardware.protocol import (
     Command,
@@ -237,7 +237,7 @@ def test_during_a_flight_forged_packets_and_an_unauthenticated_stop_take_nothing
                     client.sendto(c, rig.address)
                 client.sendto(encode_command(Command(10**7, 0, Mode.STOP, (0.0,) * 6, 2)), rig.address)
 
-        run = fly_hardware(make_controller("dob-smc"), ref, rig.config(HardwareConfig(rig.address, key=KEY)), on_row, clock=rig.clock,
+        run = run_on_rig(make_controller("dob-smc"), ref, rig.config(HardwareConfig(rig.address, key=KEY)), on_row, clock=rig.clock,
                            transport=client)  # fmt: skip
         stats = rig.emulator.stats()
     finally:
@@ -266,7 +266,7 @@ def test_a_captured_flight_replayed_later_is_refused():
     try:
         tap = _Tap(rig.transport)
         short = _pitch_loop()
-        run = fly_hardware(make_controller("dob-smc"), short, rig.config(HardwareConfig(rig.address, key=KEY)), clock=rig.clock, transport=tap)
+        run = run_on_rig(make_controller("dob-smc"), short, rig.config(HardwareConfig(rig.address, key=KEY)), clock=rig.clock, transport=tap)
         assert run.stop.reason is None
         rig.emulator.run_until(rig.emulator.time_ns + 2_000_000_000)  # silent for 2 s: the session is over
         assert rig.emulator.auth is not None and rig.emulator.auth.session is None
@@ -312,7 +312,7 @@ def test_the_keyed_flight_tracks_as_the_unauthenticated_one_and_bit_flips_are_ca
     for key in (None, KEY):
         rig = Lockstep(EmulatorParams(key=key))
         try:
-            run = rig.fly(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=key))
+            run = rig.run_on_rig(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=key))
         finally:
             rig.close()
         assert run.stop.reason is None and run.protocol == (3 if key else 2)
@@ -322,7 +322,7 @@ def test_the_keyed_flight_tracks_as_the_unauthenticated_one_and_bit_flips_are_ca
     assert len(tables[0]) == len(tables[1]) == len(ref.pose)
     rig = Lockstep(EmulatorParams(key=KEY, faults=Faults(corrupt=0.02), seed=3))
     try:
-        run = rig.fly(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=KEY))
+        run = rig.run_on_rig(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=KEY))
         stats = rig.emulator.stats()
     finally:
         rig.close()
@@ -357,7 +357,7 @@ def test_a_slow_link_still_authenticates_and_a_wrong_key_over_it_is_still_refuse
     for key, rig_key in ((KEY, KEY), (OTHER, KEY)):
         rig = Lockstep(EmulatorParams(key=rig_key, faults=Faults(delay_ms=130.0)))
         try:
-            run = rig.fly(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=key))
+            run = rig.run_on_rig(make_controller("dob-smc"), ref, HardwareConfig(rig.address, key=key))
             stats = rig.emulator.stats()
         finally:
             rig.close()
@@ -384,7 +384,7 @@ def test_the_session_s_commands_count_only_from_the_address_that_opened_it():
             return rig.transport.sendto(data, address)
 
         tap.sendto = copy_first_command  # type: ignore[method-assign]
-        run = fly_hardware(make_controller("dob-smc"), _pitch_loop(), rig.config(HardwareConfig(rig.address, key=KEY)), clock=rig.clock,
+        run = run_on_rig(make_controller("dob-smc"), _pitch_loop(), rig.config(HardwareConfig(rig.address, key=KEY)), clock=rig.clock,
                            transport=tap)  # fmt: skip
         stats = rig.emulator.stats()
     finally:

@@ -17,8 +17,8 @@ from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.geometry import attitude as att
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults
-from smp_flightsim.hardware.lockstep import Lockstep, fly_lockstep
-from smp_flightsim.hardware.run import fly_hardware_logged, fly_reference_logged
+from smp_flightsim.hardware.lockstep import Lockstep, run_lockstep
+from smp_flightsim.hardware.run import flight_on_rig_logged, run_on_rig_logged
 from smp_flightsim.hardware.safety import SafetyParams
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import neutral_pose
@@ -57,7 +57,7 @@ def test_dutch_roll_in_lockstep_is_deterministic_and_tracks_like_the_simulation(
     paths = []
     for k in range(2):
         rig = Lockstep()
-        run, log, summary = fly_hardware_logged(spec, make_controller("dob-smc"), rig.config(), tmp_path / f"hw{k}.csv",
+        run, log, summary = flight_on_rig_logged(spec, make_controller("dob-smc"), rig.config(), tmp_path / f"hw{k}.csv",
                                                 prepared=prepared, clock=rig.clock, transport=rig.transport)  # fmt: skip
         rig.close()
         paths.append(log.path)
@@ -105,7 +105,7 @@ def test_a_loop_through_the_vertical_tracks_on_a_v2_rig():
     ref = _pitch_loop()
     pitch = np.degrees(att.euler_series(np.ascontiguousarray(ref.pose[:, 3:7]), np.zeros(3))[:, 1])
     assert pitch.max() > 89.9 and pitch.min() < -89.9  # it does pass the vertical, both ways
-    run, emu = fly_lockstep(make_controller("dob-smc"), ref)
+    run, emu = run_lockstep(make_controller("dob-smc"), ref)
     assert run.stop.reason is None and run.protocol == 2 and len(run.table) == len(ref.pose)
     att_err = run.table[:, INDEX["att_err_deg"]]
     assert np.max(att_err) < 1.0, np.max(att_err)
@@ -118,12 +118,12 @@ def test_a_v1_rig_flies_the_dutch_roll_but_is_refused_a_flight_through_the_verti
     old = EmulatorParams(protocol=1)
     reference = sample(prepared.reference, prepared.reference.time_s, neutral_pose(MechanicalParams()))
     short = SampledReference(reference.pose[:250], reference.rate[:250], reference.accel[:250])
-    run, emu = fly_lockstep(make_controller("dob-smc"), short, old)
+    run, emu = run_lockstep(make_controller("dob-smc"), short, old)
     assert run.stop.reason is None and run.protocol == 1 and len(run.table) == 250 and emu["protocol"] == 1
     assert emu["commands_dropped_version"] >= 1  # the first STOP went out in version 2
     assert np.max(run.table[:, INDEX["att_err_deg"]]) < 0.5
     rig = Lockstep(old)
-    run, log, summary = fly_reference_logged(make_controller("dob-smc"), _pitch_loop(), rig.config(), tmp_path / "v1.csv",
+    run, log, summary = run_on_rig_logged(make_controller("dob-smc"), _pitch_loop(), rig.config(), tmp_path / "v1.csv",
                                              clock=rig.clock, transport=rig.transport)  # fmt: skip
     rig.close()
     meta = read_sidecar(log.path)
@@ -137,7 +137,7 @@ def test_packet_loss_in_lockstep_is_counted_and_deterministic():
     reference = _pitch_loop(ramp_s=1.0, hold_s=0.5)
     short = SampledReference(reference.pose[:300], reference.rate[:300], reference.accel[:300])
     lossy = EmulatorParams(faults=Faults(drop=0.1), seed=3)
-    (a, emu_a), (b, _) = (fly_lockstep(make_controller("dob-smc"), short, lossy) for _ in range(2))
+    (a, emu_a), (b, _) = (run_lockstep(make_controller("dob-smc"), short, lossy) for _ in range(2))
     np.testing.assert_array_equal(a.table, b.table)
     assert a.link == b.link and a.stop.reason is None and emu_a["injected_drops"] > 0
     assert 0.05 * a.link["accepted"] < a.link["lost"] < 0.2 * a.link["accepted"]
@@ -145,7 +145,7 @@ def test_packet_loss_in_lockstep_is_counted_and_deterministic():
 
 def test_a_dead_rig_in_lockstep_brings_the_controlled_stop():
     ref = _pitch_loop(ramp_s=1.0, hold_s=0.5)
-    run, _ = fly_lockstep(make_controller("dob-smc"), ref, EmulatorParams(faults=Faults(die_after_s=6.0)))
+    run, _ = run_lockstep(make_controller("dob-smc"), ref, EmulatorParams(faults=Faults(die_after_s=6.0)))
     assert run.stop.reason is not None and "feedback lost" in run.stop.reason and not run.stop.confirmed
     assert run.stop.ramp_s <= 0.2 and 0 < len(run.table) < len(ref.pose)
     assert_within_limits(run.table)
@@ -157,7 +157,7 @@ def test_a_fighter_roll_beyond_the_rig_flies_through_the_link_within_its_limits(
     spec = FlightSpec(resolve("fighter-roll"))
     prepared = prepare(spec)
     rig = Lockstep()
-    run, log, summary = fly_hardware_logged(spec, make_controller("dob-smc"), rig.config(), tmp_path / "hw.csv", prepared=prepared,
+    run, log, summary = flight_on_rig_logged(spec, make_controller("dob-smc"), rig.config(), tmp_path / "hw.csv", prepared=prepared,
                                             clock=rig.clock, transport=rig.transport)  # fmt: skip
     rig.close()
     assert run.stop.reason is None and summary["limit_rows"] == {}
@@ -174,7 +174,7 @@ def test_a_rig_whose_watchdog_tripped_in_an_earlier_run_is_flown_again():
     rig = Lockstep()
     try:
         rig.emulator.watchdog_tripped = True
-        run = rig.fly(make_controller("dob-smc"), _pitch_loop())
+        run = rig.run_on_rig(make_controller("dob-smc"), _pitch_loop())
     finally:
         rig.close()
     assert run.stop.reason is None and len(run.table) == len(_pitch_loop().pose)

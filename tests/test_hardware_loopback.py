@@ -78,14 +78,14 @@ def fly_args(port: int, seconds: float, log: Path, key: str | None) -> list[str]
             "--log", str(log), *key_args(key)]  # fmt: skip
 
 
-def fly_hardware(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv", key: str | None = "rig") -> tuple[int, Path, dict]:
+def cli_fly_on_rig(tmp_path: Path, port: int, seconds: float, name: str = "hw.csv", key: str | None = "rig") -> tuple[int, Path, dict]:
     log = tmp_path / name
     rc = launch.main(fly_args(port, seconds, log, key))
     return rc, log, json.loads(log.with_suffix(".json").read_text())
 
 
 def fly_in_a_process(tmp_path: Path, port: int, seconds: float, name: str, key: str | None) -> subprocess.Popen[str]:
-    """`launch.py fly` as `fly_hardware` flies it, in its own process (flown meanwhile)."""
+    """`launch.py fly` as `cli_fly_on_rig` flies it, in its own process (flown meanwhile)."""
     return subprocess.Popen([sys.executable, str(ROOT / "launch.py"), *fly_args(port, seconds, tmp_path / name, key)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
 
@@ -120,7 +120,7 @@ def on_fresh_emulators(fly: Callable[[Emulator, str], list[Any]], *args: str, ke
 
 @pytest.mark.realtime
 def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
-    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 4.0, f"{tag}hw.csv")])
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [cli_fly_on_rig(tmp_path, emu.port, 4.0, f"{tag}hw.csv")])
     loop, stop = meta["summary"]["loop"], meta["summary"]["stop"]
     out = capsys.readouterr().out
     assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["summary"]["protocol_version"] == 3, out
@@ -136,7 +136,7 @@ def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
 
 @pytest.mark.realtime
 def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
-    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 2.0, f"{tag}hw.csv", key=None)],
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [cli_fly_on_rig(tmp_path, emu.port, 2.0, f"{tag}hw.csv", key=None)],
                                                  "--protocol", "1", key=None)  # fmt: skip
     assert rc == 0 and meta["status"] == "complete" and meta["summary"]["protocol_version"] == 1, emu.stderr
     assert "protocol 1," in emu.stderr and "commands_dropped_version" in emu.stderr  # the first STOP went out in version 2
@@ -146,7 +146,7 @@ def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
 @pytest.mark.realtime
 def test_one_emulator_serves_one_flight_after_another(tmp_path):
     def two(emu: Emulator, tag: str) -> list[Any]:  # the second from another port: taken once the first is silent
-        return [fly_hardware(tmp_path, emu.port, 1.0, f"{tag}{name}.csv") for name in ("first", "second")]
+        return [cli_fly_on_rig(tmp_path, emu.port, 1.0, f"{tag}{name}.csv") for name in ("first", "second")]
 
     (first, second), emu = on_fresh_emulators(two)
     assert first[0] == 0 and second[0] == 0 and first[2]["status"] == second[2]["status"] == "complete", emu.stderr
@@ -156,7 +156,7 @@ def test_one_emulator_serves_one_flight_after_another(tmp_path):
 @pytest.mark.realtime
 def test_ten_percent_packet_loss_still_flies_and_is_counted(tmp_path, capsys):
     # a stall under load, not the losses, can trip a watchdog: 3 periods of feedback (15 packets) or 5 commands lost in a row
-    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [fly_hardware(tmp_path, emu.port, 3.0, f"{tag}hw.csv")], "--drop", "0.1",
+    [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [cli_fly_on_rig(tmp_path, emu.port, 3.0, f"{tag}hw.csv")], "--drop", "0.1",
                                                  "--seed", "4")  # fmt: skip
     link = meta["summary"]["link"]
     assert rc == 0 and meta["status"] == "complete", capsys.readouterr()
@@ -171,7 +171,7 @@ def test_a_dead_emulator_brings_a_controlled_stop_and_an_aborted_log(tmp_path, c
     for attempt in range(2):
         with emulator("--die-after", "5") as emu:  # 5 s after its line: after the connect and the approach (1.5 s)
             t0 = time.monotonic()
-            rc, path, meta = fly_hardware(tmp_path, emu.port, 20.0, f"a{attempt}-hw.csv")
+            rc, path, meta = cli_fly_on_rig(tmp_path, emu.port, 20.0, f"a{attempt}-hw.csv")
             flown_s = time.monotonic() - t0
         # the death is the stop asked for (feedback lost once it died); a watchdog's stop before it only a stall may explain
         died_first = "feedback lost" in str(meta["reason"]) and flown_s >= 4.5
@@ -217,7 +217,7 @@ def test_no_rig_is_a_clear_abort(tmp_path, capsys):
     s.bind(("127.0.0.1", 0))  # a port nobody answers on
     port = s.getsockname()[1]
     keyed = fly_in_a_process(tmp_path, port, 5.0, "keyed.csv", "rig")  # both wait out their connect timeout (3 s) at once
-    rc, path, meta = fly_hardware(tmp_path, port, 5.0, key=None)
+    rc, path, meta = cli_fly_on_rig(tmp_path, port, 5.0, key=None)
     keyed.communicate(timeout=60)
     rc_key, meta_key = keyed.returncode, json.loads((tmp_path / "keyed.json").read_text())
     s.close()
@@ -232,9 +232,9 @@ def test_a_wrong_key_is_one_line_exit_2_and_the_rig_never_enables(tmp_path, caps
     """The issue's done-when: a different key ends with one authentication error line and exit 2,
     the emulator never having enabled its drives; an unauthenticated outer loop gets nothing."""
     with emulator() as emu:
-        rc, path, meta = fly_hardware(tmp_path, emu.port, 5.0, "wrong.csv", key="other")
+        rc, path, meta = cli_fly_on_rig(tmp_path, emu.port, 5.0, "wrong.csv", key="other")
         err = capsys.readouterr().err
-        rc_none, _, meta_none = fly_hardware(tmp_path, emu.port, 2.0, "none.csv", key=None)
+        rc_none, _, meta_none = cli_fly_on_rig(tmp_path, emu.port, 2.0, "none.csv", key=None)
     assert rc == 2 and meta["status"] == "aborted" and meta["rows"] == 0
     assert err.count("\n") == 1 and err.startswith("error: authentication failed: the rig at 127.0.0.1") and "refused key" in err
     assert rc_none == 1 and "no healthy feedback" in meta_none["reason"]

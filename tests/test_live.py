@@ -18,7 +18,7 @@ from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.live.cueing import LiveCueing, LiveParams, Mode
 from smp_flightsim.live.netfdm import LAYOUT, SIZE, NetFdmSample, encode
-from smp_flightsim.live.run import LiveResult, fly_live, write_telemetry_csv
+from smp_flightsim.live.run import LiveResult, run_live, write_telemetry_csv
 from smp_flightsim.live.sender import netfdm_samples
 from smp_flightsim.live.telemetry import DROP_REASONS, ScriptedTelemetry, TelemetryGate
 from smp_flightsim.model.params import MechanicalParams
@@ -50,7 +50,7 @@ def _datagrams(tr, rate_hz, gaps=(), sender=SENDER):
 def _fly_live(datagrams, until_s, seed=0, params=LiveParams()) -> tuple[LiveResult, LiveCueing]:
     clock = SteppedClock(DT_NS)
     cueing = LiveCueing(0.02, WashoutParams(), smp_platform(), params)
-    res = fly_live(make_controller("dob-smc"), ScriptedTelemetry(datagrams, clock.now_ns), cueing, PlantParams(uncertainty=preset("rig")), clock,
+    res = run_live(make_controller("dob-smc"), ScriptedTelemetry(datagrams, clock.now_ns), cueing, PlantParams(uncertainty=preset("rig")), clock,
                    seed=seed, should_stop=lambda t: "the test's end" if t >= until_s else None)  # fmt: skip
     return res, cueing
 

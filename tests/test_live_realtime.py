@@ -29,7 +29,7 @@ from smp_flightsim.closedloop.platform import smp_platform
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.hardware.auth import create_key_file
 from smp_flightsim.live.cueing import LiveCueing, Mode
-from smp_flightsim.live.run import fly_live, warm_up
+from smp_flightsim.live.run import run_live, warm_up
 from smp_flightsim.live.sender import send_realtime, sine_roll_samples
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
@@ -69,7 +69,7 @@ def test_a_jsbsim_process_streams_to_live_in_real_time_is_followed_and_its_end_h
             parking = lambda: "parking" if sender.poll() is not None and cueing.events and cueing.events[-1].mode == Mode.PARKING else None
             timeout = lambda t: "timeout" if t > 60.0 else None
             with RunLogWriter(path, {"plant": "sim", "maneuver": "live", "scenario": None, "controller": {"name": "dob-smc"}}) as w:
-                res = fly_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), on_row=w.write, should_stop=timeout,
+                res = run_live(make_controller("dob-smc"), telemetry, cueing, plant, RealtimeClock(20_000_000), on_row=w.write, should_stop=timeout,
                                stop_now=parking)  # fmt: skip
                 w.close("complete", reason=res.stop_reason)
             assert sender.wait(timeout=30) == 0

@@ -184,7 +184,7 @@ def _run_hardware(args: argparse.Namespace, spec: FlightSpec, controller: Contro
     """Fly on the rig; exit 0 when the flight completed, 1 when it was stopped early, 2 when the
     rig refused the key."""
     from smp_flightsim.commands.keyfile import warn_unauthenticated
-    from smp_flightsim.hardware.run import fly_hardware_logged
+    from smp_flightsim.hardware.run import flight_on_rig_logged
 
     if config.key is None:
         warn_unauthenticated("the outer loop")
@@ -192,7 +192,7 @@ def _run_hardware(args: argparse.Namespace, spec: FlightSpec, controller: Contro
     print(f"{m.name}: {m.aircraft}, {m.duration_s:g} s; {controller.name} on the rig at {config.rig_text} "
           f"(control {config.control_rate_hz:g} Hz); Ctrl-C stops it safely", flush=True)  # fmt: skip
     try:
-        run, log, summary = fly_hardware_logged(spec, controller, config, path, prepared=prepared)
+        run, log, summary = flight_on_rig_logged(spec, controller, config, path, prepared=prepared)
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None
     return report_hardware(run, summary, path)

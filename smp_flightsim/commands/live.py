@@ -26,7 +26,7 @@ from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.live.cueing import LiveCueing, LiveParams
-from smp_flightsim.live.run import LiveFeed, LiveResult, TelemetryCsv, fly_live, percentiles_ms, warm_up
+from smp_flightsim.live.run import LiveFeed, LiveResult, TelemetryCsv, percentiles_ms, run_live, warm_up
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
@@ -210,7 +210,7 @@ def _live_on_plant(args: argparse.Namespace, controller: Any, telemetry: UdpTele
     def fly(write: Callable[[np.ndarray], None]) -> RunLog:
         rows = LogThread(_Rows(cueing, viewer, write))
         try:
-            results.append(fly_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed, rows.put,
+            results.append(run_live(controller, telemetry, cueing, plant, RealtimeClock(round(1e9 / CONTROL_RATE_HZ)), args.seed, rows.put,
                                     _should_stop(args, signals), signals.now, on_packet))  # fmt: skip
         finally:
             rows.close()
@@ -245,7 +245,7 @@ def _live_on_rig(args: argparse.Namespace, controller: Any, telemetry: UdpTeleme
     """On the rig: `commands.fly.report_hardware`'s exit status."""
     from smp_flightsim.commands.fly import report_hardware
     from smp_flightsim.commands.keyfile import warn_unauthenticated
-    from smp_flightsim.hardware.run import fly_reference_logged
+    from smp_flightsim.hardware.run import run_on_rig_logged
 
     if config.key is None:
         warn_unauthenticated("the outer loop")
@@ -261,7 +261,7 @@ def _live_on_rig(args: argparse.Namespace, controller: Any, telemetry: UdpTeleme
 
     ended = lambda: cueing.park_requested or "the rig's loop stopped"  # noqa: E731
     try:
-        run, _, summary = fly_reference_logged(controller, feed, config, path, meta, on_row, stop_requests=signals.now,
+        run, _, summary = run_on_rig_logged(controller, feed, config, path, meta, on_row, stop_requests=signals.now,
                                                more_summary=lambda: _live_summary(cueing, telemetry, feed, ended()))  # fmt: skip
     except OSError as exc:
         raise UserError(f"cannot write the log {path}: {exc}") from None

@@ -203,7 +203,7 @@ def _stop_requests() -> tuple[Callable[[], str | None], Callable[[], None]]:
     return (lambda: got[0] if got else None), restore
 
 
-def fly_hardware(
+def run_on_rig(
     controller: Controller[Any],
     reference: SampledReference | ReferenceFeed,
     config: HardwareConfig,

@@ -1,6 +1,6 @@
 """Lock-step mode: the outer loop and the emulated rig on one simulated clock, deterministically.
 
-The real link (`link.fly_hardware`: the protocol's bytes and CRCs, the sequence checks and counts
+The real link (`link.run_on_rig`: the protocol's bytes and CRCs, the sequence checks and counts
 of `Endpoint`, `FeedbackFilter`, the safety layer) flies the real emulator (`RigEmulator`, in this
 process), with two stand-ins:
 - the datagrams go through an in-memory pair of sockets (`socket_pair`) instead of UDP: each is
@@ -29,7 +29,7 @@ from smp_flightsim.control.interface import Controller
 from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.emulator import EmulatorParams, RigEmulator
 from smp_flightsim.hardware.endpoint import Address
-from smp_flightsim.hardware.link import HardwareRun, fly_hardware
+from smp_flightsim.hardware.link import HardwareRun, run_on_rig
 from smp_flightsim.realtime.clock import LoopStats
 
 
@@ -102,7 +102,7 @@ class LockstepClock:
 
 class Lockstep:
     """An emulated rig in this process on simulated time: the clock, the transport and the
-    configuration with which `fly_hardware` (or `run.fly_hardware_logged`) flies it."""
+    configuration with which `run_on_rig` (or `run.flight_on_rig_logged`) flies it."""
 
     def __init__(self, params: EmulatorParams = EmulatorParams()) -> None:
         self.transport, rig_end = socket_pair()
@@ -125,21 +125,21 @@ class Lockstep:
         """`base` (default settings if None) aimed at this rig, without real-time priority."""
         return replace(base or HardwareConfig(self.address), rig=self.address, realtime_priority=False)
 
-    def fly(self, controller: Controller[Any], reference: SampledReference, config: HardwareConfig | None = None,
+    def run_on_rig(self, controller: Controller[Any], reference: SampledReference, config: HardwareConfig | None = None,
             on_row: Callable[[np.ndarray], None] | None = None) -> HardwareRun:  # fmt: skip
-        """`fly_hardware` on this rig."""
-        return fly_hardware(controller, reference, self.config(config), on_row, clock=self.clock, transport=self.transport)
+        """`run_on_rig` on this rig."""
+        return run_on_rig(controller, reference, self.config(config), on_row, clock=self.clock, transport=self.transport)
 
     def close(self) -> None:
         self.emulator.close()
         self.transport.close()
 
 
-def fly_lockstep(controller: Controller[Any], reference: SampledReference, params: EmulatorParams = EmulatorParams(),
+def run_lockstep(controller: Controller[Any], reference: SampledReference, params: EmulatorParams = EmulatorParams(),
                  config: HardwareConfig | None = None) -> tuple[HardwareRun, dict[str, int]]:  # fmt: skip
     """Fly `reference` in lock-step on a fresh emulated rig: the run and the emulator's counts."""
     rig = Lockstep(params)
     try:
-        return rig.fly(controller, reference, config), rig.emulator.stats()
+        return rig.run_on_rig(controller, reference, config), rig.emulator.stats()
     finally:
         rig.close()

@@ -21,14 +21,14 @@ from smp_flightsim.control.interface import Controller
 from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.config import HardwareConfig
 from smp_flightsim.hardware.endpoint import Transport
-from smp_flightsim.hardware.link import HardwareRun, ReferenceFeed, fly_hardware
+from smp_flightsim.hardware.link import HardwareRun, ReferenceFeed, run_on_rig
 from smp_flightsim.model.plant import neutral_pose
 from smp_flightsim.realtime.clock import Clock, RealtimeClock
 from smp_flightsim.realtime.log_thread import LogThread
 from smp_flightsim.runlog import COLUMNS, RunLog
 
 
-def fly_hardware_logged(
+def flight_on_rig_logged(
     spec: FlightSpec,
     controller: Controller[Any],
     config: HardwareConfig,
@@ -38,15 +38,15 @@ def fly_hardware_logged(
     clock: Callable[[int], Clock] = RealtimeClock,
     transport: Transport | None = None,
 ) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
-    """Fly `spec` on the rig over the link and write the run log at `path` (`fly_reference_logged`)."""
+    """Fly `spec` on the rig over the link and write the run log at `path` (`run_on_rig_logged`)."""
     tr, mode, _, _, ref = prepared or prepare(spec)
     if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
         raise ValueError("the hardware loop's control rate must be the flight's")
     reference = sample(ref, ref.time_s, neutral_pose(config.safety.mechanical))
-    return fly_reference_logged(controller, reference, config, path, flight_metadata(spec, tr, mode), on_row, clock, transport, cue_report(ref))
+    return run_on_rig_logged(controller, reference, config, path, flight_metadata(spec, tr, mode), on_row, clock, transport, cue_report(ref))
 
 
-def fly_reference_logged(
+def run_on_rig_logged(
     controller: Controller[Any],
     reference: SampledReference | ReferenceFeed,
     config: HardwareConfig,
@@ -63,7 +63,7 @@ def fly_reference_logged(
     goes) on the rig and write the run log at `path`, with `meta` in the sidecar and the rotation
     stage's figures `cue` and what `more_summary()` gives after the run in its summary
     (`flight.cue_report`); marked aborted, with the reason, when the run stopped early. `clock`,
-    `transport` and `stop_requests` as for `fly_hardware`. OSError when the log cannot be written."""
+    `transport` and `stop_requests` as for `run_on_rig`. OSError when the log cannot be written."""
     meta = {
         "software_version": __version__,
         "controller": controller.describe(),
@@ -85,7 +85,7 @@ def fly_reference_logged(
                 on_row(r)
 
         try:
-            runs.append(fly_hardware(controller, reference, config, on_row=row, clock=clock, transport=transport, stop_requests=stop_requests))
+            runs.append(run_on_rig(controller, reference, config, on_row=row, clock=clock, transport=transport, stop_requests=stop_requests))
         finally:
             rows.close()
         return RunLog(path, meta, {c: runs[0].table[:, j] for j, c in enumerate(COLUMNS)})

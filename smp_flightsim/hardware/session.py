@@ -1,5 +1,5 @@
 """The session with the rig over the UDP link: connect, enable, one control period, the checks
-after each and the controlled stop (`link.fly_hardware` runs them in order).
+after each and the controlled stop (`link.run_on_rig` runs them in order).
 1. connect: with the rig's key (`HardwareConfig.key`), the handshake first (`hardware.auth`: one
    HELLO, sent again every `hello_interval_s` until the rig's WELCOME opens a session; two
    REJECTs, the rig holding another key, end the run with `AuthenticationFailed` before anything

@@ -107,7 +107,7 @@ class TelemetryCsv:
 
 class LiveFeed:
     """The live reference period by period, as the rig's loop takes it (`hardware.link.ReferenceFeed`)
-    and `fly_live` does: `row(k)` polls the telemetry, steps the cueing to period k (every period
+    and `run_live` does: `row(k)` polls the telemetry, steps the cueing to period k (every period
     in between too: the filters' step is one period) and gives the reference with its log row
     (time and reference cells filled), or None once a park request (`should_stop(t)` gives a
     reason) has parked the platform. Period k is given the packets that had arrived by its instant
@@ -178,7 +178,7 @@ class LiveFeed:
         return np.array(self.packets) if self.packets else np.zeros((0, len(TELEMETRY_COLUMNS)))
 
 
-def fly_live(
+def run_live(
     controller: Controller[Any],
     source: TelemetrySource,
     cueing: LiveCueing,
@@ -234,4 +234,4 @@ def warm_up(controller: Controller[Any], plant: PlantParams, cueing: LiveCueing)
 
     clock = SteppedClock(round(cueing.dt_s * 1e9))
     stream = [(round((t + 0.1) * 1e9), encode(s), ("127.0.0.1", 1)) for t, s in sine_roll_samples(3.0, 60.0, 10.0, 0.3)]
-    fly_live(controller, ScriptedTelemetry(stream, clock.now_ns), cueing, plant, clock, should_stop=lambda t: "warm" if t >= 4.0 else None)
+    run_live(controller, ScriptedTelemetry(stream, clock.now_ns), cueing, plant, clock, should_stop=lambda t: "warm" if t >= 4.0 else None)

@@ -76,7 +76,7 @@ class RealtimeClock:
 
 
 class SteppedClock:
-    """Simulated time for `fly_live`: `wait` advances one period at once (no real time passes)."""
+    """Simulated time for `run_live`: `wait` advances one period at once (no real time passes)."""
 
     def __init__(self, period_ns: int) -> None:
         self.period_ns = period_ns
