@@ -1,14 +1,16 @@
 """The first run after an install or an update compiles the simulator's kernels (numba), once.
 
-numba compiles each kernel on first use and caches it (`smp_flightsim.__init__`: one cache folder
-per version of the source). Compiling what `launch.py fly` needs takes about 30 s on one core of
-the machines we run on, most of it numba's per-function work, which no optimisation level changes
-(measured: NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the terminal at once,
-splits most of the work over three processes, which compile disjoint parts (the plant; the
-controller, the log writer and the washout; the rotation stage) into the shared cache side by
-side, then compiles the closed loop that joins them in this process (loading the rest), so the
-run itself only loads. A marker in the cache folder records that it is done.
-Should a warm-up process fail, the run compiles as it goes, as numba always does.
+numba compiles each kernel on first use and caches it (`jit`: one cache folder per version of the
+installation). What `launch.py fly` needs takes about 29 s of one core to compile (measured per
+function with numba's compile events, 2026-12-24: the plant 10.5 s, of which its step `advance`
+4.5 s; the controller, estimator, washout filter and log writer 11.3 s; the rotation stage 3.5 s;
+the closed loop that joins them 3.9 s), most of it numba's per-function work, which no
+optimisation level changes (NUMBA_OPT 1, 2 and 3 within 10 %). `ensure_compiled` says so on the
+terminal at once and, on two cores or more, compiles the controller's group in a second process
+while this one compiles the plant and the rotation stage (disjoint kernels, into the shared cache),
+then the closed loop here (loading the rest), so the run itself only loads: about `ESTIMATE_S` on
+two cores. A marker in the cache folder records that it is done. Should the second process fail,
+the run compiles as it goes, as numba always does.
 """
 
 from __future__ import annotations
@@ -24,35 +26,42 @@ import numpy as np
 
 from smp_flightsim.jit import cache_dir
 
-GROUPS = ("plant", "control", "rotation")
+GROUPS = ("plant", "control", "rotation", "loop")  # the loop last: it joins the others
+BESIDE = ("control",)  # compiled in the second process while this one compiles the others but the loop
+ESTIMATE_S = {1: 35, 2: 20}  # the first run's compile, s, by cores (measured on 2 cores: 18-21 s)
 
 
 def _marker() -> Path:
     return Path(cache_dir()) / "warm"
 
 
-def ensure_compiled(stream: TextIO = sys.stderr) -> None:
-    """Compile the main job's kernels into the cache unless done for this version (see module docstring)."""
+def ensure_compiled(stream: TextIO | None = None) -> None:
+    """Compile the main job's kernels into the cache unless done for this version (see module
+    docstring), saying so on `stream` (default: sys.stderr as it is when called)."""
     marker = _marker()
     if marker.exists():
         return
-    cores = os.cpu_count() or 1
-    print(f"first run of this version: compiling the simulator with numba, once (about {35 if cores < 2 else 25} s; "
+    stream = stream or sys.stderr
+    cores = min(len(os.sched_getaffinity(0)), 2)
+    print(f"first run of this version: compiling the simulator with numba, once (about {ESTIMATE_S[cores]} s; "
           f"cached in {marker.parent})", file=stream, flush=True)  # fmt: skip
     start = time.perf_counter()
     if cores < 2:
-        for group in GROUPS + ("loop",):
+        for group in GROUPS:
             compile_group(group)
     else:
-        procs = [subprocess.Popen([sys.executable, "-m", "smp_flightsim.closedloop.warmup", g], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-                 for g in GROUPS]  # fmt: skip
-        failed = [(g, p.communicate()[1]) for g, p in zip(GROUPS, procs) if p.wait() != 0]
-        if failed:
-            last = failed[0][1].decode(errors="replace").strip().splitlines()
-            print(f"warning: compiling ahead failed ({failed[0][0]}: {last[-1] if last else 'no message'}); compiling as the run goes",
+        beside = subprocess.Popen([sys.executable, "-m", "smp_flightsim.closedloop.warmup", *BESIDE], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE)  # fmt: skip
+        for group in GROUPS[:-1]:
+            if group not in BESIDE:
+                compile_group(group)
+        err = beside.communicate()[1]
+        if beside.returncode != 0:
+            last = err.decode(errors="replace").strip().splitlines()
+            print(f"warning: compiling ahead failed ({', '.join(BESIDE)}: {last[-1] if last else 'no message'}); compiling as the run goes",
                   file=stream, flush=True)  # fmt: skip
             return
-        compile_group("loop")
+        compile_group(GROUPS[-1])
     marker.parent.mkdir(parents=True, exist_ok=True)
     marker.write_text(f"{time.perf_counter() - start:.1f} s\n")
     print(f"compiled in {time.perf_counter() - start:.0f} s", file=stream, flush=True)
@@ -115,8 +124,9 @@ def compile_group(group: str) -> None:
 
         simulate(DobSmc(), Hold(), PlantParams(uncertainty=preset("rig")), SimConfig(0.1))
     else:
-        raise ValueError(f"unknown warm-up group {group!r}; choose from {', '.join(GROUPS)} or loop")
+        raise ValueError(f"unknown warm-up group {group!r}; choose from {', '.join(GROUPS)}")
 
 
 if __name__ == "__main__":
-    compile_group(sys.argv[1])
+    for name in sys.argv[1:]:
+        compile_group(name)
