@@ -81,7 +81,7 @@ def test_fuzzed_datagrams_decode_or_are_dropped_never_crash(data):
 @pytest.mark.realtime
 @pytest.mark.skipif(shutil.which("jsbsim") is None, reason="the jsbsim console script is not installed")
 def test_a_real_jsbsim_streams_packets_that_decode(tmp_path):
-    """JSBSim's own FLIGHTGEAR output in real time (NOTES.md 7): every datagram decodes, at about the
+    """JSBSim's own FLIGHTGEAR output in real time (docs/live.md, JSBSim streams net-FDM in real time): every datagram decodes, at about the
     directive's rate, and the c172's attitude and height are plausible."""
     root = jsbsim.get_default_root_dir()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
