@@ -22,6 +22,9 @@ from smp_flightsim.campaign.run import Prepared, SampleResult, Task, installatio
 from smp_flightsim.pool import Stopped, as_completed
 
 
+CONNECT_TIMEOUT_S = 10.0  # how long to wait for the scheduler
+
+
 class DaskError(RuntimeError):
     """The cluster cannot run the campaign (one line: unreachable, no workers, another installation)."""
 
@@ -47,8 +50,11 @@ class DaskCluster:
         except ImportError:
             raise DaskError("--dask needs the distributed package (pip install distributed, or this project's [dask] extra)") from None
         self.address = address
+        refused = _refused(address)
+        if refused is not None:  # the client would retry for its whole timeout
+            raise DaskError(f"cannot reach the Dask scheduler at {address}: {refused}")
         try:
-            self.client = Client(address, timeout="10s")
+            self.client = Client(address, timeout=f"{CONNECT_TIMEOUT_S:g}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise DaskError(f"cannot reach the Dask scheduler at {address}: {_line(exc)}") from None
         try:
@@ -126,6 +132,26 @@ class DaskCluster:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _refused(address: str) -> str | None:
+    """Why a tcp:// scheduler address refuses a connection outright (nothing listens there, no such
+    host), so that the user hears it at once; None when it connects, or for another scheme."""
+    import socket
+    from urllib.parse import urlsplit
+
+    url = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = url.hostname, url.port
+    except ValueError:  # a port that is no number: the client says so
+        return None
+    if url.scheme != "tcp" or host is None or port is None:
+        return None
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
 
 
 def _line(exc: BaseException) -> str:

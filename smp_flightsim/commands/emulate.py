@@ -17,7 +17,6 @@ from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 
-NAME = "emulate-hardware"
 HELP = "the simulated rig behind the UDP hardware protocol, in real time (for fly --plant hardware)"
 DESCRIPTION = ("Steps the simulated plant in real time behind docs/hardware-protocol.md: velocity-controlled drives, "
                "a 100 ms command watchdog, feedback at 250 Hz to the first host that sends a valid command, and fault injection.")

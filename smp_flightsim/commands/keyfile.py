@@ -10,7 +10,6 @@ from pathlib import Path
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.hardware.auth import KeyFileError, create_key_file, key_id, read_key_file
 
-NAME = "key-file"
 HELP = "make a new rig key file (owner-only permissions) for emulate-hardware and fly / live --plant hardware --key-file"
 
 
