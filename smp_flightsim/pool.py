@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
+import os
 import signal
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -22,6 +23,11 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 _TASK: tuple[Callable[..., Any], Any] | None = None  # (the task function, its context), set before the fork
+
+
+def usable_cores() -> int:
+    """The processors this process may run on (its affinity where the OS has one, else the count)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 class Stopped(RuntimeError):

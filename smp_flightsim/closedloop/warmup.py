@@ -15,7 +15,6 @@ the run compiles as it goes, as numba always does.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -25,10 +24,11 @@ from typing import TextIO
 import numpy as np
 
 from smp_flightsim.jit import cache_dir
+from smp_flightsim.pool import usable_cores
 
 GROUPS = ("plant", "control", "rotation", "loop")  # the loop last: it joins the others
 BESIDE = ("control",)  # compiled in the second process while this one compiles the others but the loop
-ESTIMATE_S = {1: 35, 2: 20}  # the first run's compile, s, by cores (measured on 2 cores: 18-21 s)
+ESTIMATE_S = {1: 35, 2: 20}  # the first run's compile, s, by cores (measured 2026-12-24: 19 s on 2 cores, 32 s on one)
 
 
 def _marker() -> Path:
@@ -42,7 +42,7 @@ def ensure_compiled(stream: TextIO | None = None) -> None:
     if marker.exists():
         return
     stream = stream or sys.stderr
-    cores = min(len(os.sched_getaffinity(0)), 2)
+    cores = min(usable_cores(), 2)
     print(f"first run of this version: compiling the simulator with numba, once (about {ESTIMATE_S[cores]} s; "
           f"cached in {marker.parent})", file=stream, flush=True)  # fmt: skip
     start = time.perf_counter()

@@ -24,6 +24,7 @@ from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
+from smp_flightsim.pool import usable_cores
 from smp_flightsim.runlog import default_log_path
 
 HELP = "a Monte Carlo campaign: maneuvers and scenarios x controllers x samples of the rig's uncertainty (local pool or Dask)"
@@ -122,7 +123,7 @@ def _run_campaign(campaign: Campaign, args: argparse.Namespace, cluster: DaskClu
         print(f"skipped {case} x {ctrl}: {why}", flush=True)
     if not todo:
         raise UserError(f"{args.path}: every case x controller pair is skipped (above): nothing to fly")
-    jobs = min(args.jobs or len(os.sched_getaffinity(0)), len(todo))
+    jobs = min(args.jobs or usable_cores(), len(todo))
     executor = f"Dask cluster {args.dask}" if cluster else f"a local pool of {jobs} process{'es' if jobs > 1 else ''}"
     print(f"campaign {campaign.name}: {len(todo)} flights ({len(prepared.cases)} cases x {len(campaign.controllers)} controllers x "
           f"{campaign.samples} samples) on {executor}; results in {out}", flush=True)  # fmt: skip
