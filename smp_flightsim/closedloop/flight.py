@@ -2,9 +2,9 @@
 
 The flight trajectory (JSBSim's rate) is resampled onto the control grid (the attitude by
 spherical linear interpolation between samples, scipy's `Slerp`; the body rates, their
-derivatives and the specific force linearly), washed out sample by sample (translation), its
-attitude made feasible for the platform at the stage positions the translation puts it in
-(`cueing.rotation`, with `model.capability`), and the resulting reference pose, twist and twist
+derivatives and the specific force linearly) and run through the cueing chain for the SMP
+(`cueing.chain`, `platform.platform_chain`: the washout, then the attitude made feasible at the
+stage positions the translation puts it in), and the resulting reference pose, twist and twist
 rate drive the closed loop. The platform starts on the reference (pose and rate).
 """
 
@@ -111,6 +111,14 @@ class FlightSpec:
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0
     seed: int = 0
+
+    def plant(self) -> PlantParams:
+        """The simulated plant this flight flies on."""
+        return PlantParams(uncertainty=self.uncertainty, plant_rate_hz=self.plant_rate_hz)
+
+    def config(self) -> SimConfig:
+        """The closed loop's length, rate and seed."""
+        return SimConfig(self.maneuver.duration_s, self.control_rate_hz, self.seed)
 
 
 @dataclass(frozen=True)
@@ -259,10 +267,8 @@ def simulate_flight(spec: FlightSpec, controller: Controller[Any], prepared: Pre
                     on_row: Any = None) -> FlightRun:  # fmt: skip
     """Fly `spec` with `controller` on the simulated plant, unlogged (from `initial`, by default on
     the reference; JSBSim and the washout again unless `prepared`)."""
-    p = prepared or prepare(spec)
-    plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
-    config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
-    log = simulate(controller, p.reference, plant, config, initial or initial_state(p.reference, plant), on_row=on_row)
+    p, plant = prepared or prepare(spec), spec.plant()
+    log = simulate(controller, p.reference, plant, spec.config(), initial or initial_state(p.reference, plant), on_row=on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, log)
 
 
@@ -291,10 +297,8 @@ def simulate_flight_logged(spec: FlightSpec, controller: Controller[Any], path: 
     `launch.py fly` and the viewer's Fly button do). ValueError (before anything is written) when
     the platform cannot start on the reference; OSError when the log cannot be written. `initial`
     is the one `initial_state` already gave, if the caller checked it."""
-    p = prepared or prepare(spec)
-    plant = PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz)
+    p, plant = prepared or prepare(spec), spec.plant()
     initial = initial or initial_state(p.reference, plant)
-    config = SimConfig(spec.maneuver.duration_s, spec.control_rate_hz, spec.seed)
     meta = flight_metadata(spec, p.trajectory, p.mode)
     singular = euler_singularity(controller, p.reference)
     if singular:
@@ -302,5 +306,5 @@ def simulate_flight_logged(spec: FlightSpec, controller: Controller[Any], path: 
     washout = p.washout.final_state
     extra = cue_report(p.reference) | {"washout_velocity_exceeded_samples": washout.exceed_velocity,
                                        "washout_acceleration_exceeded_samples": washout.exceed_acceleration}  # fmt: skip
-    run = simulate_logged(controller, p.reference, plant, config, initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
+    run = simulate_logged(controller, p.reference, plant, spec.config(), initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, run.log), run.summary

@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from aircraft.maneuver import ManeuverError, resolve
+from aircraft.maneuver import ManeuverError, builtin_maneuvers, resolve
 from cueing.washout import WashoutFileError, WashoutParams, load_washout_params
 from smp_flightsim.closedloop.flight import (
     FlightSpec,
@@ -26,7 +26,6 @@ from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.model.plant import PlantParams
 from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
 
@@ -34,8 +33,6 @@ HELP = "fly a JSBSim maneuver through the washout and a controller on the simula
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from aircraft.maneuver import builtin_maneuvers
-
     p.add_argument("--maneuver", default="phugoid", metavar="NAME|FILE",
                    help=f"{', '.join(builtin_maneuvers())} (`launch.py maneuvers` describes them) or a maneuver .toml (default phugoid)")  # fmt: skip
     p.add_argument("--aircraft", default=None, metavar="NAME", help="any aircraft shipped with JSBSim (default: the maneuver's, c172x)")
@@ -129,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         prepared = prepare(spec)
-        initial = initial_state(prepared.reference, PlantParams(uncertainty=spec.uncertainty, plant_rate_hz=spec.plant_rate_hz))
+        initial = initial_state(prepared.reference, spec.plant())
     except ManeuverError as exc:
         raise UserError(str(exc)) from None
     except ValueError as exc:
