@@ -25,7 +25,7 @@ from smp_flightsim.closedloop.reference import ReferenceTrajectory, sample
 from smp_flightsim.control.interface import COMMAND_SIZE, DK_HAT, SIGMA, Controller, Measurement, ReferenceSample, U
 from smp_flightsim.control.registry import controller_step, kind
 from smp_flightsim.jit import kernel, literally
-from smp_flightsim.jit.entry import literal_entry
+from smp_flightsim.jit.entry import cached_entry
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, advance_reserved, neutral_pose
 from smp_flightsim.model.sensors import assemble_measurement
 from smp_flightsim.runlog import COLUMNS, RunLog
@@ -167,7 +167,7 @@ class ClosedLoop:
         n = len(table)
         noise, first = self.plant.reserve(n, self.n_sub)
         args = (0, n, LoopRows(table, AT, near, ref_pose, ref_rate, ref_accel), self._c, self._p, noise, first, self._flags)
-        self._entry = self._entry or literal_entry(_segment, self.kind, args)
+        self._entry = self._entry or cached_entry(_segment, args, self.kind)
         k_end, bad, self._flags = self._entry(self.kind, *args)
         self.steps += k_end
         return _failure(bad, self.controller, float(table[k_end, 0])) if bad else None

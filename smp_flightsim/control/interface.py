@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 import numpy as np
 
-from smp_flightsim.jit.entry import compiled_entry
+from smp_flightsim.jit.entry import cached_entry
 from smp_flightsim.model.dynamics import Inertia, inertia
 from smp_flightsim.model.kinematics import Geometry, geometry
 from smp_flightsim.model.params import MechanicalParams
@@ -128,7 +128,7 @@ class KernelController:
         geo, b = self.model
         st = np.zeros(self.state_size)
         args = (geo, b, self.params_array, st, _f(meas.pose), _f(meas.rate), _f(meas.q), _f(meas.qdot), _f(ref.pose), _f(ref.rate), _f(ref.accel))
-        _entry(self.kernels[1], args)(*args)
+        cached_entry(self.kernels[1], args)(*args)
         return KernelState(st)
 
     def step(self, state: KernelState, meas: Measurement, ref: ReferenceSample, dt_s: float) -> tuple[Command, KernelState]:
@@ -137,19 +137,8 @@ class KernelController:
         out = np.full(COMMAND_SIZE, np.nan)
         args = (geo, b, self.params_array, st, _f(meas.pose), _f(meas.rate), _f(meas.q), _f(meas.qdot), meas.limit_flags != 0,
                 _f(ref.pose), _f(ref.rate), _f(ref.accel), float(dt_s), out)  # fmt: skip
-        _entry(self.kernels[0], args)(*args)
+        cached_entry(self.kernels[0], args)(*args)
         return Command(out[U].copy(), out[DK_HAT].copy() if self.reports[0] else None, out[SIGMA].copy() if self.reports[1] else None), KernelState(st)
-
-
-_ENTRIES: dict[Any, Any] = {}
-
-
-def _entry(kernel: Any, args: tuple[Any, ...]) -> Any:
-    """The compiled entry point of `kernel` for these arguments' types, looked up once per process:
-    every call passes the same types (`_f` makes the arrays so)."""
-    if kernel not in _ENTRIES:
-        _ENTRIES[kernel] = compiled_entry(kernel, *args)
-    return _ENTRIES[kernel]
 
 
 def _f(a: np.ndarray) -> np.ndarray:

@@ -66,14 +66,15 @@ def _bound_kernel(module: str, name: str, bound: tuple[Any, ...], example: tuple
     return BoundKernel(getattr(importlib.import_module(module), name), bound, example)
 
 
-_LITERAL_ENTRIES: dict[tuple[str, int], Any] = {}
+_ENTRIES: dict[tuple[str, str, int | None], Any] = {}
 
 
-def literal_entry(kernel: Any, kind: int, example: tuple[Any, ...]) -> Any:
-    """`signature_entry` of `kernel` for the literal `kind` (its first argument, `jit.literally`)
-    and the types of `example` (the remaining arguments), looked up once per process and kind:
-    every call must pass the same types."""
-    key = (kernel.py_func.__qualname__, kind)
-    if key not in _LITERAL_ENTRIES:
-        _LITERAL_ENTRIES[key] = signature_entry(kernel, (types.literal(kind), *(typeof(a) for a in example)))
-    return _LITERAL_ENTRIES[key]
+def cached_entry(kernel: Any, example: tuple[Any, ...], kind: int | None = None) -> Any:
+    """`signature_entry` of `kernel` for the types of `example` (after the literal `kind`, its first
+    argument, when given: `jit.literally`), looked up once per process, kernel and kind: every call
+    must pass arguments of the same types."""
+    key = (kernel.py_func.__module__, kernel.py_func.__qualname__, kind)
+    if key not in _ENTRIES:
+        head = () if kind is None else (types.literal(kind),)
+        _ENTRIES[key] = signature_entry(kernel, (*head, *(typeof(a) for a in example)))
+    return _ENTRIES[key]
