@@ -70,7 +70,7 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
 def _choose_maneuver(page, viewer, name):
     page.get_by_role("combobox").first.click()
     page.get_by_role("option", name=name, exact=True).click()
-    _wait(lambda: viewer.fly_status.content.startswith(f"**{name}**"), 10, f"the choice of {name} to reach the server")
+    _wait(lambda: viewer.fly.fly_status.content.startswith(f"**{name}**"), 10, f"the choice of {name} to reach the server")
 
 
 def test_maneuver_list_has_the_builtins_and_picks_their_aircraft(page, viewer):
@@ -79,26 +79,26 @@ def test_maneuver_list_has_the_builtins_and_picks_their_aircraft(page, viewer):
         page.get_by_role("option", name=name, exact=True).wait_for(timeout=10000)
     page.keyboard.press("Escape")
     _choose_maneuver(page, viewer, "loop")
-    assert viewer.aircraft.value == "f16"
+    assert viewer.fly.aircraft.value == "f16"
     page.get_by_text("f16 inside loop").wait_for(timeout=10000)  # its description
     _choose_maneuver(page, viewer, "phugoid")
-    assert viewer.aircraft.value == "c172x"
+    assert viewer.fly.aircraft.value == "c172x"
 
 
 def test_fly_dutch_roll_from_the_browser(page, viewer):
     _choose_maneuver(page, viewer, "dutch-roll")
     page.get_by_role("button", name="Fly").click()
     page.get_by_text("done:").wait_for(timeout=120000)
-    assert viewer.log_path is not None and viewer.log_path.exists()
-    log = read_run_log(viewer.log_path)
+    assert viewer.run.log_path is not None and viewer.run.log_path.exists()
+    log = read_run_log(viewer.run.log_path)
     assert log.meta["maneuver"] == "dutch-roll" and log.meta["status"] == "complete"
-    assert "e_Max" in viewer.fly_status.content
+    assert "e_Max" in viewer.fly.fly_status.content
     page.get_by_role("button", name="Pause").wait_for(timeout=10000)  # it plays the new flight
-    _wait(lambda: viewer.frame > 0, 10, "playback of the new flight")
+    _wait(lambda: viewer.run.frame > 0, 10, "playback of the new flight")
 
 
 def test_time_slider_moves_the_cockpit(page, viewer):
-    if viewer.log_path is None:
+    if viewer.run.log_path is None:
         viewer.load_log(viewer.runs_dir / next(p.name for p in viewer.runs_dir.glob("*.csv")))
     pause = page.get_by_role("button", name="Pause")
     if pause.count():
@@ -110,15 +110,15 @@ def test_time_slider_moves_the_cockpit(page, viewer):
     slider.focus()
     for _ in range(3):  # three steps of 0.02 s (each key press costs the software renderer about 0.5 s)
         slider.press("ArrowRight")
-    _wait(lambda: viewer.frame > 0, 20, "the arrow keys to move the playback on the server")
+    _wait(lambda: viewer.run.frame > 0, 20, "the arrow keys to move the playback on the server")
     slider.press("End")
-    _wait(lambda: viewer.frame > 100, 20, "the slider to move the playback on the server")
+    _wait(lambda: viewer.run.frame > 100, 20, "the slider to move the playback on the server")
     after = np.array(viewer.nodes.cockpit.wxyz, dtype=float)
     assert not np.allclose(before, after, atol=1e-6)
 
 
 def test_attitude_error_readout_shows(page, viewer):
-    if viewer.log_path is None:
+    if viewer.run.log_path is None:
         viewer.load_log(viewer.runs_dir / next(p.name for p in viewer.runs_dir.glob("*.csv")))
     pause = page.get_by_role("button", name="Pause")
     if pause.count():
@@ -141,6 +141,6 @@ def test_a_bad_log_is_reported_not_fatal(viewer, tmp_path, page):
     bad.write_text("time_s\n1\n")
     shutil.copy(bad, tmp_path / "bad.json")
     assert viewer.load_log(bad) is False
-    assert "cannot open" in viewer.last_message
+    assert "cannot open" in viewer.logs.last_message
     page.get_by_text("cannot open").wait_for(timeout=10000)
     assert page.get_by_role("button", name="Fly").is_visible()

@@ -104,7 +104,7 @@ def test_a_version_1_log_opens_in_the_viewer(tmp_path):
         assert Rotation.from_quat(pose.cockpit_wxyz, scalar_first=True).approx_equal(Rotation.from_euler("ZYX", euler), atol=1e-9)
         # the upgraded attitude error is the run's own
         assert viewer.run.emax[-1, ERROR_ROWS.index("attitude")] == pytest.approx(v2.data["att_err_deg"].max(), abs=1e-6)
-        assert "**attitude**" in viewer.status.content
+        assert "**attitude**" in viewer.playback.status.content
     finally:
         viewer.stop()
 
@@ -116,11 +116,11 @@ def test_a_live_run_reads_out_as_its_log_does(tmp_path):
         viewer.begin_live("test")
         for row in log.array(list(COLUMNS)):
             viewer.append_row(row)
-        live = viewer.run.emax[: log.rows].copy(), viewer.status.content
+        live = viewer.run.emax[: log.rows].copy(), viewer.playback.status.content
         viewer.show_log(log)
         viewer.set_frame(log.rows - 1)
         np.testing.assert_array_equal(live[0], viewer.run.emax)
-        assert live[1] == viewer.status.content
+        assert live[1] == viewer.playback.status.content
         assert viewer.run.emax[-1, 0] == log.data["att_err_deg"].max()
     finally:
         viewer.stop()
@@ -145,13 +145,13 @@ def test_the_aircraft_is_drawn_beside_the_reference_only_when_the_log_has_one(tm
         viewer.show_log(flight)
         k = int(np.nanargmax(flight.data["cue_gap_deg"]))
         pose = viewer.set_frame(k)
-        assert viewer.nodes.aircraft.visible and "| cue gap |" in viewer.status.content
+        assert viewer.nodes.aircraft.visible and "| cue gap |" in viewer.playback.status.content
         wxyz = [flight.data[f"aircraft_q{a}"][k] for a in "wxyz"]
         assert Rotation.from_quat(np.asarray(viewer.nodes.aircraft.wxyz), scalar_first=True).approx_equal(Rotation.from_quat(wxyz, scalar_first=True), atol=1e-9)
         np.testing.assert_allclose(viewer.nodes.aircraft.position, pose.reference_position, atol=1e-9)  # (viser drops a 3e-18)
-        np.testing.assert_allclose(viewer.plot_gap.data[1], flight.data["cue_gap_deg"])
+        np.testing.assert_allclose(viewer.plots.plot_gap.data[1], flight.data["cue_gap_deg"])
         viewer.show_log(scenario)
         viewer.set_frame(10)
-        assert not viewer.nodes.aircraft.visible and "cue gap" not in viewer.status.content
+        assert not viewer.nodes.aircraft.visible and "cue gap" not in viewer.playback.status.content
     finally:
         viewer.stop()

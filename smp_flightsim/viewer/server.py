@@ -71,41 +71,6 @@ class Viewer:
         """The address the server really got (viser moves to the next free port)."""
         return f"http://{self.host}:{self.server.get_port()}"
 
-    @property
-    def frame(self) -> int:
-        """The row drawn."""
-        return self.run.frame
-
-    @property
-    def log_path(self) -> Path | None:
-        """The open log (None: none, or a live run)."""
-        return self.run.log_path
-
-    @property
-    def last_message(self) -> str:
-        """The last message shown under Logs."""
-        return self.logs.last_message
-
-    @property
-    def status(self) -> viser.GuiMarkdownHandle:
-        """The playback readout."""
-        return self.playback.status
-
-    @property
-    def fly_status(self) -> viser.GuiMarkdownHandle:
-        """The Fly folder's readout."""
-        return self.fly.fly_status
-
-    @property
-    def aircraft(self) -> viser.GuiDropdownHandle:
-        """The Fly folder's aircraft choice."""
-        return self.fly.aircraft
-
-    @property
-    def plot_gap(self) -> viser.GuiUplotHandle:
-        """The cue gap plot."""
-        return self.plots.plot_gap
-
     # --- data in ---------------------------------------------------------------------------------
 
     def show_log(self, log: RunLog) -> None:
