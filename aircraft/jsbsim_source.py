@@ -5,7 +5,7 @@ Runs are deterministic. Every JSBSim instance of the product is made by `load_ai
 points the aircraft's own <output> directives into a folder of the caller's before the model is
 loaded (an aircraft such as the c172x would otherwise write JSBout172B.csv into the working
 directory; a folder where it cannot be written makes JSBSim print an error) and disables them. JSBSim's start-up banner and its messages go to the process's stdout from C++; they are
-captured (`captured_stdout`) so that a command's output stays clean.
+silenced (`quiet_stdout`) so that a command's output stays clean.
 
 The attitude is JSBSim's own direction-cosine matrix (`get_propagate().get_Tl2b()`, NED -> body,
 the matrix of its attitude quaternion), turned into a quaternion; the body rates p, q, r and their
@@ -48,23 +48,25 @@ def known_aircraft() -> list[str]:
     return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").is_file())
 
 
+def check_aircraft(aircraft: str) -> None:
+    """FlightError unless JSBSim ships `aircraft`."""
+    if aircraft not in known_aircraft():
+        raise FlightError(f"unknown aircraft {aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
+
+
 @contextlib.contextmanager
-def captured_stdout() -> Iterator[list[str]]:
-    """Redirect file descriptor 1 (C++ std::cout) to a temporary file; yields a list that holds
-    the captured text afterwards."""
+def quiet_stdout() -> Iterator[None]:
+    """Send file descriptor 1 (C++ std::cout: JSBSim's banner and messages) to the null device meanwhile."""
     sys.stdout.flush()
     saved = os.dup(1)
-    out: list[str] = []
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 1)
+    with open(os.devnull, "wb") as null:
+        os.dup2(null.fileno(), 1)
         try:
-            yield out
+            yield
         finally:
             sys.stdout.flush()
             os.dup2(saved, 1)
             os.close(saved)
-            tmp.seek(0)
-            out.append(tmp.read().decode("utf-8", "replace"))
 
 
 _STATE = ("time", "p", "q", "r", "pdot", "qdot", "rdot", "f_pilot_x", "f_pilot_y", "f_pilot_z", "gravity", "north", "east", "up",
@@ -75,11 +77,10 @@ def load_aircraft(aircraft: str, output_dir: str) -> Any:
     """A JSBSim FGFDMExec with `aircraft` loaded from the wheel's data, quiet: debug output off, the
     aircraft's own outputs pointed into output_dir (a temporary folder of the caller's, kept while
     the instance lives) before the model is loaded, then disabled (module docstring). Call it
-    inside `captured_stdout`. FlightError for an aircraft JSBSim does not ship or cannot load."""
+    inside `quiet_stdout`. FlightError for an aircraft JSBSim does not ship or cannot load."""
     import jsbsim
 
-    if aircraft not in known_aircraft():
-        raise FlightError(f"unknown aircraft {aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
+    check_aircraft(aircraft)
     jsbsim.FGJSBBase().debug_lvl = 0
     fdm = jsbsim.FGFDMExec(None)
     fdm.set_output_path(output_dir)
@@ -115,7 +116,7 @@ def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
     import jsbsim
 
     n = int(round(m.duration_s * m.rate_hz))
-    with tempfile.TemporaryDirectory(prefix="smp-jsbsim-") as outputs, captured_stdout() as captured, warnings.catch_warnings():
+    with tempfile.TemporaryDirectory(prefix="smp-jsbsim-") as outputs, quiet_stdout(), warnings.catch_warnings():
         fdm = load_aircraft(m.aircraft, outputs)
         fdm.set_dt(1.0 / m.rate_hz)
         # position before airspeed (docs/jsbsim.md, Initial conditions and trim: the other order changes vc)
@@ -166,7 +167,6 @@ def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
                 raise FlightError(f"JSBSim stopped at t = {k / m.rate_hz:.2f} s")
             add_row([get() for get in getters])
             add_tl2b(get_tl2b())
-    del captured
     rec = np.frombuffer(values).reshape(n, len(_STATE)) * scale
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731

@@ -66,33 +66,23 @@ def realtime_factor(repeats: int) -> tuple[float, float]:
 
 
 def jsbsim_alone(repeats: int) -> float:
-    """Bare JSBSim: load, trim and run the same 60 s at 120 Hz (no property reads)."""
-    import jsbsim
+    """Bare JSBSim: load (the product's `load_aircraft`), trim and run the same 60 s at 120 Hz (no property reads)."""
+    from aircraft.jsbsim_source import load_aircraft, quiet_stdout
 
     def once() -> None:
-        jsbsim.FGJSBBase().debug_lvl = 0
-        fdm = jsbsim.FGFDMExec(None)
-        fdm.load_model("c172x")
-        fdm.set_output_filename(0, os.devnull)
-        fdm.disable_output()
-        fdm.set_dt(1 / 120)
-        fdm["ic/h-sl-ft"] = 4000
-        fdm["ic/vc-kts"] = 100
-        fdm["propulsion/set-running"] = -1
-        fdm.run_ic()
-        fdm["simulation/do_simple_trim"] = 1
-        for _ in range(7200):
-            fdm.run()
+        with tempfile.TemporaryDirectory(prefix="smp-jsbsim-") as outputs:
+            fdm = load_aircraft("c172x", outputs)
+            fdm.set_dt(1 / 120)
+            fdm["ic/h-sl-ft"] = 4000
+            fdm["ic/vc-kts"] = 100
+            fdm["propulsion/set-running"] = -1
+            fdm.run_ic()
+            fdm["simulation/do_simple_trim"] = 1
+            for _ in range(7200):
+                fdm.run()
 
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with open(os.devnull, "w") as null:
-        os.dup2(null.fileno(), 1)
-        try:
-            return _median_wall(once, repeats)
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
+    with quiet_stdout():
+        return _median_wall(once, repeats)
 
 
 def controller_step(calls: int) -> tuple[float, float]:

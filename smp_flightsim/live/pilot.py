@@ -21,7 +21,7 @@ import tempfile
 import threading
 from dataclasses import dataclass
 
-from aircraft.jsbsim_source import FlightError, captured_stdout, known_aircraft, load_aircraft
+from aircraft.jsbsim_source import FlightError, check_aircraft, load_aircraft, quiet_stdout
 from aircraft.properties import FT, KT, read, write
 from smp_flightsim.live import netfdm
 
@@ -63,8 +63,7 @@ class Pilot:
 
     def __init__(self, aircraft: str = "c172x", altitude_ft: float = 4000.0, airspeed_kcas: float = 100.0,
                  output_rate_hz: float = 60.0) -> None:  # fmt: skip
-        if aircraft not in known_aircraft():
-            raise FlightError(f"unknown aircraft {aircraft!r}; JSBSim ships {', '.join(known_aircraft())}")
+        check_aircraft(aircraft)  # before the folder below is made
         if not (math.isfinite(altitude_ft) and math.isfinite(airspeed_kcas) and airspeed_kcas > 0 and output_rate_hz > 0):
             raise ValueError(f"altitude {altitude_ft} ft, airspeed {airspeed_kcas} kt, output rate {output_rate_hz} Hz: finite, the last two > 0")
         self._aircraft = aircraft
@@ -111,7 +110,7 @@ class Pilot:
         """A fresh JSBSim at the initial conditions, trimmed (a diverged flight recovers only this
         way; time requested and not flown is dropped); returns the controls, as `trim`."""
         with self._lock:
-            with captured_stdout():  # JSBSim's banner
+            with quiet_stdout():  # JSBSim's banner
                 fdm = load_aircraft(self._aircraft, self._outputs.name)
             self._fdm, self._dt = fdm, fdm.get_delta_t()
             self._requested_s = self._steps * self._dt  # the time asked for by advance, summed (less any not flown before a reset)
@@ -128,7 +127,7 @@ class Pilot:
               ("ic_calibrated_airspeed", cas_m_s), ("engines_running", -1))  # fmt: skip
         for name, value in ic:
             write(fdm, name, value)
-        with captured_stdout():
+        with quiet_stdout():
             fdm.run_ic()  # it reopens the aircraft's own output, and says so on stdout
             try:
                 write(fdm, "trim", 1)
