@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 import tomllib
 from pathlib import Path
@@ -29,6 +28,7 @@ def measure(samples: int = 100, dask: bool = True, repeats: int = 3) -> dict[str
     from smp_flightsim.campaign.executors import DaskCluster, run_local
     from smp_flightsim.campaign.run import prepare_cases, tasks, warm
     from smp_flightsim.campaign.spec import campaign_from_dict
+    from smp_flightsim.pool import usable_cores
 
     small = tomllib.loads((ROOT / "campaigns" / "small.toml").read_text())
     spec = {"name": "bench", "seed": 1, "samples": samples, "controllers": ["dob-smc"], "maneuvers": ["phugoid"], "duration_s": 60.0,
@@ -44,7 +44,7 @@ def measure(samples: int = 100, dask: bool = True, repeats: int = 3) -> dict[str
         assert len(list(run_local(prepared, todo, jobs))) == len(todo)
         return time.perf_counter() - t0
 
-    cores = len(os.sched_getaffinity(0))
+    cores = usable_cores()
     all_cores = wall(cores)
     ones, twos = [], []
     for _ in range(repeats):  # alternated: this VM's speed drifts within a minute
