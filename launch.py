@@ -29,13 +29,12 @@ def _parser(argv: list[str]) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from smp_flightsim.commands.errors import UserError, report
-    from smp_flightsim.paper.scenario import ScenarioError
 
     argv = sys.argv[1:] if argv is None else argv
     args = _parser(argv).parse_args(argv)
     try:
         return args.run(args)
-    except (UserError, ScenarioError) as exc:
+    except UserError as exc:
         return report(exc)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -24,6 +24,13 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(ROOT / "launch.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
 
 
+@pytest.mark.parametrize("command", ["paper", "regress"])
+def test_an_unknown_scenario_is_one_line(command, tmp_path):
+    r = _cli(command, "--scenarios", "loop,nope", *(("--out", str(tmp_path)) if command == "paper" else ()))
+    assert r.returncode == 2
+    assert "unknown scenario(s) nope" in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
 def test_paper_writes_tables_figures_and_json(tmp_path):
     out = tmp_path / "paper"
     r = _cli("paper", "--scenarios", "sine-roll,friction", "--seeds", "2", "--out", str(out), "--json", str(tmp_path / "p.json"))

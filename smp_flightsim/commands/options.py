@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from smp_flightsim.commands.errors import UserError
+
+if TYPE_CHECKING:
+    from smp_flightsim.paper.scenario import Scenario
 
 RUNS_DIR = Path("runs")  # where logs and results go when the user names none (relative to the working directory)
 
@@ -61,6 +65,20 @@ def view_switch(p: argparse.ArgumentParser, view_help: str, no_view_help: str) -
 def names(text: str | None) -> list[str] | None:
     """A comma-separated list of names (None when not given)."""
     return [n for n in text.split(",") if n] if text else None
+
+
+def suite_cases(names: list[str] | None) -> tuple[list[str], list[Scenario]]:
+    """The suite's flights (`closedloop.flight.SUITE_FLIGHTS`) and built-in scenarios among `names`
+    (all of both when None); UserError naming the choices for an unknown scenario."""
+    from smp_flightsim.closedloop.flight import SUITE_FLIGHTS
+    from smp_flightsim.paper.scenario import ScenarioError, suite
+
+    if names is None:
+        return list(SUITE_FLIGHTS), suite()
+    try:
+        return [n for n in names if n in SUITE_FLIGHTS], suite([n for n in names if n not in SUITE_FLIGHTS])
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
 
 
 def three_numbers(text: str | None, option: str, what: str) -> tuple[float, float, float] | None:

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from aircraft.maneuver import resolve
-from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
 from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import options
@@ -19,7 +18,6 @@ from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.paper.experiments import run_pairs, run_seeds
 from smp_flightsim.paper.figures import write_figures
 from smp_flightsim.paper.report import flight_rows, ordering, render, render_seeds, report, seed_ordering, seed_rows
-from smp_flightsim.paper.scenario import suite
 
 # the paper's claim, best < middle < worst, checked for each family of controllers
 ORDERINGS = {"so3": ("dob-smc", "i-smc", "pid"), "euler": ("dob-smc-euler", "i-smc-euler", "pid-euler")}
@@ -47,15 +45,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """The suite with seed 0 (tables, figures, logs); with seeds > 1 also every pair with seeds
     1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`). The
-    flights (`FLIGHTS`, or those named among scenario_names) fly with seeds 0 .. seeds - 1."""
+    flights (`closedloop.flight.SUITE_FLIGHTS`, or those named among scenario_names) fly with seeds 0 .. seeds - 1."""
     out_dir, json_path, jobs, scenario_names, seeds = args.out, args.json_path, args.jobs, options.names(args.scenarios), args.seeds
     if jobs < 1:
         raise UserError("--jobs must be at least 1")
     if seeds < 1:
         raise UserError("--seeds must be at least 1")
     start = time.perf_counter()
-    flights = list(FLIGHTS) if scenario_names is None else [n for n in scenario_names if n in FLIGHTS]
-    scenarios = {s.name: s for s in suite(None if scenario_names is None else [n for n in scenario_names if n not in FLIGHTS])}
+    flights, listed = options.suite_cases(scenario_names)
+    scenarios = {s.name: s for s in listed}
     pairs = [(s, make_controller(c)) for s in scenarios.values() for c in PAPER_CONTROLLERS]
     if "step-roll" in scenarios:
         # Theorem 1's reaching phase only exists when the integral does not start at sigma(0) = 0.

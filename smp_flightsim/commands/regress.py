@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from aircraft.maneuver import resolve
-from smp_flightsim.closedloop.flight import SUITE_FLIGHTS as FLIGHTS
 from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
 from smp_flightsim.closedloop.metrics import ALL_AXES, tracking_errors
 from smp_flightsim.closedloop.warmup import ensure_compiled
@@ -19,7 +18,7 @@ from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
 from smp_flightsim.paper.experiments import run_seeds
 from smp_flightsim.paper.regress import SEEDS, BaselineError, Table, cell, compare, load_baseline, render, save_baseline
-from smp_flightsim.paper.scenario import Scenario, suite
+from smp_flightsim.paper.scenario import Scenario
 
 HELP = "e_Max of the regression suite against the committed baseline (exit 0 ok, 1 regressed, 2 bad input)"
 
@@ -73,10 +72,8 @@ def check(
         except BaselineError as exc:
             if not update:
                 raise UserError(str(exc)) from None
+    flights, scenarios = options.suite_cases(scenario_names)
     ensure_compiled()
-    names = scenario_names
-    flights = list(FLIGHTS) if names is None else [n for n in names if n in FLIGHTS]
-    scenarios = suite(None if names is None else [n for n in names if n not in FLIGHTS])
     now = measure(scenarios, [FlightSpec(resolve(f)) for f in flights], controllers or [make_controller(c) for c in PAPER_CONTROLLERS], jobs)
     if update:
         merged = {**old}
