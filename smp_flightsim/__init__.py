@@ -26,14 +26,15 @@ def installation_files() -> list[tuple[str, Path]]:
     return sorted(files)
 
 
-def source_digest() -> str:
-    """16 hex digits of the hash of every file of this installation (`installation_files`): which
-    software a process runs, for the numba cache's folder and the campaign's workers."""
-    digest = hashlib.sha256()
-    for name, path in installation_files():
-        digest.update(name.encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+def digest(files: list[tuple[str, Path]]) -> str:
+    """16 hex digits of the hash of the files' names and contents."""
+    h = hashlib.sha256()
+    for name, path in files:
+        h.update(name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
-SOURCE_DIGEST = source_digest()  # of the files this process started with (a later edit on disk does not change it)
+_FILES = installation_files()  # as this process started (a later edit on disk changes neither digest)
+SOURCE_DIGEST = digest(_FILES)  # which software a process runs: the campaign's workers must match it
+CODE_DIGEST = digest([f for f in _FILES if f[0].endswith(".py") and f[0] != "launch.py"])  # the compiled kernels' sources: the numba cache's folder

@@ -71,3 +71,31 @@ def test_entry_points_and_the_fingerprint_call_the_same_compiled_code():
     bound = BoundKernel(_scale_into, (a,), (2.0, out))
     bound((4.0, out))
     assert out.tolist() == [4.0, -8.0]
+
+
+def test_the_cache_is_keyed_by_the_python_sources_alone(tmp_path):
+    """A copy of the packages: editing a kernel's file moves the cache folder (and the installation
+    digest); editing the regression baseline or a maneuver moves only the installation digest."""
+    import shutil
+    import subprocess
+    import sys
+
+    for name in ("smp_flightsim", "aircraft", "cueing"):
+        shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+
+    def digests() -> tuple[str, str]:
+        code = "import smp_flightsim as s; print(s.CODE_DIGEST, s.SOURCE_DIGEST)"
+        out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True, env={"PATH": ""})
+        return tuple(out.stdout.split())  # type: ignore[return-value]
+
+    first = digests()
+    for data in ("smp_flightsim/paper/baselines/regress.json", "aircraft/maneuvers/loop.toml"):
+        with (tmp_path / data).open("a") as f:
+            f.write("\n")
+        code, installed = digests()
+        assert code == first[0] and installed != first[1]
+        first = (code, installed)
+    with (tmp_path / "cueing" / "washout.py").open("a") as f:
+        f.write("\n")
+    code, installed = digests()
+    assert code != first[0] and installed != first[1]

@@ -15,8 +15,9 @@ numba is imported in this room alone (`tests/test_architecture.py` checks it).
 
 The cache: numba invalidates a cached function only when its own file changes, not when a compiled
 function it calls (and inlines) from another file does; a stale cache then runs old code. The
-cache folder is therefore keyed by the installation's digest (`smp_flightsim.SOURCE_DIGEST`): any
-edit recompiles everything once. `entry` holds the compiled entry points that skip numba's
+cache folder is therefore keyed by the digest of the packages' Python sources
+(`smp_flightsim.CODE_DIGEST`): any edit of one recompiles everything once; their data (maneuvers,
+scenarios, the regression baseline) feed no kernel and leave the cache as it is. `entry` holds the compiled entry points that skip numba's
 per-call typing; `private` the only uses of numba's private API.
 """
 
@@ -25,7 +26,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from smp_flightsim import SOURCE_DIGEST
+from smp_flightsim import CODE_DIGEST
 
 
 def cache_dir() -> str:
@@ -34,7 +35,7 @@ def cache_dir() -> str:
     if "NUMBA_CACHE_DIR" in os.environ:
         return os.environ["NUMBA_CACHE_DIR"]
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "smp-flightsim" / "numba"
-    return str(base / SOURCE_DIGEST)
+    return str(base / CODE_DIGEST)
 
 
 os.environ["NUMBA_CACHE_DIR"] = cache_dir()  # before numba is imported, so that its config reads it (and child processes inherit it)
