@@ -15,6 +15,7 @@ from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.registry import PAPER_CONTROLLERS, make_controller
+from smp_flightsim.files import write_atomic
 from smp_flightsim.paper.experiments import run_pairs, run_seeds
 from smp_flightsim.paper.figures import write_figures
 from smp_flightsim.paper.report import flight_rows, ordering, render, render_seeds, report, seed_ordering, seed_rows
@@ -85,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     figures = write_figures(results, out_dir)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(rep, indent=2) + "\n")
+        write_atomic(json_path, json.dumps(rep, indent=2) + "\n")
     wall = time.perf_counter() - start
     print(f"\n{runs} runs, wall time {wall:.1f} s with {jobs} processes; figures: {', '.join(p.name for p in figures)} in {out_dir}")
     print(f"logs in {out_dir / 'logs'}" + (f"; JSON {json_path}" if json_path else ""))

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from smp_flightsim.closedloop.metrics import ALL_AXES
+from smp_flightsim.files import write_atomic
 
 FORMAT = "smp-flightsim-regress-baseline"
 VERSION = 2
@@ -97,7 +98,7 @@ def save_baseline(path: Path, table: Table) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "seeds": list(SEEDS), "units": "m for x y z, deg for roll pitch yaw attitude",
                            "emax": table}  # fmt: skip
-    path.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    write_atomic(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
 
 
 def compare(baseline: Table, now: Table, tolerance: float) -> list[Row]:
