@@ -74,7 +74,8 @@ def scipy_user(rtol: float) -> tuple[np.ndarray, float]:
         x, q = s[0:7].copy(), s[13:19].copy()
         x[3:7] /= np.linalg.norm(x[3:7])
         jacobian_parts_into(pk.geo, q, work.parts, work.p0, work.jac)
-        plant_module._derivative(pk, uk, work, t, x, s[7:13].copy(), q, u, ou, work.kx[0], work.kv[0], work.kq[0], work.kdk[0], work.ktw[0])
+        plant_module._rhs(pk, uk, work.parts, work.forces, work.tmp, t, x, s[7:13].copy(), q, u, ou, work.kx[0], work.kv[0], work.kq[0], work.kdk[0],
+                          work.ktw[0], False)  # fmt: skip
         return np.concatenate([work.kx[0], work.kv[0], work.kq[0]])  # pose, v and q derivatives
 
     s = np.concatenate([plant.buffers.x, plant.buffers.v, plant.buffers.q])

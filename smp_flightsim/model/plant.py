@@ -223,11 +223,12 @@ def _rhs(
     v: np.ndarray, q: np.ndarray, u: np.ndarray, ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray,
     tw: np.ndarray, qd_known: bool,
 ) -> None:
-    """`_derivative` on the scratch it needs (parts, forces, tmp) rather than the whole `PlantWork`;
-    inlined (`compiled.inlined`) at its one call site in the step's stage loop: a compiled call
-    copies every array of its tuple arguments, and the step made four of these calls. qd_known:
-    qd already holds the saturated J^-1 v at this state (bit for bit what joint_rates_into and
-    _saturate would give), so they are skipped."""
+    """xd (7,), vd, qd, dk, tw (6,) = the pose derivative, v_dot, q_dot (saturated), Delta_K and the
+    true twist at time t (s) in state (x, v, q) under u; parts must hold J's blocks at this q;
+    forces and tmp are scratch (`PlantWork`'s). Inlined (`jit.inlined`) at its one call site in the
+    step's stage loop: a compiled call copies every array of its tuple arguments, and the step made
+    four of these calls. qd_known: qd already holds the saturated J^-1 v at this state (bit for bit
+    what joint_rates_into and _saturate would give), so they are skipped."""
     quat = x[3:7]
     if not qd_known:
         joint_rates_into(parts, quat, v, qd)
@@ -256,18 +257,6 @@ def _rhs(
     vd[3] = (u[3] - gyro[3] - gyro[0] - dd[3]) / b.axial
     vd[4] = (u[4] - gyro[4] - gyro[1] - dd[4]) / b.transverse
     vd[5] = (u[5] - gyro[5] - gyro[2] - dd[5]) / b.transverse
-
-
-@inplace
-def _derivative(
-    pk: PlantKernel, uk: UncertaintyKernel, w: PlantWork, t: float, x: np.ndarray, v: np.ndarray, q: np.ndarray, u: np.ndarray,
-    ou: np.ndarray, xd: np.ndarray, vd: np.ndarray, qd: np.ndarray, dk: np.ndarray, tw: np.ndarray,
-) -> None:
-    """xd (7,), vd, qd, dk, tw (6,) = the pose derivative, v_dot, q_dot (saturated), Delta_K and the
-    true twist at time t (s) in state (x, v, q) under u; w.parts must hold J's blocks at this q.
-    (The RK4 stage and the output rows are arrays, not indices: numba specialises a call on every
-    distinct integer or boolean constant, which compiled this function four times over.)"""
-    _rhs(pk, uk, w.parts, w.forces, w.tmp, t, x, v, q, u, ou, xd, vd, qd, dk, tw, False)
 
 
 @inplace
