@@ -1,4 +1,4 @@
-"""The procedure that chooses the default DOB-SMC's gains (control.tuning)."""
+"""The procedure that chooses the default DOB-SMC's gains (paper.tuning)."""
 
 from __future__ import annotations
 

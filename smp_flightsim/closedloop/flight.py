@@ -164,7 +164,7 @@ AXES = ("roll", "pitch", "yaw")
 
 
 def cue_report(ref: TabulatedReference) -> dict[str, Any]:
-    """What the rotation stage did, for the summary: the cue gap (`cueing.rotation.CueGapSummary`)
+    """What the rotation stage did, for the summary: the cue gap (`cueing.cue_gap.CueGapSummary`)
     and per body axis the aircraft's peak rate (deg/s), when, and the platform's capability about
     that axis then and its least over the run (deg/s, the full wheel limits)."""
     if ref.rotation is None or ref.cue is None:

@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The suite with seed 0 (tables, figures, logs); with seeds > 1 also every pair with seeds
-    1 .. seeds - 1, reported as the median and the worst seed (`paper_report.seed_rows`). The
+    1 .. seeds - 1, reported as the median and the worst seed (`paper.report.seed_rows`). The
     flights (`closedloop.flight.SUITE_FLIGHTS`, or those named among scenario_names) fly with seeds 0 .. seeds - 1."""
     out_dir, json_path, jobs, scenario_names, seeds = args.out, args.json_path, args.jobs, options.names(args.scenarios), args.seeds
     if jobs < 1:

@@ -1,4 +1,4 @@
-"""`launch.py tune`: the procedure that chose the default DOB-SMC's gains (`control.tuning`), run again."""
+"""`launch.py tune`: the procedure that chose the default DOB-SMC's gains (`paper.tuning`), run again."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ Two estimates feed it:
 - `dob-smc` (the default): the Kalman filter of `control.estimator`, which fuses the AHRS attitude,
   the gyro and the encoders into the attitude R (in place of the AHRS's), J q_dot + Delta_K_hat and
   Delta_K_hat_dot, with the sensors' delays compensated. Gains by the procedure of
-  `control.tuning` (`gains.DOB_SMC_TUNED`), rho_D as below.
+  `paper.tuning` (`gains.DOB_SMC_TUNED`), rho_D as below.
 - `dob-smc-levant`: the paper's observer, Eq. (3) on SO(3) (`observer.observer_so3_update`), on
   the AHRS attitude, with Table III's gains.
 
@@ -234,7 +234,7 @@ def euler_init(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
 class DobSmc(KernelController):
     """DOB-SMC on SO(3) on the Kalman filter's estimate (`control.estimator`): the attitude, rate
     and slip come from the fusion of the AHRS, the gyro and the encoders. Gains and the
-    estimator's jerk density from `control.tuning` (`gains.DOB_SMC_TUNED`)."""
+    estimator's jerk density from `paper.tuning` (`gains.DOB_SMC_TUNED`)."""
 
     gains: DobSmcGains = field(default_factory=DOB_SMC_TUNED.gains)
     estimator: EstimatorParams = field(default_factory=EstimatorParams.from_models)

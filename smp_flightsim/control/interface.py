@@ -2,7 +2,7 @@
 
 A controller is an immutable object holding its parameters; its state is an explicit value that
 `initial_state` creates and `step` returns anew, so a run is a fold over time and replays
-bit-exactly. Units are SI; frames are those of `model.params` and `model.attitude`: a pose is
+bit-exactly. Units are SI; frames are those of `model.params` and `geometry.attitude`: a pose is
 [P0 (m, base frame), quaternion (w, x, y, z), body -> base], a twist [P0_dot (m/s, base frame),
 omega (rad/s, body axes)]. The reference's angular rate and acceleration are in the *desired*
 body frame (the frame of its own quaternion).

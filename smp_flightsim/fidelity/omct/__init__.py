@@ -36,7 +36,7 @@ degrees only in `*_deg` names.
 Amplitudes (`input_amplitude`): per frequency, a stated share of what the chain allows, off every
 limit: translation `limit_share` (10 %) of the tightest of the washout's input clip
 (`Washout.input_limit`, where tanh(x) departs from x by 0.3 %) and the position box, velocity and
-acceleration limits (`flight.platform_limits`), judged on the designed filter's steady state;
+acceleration limits (`closedloop.platform.platform_limits`), judged on the designed filter's steady state;
 rotation `rotation_share` (25 %) of what the rotation stage may use of the wheels' rate and
 acceleration about that axis at neutral (`model.capability`, `FeasibilityParams` margins), and at
 most `max_angle_rad` (3 deg, where gravity's sin(theta) departs from theta by 0.05 %). The bound
