@@ -27,7 +27,7 @@ from cueing.cue_gap import CueGapSummary, cue_gap_summary
 from cueing.rotation import FeasibilityParams, RotationResult
 from cueing.washout import CueSeries, WashoutParams, WashoutResult
 from smp_flightsim.closedloop.logged import simulate_logged
-from smp_flightsim.closedloop.loop import SimConfig, simulate, substeps
+from smp_flightsim.closedloop.loop import SimConfig, control_period, control_times, simulate
 from smp_flightsim.closedloop.platform import platform_chain, platform_limits
 from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.interface import Controller
@@ -147,8 +147,8 @@ def reference_from_trajectory(
     """A flight trajectory on the control grid through the cueing chain (`cueing.chain`): the
     washout's output and the platform reference, with the aircraft's specific force unless the
     trajectory's was made up (`meta["specific_force_assumed"]`: not logged)."""
-    dt = substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
-    t = np.arange(int(np.floor(duration_s / dt + 1e-9))) * dt
+    dt = control_period(plant_rate_hz, control_rate_hz)
+    t = control_times(duration_s, dt)
     res = platform_chain(params, dt).run(cue_series(tr, t), specific_force_known=not tr.meta.get("specific_force_assumed"))
     assert res.washout is not None
     return res.washout, _tabulated(t, res, FeasibilityParams())

@@ -60,6 +60,17 @@ def substeps(plant_rate_hz: float, control_rate_hz: float) -> int:
     return n
 
 
+def control_period(plant_rate_hz: float, control_rate_hz: float) -> float:
+    """The control period (s): a whole number of plant steps (`substeps`)."""
+    return substeps(plant_rate_hz, control_rate_hz) / plant_rate_hz
+
+
+def control_times(duration_s: float, dt_s: float) -> np.ndarray:
+    """The control steps' times (s) in a run of duration_s: k dt_s for k = 0, 1, ... below duration_s
+    (a step that ends the run to within 1e-9 of a period is not one)."""
+    return np.arange(int(math.floor(duration_s / dt_s + 1e-9))) * dt_s
+
+
 SEGMENT_STEPS = 50  # control steps per call of the compiled loop
 
 
@@ -186,9 +197,8 @@ def simulate(
     `on_row` receives each finished row (log units), in bursts of `SEGMENT_STEPS` rows after the
     compiled loop has flown them. TypeError for a controller without a compiled kernel.
     """
-    dt_c = substeps(plant_params.plant_rate_hz, config.control_rate_hz) / plant_params.plant_rate_hz
-    n = int(math.floor(config.duration_s / dt_c + 1e-9))
-    t = np.arange(n) * dt_c
+    t = control_times(config.duration_s, control_period(plant_params.plant_rate_hz, config.control_rate_hz))
+    n = len(t)
     ref = sample(reference, t, neutral_pose(plant_params.mechanical))
     table, near = reference_table(t, ref.pose, ref.rate, ref.accel, ref.cue)
     loop = ClosedLoop(controller, plant_params, config.control_rate_hz, config.seed, initial, ref.at(0))

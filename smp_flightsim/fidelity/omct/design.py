@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from aircraft.trajectory import FlightTrajectory
 from cueing.rotation import FeasibilityParams
 from cueing.washout import Washout, WashoutParams, aircraft_to_platform_axes
-from smp_flightsim.closedloop.loop import substeps
+from smp_flightsim.closedloop.loop import control_period
 from smp_flightsim.closedloop.platform import platform_limits, rotation_capability
 from smp_flightsim.model.params import GRAVITY_M_S2, MechanicalParams
 from smp_flightsim.model.plant import neutral_pose
@@ -69,7 +69,7 @@ class OmctConfig:
 
     @property
     def dt_s(self) -> float:
-        return substeps(self.plant_rate_hz, self.control_rate_hz) / self.plant_rate_hz
+        return control_period(self.plant_rate_hz, self.control_rate_hz)
 
 
 @dataclass(frozen=True)

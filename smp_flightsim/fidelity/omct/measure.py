@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from cueing.washout import Washout, aircraft_to_platform_axes
 from smp_flightsim.closedloop.flight import initial_state, reference_from_trajectory
-from smp_flightsim.closedloop.loop import SimConfig, simulate
+from smp_flightsim.closedloop.loop import SimConfig, control_times, simulate
 from smp_flightsim.closedloop.platform import platform_limits
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.fidelity.motion import head_motion, specific_force_at_head
@@ -112,7 +112,7 @@ def measure(case: Case) -> CaseMeasurement:
     cfg, p = case.config, case.plan
     dt = cfg.dt_s
     duration = p.duration_s(dt)
-    grid = np.arange(int(math.floor(duration / dt + 1e-9))) * dt
+    grid = control_times(duration, dt)
     tr = aircraft_motion(case.input, p.omega_rad_s, case.amplitude, grid)
     res, ref = reference_from_trajectory(tr, cfg.washout, duration, cfg.control_rate_hz, cfg.plant_rate_hz)
     plant = PlantParams(uncertainty=preset(cfg.uncertainty), plant_rate_hz=cfg.plant_rate_hz)
