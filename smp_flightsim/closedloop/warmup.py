@@ -98,7 +98,7 @@ def compile_group(group: str) -> None:
         from cueing.washout import _filter_states
         from smp_flightsim.closedloop.flight import TabulatedReference, reference_from_trajectory  # noqa: F401  (imports the washout)
         from smp_flightsim.control.dob_smc import DobSmc
-        from smp_flightsim.control.interface import Measurement, ReferenceSample
+        from smp_flightsim.control.interface import COMMAND_SIZE, DK_HAT, SIGMA, Measurement, ReferenceSample, U
         from smp_flightsim.runlog import RunLogWriter
         from smp_flightsim.runlog.rows import AT, record, reference_table
 
@@ -108,8 +108,8 @@ def compile_group(group: str) -> None:
         c = DobSmc()
         c.step(c.initial_state(meas, ref), meas, ref, 0.02)
         table, near = reference_table(np.zeros(2), np.tile(pose, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)))
-        out = np.zeros(18)
-        record(AT, table[0], near, pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), out[0:6], out[6:12], out[12:18], 0, np.zeros(6),
+        out = np.zeros(COMMAND_SIZE)
+        record(AT, table[0], near, pose, np.zeros(6), pose, np.zeros(6), np.zeros(6), np.zeros(6), out[U], out[DK_HAT], out[SIGMA], 0, np.zeros(6),
                np.ones(6))  # fmt: skip
         f = translation_filter(2.5, 1.0, 0.25, 0.02)
         _filter_states(np.zeros((3, f.order)), np.zeros((2, 3)), f.a, f.b)

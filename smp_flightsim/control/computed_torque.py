@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from smp_flightsim.control import so3
-from smp_flightsim.control.interface import KernelController
+from smp_flightsim.control.interface import KernelController, U
 from smp_flightsim.jit import kernel
 from smp_flightsim.model.dynamics import Inertia, inverse_dynamics
 from smp_flightsim.model.kinematics import Geometry
@@ -28,7 +28,7 @@ def step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: np.nd
     w = prm[0]
     e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
     st[0] = so3.tracking_errors(pose, rate, rpose, rrate, racc, st[0], prm[1], e, ed, a_ff)
-    inverse_dynamics(b, a_ff + 2.0 * w * ed + w * w * e, rate[3:6], out[0:6])
+    inverse_dynamics(b, a_ff + 2.0 * w * ed + w * w * e, rate[3:6], out[U])
 
 
 @kernel

@@ -66,7 +66,7 @@ from smp_flightsim.control import so3
 from smp_flightsim.control.estimator import STATE_SIZE as EST_SIZE
 from smp_flightsim.control.estimator import EstimatorParams, estimator_init, estimator_update
 from smp_flightsim.control.gains import DOB_SMC_TUNED, RHO_D_ALL_ATTITUDES, DobSmcGains
-from smp_flightsim.control.interface import KernelController
+from smp_flightsim.control.interface import DK_HAT, SIGMA, KernelController, U
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import ObserverParams, encoder_motion, encoder_twist, observer_so3_update, observer_update
 from smp_flightsim.geometry import attitude as att
@@ -93,14 +93,14 @@ def _gain_array(g: DobSmcGains, o: ObserverParams, flag: float, init_sigma_zero:
 @kernel
 def _sliding_command(b: Inertia, prm: np.ndarray, e: np.ndarray, ed: np.ndarray, a_ff: np.ndarray, dk_rate: np.ndarray, w_hat: np.ndarray,
                      integral: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
-    """Eqs. (5)-(6) on SO(3) (module docstring) from the errors: out[0:6] = u, out[12:18] = sigma."""
+    """Eqs. (5)-(6) on SO(3) (module docstring) from the errors: out[U] = u, out[SIGMA] = sigma."""
     c1, c2, k1, p, rho = prm[0], prm[1:7], prm[7:13], prm[13:19], prm[19]
     sigma = ed + c1 * e + c2 * integral
     u = np.empty(6)
     inverse_dynamics(b, a_ff + c1 * ed + c2 * e - dk_rate, w_hat[3:6], u)
     sgn = np.sign(sigma)
-    out[0:6] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
-    out[12:18] = sigma
+    out[U] = u + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
+    out[SIGMA] = sigma
 
 
 @kernel
@@ -115,7 +115,7 @@ def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
     e, ed, a_ff = np.empty(6), np.empty(6), np.empty(6)
     st[EST_SIZE + 6] = so3.tracking_errors(pose_hat, w_hat, rpose, rrate, racc, st[EST_SIZE + 6], prm[20], e, ed, a_ff)
     _sliding_command(b, prm, e, ed, a_ff, dk_rate, w_hat, integral, out)
-    out[6:12] = dk
+    out[DK_HAT] = dk
     if not limited:
         integral += e * dt
 
@@ -149,7 +149,7 @@ def levant_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose
     w_hat = jqd + z1
     st[31] = so3.tracking_errors(pose, w_hat, rpose, rrate, racc, st[31], prm[26], e, ed, a_ff)  # ed: e_dot_hat
     _sliding_command(b, prm, e, ed, a_ff, z2, w_hat, integral, out)
-    out[6:12] = z1
+    out[DK_HAT] = z1
     if not limited:
         integral += e * dt
     q_prev[:] = q
@@ -204,10 +204,10 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     m, f, md, grav = nominal_terms(b, x, jqd + dk)
     sgn = np.sign(sigma)
     u = f + grav + m @ acc + 0.5 * (md @ sigma) + k1 * (sgn * np.abs(sigma) ** p) + rho * sgn
-    ef.body_command(x, u, out[0:6])
+    ef.body_command(x, u, out[U])
     out[6:9] = z1[0:3]
     att.body_from_euler_rates_into(x[3], x[4], z1[3:6], out[9:12])  # the slip estimate as body rates, like the true one
-    out[12:18] = sigma  # in the paper's coordinates (Euler rates)
+    out[SIGMA] = sigma  # in the paper's coordinates (Euler rates)
     st[6:12] = z0
     st[12:18] = z1
     st[18:24] = z2

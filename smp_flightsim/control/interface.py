@@ -12,7 +12,7 @@ the controller's module), which the closed loop (`closedloop.loop`) calls in its
 (selected by the controller's kind, `control.registry`) and `step` calls from Python (the rig
 link), so each equation has one implementation. Their state is a flat float64 array whose layout
 each controller's module documents; their output one array of `COMMAND_SIZE`, laid out as `U`,
-`DK_HAT` and `SIGMA` (the only place that layout is written).
+`DK_HAT` and `SIGMA` (the only place that layout is written; the kernels write by these names).
 """
 
 from __future__ import annotations

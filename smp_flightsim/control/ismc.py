@@ -24,7 +24,7 @@ import numpy as np
 from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
 from smp_flightsim.control.gains import RHO_D_ALL_ATTITUDES, IsmcGains
-from smp_flightsim.control.interface import KernelController
+from smp_flightsim.control.interface import SIGMA, KernelController, U
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.control.observer import encoder_twist
 from smp_flightsim.jit import kernel
@@ -62,8 +62,8 @@ def so3_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose: n
     sigma = ed + c1 * e + c2 * integral
     u = np.empty(6)
     inverse_dynamics(b, a_ff + c1 * ed + c2 * e, tw[3:6], u)
-    out[0:6] = u + rho * np.sign(sigma)
-    out[12:18] = sigma
+    out[U] = u + rho * np.sign(sigma)
+    out[SIGMA] = sigma
     if not limited:
         integral += e * dt
 
@@ -103,8 +103,8 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     sigma = ed + c1 * e + c2 * integral
     m, f, md, grav = nominal_terms(b, x, xd)
     u = f + grav + m @ (xrdd + c1 * ed + c2 * e) + 0.5 * (md @ sigma) + rho * np.sign(sigma)
-    ef.body_command(x, u, out[0:6])
-    out[12:18] = sigma
+    ef.body_command(x, u, out[U])
+    out[SIGMA] = sigma
     if not limited:
         integral += e * dt
 

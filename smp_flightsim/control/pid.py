@@ -27,7 +27,7 @@ import numpy as np
 from smp_flightsim.control import euler_form as ef
 from smp_flightsim.control import so3
 from smp_flightsim.control.gains import PidGains
-from smp_flightsim.control.interface import KernelController
+from smp_flightsim.control.interface import KernelController, U
 from smp_flightsim.control.ismc import RateSource, _euler_inputs, measured_twist, rate_flag
 from smp_flightsim.control.model_terms import nominal_terms
 from smp_flightsim.jit import kernel
@@ -51,10 +51,10 @@ def _so3_w(geo: Geometry, prm: np.ndarray, st: np.ndarray, pose: np.ndarray, rat
 @kernel
 def _command(b: Inertia, prm: np.ndarray, a: np.ndarray, omega: np.ndarray, out: np.ndarray) -> None:
     if prm[25] > 0.5:  # the literal reading: a is the force, plus the weight
-        out[0:6] = a
+        out[U] = a
         out[2] += b.mass * b.gravity
     else:
-        inverse_dynamics(b, a, omega, out[0:6])
+        inverse_dynamics(b, a, omega, out[U])
 
 
 @kernel
@@ -86,7 +86,7 @@ def euler_step(geo: Geometry, b: Inertia, prm: np.ndarray, st: np.ndarray, pose:
     a = prm[6:12] * w + prm[12:18] * integral + prm[18:24] * (w - w_prev) / dt
     m, f, _, grav = nominal_terms(b, x, xd)
     u = (a + grav) if prm[25] > 0.5 else (m @ a + f + grav)
-    ef.body_command(x, u, out[0:6])
+    ef.body_command(x, u, out[U])
     if not limited:
         integral += w * dt
     w_prev[:] = w
