@@ -2,9 +2,12 @@
 
 Acceleration in, platform position out: the classical high-pass (Reid & Nahon)
     HP(s) = s^2 / (s^2 + 2 zeta w s + w^2) * s / (s + w_b)        (the first-order stage optional)
-followed by double integration, so position P(s) = HP(s) / s^2. The state-space form also gives
-velocity s P and acceleration s^2 P exactly, so the three outputs are consistent derivatives of
-one another. Discretised by zero-order hold on the input.
+followed by double integration, so position P(s) = HP(s) / s^2. Discretised by zero-order hold
+on the input. The outputs at sample k: position and velocity, the continuous filter's at t_k, and
+acceleration, the mean of its acceleration over the step the held input u_k drives,
+(v_k+1 - v_k) / dt, so that the velocity output is exactly the sum of the acceleration output
+(the instantaneous s^2 P at t_k, C A^2 x_k + C A B u_k, is not: it departed from the velocity's
+differences by tens of percent on a fast onset).
 
 The state-space form and the discretisation are `scipy.signal.tf2ss` and
 `cont2discrete(..., method="zoh")` written out (the same operations, so the same numbers, tested):
@@ -43,11 +46,12 @@ def translation_filter(omega_n_rad_s: float, zeta: float, omega_b_rad_s: float |
         den = np.polymul(den, [1.0, omega_b_rad_s])
         num = np.array([1.0, 0.0])
     a, b, c = controllable_form(num, den)
-    c3 = np.vstack([c, c @ a, c @ a @ a])
-    d3 = np.array([0.0, c @ b, c @ a @ b])
-    if abs(d3[1]) > 1e-12:
+    if abs(c @ b) > 1e-12:
         raise AssertionError("position filter must have relative degree >= 2")
     ad, bd = zero_order_hold(a, b, dt_s)
+    cv = c @ a
+    c3 = np.vstack([c, cv, cv @ (ad - np.eye(len(ad))) / dt_s])
+    d3 = np.array([0.0, 0.0, cv @ bd / dt_s])
     return DiscreteFilter(ad, bd, c3, d3)
 
 

@@ -40,18 +40,16 @@ def _euler(quat: np.ndarray) -> np.ndarray:
 def test_filter_outputs_are_consistent_derivatives():
     f = translation_filter(2.5, 1.0, 0.25, DT)
     x = np.zeros(f.order)
-    ys, us = [], []
+    ys = []
     for k in range(1000):
-        u = math.sin(0.7 * k * DT)
+        u = math.sin(0.7 * k * DT) + (2.0 if k >= 100 else 0.0)  # a sine and a step: a fast onset
         ys.append(f.c @ x + f.d * u)
-        us.append(u)
         x = f.a @ x + f.b * u
-    y, u = np.array(ys), np.array(us)
-    np.testing.assert_allclose(np.gradient(y[:, 0], DT)[5:-5], y[5:-5, 1], atol=2e-4)
-    # the input is held over each step (ZOH): the velocity change over a step is the trapezoid of the
-    # acceleration at its start and just before its end (same held input)
-    acc_end = y[1:, 2] - f.d[2] * (u[1:] - u[:-1])
-    np.testing.assert_allclose(np.diff(y[:, 1]) / DT, 0.5 * (y[:-1, 2] + acc_end), atol=2e-4)
+    y = np.array(ys)
+    np.testing.assert_allclose(np.gradient(y[:, 0], DT)[5:95], y[5:95, 1], atol=2e-4)  # (before the step)
+    # the acceleration output is the velocity's change over the step its held input drives, exactly
+    np.testing.assert_allclose(np.diff(y[:, 1]), y[:-1, 2] * DT, rtol=0, atol=1e-12)
+    assert np.max(np.abs(y[:, 2])) > 1.0  # (the step moved it)
 
 
 def test_sustained_acceleration_returns_to_neutral():

@@ -10,20 +10,21 @@ rotation (roll, pitch, yaw) against 1:1, and pitch->surge, roll->sway against th
                   controller peaks, and more so the larger the amplitude: see below)
 translation (surge, sway, heave) against the washout's design H(s) = 0.6 s^3 / ((s + 2.5)^2 (s + 0.25)),
 continuous, whose position and velocity outputs lag it by half a control step (w dt / 2, dt = 20 ms):
-    0.1 rad/s:    gain within +/-15 %, phase within +/-5 deg (measured: heave -0.3 %, -0.1 deg;
-                  sway -6.2 %, +0.1 deg at 3.0 noise estimates; surge -1.6 %, -2.2 deg)
+    0.1 rad/s:    gain within +/-15 %, phase within +/-5 deg (measured: heave -0.4 %, -0.1 deg;
+                  surge and sway untested, below)
     1, 3.98 rad/s: gain within +/-3 %, phase -w dt / 2 +/- 1.5 deg (measured: within 0.8 %,
                   -0.4..-0.9 and -2.5..-2.6 deg against -0.57 and -2.28)
-    15.85 rad/s:  gain 0.88..1.01, phase -5..0 deg (measured 0.918..0.969, -1.7..-3.4 deg: the
+    15.85 rad/s:  gain 0.88..1.01, phase -5..0 deg (measured 0.957..0.971, -3.9..-4.7 deg: the
                   half step, -9.1 deg, is not there; it fails)
 A point is checked only where three noise estimates are at most the band's half-width in gain and
 in phase; elsewhere the noise, not the band, would decide, and the point is untested (not passed).
-Checked: every point but surge at 0.1 rad/s (three noise estimates are 6.2 deg of phase), 31 of 32.
+Checked: every point but surge and sway at 0.1 rad/s (three noise estimates are 5.5 and 5.7 deg of
+phase), 30 of 32.
 The same checks fail for a washout scale of 0.5 or 0.7 in the design, for the measured responses
 delayed by one control step, and for the translations delayed by half a step (`test_the_checks_can_fail`).
 
 Amplitude dependence (|H / H_small - 1|, H_small at a quarter of the amplitude): flagged at 15.85
-rad/s for every direct response and the rotational cross-couplings (measured 6.3..16.7 %, noise
+rad/s for every direct response and the rotational cross-couplings (measured 6.3..10.5 %, noise
 <= 0.7 %), nowhere else among the tested frequencies; the rotations' decided within 2 % at 0.1, 1
 and 3.98 rad/s (measured <= 0.7 %); the translational cross-couplings, noise, never decided.
 """
@@ -73,7 +74,7 @@ from smp_flightsim.model.params import GRAVITY_M_S2
 DT = OmctConfig().dt_s  # the control step, 20 ms
 TESTED = (FREQUENCIES_RAD_S[0], FREQUENCIES_RAD_S[5], FREQUENCIES_RAD_S[8], FREQUENCIES_RAD_S[11])  # 0.1, 1, 3.98, 15.85 rad/s
 COMPARED = ROTATIONS + TRANSLATIONS + ("pitch->surge", "roll->sway")  # the responses with an expected curve
-UNTESTED = {("surge", TESTED[0])}  # the points the noise leaves unchecked (module docstring)
+UNTESTED = {("surge", TESTED[0]), ("sway", TESTED[0])}  # the points the noise leaves unchecked (module docstring)
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +161,7 @@ def test_translation_follows_the_washout_design_and_rotation_is_one_to_one(measu
     bad = [v for v in results.values() if v not in (None, "untested")]
     assert not bad, bad
     assert {k for k, v in results.items() if v == "untested"} == UNTESTED
-    assert sum(v is None for v in results.values()) == len(COMPARED) * len(TESTED) - len(UNTESTED) == 31
+    assert sum(v is None for v in results.values()) == len(COMPARED) * len(TESTED) - len(UNTESTED) == 30
 
 
 def test_the_noise_makes_a_point_untested_not_passed(measured: OmctResult) -> None:
@@ -210,7 +211,7 @@ def test_the_amplitude_dependence_is_flagged_where_it_is_measured(measured: Omct
         assert resp.dependence_resolved[:3].all() and (resp.dependence[:3] < 0.01).all(), (n, resp.dependence)
         assert 0.05 < resp.dependence[3] < 0.08, (n, resp.dependence)
     for n in TRANSLATIONS:
-        assert 0.1 < measured.responses[n].dependence[3] < 0.2, (n, measured.responses[n].dependence)
+        assert 0.07 < measured.responses[n].dependence[3] < 0.13, (n, measured.responses[n].dependence)
     for n in ("surge->pitch", "sway->roll"):
         assert not measured.responses[n].dependence_resolved.any(), n
     warning = amplitude_warning(measured)

@@ -17,8 +17,7 @@ alpha the body rate and its derivative (body axes), r the head offset (body axes
   (omega dt) (1.7 % at 15.85 rad/s and 50 Hz).
 - The reference's (what the washout and the rotation stage asked of the platform): the same from
   the logged reference velocity and body rates, so that it and the platform's are alike (the
-  logged reference acceleration is the washout filter's own output, sampled after each held
-  input, which departs from the derivative of its velocity output by up to tens of percent).
+  logged reference acceleration is each step's mean, `cueing.filters`, not a central difference).
 g is the plant's (`model.params.GRAVITY_M_S2`).
 
 Rows: the longest stretch on one uniform time step in which the aircraft is known (a live run

@@ -53,19 +53,18 @@ input is flown again at `small_fraction` (a quarter) of its amplitude and each p
 its gain is resolved at both amplitudes and the dependence exceeds `AMPLITUDE_BOUND` (2 %) by more
 than three noise estimates; `*` when the noise leaves its side of the bound open. A flagged point
 is the platform's property, not a failure of the test: a warning, exit status 0. Measured
-(dob-smc, rig, seed 0): flagged at 10 rad/s roll, pitch, yaw 3.2..3.6 %, surge, sway 8.8..9.1 %
-(heave 2.1 +/- 0.3 %, open), at 15.85 rad/s roll, pitch, yaw 6.3..6.5 %, surge, sway, heave
-11.6..16.7 %, and the rotational cross-couplings with their rotations; at or below 6.31 rad/s
-every decided point is within 1.2 % (open: surge and sway below 1.6 rad/s and heave at 2.5, in
-the noise, and roll, roll->sway, surge, sway at 6.31, 1.4..3.5 % within three noise estimates of
-2 %; the translational cross-couplings, noise, everywhere).
+(dob-smc, rig, seed 0): flagged at 10 rad/s roll, pitch, yaw 3.2..3.6 %, surge, sway, heave
+5.5..7.1 %, at 15.85 rad/s roll, pitch, yaw 6.3..6.5 %, surge, sway, heave 9.0..10.5 %, and the
+rotational cross-couplings with their rotations; at or below 6.31 rad/s the rotations within
+0.7 %, heave within 0.9 %, surge and sway from 1.6 rad/s up 0.2..3.5 % (below it, in the noise,
+2..24 %; the translational cross-couplings, noise, everywhere).
 The amplitudes, decided by measurement at 15.85 rad/s: the rotation's gain falls with the
 amplitude without levelling off (roll 1.078, 1.047, 1.017, 0.967, 0.907 at 25, 12.5, 6.25, 3.1,
 1.6 % of the allowance: the controller's peak shrinks, then the friction takes over; with
 uncertainty "none" it levels off at 1.04 below 6 %), so no smaller amplitude gives a small-signal
 response, and the dependence over a quarter is least at 25 % (6.3 %; 8.8 % at 12.5 %, 12.6 % at
 6.25 %): the rule keeps 25 %. Translation does level off at small amplitudes (at 15.85 rad/s
-below 2.5 % of the limits, 1.10 of the design against 0.92..0.97 at 10 %; at 10 rad/s below
+below 2.5 % of the limits, 1.10 of the design against 0.92..0.97 at 10 %, figures from before the washout's acceleration output became each step's mean, 0.96..0.97 at 10 % since; at 10 rad/s below
 1.25 %, 0.95..0.96 and phase 0 against 0.93..0.95 and -5..-6 deg), but there the low frequencies
 drown in the noise (at 2.5 % the surge's is 17 % and 31 % of the designed gain at 0.1 and 0.16
 rad/s): the rule keeps 10 %, and the JSON's `small_amplitude_*` (2.5 %) is the small-signal
