@@ -41,7 +41,7 @@ def test_commands_equal_the_per_step_sum():
 
 
 def test_builtins_and_aircraft_list():
-    assert set(builtin_maneuvers()) == {"phugoid", "dutch-roll", "loop", "split-s", "slow-roll", "fighter-roll", "hard-loop", "spin-entry"}
+    assert set(builtin_maneuvers()) == {"phugoid", "dutch-roll", "loop", "split-s", "slow-roll", "fighter-roll", "hard-loop", "spin-entry", "turn"}
     assert {"c172x", "737", "f16"} <= set(known_aircraft())
 
 

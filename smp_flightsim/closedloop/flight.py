@@ -22,8 +22,9 @@ from aircraft.jsbsim_source import jsbsim_trajectory
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
-from cueing.chain import CUE_QUAT, CUE_RATE, ChainResult
+from cueing.chain import CUE_QUAT, CUE_RATE, CUE_TILT, ChainResult, Cueing
 from cueing.cue_gap import CueGapSummary, cue_gap_summary
+from cueing.perceptual import Plan
 from cueing.rotation import FeasibilityParams, RotationResult
 from cueing.washout import CueSeries, WashoutParams, WashoutResult
 from smp_flightsim.closedloop.logged import simulate_logged
@@ -59,6 +60,7 @@ class CueReport:
     result: RotationResult
     gap: CueGapSummary
     params: FeasibilityParams
+    plan: Plan | None = None  # the perceptual optimiser's, when it chose the attitude
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,7 @@ class FlightSpec:
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0
     seed: int = 0
+    cueing: Cueing = field(default_factory=Cueing)
 
     def plant(self) -> PlantParams:
         """The simulated plant this flight flies on."""
@@ -141,23 +144,24 @@ def feasible_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel:
     return _tabulated(t, platform_chain(WashoutParams(), dt, feasibility, mech).make_feasible(pose, rate, accel, specific_force), feasibility)
 
 
-def reference_from_trajectory(
-    tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0, plant_rate_hz: float = 1000.0
-) -> tuple[WashoutResult, TabulatedReference]:
-    """A flight trajectory on the control grid through the cueing chain (`cueing.chain`): the
-    washout's output and the platform reference, with the aircraft's specific force unless the
-    trajectory's was made up (`meta["specific_force_assumed"]`: not logged)."""
+def reference_from_trajectory(tr: FlightTrajectory, params: WashoutParams, duration_s: float, control_rate_hz: float = 50.0,
+                              plant_rate_hz: float = 1000.0, cueing: Cueing = Cueing()) -> tuple[WashoutResult, TabulatedReference]:  # fmt: skip
+    """A flight trajectory on the control grid through the cueing chain (`cueing.chain`, the
+    attitude cued by `cueing`): the washout's output and the platform reference, with the
+    aircraft's specific force unless the trajectory's was made up (`meta["specific_force_assumed"]`:
+    not logged). ValueError when a tilting mode needs the specific force the trajectory lacks."""
     dt = control_period(plant_rate_hz, control_rate_hz)
     t = control_times(duration_s, dt)
-    res = platform_chain(params, dt).run(cue_series(tr, t), specific_force_known=not tr.meta.get("specific_force_assumed"))
+    res = platform_chain(params, dt, cueing=cueing).run(cue_series(tr, t), specific_force_known=not tr.meta.get("specific_force_assumed"))
     assert res.washout is not None
     return res.washout, _tabulated(t, res, FeasibilityParams())
 
 
 def _tabulated(t: np.ndarray, res: ChainResult, feasibility: FeasibilityParams) -> TabulatedReference:
-    """The chain's output on the grid t as the loop's reference, with the cue-gap figures."""
-    gap = cue_gap_summary(t, res.rotation, res.cue[:, CUE_QUAT], res.cue[:, CUE_RATE], res.capability, feasibility)
-    return TabulatedReference(t, res.pose, res.rate, res.accel, res.cue, CueReport(res.rotation, gap, feasibility))
+    """The chain's output on the grid t as the loop's reference, with the cue-gap figures (of the
+    rotation stage against what it was asked: the mode's attitude)."""
+    gap = cue_gap_summary(t, res.rotation, res.asked_quat, res.asked_rate, res.capability, feasibility)
+    return TabulatedReference(t, res.pose, res.rate, res.accel, res.cue, CueReport(res.rotation, gap, feasibility, res.plan))
 
 
 AXES = ("roll", "pitch", "yaw")
@@ -174,8 +178,14 @@ def cue_report(ref: TabulatedReference) -> dict[str, Any]:
     peaks = rates.argmax(axis=0)
     p = ref.rotation.params
     demand = ref.rotation.result.demand
+    tilt = np.degrees(ref.cue[:, CUE_TILT])
+    plan = ref.rotation.plan
     return {
         "cue_gap": ref.rotation.gap.as_dict(),
+        "tilt": {"max_deg": float(tilt.max()), "mean_deg": float(tilt.mean())},
+        "optimiser": None if plan is None else {"passes": plan.passes, "converged": plan.converged, "objective": plan.objective,
+                                                "last_step_rad": plan.last_step_rad, "status": plan.status, "solve_s": plan.solve_s,
+                                                "knots": len(plan.knot_s)},
         "drive_demand": {"rate_share_max": float(demand[:, 0].max()), "accel_share_max": float(demand[:, 1].max()),
                          "rate_share_allowed": 1.0 - p.rate_margin, "accel_share_allowed": 1.0 - p.accel_margin},
         "aircraft_rates": {a: {"peak_deg_s": float(rates[k, i]), "at_s": float(ref.time_s[k]), "platform_deg_s": float(cap[k, i]),
@@ -199,6 +209,18 @@ def cue_warning(report: dict[str, Any]) -> str | None:
             f"{gap['above_1deg_s']:.2f} s, at most {gap['max_deg']:.1f} deg")  # fmt: skip
 
 
+def cueing_line(mode: str, summary: dict[str, Any]) -> str | None:
+    """What a tilting mode did, in one line (None one to one)."""
+    if mode == "one-to-one" or "tilt" not in summary:
+        return None
+    tilt, opt = summary["tilt"], summary.get("optimiser")
+    line = f"cueing {mode}: the cockpit up to {tilt['max_deg']:.1f} deg off the aircraft's attitude (mean {tilt['mean_deg']:.1f})"
+    if opt is not None:
+        line += (f"; optimiser {opt['passes']} passes over {opt['knots']} knots, {opt['solve_s']:.2f} s in the solver, "
+                 + ("converged" if opt["converged"] else f"NOT converged (stopped at the pass limit, last step {opt['last_step_rad']:.1e} rad: the best tilt so far)"))
+    return line
+
+
 class PreparedFlight(NamedTuple):
     """A maneuver flown in JSBSim and through the cueing chain, ready for the platform: the
     aircraft's trajectory, its mode fit (or why none), the washout's output and the reference."""
@@ -218,7 +240,7 @@ def prepare(spec: FlightSpec) -> PreparedFlight:
         mode, mode_error = fit_mode(tr, m.mode_name, m.mode_signal, m.mode_fit_from_s), None
     except (ValueError, RuntimeError) as exc:
         mode, mode_error = None, str(exc)
-    res, ref = reference_from_trajectory(tr, spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz)
+    res, ref = reference_from_trajectory(tr, spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz, spec.cueing)
     return PreparedFlight(tr, mode, mode_error, res, ref)
 
 
@@ -260,6 +282,7 @@ def flight_metadata(spec: FlightSpec, tr: FlightTrajectory, mode: ModeFit | None
         "washout": {"scale": list(spec.washout.scale), "omega_n_rad_s": spec.washout.omega_n_rad_s, "zeta": spec.washout.zeta,
                     "omega_b_rad_s": spec.washout.omega_b_rad_s, "limits": {"position_m": list(platform_limits().position_m)}},
         "mode": None if mode is None else {"name": mode.name, "signal": mode.signal, "period_s": mode.period_s, "damping_ratio": mode.damping_ratio},
+        "cueing": spec.cueing.as_dict(),
     }  # fmt: skip
 
 

@@ -9,7 +9,7 @@ from functools import partial
 
 import numpy as np
 
-from cueing.chain import CueChain, Platform
+from cueing.chain import CueChain, Cueing, Platform
 from cueing.limits import TranslationLimits
 from cueing.rotation import FeasibilityParams, RotationCapability
 from cueing.washout import WashoutParams
@@ -53,6 +53,6 @@ def smp_platform(mech: MechanicalParams = MechanicalParams()) -> Platform:
 
 
 def platform_chain(washout: WashoutParams, dt_s: float, feasibility: FeasibilityParams = FeasibilityParams(),
-                   mech: MechanicalParams = MechanicalParams()) -> CueChain:  # fmt: skip
-    """The cueing chain for the SMP (`cueing.chain`), one control period dt_s."""
-    return CueChain(washout, smp_platform(mech), dt_s, feasibility)
+                   mech: MechanicalParams = MechanicalParams(), cueing: Cueing = Cueing()) -> CueChain:  # fmt: skip
+    """The cueing chain for the SMP (`cueing.chain`), one control period dt_s, the attitude cued by `cueing`."""
+    return CueChain(washout, smp_platform(mech), dt_s, feasibility, cueing)

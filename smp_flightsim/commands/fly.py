@@ -15,6 +15,7 @@ from cueing.washout import WashoutFileError, WashoutParams, load_washout_params
 from smp_flightsim.closedloop.flight import (
     FlightSpec,
     cue_warning,
+    cueing_line,
     euler_singularity,
     initial_state,
     prepare,
@@ -49,6 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--washout", dest="washout_file", type=Path, default=None, metavar="FILE",
                    help="TOML overriding washout parameters (scale, omega_n_rad_s, zeta, omega_b_rad_s, heading_offset)")  # fmt: skip
     p.add_argument("--washout-scale", default=None, metavar="SX,SY,SZ", help="translational scale per axis")
+    options.cueing(p)
     options.view_switch(p, "watch the run live in the browser, then replay it there (Ctrl-C to stop)", "no viewer (the default)")
     options.viewer(p)
     p.add_argument("--no-pace", dest="pace", action="store_false", help="with --view: do not slow the run to real time")
@@ -119,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
         controller = make_controller(args.controller)
-        spec = FlightSpec(maneuver, _washout(args), preset(args.uncertainty), seed=args.seed)
+        spec = FlightSpec(maneuver, _washout(args), preset(args.uncertainty), seed=args.seed, cueing=options.cueing_of(args))
     except (ManeuverError, ValueError) as exc:
         raise UserError(str(exc)) from None
     ensure_compiled()
@@ -164,6 +166,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"mode fit: {mode_error}")
     print(render(summary))
+    if (line := cueing_line(spec.cueing.mode, summary)) is not None:
+        print(line)
     if (warn := cue_warning(summary)) is not None:
         print(f"warning: {warn}", file=sys.stderr)
     ws = result.washout.final_state

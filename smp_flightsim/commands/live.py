@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from cueing.rotation import FeasibilityParams
 from cueing.washout import WashoutParams
 from smp_flightsim.closedloop.logged import record
 from smp_flightsim.closedloop.loop import run_metadata
@@ -54,6 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.log(p, "run log CSV (default runs/live-<controller>-<time>.csv)")
     options.duration(p, "park and end after S seconds (default: until Ctrl-C)")
     options.view_switch(p, "watch the platform live in the browser", "no viewer (the default, as for fly)")
+    options.cueing(p)
     p.add_argument("--pilot", action="store_true", help="run JSBSim here in real time, flown from the viewer's Pilot controls (opens the viewer)")
     p.add_argument("--aircraft", default="c172x", metavar="NAME", help="with --pilot: any aircraft shipped with JSBSim (default c172x)")
     options.viewer(p, "viewer address (default 127.0.0.1)")
@@ -134,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"refused: {why}; on the rig that would turn the cockpit over")
         print(f"warning: {why}", file=sys.stderr)
     plant = PlantParams(uncertainty=uncertainty)
-    cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), smp_platform(), LiveParams())
+    mode = options.cueing_of(args)
+    if mode.mode == "perceptual":
+        raise UserError("--cueing perceptual plans over a horizon and is not available live yet: one-to-one or tilt")
+    cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), smp_platform(), LiveParams(), FeasibilityParams(), mode)
     ensure_compiled()
     warm_up(make_controller(args.controller), plant, LiveCueing(*cueing_args))
     path = args.log or default_log_path(args.runs_dir, f"live-{'pilot-' + args.aircraft + '-' if args.pilot else ''}{controller.name}")
@@ -152,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         cleanup.callback(packets.close)
         meta = {"scenario": None, "maneuver": "live", "aircraft": args.aircraft if args.pilot else None,
                 "live": {"listen": f"{telemetry.address[0]}:{telemetry.address[1]}", "pilot": args.pilot, "params": asdict(LiveParams()),
-                         "telemetry_csv": telemetry_path(path).name}}  # fmt: skip
+                         "telemetry_csv": telemetry_path(path).name}, "cueing": mode.as_dict()}  # fmt: skip
         viewer = None
         if args.view or args.pilot:
             from smp_flightsim.viewer.live import start_viewer

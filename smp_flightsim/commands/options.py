@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from smp_flightsim.commands.errors import UserError
 
 if TYPE_CHECKING:
+    from cueing.chain import Cueing
     from smp_flightsim.paper.scenario import Scenario
 
 RUNS_DIR = Path("runs")  # where logs and results go when the user names none (relative to the working directory)
@@ -24,6 +25,30 @@ def uncertainty(p: argparse.ArgumentParser, default: str | None = "rig", help: s
     from smp_flightsim.model.uncertainty import PRESETS
 
     p.add_argument("--uncertainty", choices=sorted(PRESETS), default=default, help=help)
+
+
+def cueing(p: argparse.ArgumentParser) -> None:
+    from cueing.chain import CUEING_MODES
+
+    p.add_argument("--cueing", choices=CUEING_MODES, default="one-to-one",
+                   help="the attitude: one-to-one (the default), tilt (tilted at 3 deg/s to put gravity along the aircraft's load), "
+                        "perceptual (chosen by optimisation on the vestibular models); docs/cueing.md")  # fmt: skip
+    p.add_argument("--cueing-file", type=Path, default=None, metavar="FILE",
+                   help="TOML of the tilting modes' parameters: [tilt] rate_deg_s, [perceptual] weights, thresholds, sample_hz, ...")  # fmt: skip
+
+
+def cueing_of(args: argparse.Namespace) -> Cueing:
+    """The `cueing.chain.Cueing` the --cueing options ask for; UserError on a bad file."""
+    from cueing.chain import Cueing, CueingFileError, load_cueing
+
+    if args.cueing_file is None:
+        return Cueing(args.cueing)
+    if args.cueing == "one-to-one":
+        raise UserError("--cueing-file needs --cueing tilt or perceptual")
+    try:
+        return load_cueing(args.cueing_file, args.cueing)
+    except CueingFileError as exc:
+        raise UserError(str(exc)) from None
 
 
 def seed(p: argparse.ArgumentParser) -> None:

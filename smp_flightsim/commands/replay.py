@@ -23,6 +23,7 @@ from smp_flightsim.closedloop.flight import (
     TabulatedReference,
     cue_report,
     cue_warning,
+    cueing_line,
     euler_singularity,
     initial_state,
     reference_from_trajectory,
@@ -43,6 +44,7 @@ from smp_flightsim.runlog import RunLog, RunLogError, default_log_path, read_run
 from smp_flightsim.runlog.columns import (
     CUE_COLUMNS,
     CUE_FORCE,
+    CUE_TILT,
     POSE_COLUMNS,
     QUAT,
     REF_ACCEL_COLUMNS,
@@ -67,6 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.controller(p, None, "controller for a flight log or --refly")
     p.add_argument("--refly", action="store_true", help="fly a run log's reference again and print both side by side")
     options.uncertainty(p, None, "plant uncertainty (default: the log's, or rig)")
+    options.cueing(p)
     p.add_argument("--format", dest="fmt", choices=ALL_FORMATS, default=None, help="override the detected format")
     options.seed(p)
     options.log(p, "run log to write (default under runs/)", "OUT")
@@ -128,7 +131,8 @@ def _reference_from_log(log: RunLog, neutral: np.ndarray) -> TabulatedReference:
     cue = log.array(CUE_COLUMNS[0:8]) if all(c in log.data for c in CUE_COLUMNS[0:8]) else None
     if cue is not None and np.all(np.isfinite(cue)):
         force = log.array(CUE_FORCE) if all(c in log.data for c in CUE_FORCE) else np.full((len(cue), 3), np.nan)  # older logs: unknown
-        cue = np.hstack([cue, force])
+        tilt = log.data[CUE_TILT] if CUE_TILT in log.data else np.zeros(len(cue))  # older logs: one to one
+        cue = np.hstack([cue, force, np.radians(tilt)[:, None]])
         cue[:, 0:4] /= np.linalg.norm(cue[:, 0:4], axis=1, keepdims=True)
         cue[:, 4:8] *= math.pi / 180.0  # the aircraft's rates and the gap kept in the re-flown log
     else:
@@ -169,6 +173,8 @@ def _simulate_logged(controller: Any, ref: TabulatedReference, plant: PlantParam
 
 def replay_run_log(args: argparse.Namespace) -> Path:
     """Print the log's metrics (and re-fly it); returns the log to show: the re-flown one or PATH."""
+    if args.cueing != "one-to-one" or args.cueing_file is not None:
+        raise UserError("--cueing cues a flight log; a run log's reference was cued when it was flown (--refly flies it again as it is)")
     log = _read_run_log(args.path)
     meta = log.meta
     t_from = float((meta.get("summary") or {}).get("metric_from_s", 0.0))
@@ -228,9 +234,12 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     duration = float(tr.time_s[-1])
     if duration < 0.1:
         raise UserError(f"{args.path}: the log covers {duration:.3f} s, too short to replay")
-    params = WashoutParams()
+    params, cueing = WashoutParams(), options.cueing_of(args)
     ensure_compiled()
-    res, ref = reference_from_trajectory(tr, params, duration)
+    try:
+        res, ref = reference_from_trajectory(tr, params, duration, cueing=cueing)
+    except ValueError as exc:
+        raise UserError(f"{args.path}: {exc}") from None
     try:
         initial = initial_state(ref, plant)
     except ValueError as exc:
@@ -238,12 +247,14 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     config = SimConfig(duration, 50.0, args.seed)
     out = args.log or default_log_path(options.RUNS_DIR, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
-            "flight_log_notes": list(tr.meta.get("notes", []))}
+            "flight_log_notes": list(tr.meta.get("notes", [])), "cueing": cueing.as_dict()}
     summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
         print(f"note: {note}")
     print(render(summary))
+    if (line := cueing_line(cueing.mode, summary)) is not None:
+        print(line)
     if (warn := cue_warning(summary)) is not None:
         print(f"warning: {warn}", file=sys.stderr)
     if res.final_state.exceed_velocity or res.final_state.exceed_acceleration:

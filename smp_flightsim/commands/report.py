@@ -11,7 +11,18 @@ from typing import Any
 
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.fidelity.motion import head_motion
-from smp_flightsim.fidelity.report import REPORT_FILES, REPORT_FORMAT, analyse, headline, table_rows, write_report
+from smp_flightsim.fidelity.report import (
+    REPORT_FILES,
+    REPORT_FORMAT,
+    Report,
+    analyse,
+    compare,
+    comparison_rows,
+    force_error_rms,
+    headline,
+    table_rows,
+    write_report,
+)
 from smp_flightsim.runlog import RunLog, RunLogError, read_run_log
 
 HELP = "what the pilot perceives in the aircraft and on the platform over a run log: an HTML page, its figures' JSON and PNGs"
@@ -22,6 +33,8 @@ DESCRIPTION = ("From a flight's run log: the aircraft's and the platform's body 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, metavar="LOG", help="a run log (CSV with its JSON sidecar) of a flight (fly, replay, live)")
+    p.add_argument("--compare", type=Path, default=None, metavar="B.csv",
+                   help="a second run log of the same flight (another cueing mode, controller or rig): both side by side per channel")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write (default: LOG's name with .report, beside it)")
     p.add_argument("--head", default=None, metavar="X,Y,Z", help="where the platform's motion is taken: the pilot's head from the cockpit centre, m, "
                    "cockpit axes forward-left-up (default 0,0,0; a negative first value as --head=-0.1,0,0.3); the aircraft's is at its pilot")
@@ -66,28 +79,59 @@ def describe(log: RunLog) -> dict[str, Any]:
             "status": m.get("status"), "rows": log.rows}  # fmt: skip
 
 
-def run(args: argparse.Namespace) -> int:
-    log_path, out, offset = args.log, args.out, parse_head(args.head)
+def label(log: RunLog, fallback: str) -> str:
+    """A run's short name for a comparison: its cueing mode, else `fallback`."""
+    cueing = log.meta.get("cueing")
+    return str(cueing.get("mode")) if isinstance(cueing, dict) and cueing.get("mode") else fallback
+
+
+def _analysed(path: Path, offset: tuple[float, float, float]) -> tuple[RunLog, Report]:
     try:
-        log = read_run_log(log_path)
+        log = read_run_log(path)
     except RunLogError as exc:
         raise UserError(str(exc)) from None
-    out = out or default_out(log_path)
-    _claim(out)
     try:
-        report = analyse(head_motion(log, offset))
+        return log, analyse(head_motion(log, offset))
     except ValueError as exc:
-        raise UserError(f"{log_path}: {exc}") from None
-    meta = describe(log)
-    try:
-        paths = write_report(report, meta, out)
-    except OSError as exc:
-        raise UserError(f"cannot write the report in {out}: {exc}") from None
-    rows = table_rows(report)
+        raise UserError(f"{path}: {exc}") from None
+
+
+def _print_table(rows: list[list[str]]) -> None:
     widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
     for r in rows:
-        print("  ".join(v.rjust(w) if j else v.ljust(w) for j, (v, w) in enumerate(zip(r, widths))))
+        print("  ".join(v.rjust(w) if j else v.ljust(w) for j, (v, w) in enumerate(zip(r, widths))).rstrip())
+
+
+def run(args: argparse.Namespace) -> int:
+    log_path, out, offset = args.log, args.out, parse_head(args.head)
+    log, report = _analysed(log_path, offset)
+    out = out or default_out(log_path)
+    comparison = None
+    if args.compare is not None:
+        log_b, report_b = _analysed(args.compare, offset)
+        same = [k for k in ("maneuver", "aircraft") if log.meta.get(k) != log_b.meta.get(k)]
+        if same:
+            raise UserError(f"--compare {args.compare}: not the same flight ({same[0]} {log.meta.get(same[0])!r} against {log_b.meta.get(same[0])!r})")
+        la, lb = label(log, "A"), label(log_b, "B")
+        if la == lb:
+            la, lb = f"{la} (A)", f"{lb} (B)"
+        try:
+            comparison = (compare(report, report_b, la, lb), describe(log_b))
+        except ValueError as exc:
+            raise UserError(f"--compare {args.compare}: {exc}") from None
+    _claim(out)
+    meta = describe(log)
+    try:
+        paths = write_report(report, meta, out, comparison)
+    except OSError as exc:
+        raise UserError(f"cannot write the report in {out}: {exc}") from None
+    _print_table(table_rows(report))
+    if (vector := force_error_rms(report)) is not None:
+        print(f"perceived specific-force error (vector) RMS {vector:.3g} m/s^2")
     for line in [*headline(report), *report.notes]:
         print(line)
+    if comparison is not None:
+        print(f"\nagainst {args.compare} ({comparison[0].label_a} / {comparison[0].label_b}):")
+        _print_table(comparison_rows(comparison[0]))
     print(f"report {paths[0]} (figures: {paths[1]}, {len(paths) - 2} PNG)")
     return 0

@@ -199,6 +199,67 @@ def analyse(motion: HeadMotion, params: PerceptionParams = PerceptionParams()) -
     return Report(t, dt, motion.head_m, params, channels, series, tuple(notes))
 
 
+def force_error_rms(report: Report) -> float | None:
+    """The perceived specific-force error as a vector, RMS over the run (m/s^2): sqrt(mean |e|^2)
+    over surge, sway and heave; None without the aircraft's specific force."""
+    names = CHANNELS[3:6]
+    if not all(n in report.series for n in names):
+        return None
+    err = np.column_stack([report.series[n].platform_perceived - report.series[n].aircraft_perceived for n in names])
+    return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Two runs of one flight side by side (`compare`): their reports and labels."""
+
+    a: Report
+    b: Report
+    label_a: str
+    label_b: str
+
+
+COMPARED_FIGURES = ("perceived_error_rms", "perceived_error_max", "false_cue_s", "spurious_cue_s", "delay_s")
+
+
+def compare(a: Report, b: Report, label_a: str, label_b: str) -> Comparison:
+    """The comparison of two reports on one flight; ValueError when their time grids differ (not
+    the same flight, or not the same length)."""
+    if len(a.time_s) != len(b.time_s) or abs(a.dt_s - b.dt_s) > 1e-9 or abs(float(a.time_s[0] - b.time_s[0])) > 1e-6:
+        raise ValueError(f"the two logs are not on one time grid ({len(a.time_s)} rows every {a.dt_s * 1e3:g} ms against "
+                         f"{len(b.time_s)} every {b.dt_s * 1e3:g} ms): compare two runs of the same flight")  # fmt: skip
+    return Comparison(a, b, label_a, label_b)
+
+
+def comparison_rows(c: Comparison) -> list[list[str]]:
+    """Per channel, A and B side by side (display units), header first; the specific-force vector last."""
+    la, lb = c.label_a, c.label_b
+    rows = [["channel", "unit", f"perceived error RMS {la} / {lb}", f"max {la} / {lb}", f"false cues s {la} / {lb}",
+             f"spurious cues s {la} / {lb}", f"delay ms {la} / {lb}"]]  # fmt: skip
+    for name in CHANNELS:
+        ca, cb = c.a.channels.get(name), c.b.channels.get(name)
+        if ca is None or cb is None:
+            rows.append([name, "m/s^2", *(["n/a"] * 5)])
+            continue
+        unit, scale = _UNITS_SHOWN[ca.unit]
+        rows.append([name, unit, f"{_fmt(ca.perceived_error_rms, scale)} / {_fmt(cb.perceived_error_rms, scale)}",
+                     f"{_fmt(ca.perceived_error_max, scale)} / {_fmt(cb.perceived_error_max, scale)}", f"{ca.false_cue_s:.2f} / {cb.false_cue_s:.2f}",
+                     f"{ca.spurious_cue_s:.2f} / {cb.spurious_cue_s:.2f}", f"{_fmt(ca.delay_s, 1e3)} / {_fmt(cb.delay_s, 1e3)}"])  # fmt: skip
+    va, vb = force_error_rms(c.a), force_error_rms(c.b)
+    rows.append(["specific force (vector)", "m/s^2", f"{_fmt(va)} / {_fmt(vb)}", "", "", "", ""])
+    return rows
+
+
+def comparison_json(c: Comparison, meta_b: dict[str, Any]) -> dict[str, Any]:
+    """The comparison for report.json: B's log, labels, and per channel each figure for A and B."""
+    def figures_of(ch: Channel | None) -> dict[str, float | None] | None:
+        return None if ch is None else {k: _num(getattr(ch, k)) for k in COMPARED_FIGURES}
+
+    return {"log": meta_b, "label_a": c.label_a, "label_b": c.label_b,
+            "channels": {n: {"a": figures_of(c.a.channels.get(n)), "b": figures_of(c.b.channels.get(n))} for n in CHANNELS},
+            "specific_force_error_rms_m_s2": {"a": force_error_rms(c.a), "b": force_error_rms(c.b)}}  # fmt: skip
+
+
 def headline(report: Report) -> list[str]:
     """The sentences a reader needs first: delays over the limit, false and spurious cues, and the specific-force
     mismatch one-to-one attitude with a few decimetres of travel cannot avoid."""
@@ -217,8 +278,8 @@ def headline(report: Report) -> list[str]:
     worst = max(forces, key=lambda c: c.raw_error_max, default=None)
     if worst is not None and worst.raw_error_max > 0.1 * GRAVITY_M_S2:
         out.append(f"Specific-force mismatch: on {worst.name} the aircraft's reached {worst.aircraft_peak / GRAVITY_M_S2:.2f} g and the platform's "
-                   f"{worst.platform_peak / GRAVITY_M_S2:.2f} g, {worst.raw_error_max / GRAVITY_M_S2:.2f} g apart at most: with the attitude one to one "
-                   "and a few decimetres of travel the platform presents gravity tilted as the aircraft's attitude, not the aircraft's load factor.")  # fmt: skip
+                   f"{worst.platform_peak / GRAVITY_M_S2:.2f} g, {worst.raw_error_max / GRAVITY_M_S2:.2f} g apart at most: a few decimetres of travel cannot present a sustained load "
+                   "factor, and with the attitude one to one the platform presents gravity tilted as the aircraft's attitude, not where its load points.")  # fmt: skip
     if not out:
         out.append("No delay above 150 ms, no reversed or spurious cue, and the specific force within 0.1 g.")
     return out
@@ -305,6 +366,7 @@ def as_json(report: Report, meta: dict[str, Any], figs: Sequence[Figure]) -> dic
         "headline": headline(report),
         "notes": list(report.notes),
         "channels": {n: None if c is None else {k: _num(v) if isinstance(v, float) else v for k, v in asdict(c).items()} for n, c in report.channels.items()},
+        "specific_force_error_rms_m_s2": force_error_rms(report),
         "figures": [{"name": f.name, "title": f.title, "stride": stride, "time_s": f.time_s[::stride].tolist(),
                      "panels": [{"title": t, "y_label": y, "series": [{"label": lab, "y": v[::stride].tolist()} for lab, v in lines]}
                                 for t, y, lines in f.panels]} for f in figs],
@@ -331,9 +393,15 @@ def table_rows(report: Report) -> list[list[str]]:
     return rows
 
 
-def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure, bytes]]) -> str:
-    """One static page (no server, no script): what was flown, the headline, the table, the notes
-    and the figures inlined as PNG."""
+def _html_table(rows: list[list[str]]) -> str:
+    e = html.escape
+    return ("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in rows[0]) + "</tr>"
+            + "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows[1:]) + "</table>")  # fmt: skip
+
+
+def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure, bytes]], comparison: tuple[Comparison, dict[str, Any]] | None = None) -> str:
+    """One static page (no server, no script): what was flown, the headline, the table (and the
+    comparison with a second run when given), the notes and the figures inlined as PNG."""
     e = html.escape
     rows = table_rows(report)
     flown = ", ".join(f"{k} {e(str(v))}" for k, v in meta.items() if v not in (None, "") and k != "log")
@@ -345,13 +413,16 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
         f"<h1>Motion fidelity</h1><p><code>{e(str(meta.get('log', '')))}</code><br>{flown}; head at {e(str(list(report.head_m)))} m from the "
         "cockpit centre (forward, left, up)</p>",
         "<h2>In short</h2><ul>" + "".join(f"<li>{e(s)}</li>" for s in headline(report)) + "</ul>",
-        "<h2>Per channel</h2><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in rows[0]) + "</tr>"
-        + "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows[1:]) + "</table>",
+        "<h2>Per channel</h2>" + _html_table(rows),
         "<p>Perceived: through the semicircular-canal and otolith models (Reid &amp; Nahon 1985; Young &amp; Meiry 1968). False cues: both "
         "perceived signals above the threshold with opposite signs; spurious: the platform's above it while the aircraft's is not (specific "
         "force relative to sitting still upright). Motion delay: the platform against its reference (what the washout and the rotation "
         "stage asked of it); limit 150 ms (FAA 14 CFR Part 60, Levels C/D).</p>",
     ]  # fmt: skip
+    if comparison is not None:
+        cmp, meta_b = comparison
+        parts.append(f"<h2>Against {e(cmp.label_b)}</h2><p>{e(cmp.label_a)}: this log; {e(cmp.label_b)}: <code>{e(str(meta_b.get('log', '')))}</code> "
+                     "(the same flight)</p>" + _html_table(comparison_rows(cmp)))  # fmt: skip
     parts += [f"<p class='note'>{e(n)}</p>" for n in report.notes]
     for c in report.channels.values():
         if c is not None:
@@ -365,14 +436,18 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
 REPORT_FILES = ("report.html", "report.json")
 
 
-def write_report(report: Report, meta: dict[str, Any], out: Path) -> list[Path]:
+def write_report(report: Report, meta: dict[str, Any], out: Path, comparison: tuple[Comparison, dict[str, Any]] | None = None) -> list[Path]:
     """Write report.html, report.json and a PNG per figure in `out` (created; an earlier report's
-    files removed first); the paths written."""
+    files removed first), with the comparison (and the second log's description) when given; the
+    paths written."""
     out.mkdir(parents=True, exist_ok=True)
     for name in (*REPORT_FILES, *(f"{f}.png" for f in FIGURE_NAMES)):
         (out / name).unlink(missing_ok=True)
     figs = figures(report)
     pngs = [(f, render_png(f, out / f"{f.name}.png")) for f in figs]
-    write_atomic(out / "report.json", (json.dumps(as_json(report, meta, figs), allow_nan=False) + "\n").encode())
-    write_atomic(out / "report.html", html_page(report, meta, pngs).encode())
+    doc = as_json(report, meta, figs)
+    if comparison is not None:
+        doc["compare"] = comparison_json(*comparison)
+    write_atomic(out / "report.json", (json.dumps(doc, allow_nan=False) + "\n").encode())
+    write_atomic(out / "report.html", html_page(report, meta, pngs, comparison).encode())
     return [out / "report.html", out / "report.json", *(out / f"{f.name}.png" for f in figs)]

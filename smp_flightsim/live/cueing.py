@@ -32,9 +32,11 @@ Per control period at time t (s, the live loop's clock; packets' arrival times o
      max(`move_min_s`, 1.875 |phi_0| / `move_rate_rad_s`). Then LIVE.
    A park request (Ctrl-C, SIGTERM) moves to PARKING from any mode and ignores telemetry after it.
 3. **The cueing chain** on that input, one sample at a time (`cueing.chain.CueChain.step`, the
-   chain `fly` runs on a whole flight): the washout (translation high-passed, attitude one to one)
-   and the rotation stage (the capability at the washout's stage positions): the reference never
-   asks the platform for more than the stage allows.
+   chain `fly` runs on a whole flight): the washout (translation high-passed, attitude one to one),
+   the tilt with `--cueing tilt` (on what the chain is fed: while parked or holding, gravity alone,
+   so the tilt unwinds at its rate and PARKED waits for it), and the rotation stage (the
+   capability at the washout's stage positions): the reference never asks the platform for more
+   than the stage allows.
 
 The aircraft's own attitude (after the washout's frame change), its body rates and the cue gap to
 the reference are reported beside it while it is known (LIVE and RESUMING), NaN otherwise.
@@ -49,7 +51,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from cueing.chain import CUE_WIDTH, AircraftMotion, ChainState, CueChain, Platform
+from cueing.chain import CUE_WIDTH, AircraftMotion, ChainState, CueChain, Cueing, Platform
 from cueing.rotation import FeasibilityParams
 from cueing.washout import CueSample, WashoutParams
 from smp_flightsim.control.interface import ReferenceSample
@@ -196,9 +198,9 @@ class LiveCueing:
     """The chain of the module docstring for one control period dt_s; `step` once a period."""
 
     def __init__(self, dt_s: float, washout: WashoutParams, platform: Platform, params: LiveParams = LiveParams(),
-                 feasibility: FeasibilityParams = FeasibilityParams()) -> None:  # fmt: skip
+                 feasibility: FeasibilityParams = FeasibilityParams(), cueing: Cueing = Cueing()) -> None:  # fmt: skip
         self.dt_s, self.params = dt_s, params
-        self.chain = CueChain(washout, platform, dt_s, feasibility)
+        self.chain = CueChain(washout, platform, dt_s, feasibility, cueing)
         self.track = AircraftTrack(params)
         self.neutral = np.concatenate([platform.neutral_m, [1.0, 0.0, 0.0, 0.0]])  # the park pose: neutral, level
         self.mode = Mode.WAITING

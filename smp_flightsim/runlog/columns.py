@@ -23,6 +23,7 @@ Exactly these names, in this order (more may follow):
     aircraft_qw ... aircraft_qz, aircraft_p_deg_s ... aircraft_r_deg_s  the aircraft (after the frame change); empty when none
     cue_gap_deg                                                         geodesic angle aircraft -> reference; empty when none
     aircraft_fx_m_s2 aircraft_fy_m_s2 aircraft_fz_m_s2                  the aircraft's specific force at the pilot, platform body axes; empty when none or unknown
+    cue_tilt_deg                                                        the cueing mode's tilt off the aircraft's attitude (0 one to one); empty when none
 
 The quaternions are the attitude; the Euler columns (ZYX, deg) are derived from them for people:
 pitch in [-90, 90], roll and yaw continuous from row to row except where pitch passes +/-90 deg
@@ -62,7 +63,8 @@ CUE_QUAT = tuple(f"aircraft_{a}" for a in _QUAT)
 CUE_RATE = ("aircraft_p_deg_s", "aircraft_q_deg_s", "aircraft_r_deg_s")
 CUE_GAP = "cue_gap_deg"
 CUE_FORCE = ("aircraft_fx_m_s2", "aircraft_fy_m_s2", "aircraft_fz_m_s2")
-CUE_COLUMNS = CUE_QUAT + CUE_RATE + (CUE_GAP,) + CUE_FORCE
+CUE_TILT = "cue_tilt_deg"
+CUE_COLUMNS = CUE_QUAT + CUE_RATE + (CUE_GAP,) + CUE_FORCE + (CUE_TILT,)
 EXTRA_COLUMNS: tuple[str, ...] = (
     tuple(f"dk{i}" for i in range(1, 7)) + tuple(f"qa{i}_rad_s" for i in range(1, 7)) + tuple(f"sigma{i}" for i in range(1, 7))
     + CUE_COLUMNS

@@ -101,7 +101,7 @@ def reference_table(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, accel: np
     table[:, cols(REF_RATE_COLUMNS)] = rate * scale
     table[:, cols(REF_ACCEL_COLUMNS)] = accel * scale
     if cue is not None:
-        table[:, cols(CUE_COLUMNS)] = cue * np.array([1.0, 1.0, 1.0, 1.0, _DEG, _DEG, _DEG, _DEG, 1.0, 1.0, 1.0])
+        table[:, cols(CUE_COLUMNS)] = cue * np.array([1.0, 1.0, 1.0, 1.0, _DEG, _DEG, _DEG, _DEG, 1.0, 1.0, 1.0, _DEG])
     return table, np.tile(euler[0], (2, 1))
 
 
