@@ -8,7 +8,9 @@ present, else from `Phi`, `Theta`, `Psi`; `P`, `Q`, `R` and `P dot`, `Q dot`, `R
 the attitude); the specific force at the pilot from properties ending in
 `accelerations/a-pilot-{x,y,z}-ft_sec2` (or captioned `a-pilot-x (ft/s^2)`...), else
 `accelerations/n-pilot-{x,y,z}-norm` (in g); without either, the log drives rotation only.
-`accelerations/gravity-ft_sec2` is used when present, else 9.80665 m/s^2. Any rate.
+`accelerations/gravity-ft_sec2` is used when present, else 9.80665 m/s^2. Any rate. With its
+ground reactions and altitude (`<ground_reactions>`, `<position>`) a log that ends in the ground is
+replayed up to the impact (`aircraft.ground`; meta["impact"]).
 
 **Simple flight CSV**: `time_s` and the aircraft's attitude (NED / forward-right-down): the unit
 quaternion `qw, qx, qy, qz` (body -> NED), or the ZYX Euler angles `roll_deg, pitch_deg, yaw_deg`
@@ -27,12 +29,14 @@ body rates. Flights through the vertical and through inverted replay.
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from aircraft.csvtable import Table, TableError, check_magnitudes, read_table
+from aircraft.ground import Impact, find_impact
 from aircraft.properties import DEG, FT
 from aircraft.trajectory import FlightTrajectory, continuous
 
@@ -149,6 +153,11 @@ def read_jsbsim_csv(path: str | Path) -> FlightTrajectory:
     path = Path(path)
     table = read_table(path, time_column="Time")
     notes = list(table.notes)
+    t = table.column("Time")
+    impact = _jsbsim_impact(table, path, t - t[0])
+    if impact is not None:  # what the log holds after the impact (the crash's forces, the bounces) is not read
+        notes.append(f"the aircraft hit the ground at t = {impact.at_s:.2f} s, {impact.reason}: the rows after it are not replayed")
+        table = replace(table, values=table.values[: int(np.searchsorted(t - t[0], impact.at_s, side="right"))])
     quat = np.column_stack([table.column(c) for c in _JSBSIM_QUAT]) if all(c in table.header for c in _JSBSIM_QUAT) else None
     euler = None
     if quat is None:
@@ -176,7 +185,27 @@ def read_jsbsim_csv(path: str | Path) -> FlightTrajectory:
         raise TableError(path, "specific force beyond any plausible value (1000 m/s^2)", k + 2)
     g_col = _property_column(table, "accelerations/gravity-ft_sec2")
     gravity = g_col * FT if g_col is not None else np.full(len(table.values), STANDARD_GRAVITY)
-    return _finish(path, table.column("Time"), _attitude(path, quat, euler, notes), pqr, pqr_dot, f_body, None, gravity, "jsbsim-csv", notes)
+    tr = _finish(path, table.column("Time"), _attitude(path, quat, euler, notes), pqr, pqr_dot, f_body, None, gravity, "jsbsim-csv", notes)
+    return tr if impact is None else replace(tr, meta=tr.meta | {"impact": impact.as_dict()})
+
+
+def _jsbsim_impact(table: Table, path: Path, t: np.ndarray) -> Impact | None:
+    """The impact with the ground in a JSBSim CSV with its ground reactions (`<ground_reactions>`:
+    a `<unit> WOW` column per contact unit, gear and structure alike, so any of them with weight on
+    it counts as the gear) and its altitude (`Altitude AGL`; the rate of descent from `V_{Down}`, or
+    else the altitude differentiated); None without those columns or without an impact."""
+    wow = [j for j, name in enumerate(table.header) if name.strip().endswith(" WOW")]
+    agl = _jsbsim_column(table, path, "Altitude AGL")
+    if not wow and agl is None:
+        return None
+    down = _jsbsim_column(table, path, "V_{Down}")
+    if down is None:
+        height = agl if agl is not None else _jsbsim_column(table, path, "Altitude ASL")
+        if height is None:
+            return None
+        down = -np.gradient(height, t)
+    on_ground = np.any(table.values[:, wow] > 0.5, axis=1) if wow else None
+    return find_impact(t, down, on_ground, None, agl)
 
 
 def read_flight_csv(path: str | Path) -> FlightTrajectory:

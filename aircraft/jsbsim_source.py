@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from aircraft.ground import find_impact
 from aircraft.maneuver import TRIM_MODES, ControlInput, Maneuver, ManeuverError
 from aircraft.properties import CATALOG, node, read, write
 from aircraft.trajectory import FlightTrajectory, quaternions_from_matrices
@@ -70,7 +71,7 @@ def quiet_stdout() -> Iterator[None]:
 
 
 _STATE = ("time", "p", "q", "r", "pdot", "qdot", "rdot", "f_pilot_x", "f_pilot_y", "f_pilot_z", "gravity", "north", "east", "up",
-          "v_north", "v_east", "v_down", "airspeed", "alpha", "beta")  # fmt: skip
+          "v_north", "v_east", "v_down", "airspeed", "alpha", "beta", "h_agl", "gear_wow")  # fmt: skip
 
 
 def load_aircraft(aircraft: str, output_dir: str) -> Any:
@@ -112,7 +113,9 @@ def _commands(base: float, inputs: Sequence[ControlInput], to_si: float, n: int,
 
 
 def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
-    """The trajectory JSBSim flies for `m` (trimmed, excited by its inputs); `FlightError` with a one-line reason on failure."""
+    """The trajectory JSBSim flies for `m` (trimmed, excited by its inputs), up to an impact with the
+    ground where it has one (`aircraft.ground`; meta["impact"]); `FlightError` with a one-line
+    reason on failure."""
     import jsbsim
 
     n = int(round(m.duration_s * m.rate_hz))
@@ -155,6 +158,8 @@ def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
             getters = [node(fdm, k).get_double_value for k in _STATE]
         except KeyError as exc:
             raise FlightError(f"aircraft {m.aircraft} lacks property {exc.args[0]}") from None
+        structure = structure_contacts(fdm)
+        getters += [fdm.get_property_manager().get_node(p).get_double_value for p in structure]
         scale = np.array([CATALOG[k].to_si for k in _STATE])
         values = array.array("d")  # the state, row after row
         tl2b: list[Any] = []  # JSBSim's NED -> body matrices
@@ -167,10 +172,16 @@ def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
                 raise FlightError(f"JSBSim stopped at t = {k / m.rate_hz:.2f} s")
             add_row([get() for get in getters])
             add_tl2b(get_tl2b())
-    rec = np.frombuffer(values).reshape(n, len(_STATE)) * scale
+    raw = np.frombuffer(values).reshape(n, len(_STATE) + len(structure))
+    ground = {k: raw[:, _STATE.index(k)] * CATALOG[k].to_si for k in ("time", "v_down", "gear_wow", "h_agl")}
+    impact = find_impact(ground["time"] - t0, ground["v_down"], ground["gear_wow"] > 0.5, raw[:, len(_STATE) :] > 0.5, ground["h_agl"],
+                         tuple(f"contact {p.split('/')[1]}" for p in structure))  # fmt: skip
+    if impact is not None:  # the flight ends there; what JSBSim did after it is not used (nor checked)
+        n = int(np.searchsorted(ground["time"] - t0, impact.at_s, side="right"))
+    rec = raw[:n, : len(_STATE)] * scale
     col = {k: rec[:, i] for i, k in enumerate(_STATE)}
     stack = lambda *ks: np.column_stack([col[k] for k in ks])  # noqa: E731
-    body_to_ned = np.transpose(np.asarray(tl2b, dtype=np.float64).reshape(n, 3, 3), (0, 2, 1))
+    body_to_ned = np.transpose(np.asarray(tl2b[:n], dtype=np.float64).reshape(n, 3, 3), (0, 2, 1))
     check_finite(rec, body_to_ned.reshape(n, 9), m.rate_hz)
     quat = quaternions_from_matrices(body_to_ned)
     return FlightTrajectory(
@@ -194,5 +205,12 @@ def jsbsim_trajectory(m: Maneuver) -> FlightTrajectory:
             "trim": m.trim,
             "trim_controls": base,
             "heading_deg": math.degrees(m.heading_rad),
+            "impact": None if impact is None else impact.as_dict(),
         },
     )
+
+
+def structure_contacts(fdm: Any) -> list[str]:
+    """The WOW properties of the aircraft's structural contact points (`contact/unit[i]/WOW`: a wing
+    tip, the tail; JSBSim names its landing gear `gear/unit[i]`)."""
+    return [line.split(" ")[0] for line in fdm.query_property_catalog("contact/unit").splitlines() if line.split(" ")[0].endswith("/WOW")]

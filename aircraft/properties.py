@@ -42,6 +42,8 @@ CATALOG: dict[str, Prop] = {
     "v_east": Prop("velocities/v-east-fps", "ft/s", FT),
     "v_down": Prop("velocities/v-down-fps", "ft/s", FT),
     "airspeed": Prop("velocities/vt-fps", "ft/s", FT),
+    "h_agl": Prop("position/h-agl-ft", "ft", FT),  # the centre of gravity above the ground
+    "gear_wow": Prop("gear/wow", "-", 1.0),  # weight on any landing gear unit (JSBSim's BOGEY units)
     "alpha": Prop("aero/alpha-rad", "rad", 1.0),
     "beta": Prop("aero/beta-rad", "rad", 1.0),
     # initial conditions and set-up

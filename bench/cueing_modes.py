@@ -24,12 +24,15 @@ FLIGHTS = ("turn", "docs/examples/turn-737.toml", "phugoid", "dutch-roll", "loop
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _one(flight: str, mode: str, seed: int, out: Path) -> dict:
+def _one(flight: str, mode: str, seed: int, out: Path, cueing_file: Path | None) -> dict:
     name = Path(flight).stem
-    log = out / f"{name}-{mode}-{seed}.csv"
-    rep = out / f"{name}-{mode}-{seed}.report"
+    tag = f"{name}-{mode}{'-' + cueing_file.stem if cueing_file and mode != 'one-to-one' else ''}-{seed}"
+    log = out / f"{tag}.csv"
+    rep = out / f"{tag}.report"
     if not (rep / "report.json").exists():
         fly = [sys.executable, str(ROOT / "launch.py"), "fly", "--maneuver", flight, "--cueing", mode, "--seed", str(seed), "--log", str(log)]
+        if cueing_file is not None and mode != "one-to-one":
+            fly += ["--cueing-file", str(cueing_file)]
         subprocess.run(fly, check=True, capture_output=True, cwd=out)
         subprocess.run([sys.executable, str(ROOT / "launch.py"), "report", str(log), "--out", str(rep)], check=True, capture_output=True, cwd=out)
     doc = json.loads((rep / "report.json").read_text())
@@ -79,13 +82,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("runs/cueing-modes"))
     p.add_argument("--modes", default=",".join(MODES))
+    p.add_argument("--cueing-file", type=Path, default=None, help="the tilting modes' parameters (fly --cueing-file)")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     flights = [f if not f.endswith(".toml") else str(Path(f).resolve() if Path(f).exists() else ROOT / f) for f in args.flights]
     out = args.out.resolve()
     work = [(f, m, s) for f in flights for m in args.modes.split(",") for s in range(args.seeds)]
     with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(lambda w: _one(w[0], w[1], w[2], out), work))
+        rows = list(pool.map(lambda w: _one(w[0], w[1], w[2], out, args.cueing_file.resolve() if args.cueing_file else None), work))
     (args.out / "cueing-modes.json").write_text(json.dumps(rows, indent=1) + "\n")
     print(table(rows))
     return 0

@@ -85,7 +85,7 @@ class CueingFileError(ValueError):
 
 
 def load_cueing(path: str | Path, mode: str) -> Cueing:
-    """`Cueing(mode)` with the parameters of a cueing file: a [tilt] table (rate_deg_s) and a
+    """`Cueing(mode)` with the parameters of a cueing file: a [tilt] table (rate_deg_s, accel_deg_s2) and a
     [perceptual] table (`cueing.perceptual.perceptual_params_from_dict`), both optional;
     `CueingFileError` naming the file (and the line where known) on any problem."""
 
@@ -93,9 +93,8 @@ def load_cueing(path: str | Path, mode: str) -> Cueing:
         t.only("tilt", "perceptual")
         tilt, perceptual = TiltParams(), PerceptualParams()
         if "tilt" in t:
-            tt = t.table("tilt", ("rate_deg_s",))
-            if "rate_deg_s" in tt:
-                tilt = TiltParams(math.radians(tt.number("rate_deg_s")))
+            tt = t.table("tilt", ("rate_deg_s", "accel_deg_s2"))
+            tilt = TiltParams(*(math.radians(tt.number(k, math.degrees(v))) for k, v in (("rate_deg_s", tilt.rate_rad_s), ("accel_deg_s2", tilt.accel_rad_s2))))
         if "perceptual" in t:
             perceptual = perceptual_params_from_dict(t.table("perceptual", None))
         return Cueing(mode, tilt, perceptual)

@@ -38,13 +38,15 @@ at a few deg/s, so knots every 0.1 s lose nothing the spline between them cannot
 on the specific force and on the rotation, both per threshold (a threshold's worth of error on
 either costs the same); w_tilt 0.02 per rad^2 (the tilt comes back to one to one when nothing is
 gained by holding it: a sustained offset is otherwise free, the canals do not sense a constant
-rate); w_rate 0.05 per (tilt threshold)^2 (smooth tilting); rho 20 and rho_1 300, the perceived
-rate error bounded at 0.9 of the canal thresholds: the linear term is an exact penalty (Nocedal & Wright, 17.2): below its
-price the bound holds exactly, so a turn's roll-in stays below the threshold, while a loop, where
-keeping the cockpit upright (no reversed heave) is worth far more, may pay for rotation. Measured on
-the reference (no closed loop): with rho 50 and no rho_1 the turn's roll-in was perceived at 3.9
-deg/s of roll error (threshold 3.0); with rho 1000 the loop kept its reversed heave (19.9 of 25.6 s);
-with these 2.8 deg/s on the turn and 6.0 s on the loop (docs/cueing.md has the figures).
+rate); w_rate 0.05 per (tilt threshold)^2 (smooth tilting); rho 20 and rho_1 3000, the perceived
+rate error bounded at 0.8 of the canal thresholds: the linear term is an exact penalty (Nocedal &
+Wright, 17.2): below its price the bound holds exactly, so no rotation is perceived that the
+aircraft's pilot does not perceive where keeping that costs less than rho_1 per threshold-second
+(a turn's roll-in), and a lower rho_1 lets a loop pay for rotation to keep the cockpit upright (no
+reversed heave). The margin covers what the knots do not see (the spline between them, the
+controller's tracking): measured on the platform, 0.9 let the turn's roll-in reach 3.02 deg/s of
+perceived roll error (threshold 3.0), 0.8 keeps it below. docs/cueing.md has the measurements
+(rho 50 without rho_1: 3.9 deg/s on the turn; the loop over rho_1 300, 1000, 3000).
 """
 
 from __future__ import annotations
@@ -77,10 +79,10 @@ class PerceptualParams:
     tilt_weight: float = 0.02
     tilt_rate_weight: float = 0.05
     slack_weight: float = 20.0
-    slack_linear_weight: float = 300.0
+    slack_linear_weight: float = 3000.0
     rate_threshold_rad_s: tuple[float, float, float] = RATE_THRESHOLD_RAD_S
     force_threshold_m_s2: tuple[float, float, float] = FORCE_THRESHOLD_M_S2
-    rate_margin: float = 0.9  # the perceived rate error is kept below this share of the threshold
+    rate_margin: float = 0.8  # the perceived rate error is kept below this share of the threshold
     tilt_rate_rad_s: float = math.radians(3.0)
     sample_hz: float = 10.0
     trust_rad: float = 0.5

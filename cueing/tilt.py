@@ -15,8 +15,8 @@ linear self-motion: Groen & Bles; docs/cueing.md).
 
 `tilt_step` is the classical tilt coordination written for a platform that turns without limit
 (`--cueing tilt`), one sample at a time (live) and over a recording (`tilt_rule`, the same steps):
-D turns at most `TiltParams.rate_rad_s` toward the least rotation that puts h along f_a (gravity
-where the aircraft's load points); it cannot present the load's size (|f_a| beyond g), only its
+D turns toward the least rotation that puts h along f_a (gravity where the aircraft's load points)
+at most at `TiltParams.rate_rad_s` and `accel_rad_s2`; it cannot present the load's size (|f_a| beyond g), only its
 direction. `perceptual` chooses D by optimisation on knots (starting from the rule's) and hands
 them to `offset_on_grid`, which interpolates them with continuous rate and acceleration (scipy's
 `RotationSpline`). `apply_tilt` gives the platform's motion from either.
@@ -37,13 +37,19 @@ FORCE_FLOOR_M_S2 = 2.0  # below this |f_a| (a push-over near zero g) the load ha
 
 @dataclass(frozen=True)
 class TiltParams:
-    """The tilt rule's largest tilt rate (rad/s; default 3 deg/s, the tilt-perception threshold)."""
+    """The tilt rule's largest tilt rate (rad/s; default 3 deg/s, the tilt-perception threshold) and
+    acceleration (rad/s^2; default 6 deg/s^2: full rate in 0.5 s; without a bound the rate's steps
+    asked the wheels for impulses of acceleration, which the rotation stage then cut: measured on
+    omct's 0.1 rad/s surge, a 0.23 deg cue gap)."""
 
     rate_rad_s: float = math.radians(3.0)
+    accel_rad_s2: float = math.radians(6.0)
 
     def __post_init__(self) -> None:
         if not (0 < self.rate_rad_s < 10 and math.isfinite(self.rate_rad_s)):
             raise ValueError("the tilt rate must lie in (0, 10) rad/s")
+        if not (0 < self.accel_rad_s2 < 100 and math.isfinite(self.accel_rad_s2)):
+            raise ValueError("the tilt acceleration must lie in (0, 100) rad/s^2")
 
 
 @dataclass(frozen=True)
@@ -70,18 +76,23 @@ def felt_one_to_one(quat: np.ndarray, accel_base_m_s2: np.ndarray, gravity_m_s2:
 
 
 def least_rotation(a: np.ndarray, b: np.ndarray) -> Rotation:
-    """The least rotations taking the directions a (n, 3) onto b (n, 3) (about a x b; about any
-    axis normal to a where they are opposite)."""
+    """The least rotations taking the directions a (n, 3) onto b (n, 3): about a x b by the angle
+    between them (none where they are parallel; half a turn about an axis normal to a where they are
+    opposite)."""
     a = a / np.linalg.norm(a, axis=1, keepdims=True)
     b = b / np.linalg.norm(b, axis=1, keepdims=True)
     axis = np.cross(a, b)
     s, c = np.linalg.norm(axis, axis=1), np.einsum("ij,ij->i", a, b)
-    opposite = s < 1e-9
+    angle = np.arctan2(s, c)
+    unit = np.zeros_like(axis)
+    turning = s > 1e-12
+    unit[turning] = axis[turning] / s[turning, None]
+    opposite = ~turning & (c < 0.0)
     if np.any(opposite):
         other = np.where(np.abs(a[opposite, 0:1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-        axis[opposite] = np.cross(a[opposite], other)
-        s[opposite] = np.linalg.norm(axis[opposite], axis=1)
-    return Rotation.from_rotvec(axis / s[:, None] * np.arctan2(s, c)[:, None])
+        normal = np.cross(a[opposite], other)
+        unit[opposite] = normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    return Rotation.from_rotvec(unit * angle[:, None])
 
 
 @dataclass(frozen=True)
@@ -113,21 +124,25 @@ def tilt_target(felt: np.ndarray, aircraft_force: np.ndarray, load: np.ndarray |
 
 def tilt_step(state: TiltState, felt: np.ndarray, aircraft_force: np.ndarray, dt_s: float, params: TiltParams = TiltParams()
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, TiltState]:  # fmt: skip
-    """One sample of the tilt rule: D turned from the state's toward its target (`tilt_target`)
-    along the geodesic by at most rate dt; D (4,), its body rate over the step (3,), that rate's
-    change over the step / dt (3,), and the next state."""
+    """One sample of the tilt rule: D turned from the state's toward its target (`tilt_target`) at
+    a body rate that is at most the rate bound, changes by at most the acceleration bound per
+    second, and is at most what stops on the target (sqrt(2 a |e|), |e| / dt); D (4,), that rate
+    (3,), its change over the step / dt (3,), and the next state."""
     target, load = tilt_target(felt, aircraft_force, state.load)
     d = Rotation.from_quat(state.quat, scalar_first=True)
     e = (d.inv() * target).as_rotvec()
-    angle = float(np.linalg.norm(e))
-    step = params.rate_rad_s * dt_s
-    if angle > step:
-        e *= step / angle
-    q = (d * Rotation.from_rotvec(e)).as_quat(scalar_first=True)
+    gap = float(np.linalg.norm(e))
+    a = params.accel_rad_s2
+    wanted = np.zeros(3) if gap < 1e-12 else e / gap * min(params.rate_rad_s, math.sqrt(2.0 * a * gap), gap / dt_s)
+    change = wanted - state.rate
+    size = float(np.linalg.norm(change))
+    if size > a * dt_s:
+        change *= a * dt_s / size
+    rate = state.rate + change
+    q = (d * Rotation.from_rotvec(rate * dt_s)).as_quat(scalar_first=True)
     if float(q @ state.quat) < 0.0:
         q = -q
-    rate = e / dt_s
-    return q, rate, (rate - state.rate) / dt_s, TiltState(q, rate, load)
+    return q, rate, change / dt_s, TiltState(q, rate, load)
 
 
 def tilt_rule(felt: np.ndarray, aircraft_force: np.ndarray, dt_s: float, params: TiltParams = TiltParams()) -> TiltOffset:

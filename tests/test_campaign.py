@@ -71,6 +71,14 @@ def tiny(tmp_path_factory):
     return campaign, prepared, tasks(campaign, prepared)
 
 
+def test_a_campaign_names_its_cueing(tmp_path):
+    assert load_campaign(_write(tmp_path, CAMPAIGN.replace("worst = 2", 'worst = 2\ncueing = "tilt"'))).cueing == "tilt"
+    assert load_campaign(_write(tmp_path, CAMPAIGN)).cueing == "one-to-one"
+    with pytest.raises(CampaignError, match="cueing") as err:
+        load_campaign(_write(tmp_path, CAMPAIGN.replace("worst = 2", 'worst = 2\ncueing = "washout"')))
+    assert "\n" not in str(err.value)
+
+
 def test_the_shipped_campaigns_load():
     for path in sorted((ROOT / "campaigns").glob("*.toml")):
         c = load_campaign(path)

@@ -15,7 +15,7 @@ import launch
 from cueing.chain import CUE_FORCE, CUE_RATE, CUE_TILT, Cueing, CueingFileError, load_cueing
 from cueing.perception import perceived_rotation, perceived_specific_force
 from cueing.perceptual import RATE_THRESHOLD_RAD_S, PerceptualParams
-from cueing.tilt import TiltParams, apply_tilt, felt_one_to_one, offset_on_grid, tilt_rule, tilt_target
+from cueing.tilt import TiltParams, apply_tilt, felt_one_to_one, least_rotation, offset_on_grid, tilt_rule, tilt_target
 from cueing.washout import CueSample, CueSeries, WashoutParams
 from smp_flightsim.closedloop.platform import platform_chain
 
@@ -80,6 +80,14 @@ def test_the_tilted_motion_is_consistent() -> None:
     assert angle.max() > 0.3
 
 
+def test_the_least_rotation_of_parallel_opposite_and_general_directions() -> None:
+    a = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    b = np.array([[0.0, 0.0, 2.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.6, 0.8, 0.0]])
+    r = least_rotation(a, b)
+    np.testing.assert_allclose(np.degrees(r.magnitude()), [0.0, 90.0, 180.0, math.degrees(math.acos(0.6))], atol=1e-9)
+    np.testing.assert_allclose(r.apply(a), b / np.linalg.norm(b, axis=1, keepdims=True), atol=1e-12)
+
+
 def test_the_targets_put_the_felt_force_along_the_aircraft_load() -> None:
     rng = np.random.default_rng(3)
     h = rng.normal(size=(50, 3)) * 3 + np.array([0, 0, 9.8])
@@ -93,16 +101,19 @@ def test_the_targets_put_the_felt_force_along_the_aircraft_load() -> None:
         np.testing.assert_allclose(seen / np.linalg.norm(seen), toward / np.linalg.norm(toward), atol=1e-9)
 
 
-def test_the_tilt_rule_turns_at_most_its_rate() -> None:
-    felt = np.tile([0.0, 0.0, G], (500, 1))
-    force = np.tile([0.0, G * math.sin(0.5), G * math.cos(0.5)], (500, 1))  # the load 0.5 rad off
-    tilt = tilt_rule(felt, force, DT, TiltParams(math.radians(3.0)))
+def test_the_tilt_rule_turns_at_most_its_rate_and_acceleration() -> None:
+    felt = np.tile([0.0, 0.0, G], (600, 1))
+    force = np.tile([0.0, G * math.sin(0.5), G * math.cos(0.5)], (600, 1))  # the load 0.5 rad off
+    params = TiltParams(math.radians(3.0), math.radians(6.0))
+    tilt = tilt_rule(felt, force, DT, params)
     d = Rotation.from_quat(tilt.quat, scalar_first=True)
     step = np.linalg.norm((d[:-1].inv() * d[1:]).as_rotvec(), axis=1)
-    assert step.max() <= math.radians(3.0) * DT * (1 + 1e-9)
-    np.testing.assert_allclose(np.linalg.norm(tilt.rate, axis=1).max(), math.radians(3.0), rtol=1e-9)
-    assert tilt.angle_rad[-1] == pytest.approx(0.5, abs=1e-9)  # reached in 0.5 / (3 deg/s) = 9.5 s of the 10
-    assert tilt.angle_rad[int(5.0 / DT)] == pytest.approx(math.radians(3.0) * (5.0 + DT), rel=1e-6)
+    assert step.max() <= params.rate_rad_s * DT * (1 + 1e-9)
+    assert np.linalg.norm(tilt.rate, axis=1).max() == pytest.approx(params.rate_rad_s, rel=1e-9)
+    assert np.linalg.norm(tilt.accel, axis=1).max() <= params.accel_rad_s2 * (1 + 1e-9)
+    # 0.5 rad at 3 deg/s is 9.5 s, plus half a second to reach the rate and half to stop: by 10.5 s, to the tolerance
+    assert tilt.angle_rad[int(10.6 / DT)] == pytest.approx(0.5, abs=1e-3)
+    assert np.max(tilt.angle_rad) <= 0.5 + 1e-3  # no overshoot
 
 
 def test_the_tilt_streams_as_it_runs() -> None:
@@ -155,9 +166,9 @@ def test_a_tilting_mode_needs_the_specific_force(turn: CueSeries) -> None:
 
 def test_a_cueing_file_sets_the_parameters_and_names_a_bad_key(tmp_path: Path) -> None:
     good = tmp_path / "c.toml"
-    good.write_text("[tilt]\nrate_deg_s = 2.0\n\n[perceptual]\nforce_weight = [1.0, 2.0, 1.0]\ntilt_rate_deg_s = 2.5\nsample_hz = 5\n")
+    good.write_text("[tilt]\nrate_deg_s = 2.0\naccel_deg_s2 = 4.0\n\n[perceptual]\nforce_weight = [1.0, 2.0, 1.0]\ntilt_rate_deg_s = 2.5\nsample_hz = 5\n")
     c = load_cueing(good, "perceptual")
-    assert c.tilt.rate_rad_s == pytest.approx(math.radians(2.0))
+    assert (c.tilt.rate_rad_s, c.tilt.accel_rad_s2) == (pytest.approx(math.radians(2.0)), pytest.approx(math.radians(4.0)))
     assert c.perceptual == PerceptualParams(force_weight=(1.0, 2.0, 1.0), tilt_rate_rad_s=math.radians(2.5), sample_hz=5.0)
     bad = tmp_path / "b.toml"
     bad.write_text("[perceptual]\nforce_wieght = [1.0, 2.0, 1.0]\n")
@@ -194,3 +205,12 @@ def test_fly_and_report_compare_tilt_against_one_to_one(tmp_path: Path, monkeypa
     assert launch.main(["report", str(logs["tilt"]), "--compare", str(other), "--out", str(tmp_path / "r2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not the same flight" in err[0]
+
+
+def test_what_a_mode_cannot_do_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """Live has no perceptual mode yet; a one-to-one run asks no cueing file."""
+    for argv, said in ((["live", "--cueing", "perceptual"], "not available live yet"),
+                       (["fly", "--cueing-file", "x.toml"], "--cueing-file needs --cueing tilt or perceptual")):  # fmt: skip
+        assert launch.main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0], err

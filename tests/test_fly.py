@@ -44,7 +44,7 @@ def test_dob_smc_meets_the_papers_flight_results(prepared_flights):
 @pytest.mark.parametrize("controller", ["pid", "i-smc", "dob-smc", "dob-smc-printed"])
 @pytest.mark.parametrize("maneuver", ["phugoid", "dutch-roll"])
 def test_every_controller_flies_inside_the_workspace(prepared_flights, controller, maneuver):
-    spec, (tr, mode, err, res, ref) = prepared_flights[maneuver]
+    spec, (tr, mode, err, res, ref, _) = prepared_flights[maneuver]
     short = FlightSpec(spec.maneuver.with_overrides(duration_s=20.0))
     n = int(20.0 * 50)
     from smp_flightsim.closedloop.flight import TabulatedReference

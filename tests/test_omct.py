@@ -341,7 +341,7 @@ def test_a_failed_run_check_is_exit_1_and_says_why(
         return assemble(cfg, _fake(cfg, limit_steps=3), rotation_allowance())
 
     monkeypatch.setattr(omct_command, "run_omct", fake_run)
-    monkeypatch.setattr(omct_command, "write_bode", lambda r, out: [])  # the fake's zero cross-couplings have no log scale
+    monkeypatch.setattr(omct_command, "write_bode", lambda r, out, baseline=None: [])  # the fake's zero cross-couplings have no log scale
     assert omct_command.measure_into(OmctConfig(frequencies_rad_s=(1.0,)), tmp_path / "out", None, 2) == 1
     err = capsys.readouterr().err
     assert "a platform limit acted on 3 control steps (position)" in err

@@ -230,7 +230,7 @@ def test_builtin_maneuvers_beyond_the_rig_fly_within_its_limits(maneuver):
 @pytest.mark.parametrize("maneuver", ["dutch-roll", "phugoid"])
 def test_flights_within_the_rig_keep_the_aircraft_s_attitude_exactly(maneuver):
     spec = FlightSpec(resolve(maneuver))
-    _, _, _, res, ref = prepare(spec)
+    _, _, _, res, ref, _ = prepare(spec)
     assert ref.rotation.result.locked.all() and ref.rotation.gap.max_deg == 0.0
     assert np.array_equal(ref.pose[:, 3:7], res.pose[:, 3:7])
     assert np.array_equal(ref.rate, res.rate) and np.array_equal(ref.accel, res.accel)

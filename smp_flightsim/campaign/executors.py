@@ -21,7 +21,6 @@ from typing import Any
 from smp_flightsim.campaign.run import Prepared, SampleResult, Task, installation, simulate_sample, warm
 from smp_flightsim.pool import Stopped, as_completed
 
-
 CONNECT_TIMEOUT_S = 10.0  # how long to wait for the scheduler
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from cueing.chain import Cueing
 from smp_flightsim import SOURCE_DIGEST, __version__
 from smp_flightsim.campaign.spec import Campaign, Sample, apply, draw
 from smp_flightsim.closedloop.flight import FlightSpec, euler_singularity, flight_metadata, initial_state, prepare
@@ -83,9 +84,9 @@ def prepare_cases(campaign: Campaign) -> Prepared:
     cases: dict[str, Case] = {}
     skipped = []
     for m in campaign.maneuvers:
-        spec = FlightSpec(m, control_rate_hz=campaign.control_rate_hz, plant_rate_hz=campaign.plant_rate_hz)
-        tr, mode, _, _, ref = prepare(spec)
-        cases[m.name] = Case(m.name, ref, initial_state(ref, nominal), m.duration_s, 0.0, preset(campaign.uncertainty),
+        spec = FlightSpec(m, control_rate_hz=campaign.control_rate_hz, plant_rate_hz=campaign.plant_rate_hz, cueing=Cueing(campaign.cueing))
+        tr, mode, _, _, ref, duration = prepare(spec)
+        cases[m.name] = Case(m.name, ref, initial_state(ref, nominal), duration, 0.0, preset(campaign.uncertainty),
                              flight_metadata(spec, tr, mode))  # fmt: skip
         for c in campaign.controllers:
             why = euler_singularity(make_controller(c), ref)

@@ -24,6 +24,7 @@ import numpy as np
 from scipy import stats
 
 from aircraft.maneuver import Maneuver, ManeuverError, resolve
+from cueing.chain import CUEING_MODES
 from smp_flightsim.closedloop.loop import substeps
 from smp_flightsim.control.registry import FACTORIES
 from smp_flightsim.files import Table, load_toml
@@ -151,6 +152,7 @@ class Campaign:
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0
     worst: int = 3  # worst samples listed per case and controller
+    cueing: str = "one-to-one"  # how the maneuvers' attitude is cued (`cueing.chain.CUEING_MODES`, the default parameters)
     digest: str = ""  # of the file's bytes and `DRAW_SCHEME`: a re-fly checks it draws what the campaign drew
 
     @property
@@ -168,7 +170,7 @@ class Campaign:
             "maneuvers": [m.name for m in self.maneuvers], "scenarios": [s.name for s in self.scenarios],
             "controllers": list(self.controllers), "uncertainty": self.uncertainty, "duration_s": self.duration_s,
             "control_rate_hz": self.control_rate_hz, "plant_rate_hz": self.plant_rate_hz, "digest": self.digest,
-            "parameters": {k: d.describe() for k, d in self.parameters.items()},
+            "cueing": self.cueing, "parameters": {k: d.describe() for k, d in self.parameters.items()},
         }  # fmt: skip
 
 
@@ -223,7 +225,7 @@ def apply(sample: Sample, base: Uncertainty, sensors: SensorParams = SensorParam
 # --- the file --------------------------------------------------------------------------------------
 
 _KEYS = ("name", "description", "seed", "samples", "controllers", "maneuvers", "scenarios", "uncertainty", "duration_s",
-         "control_rate_hz", "plant_rate_hz", "worst", "parameters")  # fmt: skip
+         "control_rate_hz", "plant_rate_hz", "worst", "parameters", "cueing")  # fmt: skip
 
 
 def _distribution(p: Parameter, t: Table) -> Distribution:
@@ -300,7 +302,7 @@ def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path =
         name=name, description=t.text("description", ""), source=source, maneuvers=tuple(maneuvers),
         scenarios=tuple(scenarios), controllers=controllers, samples=samples, seed=seed, uncertainty=base,
         parameters={p.name: _distribution(p, params.table(p.name)) for p in CATALOGUE if p.name in params},
-        duration_s=duration, worst=worst, **rates,
+        duration_s=duration, worst=worst, cueing=t.text("cueing", "one-to-one", CUEING_MODES), **rates,
     )  # fmt: skip
 
 

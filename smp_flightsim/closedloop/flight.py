@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from aircraft.ground import Impact
 from aircraft.jsbsim_source import jsbsim_trajectory
 from aircraft.maneuver import Maneuver
 from aircraft.modes import ModeFit, fit_mode
@@ -119,9 +120,9 @@ class FlightSpec:
         """The simulated plant this flight flies on."""
         return PlantParams(uncertainty=self.uncertainty, plant_rate_hz=self.plant_rate_hz)
 
-    def config(self) -> SimConfig:
-        """The closed loop's length, rate and seed."""
-        return SimConfig(self.maneuver.duration_s, self.control_rate_hz, self.seed)
+    def config(self, duration_s: float | None = None) -> SimConfig:
+        """The closed loop's length (the maneuver's, or `duration_s`: a flight cut at an impact), rate and seed."""
+        return SimConfig(self.maneuver.duration_s if duration_s is None else duration_s, self.control_rate_hz, self.seed)
 
 
 @dataclass(frozen=True)
@@ -223,25 +224,36 @@ def cueing_line(mode: str, summary: dict[str, Any]) -> str | None:
 
 class PreparedFlight(NamedTuple):
     """A maneuver flown in JSBSim and through the cueing chain, ready for the platform: the
-    aircraft's trajectory, its mode fit (or why none), the washout's output and the reference."""
+    aircraft's trajectory, its mode fit (or why none), the washout's output, the reference and the
+    cued flight's length (the maneuver's, or up to the aircraft's impact with the ground)."""
 
     trajectory: FlightTrajectory
     mode: ModeFit | None
     mode_error: str | None
     washout: WashoutResult
     reference: TabulatedReference
+    duration_s: float
+
+
+def impact_of(tr: FlightTrajectory) -> Impact | None:
+    """The trajectory's impact with the ground (`aircraft.ground`), if it ended in one."""
+    d = tr.meta.get("impact")
+    return None if not d else Impact(float(d["at_s"]), str(d["reason"]))
 
 
 def prepare(spec: FlightSpec) -> PreparedFlight:
-    """JSBSim and the cueing chain: the trajectory, its mode fit and the platform reference."""
+    """JSBSim and the cueing chain: the trajectory, its mode fit and the platform reference, up to
+    the aircraft's impact with the ground when it has one (the cued flight ends there)."""
     m = spec.maneuver
     tr = jsbsim_trajectory(m)
     try:
         mode, mode_error = fit_mode(tr, m.mode_name, m.mode_signal, m.mode_fit_from_s), None
     except (ValueError, RuntimeError) as exc:
         mode, mode_error = None, str(exc)
-    res, ref = reference_from_trajectory(tr, spec.washout, m.duration_s, spec.control_rate_hz, spec.plant_rate_hz, spec.cueing)
-    return PreparedFlight(tr, mode, mode_error, res, ref)
+    impact = impact_of(tr)
+    duration = m.duration_s if impact is None else min(m.duration_s, impact.at_s)
+    res, ref = reference_from_trajectory(tr, spec.washout, duration, spec.control_rate_hz, spec.plant_rate_hz, spec.cueing)
+    return PreparedFlight(tr, mode, mode_error, res, ref, duration)
 
 
 def euler_singularity(controller: Controller[Any], ref: TabulatedReference) -> str | None:
@@ -291,7 +303,7 @@ def simulate_flight(spec: FlightSpec, controller: Controller[Any], prepared: Pre
     """Fly `spec` with `controller` on the simulated plant, unlogged (from `initial`, by default on
     the reference; JSBSim and the washout again unless `prepared`)."""
     p, plant = prepared or prepare(spec), spec.plant()
-    log = simulate(controller, p.reference, plant, spec.config(), initial or initial_state(p.reference, plant), on_row=on_row)
+    log = simulate(controller, p.reference, plant, spec.config(min(spec.maneuver.duration_s, p.duration_s)), initial or initial_state(p.reference, plant), on_row=on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, log)
 
 
@@ -329,5 +341,8 @@ def simulate_flight_logged(spec: FlightSpec, controller: Controller[Any], path: 
     washout = p.washout.final_state
     extra = cue_report(p.reference) | {"washout_velocity_exceeded_samples": washout.exceed_velocity,
                                        "washout_acceleration_exceeded_samples": washout.exceed_acceleration}  # fmt: skip
-    run = simulate_logged(controller, p.reference, plant, spec.config(), initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
+    impact = impact_of(p.trajectory)
+    if impact is not None:
+        extra["impact"] = impact.as_dict() | {"sentence": impact.sentence(spec.maneuver.duration_s)}
+    run = simulate_logged(controller, p.reference, plant, spec.config(min(spec.maneuver.duration_s, p.duration_s)), initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, run.log), run.summary

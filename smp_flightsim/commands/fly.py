@@ -168,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
     print(render(summary))
     if (line := cueing_line(spec.cueing.mode, summary)) is not None:
         print(line)
+    if "impact" in summary:
+        print(f"warning: {summary['impact']['sentence']}", file=sys.stderr)
     if (warn := cue_warning(summary)) is not None:
         print(f"warning: {warn}", file=sys.stderr)
     ws = result.washout.final_state

@@ -10,15 +10,17 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
+from cueing.chain import Cueing
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.commands.folders import new_results_folder
 from smp_flightsim.fidelity.omct.design import INPUTS, OmctConfig
 from smp_flightsim.fidelity.omct.measure import LINEAR_SHARE_WARN, amplitude_warning, run_omct
-from smp_flightsim.fidelity.omct.output import render_tables, to_json, write_bode
+from smp_flightsim.fidelity.omct.output import render_comparison, render_tables, to_json, write_bode
 from smp_flightsim.files import write_atomic
 
 RESULTS = ("omct.json", "omct-direct.png", "omct-cross.png")
@@ -37,6 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.controller(p)
     options.uncertainty(p)
     options.seed(p)
+    options.cueing(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="results folder (default runs/omct-<controller>-<UTC time>)")
     p.add_argument("--json", dest="json_path", type=Path, default=None, metavar="FILE", help="also write the JSON to FILE")
     options.jobs(p)
@@ -65,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be at least 1")
     if args.seed < 0:
         raise UserError("--seed must be at least 0")
-    return measure_into(OmctConfig(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed), args.out, args.json_path, args.jobs)
+    cfg = OmctConfig(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed, cueing=options.cueing_of(args))
+    return measure_into(cfg, args.out, args.json_path, args.jobs)
 
 
 def measure_into(cfg: OmctConfig, out: Path | None, json_path: Path | None, jobs: int) -> int:
@@ -100,16 +104,23 @@ def _measure(cfg: OmctConfig, out: Path, json_path: Path | None, jobs: int) -> i
           f"{len(INPUTS)} inputs at two amplitudes and a null run each, {runs} runs on {jobs} process{'es' if jobs > 1 else ''}",
           flush=True)  # fmt: skip
     result = run_omct(cfg, jobs)
-    doc = json.dumps(to_json(result), indent=2, allow_nan=False) + "\n"
+    baseline = None
+    if cfg.cueing.mode != "one-to-one":
+        print(f"and one-to-one beside {cfg.cueing.mode}: {runs} runs more", flush=True)
+        baseline = run_omct(replace(cfg, cueing=Cueing()), jobs)
+    doc_json = to_json(result) | ({} if baseline is None else {"one_to_one": {k: to_json(baseline)[k] for k in ("responses", "checks")}})
+    doc = json.dumps(doc_json, indent=2, allow_nan=False) + "\n"
     written = [out / "omct.json"] + ([json_path] if json_path is not None else [])
     try:
         for path in written:
             write_atomic(path, doc)
-        written += write_bode(result, out)
+        written += write_bode(result, out, baseline)
     except OSError as exc:
         raise UserError(f"cannot write the results: {exc.strerror or exc} ({exc.filename})") from None
     print()
     print(render_tables(result))
+    if baseline is not None:
+        print(render_comparison(result, baseline))
     print()
     print(f"amplitudes: translation {cfg.limit_share:.0%} of the washout's input clip, position, velocity and acceleration limits "
           f"(designed steady state); rotation {cfg.rotation_share:.0%} of the rotation stage's allowance, at most "
@@ -117,7 +128,7 @@ def _measure(cfg: OmctConfig, out: Path, json_path: Path | None, jobs: int) -> i
           f"each again at {cfg.small_fraction:g} of that for the amplitude dependence. Settle {cfg.settle_time_constants:g} washout "
           f"time constants in whole periods, then at least {cfg.min_periods} periods and {cfg.min_measure_s:g} s measured; the null "
           "run's response removed")  # fmt: skip
-    for line in result.warnings:
+    for line in result.warnings + (() if baseline is None else tuple(f"one-to-one: {w}" for w in baseline.warnings)):
         print(f"warning: {line}", file=sys.stderr)
     if result.warnings:
         print(f"warning: exit status 1: {len(result.warnings)} run check(s) failed (a limit flag on a control step, a cue gap, or a "

@@ -25,6 +25,7 @@ from smp_flightsim.closedloop.flight import (
     cue_warning,
     cueing_line,
     euler_singularity,
+    impact_of,
     initial_state,
     reference_from_trajectory,
 )
@@ -248,7 +249,9 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     out = args.log or default_log_path(options.RUNS_DIR, f"replay-{args.path.stem}-{controller.name}")
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
             "flight_log_notes": list(tr.meta.get("notes", [])), "cueing": cueing.as_dict()}
-    summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, cue_report(ref))
+    impact = impact_of(tr)
+    extra = cue_report(ref) | ({} if impact is None else {"impact": impact.as_dict() | {"sentence": impact.sentence(impact.at_s)}})
+    summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, extra)
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
         print(f"note: {note}")

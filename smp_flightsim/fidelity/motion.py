@@ -118,6 +118,9 @@ def _context(log: RunLog) -> list[str]:
         out.append("a rig run: the platform's motion is the measured one (encoders and AHRS, differentiated), not the true one")
     if m.get("status", "complete") != "complete":  # (a log in memory, not written, has none)
         out.append(f"the run's status is {m.get('status')!r}: the report covers the rows it wrote")
+    impact = (m.get("flight") or {}).get("impact") or m.get("impact")
+    if impact:
+        out.append(f"the aircraft hit the ground at t = {impact['at_s']:.2f} s, {impact['reason']}: the run ends at the impact")
     for note in m.get("flight_log_notes") or ():
         if "position twice" in note:
             out.append("the flight log had no accelerations: the aircraft's specific force is its position differentiated twice")

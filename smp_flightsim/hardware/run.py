@@ -9,11 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from aircraft.modes import ModeFit
-from aircraft.trajectory import FlightTrajectory
-from cueing.washout import WashoutResult
 from smp_flightsim import __version__
-from smp_flightsim.closedloop.flight import FlightSpec, TabulatedReference, cue_report, flight_metadata, prepare
+from smp_flightsim.closedloop.flight import FlightSpec, PreparedFlight, cue_report, flight_metadata, prepare
 from smp_flightsim.closedloop.logged import record
 from smp_flightsim.closedloop.reference import SampledReference, sample
 from smp_flightsim.closedloop.summary import summarise
@@ -34,12 +31,12 @@ def flight_on_rig_logged(
     config: HardwareConfig,
     path: Path,
     on_row: Any = None,
-    prepared: tuple[FlightTrajectory, ModeFit | None, str | None, WashoutResult, TabulatedReference] | None = None,
+    prepared: PreparedFlight | None = None,
     clock: Callable[[int], Clock] = RealtimeClock,
     transport: Transport | None = None,
 ) -> tuple[HardwareRun, RunLog, dict[str, Any]]:
     """Fly `spec` on the rig over the link and write the run log at `path` (`run_on_rig_logged`)."""
-    tr, mode, _, _, ref = prepared or prepare(spec)
+    tr, mode, _, _, ref, _ = prepared or prepare(spec)
     if abs(config.control_rate_hz - spec.control_rate_hz) > 1e-9:
         raise ValueError("the hardware loop's control rate must be the flight's")
     reference = sample(ref, ref.time_s, neutral_pose(config.safety.mechanical))

@@ -14,6 +14,7 @@ import viser
 
 from aircraft.jsbsim_source import known_aircraft
 from aircraft.maneuver import ManeuverError, builtin_maneuvers, resolve
+from cueing.chain import CUEING_MODES, Cueing
 from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.model.uncertainty import PRESETS, preset
 from smp_flightsim.runlog import default_log_path, read_run_log, sidecar_path
@@ -43,6 +44,7 @@ class FlyPanel:
             self.aircraft = gui.add_dropdown("Aircraft", aircraft, initial_value="c172x" if "c172x" in aircraft else aircraft[0])
             self.controller = gui.add_dropdown("Controller", tuple(FACTORIES), initial_value="dob-smc")
             self.uncertainty = gui.add_dropdown("Uncertainty", tuple(PRESETS), initial_value="rig")
+            self.cueing = gui.add_dropdown("Cueing", CUEING_MODES, initial_value="one-to-one")
             self.fly_button = gui.add_button("Fly")
             self.progress = gui.add_progress_bar(0.0)
             self.fly_status = gui.add_markdown("")
@@ -56,13 +58,13 @@ class FlyPanel:
             return
         self.fly_button.disabled = True
         self.progress.value = 0.0
-        args = (str(self.maneuver.value), str(self.aircraft.value), str(self.controller.value), str(self.uncertainty.value))
+        args = (str(self.maneuver.value), str(self.aircraft.value), str(self.controller.value), str(self.uncertainty.value), str(self.cueing.value))
         threading.Thread(target=self._simulate, args=args, name="viewer-fly", daemon=True).start()
 
-    def _simulate(self, maneuver: str, aircraft: str, controller: str, uncertainty: str) -> None:
-        self.fly_status.content = f"flying **{maneuver}** ({aircraft}, {controller}, {uncertainty}) ..."
+    def _simulate(self, maneuver: str, aircraft: str, controller: str, uncertainty: str, cueing: str) -> None:
+        self.fly_status.content = f"flying **{maneuver}** ({aircraft}, {controller}, {uncertainty}, cueing {cueing}) ..."
         try:
-            path = self._runner(maneuver, aircraft, controller, uncertainty, self._runs_dir, self._progress)  # type: ignore[misc]
+            path = self._runner(maneuver, aircraft, controller, uncertainty, self._runs_dir, self._progress, cueing)  # type: ignore[misc]
         except (ManeuverError, ValueError) as exc:
             self.fly_status.content = f"**Error:** {exc}"
             self._message(f"fly: {exc}", error=True)
@@ -161,13 +163,14 @@ class LogsPanel:
             client.send_file_download(side.name, side.read_bytes())
 
 
-def simulate_maneuver_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, runs_dir: Path, progress: Callable[[float], None]) -> Path:
+def simulate_maneuver_to_log(maneuver: str, aircraft: str, controller: str, uncertainty: str, runs_dir: Path, progress: Callable[[float], None],
+                             cueing: str = "one-to-one") -> Path:  # fmt: skip
     """Fly as `launch.py fly` does and save its log in runs_dir (the viewer's Fly button)."""
     from smp_flightsim.closedloop.flight import FlightSpec, simulate_flight_logged
 
     m = resolve(maneuver).with_overrides(aircraft=aircraft)
     ctrl = make_controller(controller)
-    spec = FlightSpec(m, uncertainty=preset(uncertainty))
+    spec = FlightSpec(m, uncertainty=preset(uncertainty), cueing=Cueing(cueing))
     path = default_log_path(runs_dir, f"{m.name}-{m.aircraft}-{ctrl.name}")
     total = max(1, int(m.duration_s * spec.control_rate_hz))
     count = [0]

@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aircraft.trajectory import FlightTrajectory
+from cueing.chain import Cueing
 from cueing.rotation import FeasibilityParams
 from cueing.washout import Washout, WashoutParams, aircraft_to_platform_axes
 from smp_flightsim.closedloop.loop import control_period
@@ -42,6 +43,7 @@ class OmctConfig:
     uncertainty: str = "rig"
     seed: int = 0
     washout: WashoutParams = field(default_factory=WashoutParams)
+    cueing: Cueing = field(default_factory=Cueing)  # how the attitude is cued (a tilting mode is measured beside one to one)
     frequencies_rad_s: tuple[float, ...] = FREQUENCIES_RAD_S
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0

@@ -114,7 +114,7 @@ def measure(case: Case) -> CaseMeasurement:
     duration = p.duration_s(dt)
     grid = control_times(duration, dt)
     tr = aircraft_motion(case.input, p.omega_rad_s, case.amplitude, grid)
-    res, ref = reference_from_trajectory(tr, cfg.washout, duration, cfg.control_rate_hz, cfg.plant_rate_hz)
+    res, ref = reference_from_trajectory(tr, cfg.washout, duration, cfg.control_rate_hz, cfg.plant_rate_hz, cfg.cueing)
     plant = PlantParams(uncertainty=preset(cfg.uncertainty), plant_rate_hz=cfg.plant_rate_hz)
     config = SimConfig(duration, cfg.control_rate_hz, cfg.seed)
     log = simulate(make_controller(cfg.controller), ref, plant, config, initial_state(ref, plant))

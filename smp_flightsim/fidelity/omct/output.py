@@ -74,7 +74,7 @@ def to_json(r: OmctResult) -> dict[str, Any]:
         "test": "objective motion cueing test (ICAO Doc 9625; Hosman & Advani 2016): frequency response of washout, rotation stage, controller and plant",
         "frequencies_rad_s": _floats(r.frequencies_rad_s),
         "responses": responses,
-        "controller": cfg.controller, "uncertainty": cfg.uncertainty, "seed": cfg.seed,
+        "controller": cfg.controller, "uncertainty": cfg.uncertainty, "seed": cfg.seed, "cueing": cfg.cueing.as_dict(),
         "control_rate_hz": cfg.control_rate_hz, "plant_rate_hz": cfg.plant_rate_hz,
         "washout": {"scale": list(cfg.washout.scale), "omega_n_rad_s": cfg.washout.omega_n_rad_s, "zeta": cfg.washout.zeta,
                     "omega_b_rad_s": cfg.washout.omega_b_rad_s},
@@ -179,10 +179,26 @@ def render_tables(r: OmctResult) -> str:
     return "\n".join(lines[1:])
 
 
-def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
+COMPARED = (*DIRECT, "pitch->surge", "roll->sway")  # beside one to one (the rotations' cross-couplings are tilt coordination's)
+
+
+def render_comparison(r: OmctResult, baseline: OmctResult) -> str:
+    """A markdown table per response: the gain and phase of r's cueing beside the baseline's (one to one)."""
+    freqs, mode, base = r.frequencies_rad_s, r.config.cueing.mode, baseline.config.cueing.mode
+    lines = ["", f"{mode} beside {base}: gain, phase (deg)", "",
+             "| w (rad/s) | " + " | ".join(f"{n} {mode} | {n} {base}" for n in COMPARED) + " |", "|" + "---:|" * (1 + 2 * len(COMPARED))]
+    for k in range(len(freqs)):
+        cells = [f"{_cell(r.responses[n].gain[k])}, {_deg(r.responses[n].phase_deg[k])} | {_cell(baseline.responses[n].gain[k])}, "
+                 f"{_deg(baseline.responses[n].phase_deg[k])}" for n in COMPARED]
+        lines.append(f"| {freqs[k]:.3f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_bode(r: OmctResult, out_dir: Path, baseline: OmctResult | None = None) -> list[Path]:
     """omct-direct.png (the direct responses with the ideal and designed curves) and omct-cross.png
     (the cross-couplings with the aircraft's own) in out_dir (matplotlib, Agg); hollow markers:
-    not resolved from the noise; crosses: the response at the small amplitude."""
+    not resolved from the noise; crosses: the response at the small amplitude; grey, the
+    `baseline`'s (one to one) when given."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -211,6 +227,9 @@ def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
             small = f"at {r.config.small_fraction:g} of the amplitude"
             ga.plot(freqs, np.abs(resp.small), "x", color="tab:orange", ms=5, label=small)
             pa.plot(freqs, resp.small_phase_deg, "x", color="tab:orange", ms=5)
+            if baseline is not None:
+                ga.plot(freqs, baseline.responses[n].gain, "s-", color="0.55", ms=3, lw=1, label=baseline.config.cueing.mode)
+                pa.plot(freqs, baseline.responses[n].phase_deg, "s-", color="0.55", ms=3, lw=1)
             ga.plot(freqs, resp.gain, "-", color="tab:blue", lw=1)
             pa.plot(freqs, resp.phase_deg, "-", color="tab:blue", lw=1)
             for ax, y in ((ga, resp.gain), (pa, resp.phase_deg)):
@@ -226,7 +245,7 @@ def write_bode(r: OmctResult, out_dir: Path) -> list[Path]:
             ga.legend(fontsize=7)
         axes[0, 0].set_ylabel("gain")
         axes[1, 0].set_ylabel("phase (deg)")
-        fig.suptitle(f"{title}: {r.config.controller}, uncertainty {r.config.uncertainty}, seed {r.config.seed}")
+        fig.suptitle(f"{title}: {r.config.controller}, uncertainty {r.config.uncertainty}, seed {r.config.seed}, cueing {r.config.cueing.mode}")
         fig.tight_layout()
         path = out_dir / fname
         fig.savefig(path, dpi=110)
