@@ -156,6 +156,8 @@ class _Model:
 
 
 def _model(transfers: list[tuple[np.ndarray, np.ndarray]], dt_s: float) -> _Model:
+    """The three axes' transfer functions (num, den in powers of s, `cueing.perception`'s) in
+    controllable form, held over dt_s (`cueing.filters`), side by side."""
     blocks = []
     for num, den in transfers:
         num, den = np.asarray(num, dtype=np.float64) / den[0], np.asarray(den, dtype=np.float64) / den[0]
