@@ -139,7 +139,7 @@ def _measure(cfg: OmctConfig, out: Path, json_path: Path | None, jobs: int) -> i
         print(f"warning: {dependent}", file=sys.stderr)
     wall = time.perf_counter() - start
     print(
-        f"{runs} runs in {wall:.1f} s wall; {len(result.warnings)} failed run check(s), {len(result.amplitude_dependent)} "
+        f"{runs * (1 if baseline is None else 2)} runs in {wall:.1f} s wall; {len(result.warnings)} failed run check(s), {len(result.amplitude_dependent)} "
         f"amplitude-dependent point(s); wrote {', '.join(str(p) for p in written)}"
     )
     return 1 if result.warnings else 0
