@@ -318,12 +318,13 @@ def test_a_signal_stops_the_campaign_and_writes_what_finished(tmp_path, sig):
     import os
     import signal
 
-    # 1600 flights: the signal comes at the first progress line (10 %), and the rest takes far longer than its delivery
-    # (40 samples, 160 flights, once finished before it: 1.2 s from the 10 % line to the end on a fresh machine)
-    path = _write(tmp_path, CAMPAIGN.replace("samples = 4", "samples = 400").replace("duration_s = 4.0", "duration_s = 8.0"))
+    path = _write(tmp_path, CAMPAIGN.replace("samples = 4", "samples = 40").replace("duration_s = 4.0", "duration_s = 8.0"))
     out = tmp_path / "out"
+    # as from a terminal: SIGINT at its default in the child (a shell's background job inherits it ignored, and Python then
+    # installs no KeyboardInterrupt; the campaign rightly keeps an ignore it was started with)
     p = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "campaign", str(path), "--out", str(out), "--jobs", "2"], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     lines = []
     for line in p.stderr:  # the first progress line (not a terminal: one per 10 %)
         lines.append(line)
@@ -339,7 +340,7 @@ def test_a_signal_stops_the_campaign_and_writes_what_finished(tmp_path, sig):
     assert "Traceback" not in stderr and "stopped (interrupted)" in stderr
     doc = json.loads((out / "summary.json").read_text())
     n = len((out / "samples.csv").read_text().splitlines()) - 1
-    assert doc["flights"]["stopped"] == "interrupted" and 160 <= n == doc["flights"]["flown"] < doc["flights"]["planned"] == 1600
+    assert doc["flights"]["stopped"] == "interrupted" and 16 <= n == doc["flights"]["flown"] < doc["flights"]["planned"] == 160
     assert not (out / res.PARTIAL).exists() and "STOPPED EARLY" in stdout
     left = subprocess.run(["pgrep", "-s", str(p.pid)], capture_output=True, text=True).stdout.split()
     assert not left, left
