@@ -36,6 +36,10 @@ class Impact:
     def as_dict(self) -> dict[str, float | str]:
         return {"at_s": self.at_s, "reason": self.reason}
 
+    def summary(self, duration_s: float) -> dict[str, float | str]:
+        """For a run's summary: `as_dict` and the sentence for a flight of duration_s."""
+        return self.as_dict() | {"sentence": self.sentence(duration_s)}
+
 
 def find_impact(time_s: np.ndarray, descent_m_s: np.ndarray, gear_on_ground: np.ndarray | None = None,
                 structure_on_ground: np.ndarray | None = None, height_agl_m: np.ndarray | None = None,

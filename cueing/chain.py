@@ -189,11 +189,10 @@ class CueChain:
         quat = res.pose[:, 3:7]
         felt = felt_one_to_one(quat, res.accel[:, 0:3], series.gravity_m_s2)
         plan = None
-        t = np.arange(len(quat)) * self.dt_s
         if self.cueing.mode == "tilt":
             tilt = tilt_rule(felt, force, self.dt_s, self.cueing.tilt)
         else:
-            tilt, plan = perceptual_tilt(t, felt, force, res.rate[:, 3:6], self.cueing.perceptual)
+            tilt, plan = perceptual_tilt(np.arange(len(quat)) * self.dt_s, felt, force, res.rate[:, 3:6], self.cueing.perceptual)
         return self.make_feasible(res.pose, res.rate, res.accel, force, res, tilt, plan)
 
     def make_feasible(self, pose: np.ndarray, rate: np.ndarray, accel: np.ndarray, specific_force: np.ndarray | None = None,
@@ -223,9 +222,9 @@ class CueChain:
         if self.cueing.mode == "tilt":
             felt = felt_one_to_one(quat[None, :], out.accel[None, 0:3], np.array([sample.gravity_m_s2]))[0]
             d, rate, accel, tstate = tilt_step(state.tilt, felt, aircraft_to_platform_axes(sample.specific_force_body_m_s2), self.dt_s, self.cueing.tilt)
-            tilted = apply_tilt(quat[None, :], w[None, :], wd[None, :], TiltOffset(d[None, :], rate[None, :], accel[None, :]))
-            quat, w, wd = (x[0] for x in tilted)
-            angle = float(TiltOffset(d[None, :], rate[None, :], accel[None, :]).angle_rad[0])
+            tilt = TiltOffset(d[None, :], rate[None, :], accel[None, :])
+            quat, w, wd = (x[0] for x in apply_tilt(quat[None, :], w[None, :], wd[None, :], tilt))
+            angle = float(tilt.angle_rad[0])
         cap = self.platform.capability((out.pose[0:3] + self.platform.neutral_m)[None, :], out.rate[None, 0:3])
         rot, rstate = self.rotation.step(state.rotation, quat, w, wd, cap)
         cue = np.full(CUE_WIDTH, np.nan)

@@ -298,12 +298,17 @@ def flight_metadata(spec: FlightSpec, tr: FlightTrajectory, mode: ModeFit | None
     }  # fmt: skip
 
 
+def _flown(spec: FlightSpec, p: PreparedFlight) -> SimConfig:
+    """The closed loop of `spec` on the prepared flight: no longer than either (an impact ends it)."""
+    return spec.config(min(spec.maneuver.duration_s, p.duration_s))
+
+
 def simulate_flight(spec: FlightSpec, controller: Controller[Any], prepared: PreparedFlight | None = None, initial: InitialState | None = None,
                     on_row: Any = None) -> FlightRun:  # fmt: skip
     """Fly `spec` with `controller` on the simulated plant, unlogged (from `initial`, by default on
     the reference; JSBSim and the washout again unless `prepared`)."""
     p, plant = prepared or prepare(spec), spec.plant()
-    log = simulate(controller, p.reference, plant, spec.config(min(spec.maneuver.duration_s, p.duration_s)), initial or initial_state(p.reference, plant), on_row=on_row)
+    log = simulate(controller, p.reference, plant, _flown(spec, p), initial or initial_state(p.reference, plant), on_row=on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, log)
 
 
@@ -343,6 +348,6 @@ def simulate_flight_logged(spec: FlightSpec, controller: Controller[Any], path: 
                                        "washout_acceleration_exceeded_samples": washout.exceed_acceleration}  # fmt: skip
     impact = impact_of(p.trajectory)
     if impact is not None:
-        extra["impact"] = impact.as_dict() | {"sentence": impact.sentence(spec.maneuver.duration_s)}
-    run = simulate_logged(controller, p.reference, plant, spec.config(min(spec.maneuver.duration_s, p.duration_s)), initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
+        extra["impact"] = impact.summary(spec.maneuver.duration_s)
+    run = simulate_logged(controller, p.reference, plant, _flown(spec, p), initial, path, meta, lambda log: run_summary(log, 0.0, extra), on_row)
     return FlightRun(p.trajectory, p.mode, p.mode_error, p.washout, p.reference, run.log), run.summary

@@ -250,7 +250,7 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     meta = {"scenario": None, "maneuver": f"replay of {args.path.name}", "aircraft": None, "flight_log": str(args.path), "flight_log_format": fmt,
             "flight_log_notes": list(tr.meta.get("notes", [])), "cueing": cueing.as_dict()}
     impact = impact_of(tr)
-    extra = cue_report(ref) | ({} if impact is None else {"impact": impact.as_dict() | {"sentence": impact.sentence(impact.at_s)}})
+    extra = cue_report(ref) | ({} if impact is None else {"impact": impact.summary(impact.at_s)})
     summary = _simulate_logged(controller, ref, plant, config, initial, out, meta, 0.0, extra)
     print(f"{args.path}: {fmt}, {len(tr.time_s)} samples at {tr.meta['rate_hz']:.4g} Hz, {duration:.2f} s; {controller.name} under '{plant.uncertainty.name}'")
     for note in tr.meta.get("notes", []):
