@@ -13,6 +13,10 @@ Keys (more may be added):
   live_input_to_command_ms  `launch.py live` fed 60 Hz net-FDM for 20 s (10 with --quick): packet arrival -> the first command
                             computed with it, p50 / p99 / max (bench.live_latency)
   live_motion_delay_ms      the same run: the aircraft's roll as sent -> the platform's true roll, p50 / p99 / max
+  live_perceptual_input_to_command_ms   the same with `live --cueing perceptual` (its plans solved beside the loop)
+  perceptual_step_ms_p99    one 50 Hz step of the perceptual stage, live form, paced in real time over 30 s of the turn while
+                            the worker solves its plans (bench.perceptual_speed; p50 / max too)
+  perceptual_over_one_to_one   `fly` on the 120 s phugoid, perceptual over one-to-one wall time, one run each
   link_auth_us              the extra time per 50 Hz period of the authenticated link (version 3, HMAC-SHA-256) over version 2
                             on the outer loop: one command encoded, five feedback packets decoded (bench.link_auth)
   campaign_sim_min_per_wall_min   a 100-sample campaign of 60 s phugoid flights on every core (bench.campaign_throughput;
@@ -156,7 +160,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="fewer repeats and no paper suite (for a look, not for the record)")
     args = ap.parse_args()
-    from bench import campaign_throughput, hardware_loop, link_auth, live_latency
+    from bench import campaign_throughput, hardware_loop, link_auth, live_latency, perceptual_speed
     from bench.scipy_loop import solve_ivp_ratio
 
     repeats = 2 if args.quick else 5
@@ -164,6 +168,8 @@ def main() -> int:
     # this VM stalls whole processes for tens of milliseconds now and then
     loop = None if args.quick else hardware_loop.measure(60.0)
     live = live_latency.measure(10.0 if args.quick else 20.0)
+    live_perceptual = live_latency.measure(10.0 if args.quick else 20.0, cueing="perceptual")
+    perceptual_step = perceptual_speed.step_times(10.0 if args.quick else 30.0)
     factor, fly_wall = realtime_factor(repeats)
     jsb = jsbsim_alone(repeats)
     p50, p99 = controller_step(2000 if args.quick else 10000)
@@ -189,12 +195,18 @@ def main() -> int:
         "link_auth_us": link_auth.measure()["link_auth_us"],
         "live_input_to_command_ms": {k: live["live_input_to_command_ms"][k] for k in ("p50", "p99", "max")},
         "live_motion_delay_ms": {k: live["live_motion_delay_ms"][k] for k in ("p50", "p99", "max")},
+        "live_perceptual_input_to_command_ms": {k: live_perceptual["live_input_to_command_ms"][k] for k in ("p50", "p99", "max")},
+        "perceptual_step_ms_p99": perceptual_step["p99"],
+        "perceptual_step_ms_p50": perceptual_step["p50"],
+        "perceptual_step_ms_max": perceptual_step["max"],
+        "perceptual_over_one_to_one": perceptual_speed.fly_ratio()["perceptual_over_one_to_one"],
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
     }
     targets = {"fly_realtime_factor": (">=", 200), "pipeline_over_jsbsim": ("<=", 5), "controller_step_p99_us": ("<=", 100),
                "loop_jitter_p99_ms": ("<=", 1), "missed_deadlines": ("<=", 0), "live_input_to_command_ms.p99": ("<=", 20),
                "live_motion_delay_ms.p99": ("<=", 50), "campaign_sim_min_per_wall_min": (">=", 1000),
-               "campaign_scaling_2_over_1": (">=", 1.8)}  # fmt: skip
+               "campaign_scaling_2_over_1": (">=", 1.8), "live_perceptual_input_to_command_ms.p99": ("<=", 25),
+               "perceptual_step_ms_p99": ("<=", 5)}  # fmt: skip
     print(f"{'key':<26} {'value':>14}  target")
     for key, value in res.items():
         if isinstance(value, dict):

@@ -1,4 +1,4 @@
-"""`python -m bench.live_latency [--seconds S] [--rate HZ]`: how late `launch.py live` is.
+"""`python -m bench.live_latency [--seconds S] [--rate HZ] [--cueing MODE]`: how late `launch.py live` is.
 
 Starts `launch.py live` (simulated plant, DOB-SMC) in its own process on loopback and streams it,
 from this process, net-FDM packets of an aircraft rolling `ROLL_AMPLITUDE_DEG` sin(2 pi
@@ -41,7 +41,7 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def measure(seconds: float = 20.0, rate_hz: float = 60.0) -> dict[str, Any]:
+def measure(seconds: float = 20.0, rate_hz: float = 60.0, cueing: str = "one-to-one") -> dict[str, Any]:
     from smp_flightsim.live.run import percentiles_ms
     from smp_flightsim.live.sender import send_realtime, sine_roll_samples
     from smp_flightsim.runlog import read_run_log
@@ -49,7 +49,7 @@ def measure(seconds: float = 20.0, rate_hz: float = 60.0) -> dict[str, Any]:
     port = _free_udp_port()
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "live.csv"
-        live = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "live", "--listen", f"127.0.0.1:{port}", "--log", str(log)],
+        live = subprocess.Popen([sys.executable, str(ROOT / "launch.py"), "live", "--listen", f"127.0.0.1:{port}", "--log", str(log), "--cueing", cueing],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)  # fmt: skip
         try:
             assert live.stdout is not None
@@ -80,15 +80,16 @@ def measure(seconds: float = 20.0, rate_hz: float = 60.0) -> dict[str, Any]:
     back = np.where(np.cos(phase) > 0, x, np.pi - x)
     tau = (phase - back + np.pi) % (2 * np.pi) - np.pi
     return {"live_input_to_command_ms": s["input_to_command_ms"], "live_motion_delay_ms": percentiles_ms(1e3 * tau / w),
-            "packets": s["telemetry"]["accepted"], "rate_hz": rate_hz, "loop": run.meta["summary"]["loop"]}  # fmt: skip
+            "packets": s["telemetry"]["accepted"], "rate_hz": rate_hz, "loop": run.meta["summary"]["loop"], "cueing_notes": len(s["cueing_notes"])}  # fmt: skip
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.live_latency")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=60.0, metavar="HZ")
+    ap.add_argument("--cueing", default="one-to-one", choices=("one-to-one", "tilt", "perceptual"))
     a = ap.parse_args()
-    print(json.dumps(measure(a.seconds, a.rate), indent=2))
+    print(json.dumps(measure(a.seconds, a.rate, a.cueing), indent=2))
     return 0
 
 

@@ -7,7 +7,8 @@ stage (`rotation`: the attitude made feasible for the platform's angular capabil
 the stage positions the translation takes), and beside the reference what the aircraft did (the cue,
 `CUE_*`). `CueChain.run` takes a whole recording at once (`fly`, `replay`: batch); `step` one sample
 (`live`: streaming), through the same washout and rotation stage (each `step` is its `run` on one
-sample). The platform is handed in (`Platform`): this package knows no platform.
+sample) and the same tilt rule; the perceptual mode, which `run` plans over the whole recording
+(a preview), plans on a receding horizon in `step` (`cueing.receding`). The platform is handed in (`Platform`): this package knows no platform.
 
 The cue, (n, `CUE_WIDTH`) in the platform's frames: the aircraft's attitude (w, x, y, z, body -> base,
 after the washout's frame change), its body rates (rad/s), the cue gap (rad), its specific force at
@@ -31,6 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from cueing.limits import TranslationLimits
 from cueing.perceptual import PerceptualParams, Plan, perceptual_params_from_dict, perceptual_tilt
+from cueing.receding import PlanRequest, RecedingState, receding_step
 from cueing.rotation import FeasibilityParams, FeasibleRotation, RotationCapability, RotationResult, RotationState
 from cueing.tilt import TiltOffset, TiltParams, TiltState, apply_tilt, felt_one_to_one, tilt_rule, tilt_step
 from cueing.washout import (
@@ -142,6 +144,8 @@ class ChainSample:
     rate: np.ndarray
     accel: np.ndarray
     cue: np.ndarray
+    request: PlanRequest | None = None  # perceptual: a plan to solve (`cueing.receding`)
+    note: str | None = None  # perceptual: a late or failed plan, and what is followed instead
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,7 @@ class ChainState:
     washout: WashoutState
     rotation: RotationState
     tilt: TiltState = field(default_factory=TiltState.level)
+    receding: RecedingState = field(default_factory=RecedingState)
 
 
 @dataclass(frozen=True)
@@ -211,22 +216,28 @@ class CueChain:
         return ChainResult(np.hstack([pose[:, 0:3], rot.quat]), np.hstack([rate[:, 0:3], rot.rate]), np.hstack([accel[:, 0:3], rot.accel]),
                            cue, washed, rot, cap, quat, w, plan)  # fmt: skip
 
-    def step(self, state: ChainState, sample: CueSample, aircraft: AircraftMotion | None = None) -> tuple[ChainSample, ChainState]:
-        """One sample (streaming) and the next state; the cue of `aircraft` when given. One to one
-        or tilt (`tilt.tilt_step` on the sample's own specific force: what the chain is fed);
-        ValueError for the optimiser, which plans over a horizon (not available streaming yet)."""
-        if self.cueing.mode == "perceptual":
-            raise ValueError("--cueing perceptual is not available streaming (live) yet: one-to-one or tilt")
+    def step(self, state: ChainState, sample: CueSample, aircraft: AircraftMotion | None = None,
+             plan: Plan | None = None, unwind: bool = False) -> tuple[ChainSample, ChainState]:  # fmt: skip
+        """One sample (streaming) and the next state; the cue of `aircraft` when given. The tilt
+        from the sample's own specific force (what the chain is fed): by `tilt.tilt_step`, or by
+        `receding.receding_step` on the plans it asks for (the sample's `request`; `plan` the one
+        asked last, once it has been solved; `unwind`: no plan, the tilt steered out)."""
         out, wstate = self.washout.step(state.washout, sample)
-        quat, w, wd, tstate, angle = out.pose[3:7], out.rate[3:6], out.accel[3:6], state.tilt, 0.0
-        if self.cueing.mode == "tilt":
+        quat, w, wd, tstate, rstate, angle = out.pose[3:7], out.rate[3:6], out.accel[3:6], state.tilt, state.receding, 0.0
+        request, note = None, None
+        if self.cueing.mode != "one-to-one":
             felt = felt_one_to_one(quat[None, :], out.accel[None, 0:3], np.array([sample.gravity_m_s2]))[0]
-            d, rate, accel, tstate = tilt_step(state.tilt, felt, aircraft_to_platform_axes(sample.specific_force_body_m_s2), self.dt_s, self.cueing.tilt)
+            force = aircraft_to_platform_axes(sample.specific_force_body_m_s2)
+            if self.cueing.mode == "tilt":
+                d, rate, accel, tstate = tilt_step(state.tilt, felt, force, self.dt_s, self.cueing.tilt)
+            else:
+                d, rate, accel, rstate, request, note = receding_step(state.receding, felt, force, w, self.dt_s, self.cueing.perceptual,
+                                                                      self.cueing.tilt, plan, unwind)  # fmt: skip
             tilt = TiltOffset(d[None, :], rate[None, :], accel[None, :])
             quat, w, wd = (x[0] for x in apply_tilt(quat[None, :], w[None, :], wd[None, :], tilt))
             angle = float(tilt.angle_rad[0])
         cap = self.platform.capability((out.pose[0:3] + self.platform.neutral_m)[None, :], out.rate[None, 0:3])
-        rot, rstate = self.rotation.step(state.rotation, quat, w, wd, cap)
+        rot, rotstate = self.rotation.step(state.rotation, quat, w, wd, cap)
         cue = np.full(CUE_WIDTH, np.nan)
         if aircraft is not None:
             q_ac = platform_quaternion(aircraft.quat[None, :], wstate.yaw0_rad)[0]
@@ -237,5 +248,5 @@ class CueChain:
             cue[CUE_FORCE] = aircraft_to_platform_axes(aircraft.specific_force)
             cue[CUE_TILT] = angle
         sample_out = ChainSample(np.concatenate([out.pose[0:3], rot.quat[0]]), np.concatenate([out.rate[0:3], rot.rate[0]]),
-                                 np.concatenate([out.accel[0:3], rot.accel[0]]), cue)  # fmt: skip
-        return sample_out, ChainState(wstate, rstate, tstate)
+                                 np.concatenate([out.accel[0:3], rot.accel[0]]), cue, request, note)  # fmt: skip
+        return sample_out, ChainState(wstate, rotstate, tstate, rstate)

@@ -51,6 +51,7 @@ perceived roll error (threshold 3.0), 0.8 keeps it below. docs/cueing.md has the
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -62,11 +63,12 @@ from scipy.spatial.transform import Rotation
 
 from cueing.filters import controllable_form, zero_order_hold
 from cueing.perception import CanalParams, OtolithParams
-from cueing.tilt import TiltOffset, TiltParams, offset_on_grid, tilt_rule
+from cueing.tilt import TiltOffset, TiltParams, TiltState, offset_on_grid, tilt_rule, tilt_step
 from smp_flightsim.files import Table, load_toml
 
 RATE_THRESHOLD_RAD_S = (math.radians(3.0), math.radians(3.6), math.radians(2.6))  # Reid & Nahon's, as the report's
 FORCE_THRESHOLD_M_S2 = (0.17, 0.17, 0.28)
+SOLVED = ("Solved", "AlmostSolved")  # Clarabel's statuses of a solution
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,8 @@ class PerceptualParams:
     trust_rad: float = 0.5
     tol_rad: float = 2e-3
     max_passes: int = 30
+    horizon_s: float = 3.0  # live only (`cueing.receding`): how far each plan looks ahead
+    replan_s: float = 0.5  # live only: a plan is asked this often, to start this long after it is asked
     canal: CanalParams = field(default_factory=CanalParams)
     otolith: OtolithParams = field(default_factory=OtolithParams)
 
@@ -104,6 +108,8 @@ class PerceptualParams:
             raise ValueError("perceptual rate_margin must lie in (0, 1], tilt_rate in (0, 10) rad/s, sample rate in [1, 100] Hz")
         if not (0 < self.trust_rad <= 1 and 0 < self.tol_rad < self.trust_rad and 1 <= self.max_passes <= 100):
             raise ValueError("perceptual trust region must lie in (0, 1] rad, the tolerance below it, passes in [1, 100]")
+        if not (0.05 <= self.replan_s <= 10 and 2 * self.replan_s <= self.horizon_s <= 60 and self.horizon_s * self.sample_hz >= 2):
+            raise ValueError("perceptual replan_s must lie in [0.05, 10] s and horizon_s in [2 replan_s, 60] s (two knots at least)")
 
 
 class PerceptualFileError(ValueError):
@@ -117,9 +123,10 @@ def perceptual_params_from_dict(d: Mapping[str, object] | Table, base: Perceptua
     """Override `base` with a parsed file's keys: force_weight, rate_weight = [3 numbers],
     tilt_weight, tilt_rate_weight, slack_weight, slack_linear_weight, rate_margin, sample_hz, trust_rad,
     tol_rad, max_passes, force_threshold_m_s2 = [3], rate_threshold_deg_s = [3], tilt_rate_deg_s
-    (degrees at this edge)."""
+    (degrees at this edge), horizon_s, replan_s (live)."""
     triples = ("force_weight", "rate_weight", "force_threshold_m_s2", "rate_threshold_deg_s")
-    scalars = ("tilt_weight", "tilt_rate_weight", "slack_weight", "slack_linear_weight", "rate_margin", "sample_hz", "trust_rad", "tol_rad", "tilt_rate_deg_s")
+    scalars = ("tilt_weight", "tilt_rate_weight", "slack_weight", "slack_linear_weight", "rate_margin", "sample_hz", "trust_rad", "tol_rad", "tilt_rate_deg_s",
+               "horizon_s", "replan_s")
     t = Table.of(d).only(*triples, *scalars, "max_passes")
     changes: dict[str, object] = {}
     for key in triples:
@@ -172,6 +179,34 @@ def _model(transfers: list[tuple[np.ndarray, np.ndarray]], dt_s: float) -> _Mode
     return _Model(a, b, c, steady)
 
 
+@functools.lru_cache(maxsize=8)
+def _models(params: PerceptualParams, dt_s: float) -> tuple[_Model, _Model]:
+    """The otoliths' and the canals' `_Model` held over dt_s (built once per parameters and step)."""
+    return _model([params.otolith.transfer()] * 3, dt_s), _model([params.canal.transfer(i) for i in range(3)], dt_s)
+
+
+@dataclass(frozen=True)
+class Vestibular:
+    """The perception models' states (`_model`'s coordinates: those of the continuous models, so one
+    state serves every step size) run on the perceived errors, platform minus aircraft: otoliths on
+    the specific force, canals on the body rate."""
+
+    otolith: np.ndarray
+    canal: np.ndarray
+
+    @staticmethod
+    def settled(params: PerceptualParams, force_error: np.ndarray) -> Vestibular:
+        """The otoliths in the steady state of a specific-force error (3,), the canals at rest (how
+        the offline plan and the report start)."""
+        oto, can = _models(params, 1.0 / params.sample_hz)
+        return Vestibular(oto.steady @ force_error, np.zeros(can.order))
+
+    def step(self, params: PerceptualParams, force_error: np.ndarray, rate_error: np.ndarray, dt_s: float) -> Vestibular:
+        """The states after dt_s of the errors (3,) each, held over it."""
+        oto, can = _models(params, dt_s)
+        return Vestibular(oto.a @ self.otolith + oto.b @ force_error, can.a @ self.canal + can.b @ rate_error)
+
+
 def _hat_blocks(v: np.ndarray) -> np.ndarray:
     """(n, 3, 3) hat(v) for v (n, 3): hat(v) x = v x x."""
     z = np.zeros(len(v))
@@ -191,7 +226,8 @@ class Plan:
     """The optimiser's result: the tilt on the knots (times, rotations), the passes it took, the
     last step (rad), the solver's status of the last pass, the total solve time (s), the objective
     (`merit`) and whether it converged (the step below `tol_rad`, or no smaller trusted step
-    improving it) rather than stopping at `max_passes`."""
+    improving it) rather than stopping at `max_passes` or at a pass the solver failed (`solved`
+    False: the status says how; the tilt is the best before it)."""
 
     knot_s: np.ndarray
     knots: Rotation
@@ -201,6 +237,16 @@ class Plan:
     solve_s: float
     objective: float
     converged: bool
+
+    @property
+    def solved(self) -> bool:
+        """Whether the last pass's quadratic programme was solved."""
+        return self.status in SOLVED
+
+    @staticmethod
+    def failure(start_s: float, why: str) -> Plan:
+        """No plan for the one asked to start at start_s, and why (the status)."""
+        return Plan(np.array([start_s]), Rotation.identity(1), 0, math.inf, why, 0.0, math.inf, False)
 
 
 def _rates(d: Rotation, dt: float) -> np.ndarray:
@@ -215,8 +261,10 @@ def _rates(d: Rotation, dt: float) -> np.ndarray:
 
 
 def _solve_pass(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray, dt: float, p: PerceptualParams,
-                oto: _Model, can: _Model, trust_rad: float) -> tuple[np.ndarray, str, float]:  # fmt: skip
-    """One SQP pass about D (N knots): the step eps (N, 3), the solver's status and its solve time (s)."""
+                oto: _Model, can: _Model, trust_rad: np.ndarray, start: Vestibular | None = None) -> tuple[np.ndarray, str, float]:  # fmt: skip
+    """One SQP pass about D (N knots): the step eps (N, 3) within trust_rad (N,) per knot and axis,
+    the solver's status and its solve time (s); the models start in `start` (the first knot held:
+    `plan_horizon`), else the otoliths in the first error's steady state and the canals at rest."""
     n = len(d)
     f_n = d.inv().apply(felt)
     w_d = _rates(d, dt)
@@ -236,7 +284,10 @@ def _solve_pass(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray,
     # dynamics: x_k+1 = A x_k + B u_k for k = 0..n-2; x_0 = steady e_0 (otoliths), 0 (canals)
     first = sparse.csr_matrix(([1.0], ([0], [0])), shape=(n, n))
     bo, bc = sparse.kron(shift, oto.b), sparse.kron(shift, can.b)
-    steady_o = sparse.kron(first, sparse.csr_matrix(oto.steady))
+    steady_o = sparse.kron(first, sparse.csr_matrix(oto.steady if start is None else np.zeros_like(oto.steady)))
+    x0_o, x0_c = np.zeros(no * n), np.zeros(nc * n)
+    if start is not None:
+        x0_o[:no], x0_c[:nc] = start.otolith, start.canal
 
     def row(**blocks: sparse.spmatrix) -> sparse.csr_matrix:
         """One group of constraints over all of z from its non-zero blocks (eps, xo, xc, sc, st)."""
@@ -246,7 +297,7 @@ def _solve_pass(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray,
 
     eq_o = row(eps=-(bo @ de_f) - steady_o @ de_f, xo=eye(no * n) - sparse.kron(shift, oto.a))
     eq_c = row(eps=-(bc @ de_w), xc=eye(nc * n) - sparse.kron(shift, can.a))
-    b_eq = np.concatenate([bo @ err_f + steady_o @ err_f, bc @ err_w])
+    b_eq = np.concatenate([bo @ err_f + steady_o @ err_f + x0_o, bc @ err_w + x0_c])
     # soft bounds: |C_c x_c| <= margin thr + s_c; |omega_D + hat(omega_D) eps + eps_dot| <= tilt + s_t
     cc = sparse.kron(eye(n), can.c)
     thr_w = np.tile(np.asarray(p.rate_threshold_rad_s) * p.rate_margin, n)
@@ -258,7 +309,8 @@ def _solve_pass(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray,
     a_box = row(eps=eye(3 * n))
     a_pos = sparse.hstack([sparse.csr_matrix((6 * n, i_sc)), eye(6 * n)])
     a_le = sparse.vstack([a_in, a_box, -a_box, -a_pos], format="csc")  # a_le z <= b_le
-    b_le = np.concatenate([u_in, np.full(6 * n, trust_rad), np.zeros(6 * n)])
+    box = np.repeat(trust_rad, 3)
+    b_le = np.concatenate([u_in, box, box, np.zeros(6 * n)])
     # cost, per knot dt: (C_o x_o)^T W_f (C_o x_o) + (C_c x_c)^T W_w (C_c x_c) + w_tilt |delta_n + eps|^2
     # + w_rate |omega_D + (hat(omega_D) + diff) eps|^2 / tilt^2 + rho (s_c / thr_w)^2 + rho (s_t / tilt)^2
     wf = np.asarray(p.force_weight) / np.asarray(p.force_threshold_m_s2) ** 2
@@ -292,12 +344,13 @@ def _solve_qp(p_upper: sparse.csc_matrix, q: np.ndarray, a_eq: sparse.csc_matrix
     sol = solver.solve()
     x = np.asarray(sol.x)
     status = str(sol.status)
-    if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(x)):
-        return np.zeros((keep // 3, 3)), status, float(sol.solve_time)
+    if status not in SOLVED or not np.all(np.isfinite(x)):
+        return np.zeros((keep // 3, 3)), status if status not in SOLVED else "NonFinite", float(sol.solve_time)
     return x[0:keep].reshape(-1, 3), status, float(sol.solve_time)
 
 
-def merit(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray, dt: float, p: PerceptualParams, oto: _Model, can: _Model) -> float:
+def merit(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray, dt: float, p: PerceptualParams, oto: _Model, can: _Model,
+          start: Vestibular | None = None) -> float:  # fmt: skip
     """The objective the passes linearise, evaluated at the tilt D on the knots without
     linearising (the same models, weights and soft-bound penalties): a pass's step is kept only
     when it lowers this."""
@@ -308,7 +361,7 @@ def merit(d: Rotation, felt: np.ndarray, f_a: np.ndarray, w_a: np.ndarray, dt: f
     e_f, e_w = f_p - f_a, w_p - w_a
     ao, bo, co = oto.a.toarray(), oto.b.toarray(), oto.c.toarray()
     ac, bc, cc = can.a.toarray(), can.b.toarray(), can.c.toarray()
-    xo, xc = oto.steady @ e_f[0], np.zeros(can.order)
+    xo, xc = (oto.steady @ e_f[0], np.zeros(can.order)) if start is None else (start.otolith, start.canal)
     yo, yc = np.empty((n, 3)), np.empty((n, 3))
     for k in range(n):
         yo[k], yc[k] = co @ xo, cc @ xc
@@ -336,23 +389,34 @@ def plan_offline(time_s: np.ndarray, felt: np.ndarray, aircraft_force: np.ndarra
     count = max(2, -(-(len(time_s) - 1) // every) + 1)  # knots up to or past the last sample, one interval apart
     idx = np.minimum(np.arange(count) * every, len(time_s) - 1)  # the signals past the end held
     knot_s = time_s[0] + np.arange(count) * dt
-    oto = _model([params.otolith.transfer()] * 3, dt)
-    can = _model([params.canal.transfer(i) for i in range(3)], dt)
+    oto, can = _models(params, dt)
     d = Rotation.from_quat(tilt_rule(felt, aircraft_force, dt_grid, TiltParams(params.tilt_rate_rad_s)).quat[idx], scalar_first=True)
-    h, fa, wa = felt[idx], aircraft_force[idx], aircraft_rate[idx]
+    return _sqp(knot_s, d, felt[idx], aircraft_force[idx], aircraft_rate[idx], params, oto, can)
+
+
+def _sqp(knot_s: np.ndarray, d: Rotation, h: np.ndarray, fa: np.ndarray, wa: np.ndarray, params: PerceptualParams, oto: _Model, can: _Model,
+         start: Vestibular | None = None) -> Plan:  # fmt: skip
+    """The passes of the module docstring from the tilt d on the knots; from the models' `start`
+    (a plan that continues the one being followed, `plan_horizon`) the first knot is held."""
+    dt = float(knot_s[1] - knot_s[0])
     passes, step, status, spent, trust = 0, math.inf, "not run", 0.0, params.trust_rad
-    best = merit(d, h, fa, wa, dt, params, oto, can)
+    best = merit(d, h, fa, wa, dt, params, oto, can, start)
     converged = False
+    held = np.ones(len(knot_s))
+    if start is not None:
+        held[0] = 0.0
     while passes < params.max_passes:
-        eps, status, t = _solve_pass(d, h, fa, wa, dt, params, oto, can, trust)
+        eps, status, t = _solve_pass(d, h, fa, wa, dt, params, oto, can, trust * held, start)
         spent += t
         passes += 1
+        if status not in SOLVED:
+            break  # the solver failed: the best tilt so far, not converged (`Plan.solved` says why)
         step = float(np.max(np.linalg.norm(eps, axis=1)))
         if step < params.tol_rad:
             converged = True
             break
         moved = d * Rotation.from_rotvec(eps)
-        value = merit(moved, h, fa, wa, dt, params, oto, can)
+        value = merit(moved, h, fa, wa, dt, params, oto, can, start)
         if value <= best:
             d, best = moved, value
             trust = min(params.trust_rad, 2.0 * trust) if step >= 0.99 * trust else trust
@@ -369,3 +433,27 @@ def perceptual_tilt(time_s: np.ndarray, felt: np.ndarray, aircraft_force: np.nda
     """`plan_offline` on the grid, interpolated back onto it (`tilt.offset_on_grid`)."""
     plan = plan_offline(time_s, felt, aircraft_force, aircraft_rate, params)
     return offset_on_grid(plan.knot_s, plan.knots, time_s), plan
+
+
+def plan_horizon(start_s: float, first: Rotation, start: Vestibular, felt: np.ndarray, aircraft_force: np.ndarray, aircraft_rate: np.ndarray,
+                 warm: Rotation | None = None, params: PerceptualParams = PerceptualParams()) -> Plan:  # fmt: skip
+    """The tilt over a receding horizon (live): knots every 1 / sample_hz s from start_s over
+    `horizon_s`, the first held at `first` (where the tilt being followed will be at start_s), the
+    signals (knots, 3) predicted over them (`cueing.receding`: held); SQP from `warm` (the plan
+    being followed, on these knots) or, without one, from the tilt rule started at `first`. The
+    models start in `start`, the pilot's vestibular state then (`cueing.receding` tracks it: with
+    the canals at rest in each plan instead, each saw a held turn's yaw rate seen from the tilted
+    cockpit as a fresh step and turned the cockpit about the felt force to cancel it, 33 deg over
+    the c172x turn; settled in the present error instead, they let the roll-in reach 3.06 deg/s of
+    perceived roll error)."""
+    dt = 1.0 / params.sample_hz
+    knot_s = start_s + np.arange(len(felt)) * dt
+    oto, can = _models(params, dt)
+    if warm is None:
+        state, quats = TiltState(first.as_quat(scalar_first=True), np.zeros(3)), []
+        for k in range(len(felt)):
+            quats.append(state.quat)
+            state = tilt_step(state, felt[k], aircraft_force[k], dt, TiltParams(params.tilt_rate_rad_s))[3]
+        warm = Rotation.from_quat(np.array(quats), scalar_first=True)
+    d = Rotation.concatenate([first, warm[1:]])
+    return _sqp(knot_s, d, felt, aircraft_force, aircraft_rate, params, oto, can, start)

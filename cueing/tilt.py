@@ -124,11 +124,19 @@ def tilt_target(felt: np.ndarray, aircraft_force: np.ndarray, load: np.ndarray |
 
 def tilt_step(state: TiltState, felt: np.ndarray, aircraft_force: np.ndarray, dt_s: float, params: TiltParams = TiltParams()
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, TiltState]:  # fmt: skip
-    """One sample of the tilt rule: D turned from the state's toward its target (`tilt_target`) at
-    a body rate that is at most the rate bound, changes by at most the acceleration bound per
-    second, and is at most what stops on the target (sqrt(2 a |e|), |e| / dt); D (4,), that rate
-    (3,), its change over the step / dt (3,), and the next state."""
+    """One sample of the tilt rule: D steered from the state's toward its target (`tilt_target`,
+    `steer`); D (4,), its body rate (3,), the rate's change over the step / dt (3,), and the next state."""
     target, load = tilt_target(felt, aircraft_force, state.load)
+    q, rate, accel, nxt = steer(state, target, dt_s, params)
+    return q, rate, accel, TiltState(nxt.quat, nxt.rate, load)
+
+
+def steer(state: TiltState, target: Rotation, dt_s: float, params: TiltParams = TiltParams()
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, TiltState]:  # fmt: skip
+    """D turned from the state's toward `target` at a body rate that is at most the rate bound,
+    changes by at most the acceleration bound per second, and is at most what stops on the target
+    (sqrt(2 a |e|), |e| / dt); D (4,), that rate (3,), its change over the step / dt (3,), and the
+    next state (the load carried)."""
     d = Rotation.from_quat(state.quat, scalar_first=True)
     e = (d.inv() * target).as_rotvec()
     gap = float(np.linalg.norm(e))
@@ -142,7 +150,7 @@ def tilt_step(state: TiltState, felt: np.ndarray, aircraft_force: np.ndarray, dt
     q = (d * Rotation.from_rotvec(rate * dt_s)).as_quat(scalar_first=True)
     if float(q @ state.quat) < 0.0:
         q = -q
-    return q, rate, change / dt_s, TiltState(q, rate, load)
+    return q, rate, change / dt_s, TiltState(q, rate, state.load)
 
 
 def tilt_rule(felt: np.ndarray, aircraft_force: np.ndarray, dt_s: float, params: TiltParams = TiltParams()) -> TiltOffset:

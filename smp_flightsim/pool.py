@@ -1,4 +1,5 @@
-"""The one process pool: independent tasks in forked processes, their results as they finish.
+"""The one process pool: independent tasks in forked processes, their results as they finish; and
+one worker process beside a real-time loop (`background_worker`).
 
 Forked, so that a worker starts with what the caller has loaded (the compiled kernels, the prepared
 cases: `context` is handed to the task function in each worker without being pickled); at most
@@ -78,3 +79,11 @@ def parallel_map(fn: Callable[[T], R], items: list[T], jobs: int) -> list[R]:
     for i, r in as_completed(fn, items, jobs):
         out[i] = r
     return out
+
+
+def background_worker() -> ProcessPoolExecutor:
+    """One worker process for tasks submitted one at a time beside a real-time loop (the live
+    perceptual planner): spawned, a fresh interpreter that inherits none of the loop's threads or
+    locks (a fork of a threaded process may), ignoring SIGINT as the pool's workers do. The caller
+    shuts it down."""
+    return ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_ignore_interrupt)

@@ -208,9 +208,35 @@ def test_fly_and_report_compare_tilt_against_one_to_one(tmp_path: Path, monkeypa
 
 
 def test_what_a_mode_cannot_do_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
-    """Live has no perceptual mode yet; a one-to-one run asks no cueing file."""
-    for argv, said in ((["live", "--cueing", "perceptual"], "not available live yet"),
-                       (["fly", "--cueing-file", "x.toml"], "--cueing-file needs --cueing tilt or perceptual")):  # fmt: skip
+    """A one-to-one run asks no cueing file; a bad live plan setting is one line too."""
+    for argv, said in ((["fly", "--cueing-file", "x.toml"], "--cueing-file needs --cueing tilt or perceptual"),
+                       (["live", "--cueing", "perceptual", "--cueing-file", "x.toml"], "x.toml")):  # fmt: skip
         assert launch.main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and said in err[0], err
+
+
+def test_a_failed_solve_stops_the_optimiser_and_is_said(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A pass whose QP the solver cannot solve ends the passes with the best tilt so far, not
+    converged (before, its zero step passed for convergence); `fly` and `replay` warn of it."""
+    import cueing.perceptual as perceptual
+    from smp_flightsim.closedloop.flight import optimiser_warning
+
+    real, calls = perceptual._solve_qp, []
+
+    def failing_second(*args: object, **kw: object) -> tuple[np.ndarray, str, float]:
+        calls.append(1)
+        step, status, t = real(*args, **kw)  # type: ignore[arg-type]
+        return (np.zeros_like(step), "NumericalError", t) if len(calls) == 2 else (step, status, t)
+
+    monkeypatch.setattr(perceptual, "_solve_qp", failing_second)
+    t = np.arange(0.0, 12.0, DT)
+    n = len(t)
+    felt = np.tile([0.0, G * 0.5, G * math.sqrt(0.75)], (n, 1))
+    plan = perceptual.plan_offline(t, felt, np.tile([0.0, 0.0, G], (n, 1)), np.zeros((n, 3)))
+    assert plan.passes == 2 and not plan.converged and not plan.solved and plan.status == "NumericalError"
+    said = optimiser_warning({"optimiser": {"converged": False, "passes": 2, "status": "NumericalError"}})
+    assert said is not None and "solver failed on pass 2 (NumericalError)" in said
+    assert "30-pass limit" in (optimiser_warning({"optimiser": {"converged": False, "passes": 30, "status": "AlmostSolved"}}) or "")
+    assert optimiser_warning({"optimiser": {"converged": True, "passes": 7, "status": "Solved"}}) is None
+    assert optimiser_warning({}) is None

@@ -223,3 +223,24 @@ def test_a_flight_log_without_accelerations_reports_no_made_up_specific_force(tm
     assert doc["channels"]["sway"] is None and doc["channels"]["roll"] is not None
     assert any("no aircraft specific force (from a flight log without accelerations" in n for n in doc["notes"])
     assert sorted(p.name for p in (tmp_path / "rolls-run.report").iterdir()) == ["perceived-rates.png", "rates.png", "report.html", "report.json"]
+
+
+def test_the_viewer_compares_two_open_logs_of_one_flight(flights, tmp_path):
+    """The phugoid tilted, opened after the phugoid one to one: both side by side under the table;
+    the loop opened next is another flight, and is not compared."""
+    from smp_flightsim.viewer.server import Viewer
+
+    tilted = tmp_path / "phugoid-tilt.csv"
+    assert launch.main(["fly", "--maneuver", "phugoid", "--duration", "30", "--cueing", "tilt", "--log", str(tilted)]) == 0
+    viewer = Viewer(port=0, runs_dir=tmp_path)
+    try:
+        viewer.show_log(read_run_log(flights["phugoid"]))
+        assert "Against" not in viewer.fidelity.summary.content
+        viewer.show_log(read_run_log(tilted))
+        text = viewer.fidelity.summary.content
+        assert f"**Against {flights['phugoid'].name}** (opened before: tilt / one-to-one)" in text
+        assert "| surge | m/s^2 |" in text and "| specific force (vector) |" in text
+        viewer.show_log(read_run_log(flights["loop"]))
+        assert "Against" not in viewer.fidelity.summary.content
+    finally:
+        viewer.stop()

@@ -25,7 +25,7 @@ from aircraft.modes import ModeFit, fit_mode
 from aircraft.trajectory import FlightTrajectory, continuous
 from cueing.chain import CUE_QUAT, CUE_RATE, CUE_TILT, ChainResult, Cueing
 from cueing.cue_gap import CueGapSummary, cue_gap_summary
-from cueing.perceptual import Plan
+from cueing.perceptual import SOLVED, Plan
 from cueing.rotation import FeasibilityParams, RotationResult
 from cueing.washout import CueSeries, WashoutParams, WashoutResult
 from smp_flightsim.closedloop.logged import simulate_logged
@@ -194,6 +194,16 @@ def cue_report(ref: TabulatedReference) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def optimiser_warning(summary: dict[str, Any]) -> str | None:
+    """The one-line warning when the perceptual optimiser did not converge (it stopped at its pass
+    limit, or its solver failed: the tilt is the best it had); None otherwise."""
+    opt = summary.get("optimiser")
+    if not opt or opt["converged"]:
+        return None
+    why = f"its solver failed on pass {opt['passes']} ({opt['status']})" if opt["status"] not in SOLVED else f"it stopped at its {opt['passes']}-pass limit"
+    return f"the perceptual optimiser did not converge ({why}): the platform was given the best tilt it had"
+
+
 def cue_warning(report: dict[str, Any]) -> str | None:
     """The one-line warning when the cue gap exceeded 1 deg; None otherwise."""
     gap = report.get("cue_gap")
@@ -218,7 +228,8 @@ def cueing_line(mode: str, summary: dict[str, Any]) -> str | None:
     line = f"cueing {mode}: the cockpit up to {tilt['max_deg']:.1f} deg off the aircraft's attitude (mean {tilt['mean_deg']:.1f})"
     if opt is not None:
         line += (f"; optimiser {opt['passes']} passes over {opt['knots']} knots, {opt['solve_s']:.2f} s in the solver, "
-                 + ("converged" if opt["converged"] else f"NOT converged (stopped at the pass limit, last step {opt['last_step_rad']:.1e} rad: the best tilt so far)"))
+                 + ("converged" if opt["converged"] else f"NOT converged (the solver failed on pass {opt['passes']}: {opt['status']}; the best tilt before it)"
+                    if opt["status"] not in SOLVED else f"NOT converged (stopped at the pass limit, last step {opt['last_step_rad']:.1e} rad: the best tilt so far)"))
     return line
 
 

@@ -18,6 +18,7 @@ from smp_flightsim.closedloop.flight import (
     cueing_line,
     euler_singularity,
     initial_state,
+    optimiser_warning,
     prepare,
     simulate_flight_logged,
 )
@@ -168,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
     print(render(summary))
     if (line := cueing_line(spec.cueing.mode, summary)) is not None:
         print(line)
+    if (warn := optimiser_warning(summary)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     if "impact" in summary:
         print(f"warning: {summary['impact']['sentence']}", file=sys.stderr)
     if (warn := cue_warning(summary)) is not None:

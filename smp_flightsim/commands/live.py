@@ -96,10 +96,10 @@ class _Signals:
 class _Rows:
     """What is done with each flown row off the real-time thread (`LogThread`): the log (on the
     simulated plant; the rig's loop writes its own), the viewer, and the supervisor's mode changes
-    printed as they happen."""
+    printed as they happen (the cueing's notes on stderr)."""
 
     def __init__(self, cueing: LiveCueing, viewer: Any | None, write: Callable[[np.ndarray], None] | None) -> None:
-        self.cueing, self.viewer, self.write, self.shown = cueing, viewer, write, 0
+        self.cueing, self.viewer, self.write, self.shown, self.noted = cueing, viewer, write, 0, 0
 
     def __call__(self, row: np.ndarray) -> None:
         if self.write is not None:
@@ -110,6 +110,10 @@ class _Rows:
             e = self.cueing.events[self.shown]
             print(f"t = {e.t_s:7.2f} s  {e.mode.name.lower():<8}  {e.reason}", flush=True)
             self.shown += 1
+        while self.noted < len(self.cueing.notes):
+            n = self.cueing.notes[self.noted]
+            print(f"t = {n.t_s:7.2f} s  warning: {n.text}", file=sys.stderr, flush=True)
+            self.noted += 1
 
 
 def run(args: argparse.Namespace) -> int:
@@ -137,8 +141,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {why}", file=sys.stderr)
     plant = PlantParams(uncertainty=uncertainty)
     mode = options.cueing_of(args)
-    if mode.mode == "perceptual":
-        raise UserError("--cueing perceptual plans over a horizon and is not available live yet: one-to-one or tilt")
     cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), smp_platform(), LiveParams(), FeasibilityParams(), mode)
     ensure_compiled()
     warm_up(make_controller(args.controller), plant, LiveCueing(*cueing_args))
@@ -167,7 +169,13 @@ def run(args: argparse.Namespace) -> int:
             viewer.begin_live(f"live ({controller.name})")
             if args.pilot:
                 cleanup.callback(_start_pilot(viewer, args.aircraft, telemetry.address).stop)
-        cueing = LiveCueing(*cueing_args)
+        planner = None
+        if mode.mode == "perceptual":
+            from smp_flightsim.live.planner import WorkerPlanner
+
+            planner = WorkerPlanner(mode.perceptual)
+            cleanup.callback(planner.close)
+        cueing = LiveCueing(*cueing_args, planner=planner)
         rig = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
         print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {rig}"
               f"{'' if hardware else f', uncertainty {args.uncertainty!r}'}; Ctrl-C parks the platform and ends the run "
@@ -187,7 +195,7 @@ def _should_stop(args: argparse.Namespace, signals: _Signals) -> Callable[[float
 def _live_summary(cueing: LiveCueing, telemetry: UdpTelemetry, feed: LiveFeed, ended: str) -> dict[str, Any]:
     """The live part of the summary; `clock_zero_monotonic_ns`: period 0 on the monotonic clock
     (row times are seconds after it)."""
-    return {"live": {"events": [e.as_dict() for e in cueing.events], "telemetry": telemetry.counts(),
+    return {"live": {"events": [e.as_dict() for e in cueing.events], "cueing_notes": [n.as_dict() for n in cueing.notes], "telemetry": telemetry.counts(),
                      "input_to_command_ms": percentiles_ms(np.asarray(feed.latency_ms)), "clock_zero_monotonic_ns": feed.t0_ns,
                      "ended": ended}}  # fmt: skip
 

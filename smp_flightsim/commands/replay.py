@@ -27,6 +27,7 @@ from smp_flightsim.closedloop.flight import (
     euler_singularity,
     impact_of,
     initial_state,
+    optimiser_warning,
     reference_from_trajectory,
 )
 from smp_flightsim.closedloop.logged import simulate_logged
@@ -258,6 +259,8 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     print(render(summary))
     if (line := cueing_line(cueing.mode, summary)) is not None:
         print(line)
+    if (warn := optimiser_warning(summary)) is not None:
+        print(f"warning: {warn}", file=sys.stderr)
     if (warn := cue_warning(summary)) is not None:
         print(f"warning: {warn}", file=sys.stderr)
     if res.final_state.exceed_velocity or res.final_state.exceed_acceleration:

@@ -16,7 +16,7 @@ from smp_flightsim.fidelity.report import (
     REPORT_FORMAT,
     Report,
     analyse,
-    compare,
+    compare_runs,
     comparison_rows,
     force_error_rms,
     headline,
@@ -79,12 +79,6 @@ def describe(log: RunLog) -> dict[str, Any]:
             "status": m.get("status"), "rows": log.rows}  # fmt: skip
 
 
-def label(log: RunLog, fallback: str) -> str:
-    """A run's short name for a comparison: its cueing mode, else `fallback`."""
-    cueing = log.meta.get("cueing")
-    return str(cueing.get("mode")) if isinstance(cueing, dict) and cueing.get("mode") else fallback
-
-
 def _analysed(path: Path, offset: tuple[float, float, float]) -> tuple[RunLog, Report]:
     try:
         log = read_run_log(path)
@@ -109,14 +103,8 @@ def run(args: argparse.Namespace) -> int:
     comparison = None
     if args.compare is not None:
         log_b, report_b = _analysed(args.compare, offset)
-        same = [k for k in ("maneuver", "aircraft") if log.meta.get(k) != log_b.meta.get(k)]
-        if same:
-            raise UserError(f"--compare {args.compare}: not the same flight ({same[0]} {log.meta.get(same[0])!r} against {log_b.meta.get(same[0])!r})")
-        la, lb = label(log, "A"), label(log_b, "B")
-        if la == lb:
-            la, lb = f"{la} (A)", f"{lb} (B)"
         try:
-            comparison = (compare(report, report_b, la, lb), describe(log_b))
+            comparison = (compare_runs(log.meta, report, log_b.meta, report_b), describe(log_b))
         except ValueError as exc:
             raise UserError(f"--compare {args.compare}: {exc}") from None
     _claim(out)

@@ -231,6 +231,25 @@ def compare(a: Report, b: Report, label_a: str, label_b: str) -> Comparison:
     return Comparison(a, b, label_a, label_b)
 
 
+def run_label(meta: dict[str, Any], fallback: str) -> str:
+    """A run's short name in a comparison: its cueing mode (the log's metadata), else `fallback`."""
+    cueing = meta.get("cueing")
+    return str(cueing.get("mode")) if isinstance(cueing, dict) and cueing.get("mode") else fallback
+
+
+def compare_runs(meta_a: dict[str, Any], a: Report, meta_b: dict[str, Any], b: Report) -> Comparison:
+    """`compare` of two logs' reports (their metadata beside them), labelled by their cueing modes
+    (A and B where both are alike); ValueError (one line) when they are not the same flight: another
+    maneuver or aircraft, or another time grid."""
+    same = [k for k in ("maneuver", "aircraft") if meta_a.get(k) != meta_b.get(k)]
+    if same:
+        raise ValueError(f"not the same flight ({same[0]} {meta_a.get(same[0])!r} against {meta_b.get(same[0])!r})")
+    la, lb = run_label(meta_a, "A"), run_label(meta_b, "B")
+    if la == lb:
+        la, lb = f"{la} (A)", f"{lb} (B)"
+    return compare(a, b, la, lb)
+
+
 def comparison_rows(c: Comparison) -> list[list[str]]:
     """Per channel, A and B side by side (display units), header first; the specific-force vector last."""
     la, lb = c.label_a, c.label_b

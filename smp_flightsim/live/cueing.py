@@ -33,8 +33,10 @@ Per control period at time t (s, the live loop's clock; packets' arrival times o
    A park request (Ctrl-C, SIGTERM) moves to PARKING from any mode and ignores telemetry after it.
 3. **The cueing chain** on that input, one sample at a time (`cueing.chain.CueChain.step`, the
    chain `fly` runs on a whole flight): the washout (translation high-passed, attitude one to one),
-   the tilt with `--cueing tilt` (on what the chain is fed: while parked or holding, gravity alone,
-   so the tilt unwinds at its rate and PARKED waits for it), and the rotation stage (the
+   the tilt with `--cueing tilt` or `perceptual` (on what the chain is fed: while parked or holding,
+   gravity alone, so the tilt unwinds at its rate and PARKED waits for it; the perceptual mode
+   steers its tilt out there too, and while LIVE or RESUMING follows plans on a receding horizon, `cueing.receding`, solved by the planner handed in: a worker process live,
+   `InlinePlanner` by default; its late or failed plans are `notes`), and the rotation stage (the
    capability at the washout's stage positions): the reference never asks the platform for more
    than the stage allows.
 
@@ -52,6 +54,7 @@ from enum import IntEnum
 import numpy as np
 
 from cueing.chain import CUE_WIDTH, AircraftMotion, ChainState, CueChain, Cueing, Platform
+from cueing.receding import InlinePlanner, Planner
 from cueing.rotation import FeasibilityParams
 from cueing.washout import CueSample, WashoutParams
 from smp_flightsim.control.interface import ReferenceSample
@@ -167,6 +170,17 @@ class LiveReference:
 
 
 @dataclass(frozen=True)
+class CueingNote:
+    """What the cueing stage said at t_s (a late or failed perceptual plan, and what it follows)."""
+
+    t_s: float
+    text: str
+
+    def as_dict(self) -> dict[str, object]:
+        return {"t_s": self.t_s, "note": self.text}
+
+
+@dataclass(frozen=True)
 class ModeChange:
     t_s: float
     mode: Mode
@@ -198,9 +212,11 @@ class LiveCueing:
     """The chain of the module docstring for one control period dt_s; `step` once a period."""
 
     def __init__(self, dt_s: float, washout: WashoutParams, platform: Platform, params: LiveParams = LiveParams(),
-                 feasibility: FeasibilityParams = FeasibilityParams(), cueing: Cueing = Cueing()) -> None:  # fmt: skip
+                 feasibility: FeasibilityParams = FeasibilityParams(), cueing: Cueing = Cueing(), planner: Planner | None = None) -> None:  # fmt: skip
         self.dt_s, self.params = dt_s, params
         self.chain = CueChain(washout, platform, dt_s, feasibility, cueing)
+        self.planner = planner if planner is not None or cueing.mode != "perceptual" else InlinePlanner(cueing.perceptual)
+        self.notes: list[CueingNote] = []  # the perceptual stage's late or failed plans
         self.track = AircraftTrack(params)
         self.neutral = np.concatenate([platform.neutral_m, [1.0, 0.0, 0.0, 0.0]])  # the park pose: neutral, level
         self.mode = Mode.WAITING
@@ -343,7 +359,12 @@ class LiveCueing:
         self._input_rate = sample.body_rates_rad_s.copy()
         self._input = q_in if float(q_in @ self._input) >= 0.0 else -q_in
         aircraft = None if known is None else AircraftMotion(known.quat, known.rate, known.specific_force)
-        out, self._state = self.chain.step(self._state, sample, aircraft)
+        plan = None if self.planner is None else self.planner.poll()
+        out, self._state = self.chain.step(self._state, sample, aircraft, plan, unwind=self.mode in (Mode.HOLD, Mode.PARKING, Mode.PARKED))
+        if out.request is not None and self.planner is not None:
+            self.planner.submit(out.request)
+        if out.note is not None:
+            self.notes.append(CueingNote(t_s, out.note))
         pose = out.pose.copy()
         pose[0:3] += self.neutral[0:3]
         self._out = (pose, out.rate)

@@ -4,6 +4,9 @@ For each channel (roll, pitch, yaw in deg/s; surge, sway, heave in m/s^2) one pl
 aircraft's and the platform's signal at the pilot's head, raw and perceived
 (`smp_flightsim.fidelity.report`), and above them the report's headline and per-channel table.
 A log the report cannot read (a scenario: no aircraft) says why instead; the plots are emptied.
+When the log opened before this one is of the same flight (`fidelity.report.compare_runs`: one
+maneuver and aircraft on one time grid, e.g. the same flight in two cueing modes), the two are set
+side by side under the table (this log first), as `launch.py report A.csv --compare B.csv` does.
 """
 
 from __future__ import annotations
@@ -12,7 +15,16 @@ import numpy as np
 import viser
 
 from smp_flightsim.fidelity.motion import head_motion
-from smp_flightsim.fidelity.report import CHANNELS, Report, analyse, headline, plot_stride, table_rows
+from smp_flightsim.fidelity.report import (
+    CHANNELS,
+    Report,
+    analyse,
+    compare_runs,
+    comparison_rows,
+    headline,
+    plot_stride,
+    table_rows,
+)
 from smp_flightsim.runlog import RunLog
 
 _LABELS = ("aircraft", "platform", "aircraft perceived", "platform perceived")
@@ -42,10 +54,12 @@ class FidelityPanel:
                 for i, name in enumerate(CHANNELS)
             }
         self.report: Report | None = None
+        self._shown: tuple[str, dict[str, object], Report] | None = None  # the last log's name, metadata and report
 
     def clear(self, message: str) -> None:
-        """No report: `message` instead, the plots emptied."""
+        """No report: `message` instead, the plots emptied (a later log is not compared with this one)."""
         self.report = None
+        self._shown = None
         self.summary.content = message
         for plot in self.plots.values():
             plot.data = _empty()
@@ -61,6 +75,7 @@ class FidelityPanel:
         rows = table_rows(r)
         lines = [*(f"- {s}" for s in (*headline(r), *r.notes)), "", "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
         lines += ["| " + " | ".join(row) + " |" for row in rows[1:]]
+        lines += self._compared(log, r)
         self.summary.content = "\n".join(lines)
         stride = plot_stride(len(r.time_s))
         for i, (name, plot) in enumerate(self.plots.items()):
@@ -70,3 +85,17 @@ class FidelityPanel:
                 continue
             scale = 180.0 / np.pi if i < 3 else 1.0
             plot.data = (r.time_s[::stride],) + tuple(v[::stride] * scale for v in (s.aircraft, s.platform, s.aircraft_perceived, s.platform_perceived))
+
+    def _compared(self, log: RunLog, r: Report) -> list[str]:
+        """The comparison with the log shown before (markdown lines; none when it is not the same flight)."""
+        before, name = self._shown, log.path.name if log.path else "this run"
+        self._shown = (name, log.meta, r)
+        if before is None:
+            return []
+        try:
+            c = compare_runs(log.meta, r, before[1], before[2])
+        except ValueError:
+            return []
+        rows = comparison_rows(c)
+        return ["", f"**Against {before[0]}** (opened before: {c.label_a} / {c.label_b})", "",
+                "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0]), *("| " + " | ".join(row) + " |" for row in rows[1:])]
