@@ -47,8 +47,8 @@ def horizon_knots(params: PerceptualParams) -> int:
 class PlanRequest:
     """A plan to be solved: its start (s, the stage's time), the tilt at its first knot (4,), the
     predicted signals held over the horizon (3,) each, the warm start on its knots (m, 4) or None,
-    and the pilot's vestibular state when it was asked, the perceived errors then (force, rate) and
-    how long before the start that was (s)."""
+    and the pilot's vestibular state when it was asked (`replan_s` before the start) and the
+    perceived errors then (force, rate)."""
 
     start_s: float
     first: np.ndarray
@@ -58,7 +58,6 @@ class PlanRequest:
     warm: np.ndarray | None
     vestibular: Vestibular
     errors: tuple[np.ndarray, np.ndarray]
-    lead_s: float
 
     def solve(self, params: PerceptualParams) -> Plan:
         """`perceptual.plan_horizon` on this request (the prediction of the module docstring), the
@@ -66,7 +65,7 @@ class PlanRequest:
         n = horizon_knots(params)
         felt, force, rate = (np.tile(x, (n, 1)) for x in (self.felt, self.force, self.rate))
         warm = None if self.warm is None else Rotation.from_quat(self.warm, scalar_first=True)
-        start = self.vestibular.step(params, *self.errors, self.lead_s)
+        start = self.vestibular.step(params, *self.errors, params.replan_s)
         return plan_horizon(self.start_s, Rotation.from_quat(self.first, scalar_first=True), start, felt, force, rate, warm, params)
 
 
@@ -75,7 +74,7 @@ class RecedingState:
     """The stage between samples: the tilt as steered, the stage's time (s: dt per sample from 0),
     the plan followed (knot times, knots (m, 4); None before the first), a plan received before
     its start, the start of the plan asked and not yet received, when the next is asked, and
-    whether the current lateness or run-out was already noted."""
+    whether that plan's lateness was already noted."""
 
     steer: TiltState = field(default_factory=TiltState.level)
     vestibular: Vestibular | None = None  # the perception models run on what was presented (None before the first sample)
@@ -84,7 +83,7 @@ class RecedingState:
     waiting: Plan | None = None
     asked_s: float | None = None
     next_s: float = 0.0
-    noted: str = ""
+    late_noted: bool = False
 
 
 def _plan_at(knot_s: np.ndarray, knot_q: np.ndarray, t_s: np.ndarray) -> np.ndarray:
@@ -125,10 +124,10 @@ def receding_step(state: RecedingState, felt: np.ndarray, force: np.ndarray, rat
             notes.append(f"perceptual plan at {received.knot_s[0]:.1f} s: the solver failed ({received.status}); following the previous plan")
     if s.waiting is not None and s.waiting.knot_s[0] <= t + 0.5 * dt_s:
         w = s.waiting
-        s = replace(s, plan=(w.knot_s, w.knots.as_quat(scalar_first=True)), waiting=None, noted="")
-    if s.asked_s is not None and t >= s.asked_s + 0.5 * dt_s and "late" not in s.noted:
+        s = replace(s, plan=(w.knot_s, w.knots.as_quat(scalar_first=True)), waiting=None)
+    if s.asked_s is not None and t >= s.asked_s + 0.5 * dt_s and not s.late_noted:
         notes.append(f"perceptual plan for {s.asked_s:.1f} s is late: following the previous plan")
-        s = replace(s, noted=s.noted + "late")
+        s = replace(s, late_noted=True)
     if s.plan is not None and t + LOOKAHEAD_S > s.plan[0][-1]:
         notes.append("perceptual plans ran out (late or failed): steering back to one to one")
         s = replace(s, plan=None)
@@ -146,8 +145,8 @@ def receding_step(state: RecedingState, felt: np.ndarray, force: np.ndarray, rat
             first = warm[0]
         else:
             warm, first = None, d
-        request = PlanRequest(start, first, felt.copy(), force.copy(), rate.copy(), warm, vestibular, errors, params.replan_s)
-        s = replace(s, asked_s=start, next_s=t + params.replan_s)
+        request = PlanRequest(start, first, felt.copy(), force.copy(), rate.copy(), warm, vestibular, errors)
+        s = replace(s, asked_s=start, next_s=t + params.replan_s, late_noted=False)
     note = "; ".join(notes) or None
     return d, w_d, a_d, replace(s, steer=steered, t_s=t + dt_s, vestibular=vestibular.step(params, *errors, dt_s)), request, note
 

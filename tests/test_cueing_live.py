@@ -137,6 +137,17 @@ def test_a_late_plan_follows_the_previous_one_and_failed_plans_steer_back_to_one
     assert np.linalg.norm(failed["tilt_rate"], axis=1).max() <= bounds.rate_rad_s * (1 + 1e-9)  # type: ignore[arg-type]
 
 
+def _answer(worker: WorkerPlanner) -> Plan | None:
+    """The worker's answer to the request submitted last, polled until it comes (at most 120 s: a
+    liveness bound that holds under load)."""
+    deadline = time.monotonic() + 120.0
+    got = worker.poll()
+    while got is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+        got = worker.poll()
+    return got
+
+
 def test_the_worker_solves_what_the_inline_planner_solves_and_a_dead_worker_is_a_failed_plan() -> None:
     """Liveness (a bound that holds under load, not a speed claim): the worker's plan is the inline
     planner's, bit for bit; killed, it answers the request with a failed plan, once."""
@@ -144,7 +155,7 @@ def test_the_worker_solves_what_the_inline_planner_solves_and_a_dead_worker_is_a
     tilt = math.radians(20.0)
     felt, force = np.array([0.0, G * math.sin(tilt), G * math.cos(tilt)]), np.array([0.0, 0.0, G])
     request = PlanRequest(0.5, np.array([1.0, 0.0, 0.0, 0.0]), felt, force, np.array([0.0, 0.0, 0.05]), None,
-                          Vestibular.settled(params, felt - force), (felt - force, np.zeros(3)), 0.5)  # fmt: skip
+                          Vestibular.settled(params, felt - force), (felt - force, np.zeros(3)))  # fmt: skip
     inline = InlinePlanner(params)
     inline.submit(request)
     expected = inline.poll()
@@ -152,21 +163,13 @@ def test_the_worker_solves_what_the_inline_planner_solves_and_a_dead_worker_is_a
     worker = WorkerPlanner(params)
     try:
         worker.submit(request)
-        deadline = time.monotonic() + 120.0
-        got = worker.poll()
-        while got is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-            got = worker.poll()
+        got = _answer(worker)
         assert got is not None
         assert np.array_equal(got.knots.as_quat(), expected.knots.as_quat())
         for pid in list(worker._pool._processes):  # noqa: SLF001 - the worker, killed as the OS would
             os.kill(pid, signal.SIGKILL)
         worker.submit(request)
-        deadline = time.monotonic() + 120.0
-        got = worker.poll()
-        while got is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-            got = worker.poll()
+        got = _answer(worker)
         assert got is not None and not got.solved and "died" in got.status
         worker.submit(request)
         assert worker.poll() is not None and worker.poll() is None  # one failure per request

@@ -35,7 +35,7 @@ class WorkerPlanner:
         self._broken = False
         self._owed = False  # a request submitted while broken, to be answered with a failure once
         g, none = np.array([0.0, 0.0, 9.80665]), np.zeros(3)
-        level = PlanRequest(0.0, np.array([1.0, 0.0, 0.0, 0.0]), g, g, none, None, Vestibular.settled(params, none), (none, none), params.replan_s)
+        level = PlanRequest(0.0, np.array([1.0, 0.0, 0.0, 0.0]), g, g, none, None, Vestibular.settled(params, none), (none, none))
         self._pool.submit(_solve, level, params).result()  # the worker's imports and first solve, before the clock starts
 
     def submit(self, request: PlanRequest) -> None:
