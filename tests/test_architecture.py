@@ -18,7 +18,7 @@ FLOORS: tuple[tuple[str, ...], ...] = (
     ("cueing", "smp_flightsim.model"),  # 4
     ("smp_flightsim.control", "smp_flightsim.runlog"),  # 5
     ("smp_flightsim.closedloop",),  # 6
-    ("smp_flightsim.paper", "smp_flightsim.hardware", "smp_flightsim.fidelity"),  # 7
+    ("smp_flightsim.paper", "smp_flightsim.hardware", "smp_flightsim.fidelity", "smp_flightsim.identify"),  # 7
     ("smp_flightsim.live", "smp_flightsim.campaign"),  # 8
     ("smp_flightsim.viewer",),  # 9
     ("smp_flightsim.commands",),  # 10

@@ -26,13 +26,15 @@ from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.jit import compiler
 from smp_flightsim.model.plant import InitialState, PlantParams
+from smp_flightsim.model.rig import resolve
+from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 
 
 @dataclass(frozen=True)
 class Case:
     """One maneuver or scenario, ready to fly: its reference, start, length, metric window and
-    the uncertainty its samples start from."""
+    the uncertainty and sensors its samples start from."""
 
     name: str
     reference: ReferenceTrajectory
@@ -41,6 +43,7 @@ class Case:
     metric_from_s: float
     uncertainty: Uncertainty
     meta: dict[str, Any]  # the run log's case fields (`flight_metadata` for a maneuver)
+    sensors: SensorParams = SensorParams()
 
 
 @dataclass(frozen=True)
@@ -83,11 +86,12 @@ def prepare_cases(campaign: Campaign) -> Prepared:
     nominal = PlantParams(plant_rate_hz=campaign.plant_rate_hz)
     cases: dict[str, Case] = {}
     skipped = []
+    base = resolve(campaign.uncertainty)
     for m in campaign.maneuvers:
         spec = FlightSpec(m, control_rate_hz=campaign.control_rate_hz, plant_rate_hz=campaign.plant_rate_hz, cueing=Cueing(campaign.cueing))
         tr, mode, _, _, ref, duration = prepare(spec)
-        cases[m.name] = Case(m.name, ref, initial_state(ref, nominal), duration, 0.0, preset(campaign.uncertainty),
-                             flight_metadata(spec, tr, mode))  # fmt: skip
+        cases[m.name] = Case(m.name, ref, initial_state(ref, nominal), duration, 0.0, base.uncertainty,
+                             flight_metadata(spec, tr, mode), base.sensors)  # fmt: skip
         for c in campaign.controllers:
             why = euler_singularity(make_controller(c), ref)
             if why:
@@ -113,7 +117,7 @@ def simulate_sample(prepared: Prepared, task: Task, log_path: Path | None = None
     case = prepared.cases[task.case]
     sample = task.sample
     try:
-        unc, sensors = apply(sample, case.uncertainty)
+        unc, sensors = apply(sample, case.uncertainty, case.sensors)
         plant = PlantParams(uncertainty=unc, sensors=sensors, plant_rate_hz=prepared.plant_rate_hz)
         config = SimConfig(case.duration_s, prepared.control_rate_hz, sample.plant_seed)
         controller = make_controller(task.controller)

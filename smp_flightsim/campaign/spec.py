@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
@@ -28,19 +27,10 @@ from cueing.chain import CUEING_MODES
 from smp_flightsim.closedloop.loop import substeps
 from smp_flightsim.control.registry import FACTORIES
 from smp_flightsim.files import Table, load_toml
+from smp_flightsim.model.rig import BY_NAME, CATALOGUE, Parameter, RigError, apply_values
+from smp_flightsim.model.rig import resolve as resolve_rig
 from smp_flightsim.model.sensors import SensorParams
-from smp_flightsim.model.uncertainty import (
-    PRESETS,
-    ControlDelay,
-    CoulombFriction,
-    CouplingError,
-    EccentricMass,
-    EllipsoidalSphere,
-    InertiaMismatch,
-    RandomSlip,
-    Uncertainty,
-    WheelSlip,
-)
+from smp_flightsim.model.uncertainty import Uncertainty
 from smp_flightsim.paper.scenario import Scenario, ScenarioError, load_scenario, suite
 
 NAME = re.compile(r"[A-Za-z0-9_.-]+")
@@ -50,55 +40,6 @@ DRAW_SCHEME = 1  # bump when `draw` or `CATALOGUE` changes what a sample index d
 
 class CampaignError(ValueError):
     """A campaign file that cannot be used; one line naming the file and what is wrong."""
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One uncertainty parameter a campaign can draw: `name` is its key (its unit in the name),
-    `target` the uncertainty component or "sensors", `field` the field it sets, `entries` the
-    labels of its independently drawn entries (none for a scalar), `into` where they go in a
-    6-vector field (None: the field has exactly the entries), `si` the factor from the file's
-    unit, and [low, high] the values allowed (file units)."""
-
-    name: str
-    target: type | str
-    field: str
-    entries: tuple[str, ...]
-    into: slice | None
-    si: float
-    low: float
-    high: float
-    doc: str
-
-    @property
-    def size(self) -> int:
-        return max(1, len(self.entries))
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return tuple(f"{self.name}_{e}" for e in self.entries) if self.entries else (self.name,)
-
-
-ROT = ("roll", "pitch", "yaw")
-DEG = math.pi / 180.0
-CATALOGUE: tuple[Parameter, ...] = (
-    Parameter("wheel_slip", WheelSlip, "fraction", ("1", "2", "3"), None, 1.0, 0.0, 0.5, "slip of each wheel, fraction of its rate"),
-    Parameter("sphere_flattening", EllipsoidalSphere, "flattening", (), None, 1.0, 0.0, 0.2, "the sphere's flattening, fraction of its radius"),
-    Parameter("coupling_error", CouplingError, "fraction", (), None, 1.0, -0.5, 0.5, "error of the translation-rotation coupling C, fraction"),
-    Parameter("random_slip_deg_s", RandomSlip, "std", ROT, slice(3, 6), DEG, 0.0, 20.0, "random slip's standard deviation per body axis"),
-    Parameter("random_slip_correlation_s", RandomSlip, "correlation_time_s", (), None, 1.0, 0.01, 100.0, "random slip's correlation time"),
-    Parameter("friction_n_m", CoulombFriction, "torque", ROT, slice(3, 6), 1.0, 0.0, 50.0, "Coulomb friction torque per body axis"),
-    Parameter("inertia_axial_kg_m2", InertiaMismatch, "axial_kg_m2", (), None, 1.0, -20.0, 50.0, "axial inertia beyond Table I's"),
-    Parameter("inertia_transverse_kg_m2", InertiaMismatch, "transverse_kg_m2", (), None, 1.0, -20.0, 50.0, "transverse inertia beyond Table I's"),
-    Parameter("mass_kg", InertiaMismatch, "mass_kg", (), None, 1.0, -50.0, 150.0, "mass beyond Table I's"),
-    Parameter("com_offset_mm", EccentricMass, "offset_body_m", ("x", "y", "z"), None, 1e-3, -20.0, 20.0, "centre of mass offset, body axes"),
-    Parameter("imu_angle_noise_deg", "sensors", "imu_angle_noise_rad", (), None, DEG, 0.0, 1.0, "AHRS angle noise per reading (std)"),
-    Parameter("imu_rate_noise_deg_s", "sensors", "imu_rate_noise_rad_s", (), None, DEG, 0.0, 5.0, "AHRS rate noise per reading (std)"),
-    Parameter("imu_angle_bias_deg", "sensors", "imu_angle_bias_rad", (), None, DEG, 0.0, 1.0, "std of the AHRS's per-run angle bias"),
-    Parameter("imu_rate_bias_deg_s", "sensors", "imu_rate_bias_rad_s", (), None, DEG, 0.0, 2.0, "std of the AHRS's per-run rate bias"),
-    Parameter("control_delay_ms", ControlDelay, "delay_s", (), None, 1e-3, 0.0, 100.0, "transport delay controller -> drives"),
-)  # fmt: skip
-BY_NAME = {p.name: p for p in CATALOGUE}
 
 
 DISTRIBUTION_KEYS = {"fixed": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high")}
@@ -146,7 +87,7 @@ class Campaign:
     controllers: tuple[str, ...]
     samples: int
     seed: int
-    uncertainty: str  # the preset the maneuvers' samples start from (a scenario starts from its own)
+    uncertainty: str  # the preset or rig description file (absolute) the maneuvers' samples start from (a scenario starts from its own)
     parameters: dict[str, Distribution]  # in the catalogue's order
     duration_s: float | None = None  # caps each maneuver's flight
     control_rate_hz: float = 50.0
@@ -198,27 +139,8 @@ def draw(campaign: Campaign, index: int) -> Sample:
 
 
 def apply(sample: Sample, base: Uncertainty, sensors: SensorParams = SensorParams()) -> tuple[Uncertainty, SensorParams]:
-    """The uncertainty and sensors of one sample: each drawn parameter replaces its field in the
-    base's component of its kind (the base's other fields and window kept; a component the base
-    lacks starts from its defaults)."""
-    unc, sens = base, sensors
-    for p in CATALOGUE:
-        if p.columns[0] not in sample.values:
-            continue
-        drawn = [sample.values[c] * p.si for c in p.columns]
-        if p.target == "sensors":
-            sens = replace(sens, **{p.field: drawn[0]})
-            continue
-        current = unc.get(p.target)  # type: ignore[arg-type]
-        component = current if current is not None else p.target()  # type: ignore[operator]
-        old = getattr(component, p.field)
-        if p.into is not None:
-            new: Any = list(old)
-            new[p.into] = drawn
-            new = tuple(new)
-        else:
-            new = tuple(drawn) if p.entries else drawn[0]
-        unc = unc.replacing(replace(component, **{p.field: new}))
+    """The uncertainty and sensors of one sample (`model.rig.apply_values` of its drawn values)."""
+    unc, sens = apply_values(sample.values, base, sensors)
     return Uncertainty(unc.components, f"{base.name}+sample"), sens
 
 
@@ -275,7 +197,12 @@ def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path =
     controllers = _names(t, "controllers", None, FACTORIES)
     if not controllers:
         raise t.error("controllers must name at least one controller", "controllers")
-    base = t.text("uncertainty", "rig", PRESETS)
+    base = t.text("uncertainty", "rig")
+    try:
+        rig = resolve_rig(base, folder)
+    except RigError as exc:
+        raise t.error(f"uncertainty: {exc}", "uncertainty") from None
+    base = rig.source and str(Path(rig.source).resolve()) or base
     duration = t.number("duration_s", above=0.0, hi=3600.0) if "duration_s" in t else None
     maneuvers = []
     for case in _names(t, "maneuvers"):
@@ -309,8 +236,12 @@ def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path =
 def load_campaign(path: str | Path) -> Campaign:
     """Load a campaign file; `CampaignError` naming the file (and the line where known)."""
     path = Path(path)
-    return load_toml(path, CampaignError, lambda t: replace(campaign_from_dict(t, str(path.resolve()), path.parent),
-                                                              digest=file_digest(path.read_bytes())))  # fmt: skip
+    def build(t: Table) -> Campaign:
+        c = campaign_from_dict(t, str(path.resolve()), path.parent)
+        rig_bytes = Path(c.uncertainty).read_bytes() if c.uncertainty.endswith(".toml") else b""
+        return replace(c, digest=file_digest(path.read_bytes() + rig_bytes))
+
+    return load_toml(path, CampaignError, build)
 
 
 def file_digest(data: bytes) -> str:

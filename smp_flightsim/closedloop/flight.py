@@ -36,6 +36,7 @@ from smp_flightsim.control.interface import Controller
 from smp_flightsim.geometry.attitude import EULER_MARGIN_RAD, nearest_vertical
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
+from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty, preset
 from smp_flightsim.pool import parallel_map
 from smp_flightsim.runlog import RunLog
@@ -115,10 +116,11 @@ class FlightSpec:
     plant_rate_hz: float = 1000.0
     seed: int = 0
     cueing: Cueing = field(default_factory=Cueing)
+    sensors: SensorParams = field(default_factory=SensorParams)
 
     def plant(self) -> PlantParams:
         """The simulated plant this flight flies on."""
-        return PlantParams(uncertainty=self.uncertainty, plant_rate_hz=self.plant_rate_hz)
+        return PlantParams(uncertainty=self.uncertainty, sensors=self.sensors, plant_rate_hz=self.plant_rate_hz)
 
     def config(self, duration_s: float | None = None) -> SimConfig:
         """The closed loop's length (the maneuver's, or `duration_s`: a flight cut at an impact), rate and seed."""

@@ -3,7 +3,7 @@
 A reference gives, on a time grid, the pose [P0 offset from the neutral point (m), quaternion
 (absolute, body -> base)], the twist [P0_dot (m/s), omega_d (rad/s, desired body axes)] and its
 derivative [P0_ddot, omega_d_dot]; `sample` adds the neutral position and checks it. The analytic
-references of the paper's scenarios (`Hold`, `Sinusoid`) are written, as the paper writes them, on
+references of the scenarios (`Hold`, `Sinusoid`, `Multisine`) are written, as the paper writes them, on
 [X, Y, Z, roll, pitch, yaw] with exact derivatives, and turned into that form at this edge
 (`from_euler`).
 """
@@ -87,6 +87,76 @@ class Sinusoid:
         arg = w * t_s[:, None] + np.asarray(self.phase_rad, dtype=np.float64)
         pose = np.asarray(self.offset, dtype=np.float64) + a * np.sin(arg)
         return from_euler(pose, a * w * np.cos(arg), -a * w * w * np.sin(arg))
+
+
+@dataclass(frozen=True)
+class Multisine:
+    """[X, Y, Z, roll, pitch, yaw] = offset + w(t) sum_k a_k sin(2 pi f_k t + phi_k) per axis (m, rad):
+    a sum of sines per axis (`lines[axis]` = ((f_k Hz, a_k), ...)) under the taper w(t), a raised
+    cosine from 0 to 1 over the first `taper_s` and back to 0 over the last `taper_s` of
+    `duration_s` (the rig starts and ends at rest on the offset). The phases are Schroeder's,
+    phi_k = -pi k (k - 1) / K over each axis' K lines, which keep the sum's peak low for its power
+    (Schroeder, IEEE Trans. Inf. Theory 16(1), 1970), unless an axis has its own in `phases_rad`."""
+
+    lines: tuple[tuple[tuple[float, float], ...], ...]  # six axes
+    duration_s: float
+    taper_s: float
+    offset: Vec6 = ZERO6
+    phases_rad: tuple[tuple[float, ...], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.lines) != 6:
+            raise ValueError("Multisine.lines needs six axes")
+        if not (self.duration_s > 0 and math.isfinite(self.duration_s) and 0 <= 2 * self.taper_s <= self.duration_s):
+            raise ValueError("Multisine needs a finite duration_s > 0 and 0 <= taper_s <= duration_s / 2")
+        for axis in self.lines:
+            for f, a in axis:
+                if not (f > 0 and math.isfinite(f) and math.isfinite(a)):
+                    raise ValueError("a Multisine line needs a frequency > 0 and a finite amplitude")
+        if self.phases_rad is not None and any(len(p) not in (0, len(a)) for p, a in zip(self.phases_rad, self.lines, strict=True)):
+            raise ValueError("Multisine.phases_rad needs one phase per line of an axis (or none: Schroeder's)")
+
+    def phases(self, axis: int) -> np.ndarray:
+        if self.phases_rad is not None and self.phases_rad[axis]:
+            return np.asarray(self.phases_rad[axis], dtype=np.float64)
+        k = np.arange(1, len(self.lines[axis]) + 1)
+        return -np.pi * k * (k - 1) / max(len(k), 1)
+
+    def _taper(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """w, w_dot, w_ddot at t."""
+        one, zero = np.ones_like(t), np.zeros_like(t)
+        if self.taper_s == 0:
+            return one, zero, zero
+        w, wd, wdd = one.copy(), zero.copy(), zero.copy()
+        c = math.pi / self.taper_s
+        for edge, sign in ((t < self.taper_s, 1.0), (t > self.duration_s - self.taper_s, -1.0)):
+            x = np.clip(t[edge] if sign > 0 else self.duration_s - t[edge], 0.0, self.taper_s)
+            w[edge] = 0.5 * (1 - np.cos(c * x))
+            wd[edge] = sign * 0.5 * c * np.sin(c * x)
+            wdd[edge] = 0.5 * c * c * np.cos(c * x)
+        after = t >= self.duration_s
+        w[after], wd[after], wdd[after] = 0.0, 0.0, 0.0
+        return w, wd, wdd
+
+    def offsets(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t_s, dtype=np.float64)
+        w, wd, wdd = self._taper(t)
+        pose = np.tile(np.asarray(self.offset, dtype=np.float64), (len(t), 1))
+        rate, accel = np.zeros_like(pose), np.zeros_like(pose)
+        for i, axis in enumerate(self.lines):
+            if not axis:
+                continue
+            f = np.array([line[0] for line in axis])
+            a = np.array([line[1] for line in axis])
+            om = 2 * np.pi * f
+            arg = om * t[:, None] + self.phases(i)
+            s0 = np.sin(arg) @ a
+            s1 = np.cos(arg) @ (a * om)
+            s2 = -(np.sin(arg) @ (a * om * om))
+            pose[:, i] += w * s0
+            rate[:, i] = wd * s0 + w * s1
+            accel[:, i] = wdd * s0 + 2 * wd * s1 + w * s2
+        return from_euler(pose, rate, accel)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ from smp_flightsim.commands.keyfile import rig_key, warn_unauthenticated
 from smp_flightsim.hardware.auth import key_id
 from smp_flightsim.hardware.emulator import EmulatorParams, Faults, RigEmulator
 from smp_flightsim.model.plant import PlantParams
-from smp_flightsim.model.uncertainty import preset
 
 HELP = "the simulated rig behind the UDP hardware protocol, in real time (for fly --plant hardware)"
 DESCRIPTION = ("Steps the simulated plant in real time behind docs/hardware-protocol.md: velocity-controlled drives, "
@@ -50,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     key = rig_key(args.key_file, args.insecure_no_key)
     try:
         faults = Faults(args.drop, args.delay_ms, args.jitter_ms, args.corrupt, args.die_after_s)
-        params = EmulatorParams(PlantParams(uncertainty=preset(args.uncertainty)), args.feedback_rate_hz, faults=faults, seed=args.seed,
+        rig = options.rig_of(args.uncertainty)
+        params = EmulatorParams(PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors), args.feedback_rate_hz, faults=faults, seed=args.seed,
                                 protocol=args.protocol, key=key)  # fmt: skip
     except ValueError as exc:
         raise UserError(str(exc)) from None
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     if key is None:
         warn_unauthenticated("the emulated rig")
     print(f"emulator listening on {host}:{port} (plant {params.plant.plant_rate_hz:g} Hz, feedback {params.feedback_rate_hz:g} Hz, "
-          f"uncertainty '{args.uncertainty}', watchdog {params.watchdog_s * 1e3:.0f} ms, protocol version {emulator.version}"
+          f"uncertainty '{rig.name}', watchdog {params.watchdog_s * 1e3:.0f} ms, protocol version {emulator.version}"
           f"{f', authenticated with key {key_id(key)}' if key else ', UNAUTHENTICATED'}); Ctrl-C to stop", flush=True)  # fmt: skip
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -28,7 +28,6 @@ from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.interface import Controller
 from smp_flightsim.control.registry import make_controller
-from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.runlog import default_log_path
 
 HELP = "fly a JSBSim maneuver through the washout and a controller on the simulated plant (the main job)"
@@ -122,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         maneuver = resolve(args.maneuver).with_overrides(args.aircraft, args.altitude_ft, args.airspeed_kcas, args.duration_s)
         controller = make_controller(args.controller)
-        spec = FlightSpec(maneuver, _washout(args), preset(args.uncertainty), seed=args.seed, cueing=options.cueing_of(args))
+        rig = options.rig_of(args.uncertainty)
+        spec = FlightSpec(maneuver, _washout(args), rig.uncertainty, seed=args.seed, cueing=options.cueing_of(args), sensors=rig.sensors)
     except (ManeuverError, ValueError) as exc:
         raise UserError(str(exc)) from None
     ensure_compiled()
@@ -161,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
     wall = time.perf_counter() - start
     print(f"{maneuver.name}: {maneuver.aircraft} at {maneuver.altitude_m / 0.3048:.0f} ft, {maneuver.airspeed_cas_m_s / 0.514444:.0f} KCAS, "
-          f"{maneuver.duration_s:g} s; {controller.name} on the simulated plant, uncertainty '{args.uncertainty}'")  # fmt: skip
+          f"{maneuver.duration_s:g} s; {controller.name} on the simulated plant, uncertainty '{rig.name}'")  # fmt: skip
     if mode is not None:
         print(f"measured {mode.name} mode ({mode.signal}): period {mode.period_s:.2f} s, damping ratio {mode.damping_ratio:.3f}")
     else:

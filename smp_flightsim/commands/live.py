@@ -30,7 +30,6 @@ from smp_flightsim.live.cueing import LiveCueing, LiveParams
 from smp_flightsim.live.run import LiveFeed, LiveResult, TelemetryCsv, percentiles_ms, run_live, warm_up
 from smp_flightsim.live.telemetry import UdpTelemetry
 from smp_flightsim.model.plant import PlantParams
-from smp_flightsim.model.uncertainty import preset
 from smp_flightsim.realtime.clock import RealtimeClock
 from smp_flightsim.realtime.log_thread import LogThread
 from smp_flightsim.runlog import RunLog, default_log_path
@@ -126,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--listen: {exc}") from None
     try:
         controller = make_controller(args.controller)
-        uncertainty = preset(args.uncertainty)
+        rig = options.rig_of(args.uncertainty)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
@@ -139,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         if hardware is not None:
             raise UserError(f"refused: {why}; on the rig that would turn the cockpit over")
         print(f"warning: {why}", file=sys.stderr)
-    plant = PlantParams(uncertainty=uncertainty)
+    plant = PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors)
     mode = options.cueing_of(args)
     cueing_args = (1.0 / CONTROL_RATE_HZ, WashoutParams(), smp_platform(), LiveParams(), FeasibilityParams(), mode)
     ensure_compiled()
@@ -178,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         cueing = LiveCueing(*cueing_args, planner=planner)
         rig = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
         print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {rig}"
-              f"{'' if hardware else f', uncertainty {args.uncertainty!r}'}; Ctrl-C parks the platform and ends the run "
+              f"{'' if hardware else f', uncertainty {rig.name!r}'}; Ctrl-C parks the platform and ends the run "
               "(a second Ctrl-C stops at once)", flush=True)  # fmt: skip
         packet_rows = LogThread(packets.write, name="telemetry-csv")
         cleanup.callback(packet_rows.close)

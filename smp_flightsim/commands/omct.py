@@ -68,7 +68,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--jobs must be at least 1")
     if args.seed < 0:
         raise UserError("--seed must be at least 0")
-    cfg = OmctConfig(controller=args.controller, uncertainty=args.uncertainty, seed=args.seed, cueing=options.cueing_of(args))
+    rig = options.rig_of(args.uncertainty)
+    cfg = OmctConfig(controller=args.controller, uncertainty=str(Path(rig.source).resolve()) if rig.source else rig.name, seed=args.seed,
+                     cueing=options.cueing_of(args))  # fmt: skip
     return measure_into(cfg, args.out, args.json_path, args.jobs)
 
 

@@ -10,6 +10,7 @@ from smp_flightsim.commands.errors import UserError
 
 if TYPE_CHECKING:
     from cueing.chain import Cueing
+    from smp_flightsim.model.rig import Rig
     from smp_flightsim.paper.scenario import Scenario
 
 RUNS_DIR = Path("runs")  # where logs and results go when the user names none (relative to the working directory)
@@ -24,7 +25,19 @@ def controller(p: argparse.ArgumentParser, default: str | None = "dob-smc", help
 def uncertainty(p: argparse.ArgumentParser, default: str | None = "rig", help: str | None = None) -> None:
     from smp_flightsim.model.uncertainty import PRESETS
 
-    p.add_argument("--uncertainty", choices=sorted(PRESETS), default=default, help=help)
+    what = help or f"the plant (default {default})"
+    p.add_argument("--uncertainty", default=default, metavar="NAME|FILE",
+                   help=f"{what}: a preset ({', '.join(PRESETS)}) or a rig description file (.toml, docs/rig.md; `launch.py rig show`)")  # fmt: skip
+
+
+def rig_of(name: str, option: str = "--uncertainty") -> Rig:
+    """The preset or rig description file `option` names; UserError in one line otherwise."""
+    from smp_flightsim.model.rig import RigError, resolve
+
+    try:
+        return resolve(name)
+    except RigError as exc:
+        raise UserError(f"{option}: {exc}" if option else str(exc)) from None
 
 
 def cueing(p: argparse.ArgumentParser) -> None:

@@ -41,7 +41,7 @@ from smp_flightsim.control.registry import FACTORIES, make_controller
 from smp_flightsim.model.kinematics import geometry, jacobian_parts, pose_rates
 from smp_flightsim.model.plant import InitialState, PlantParams, SimulatedPlant, neutral_pose
 from smp_flightsim.model.sensors import SensorParams
-from smp_flightsim.model.uncertainty import Uncertainty, preset
+from smp_flightsim.model.uncertainty import Uncertainty
 from smp_flightsim.runlog import RunLog, RunLogError, default_log_path, read_run_log, sidecar_path
 from smp_flightsim.runlog.columns import (
     CUE_COLUMNS,
@@ -194,8 +194,12 @@ def replay_run_log(args: argparse.Namespace) -> Path:
         print(render(original))
         return args.path
     try:
-        unc = preset(args.uncertainty) if args.uncertainty else Uncertainty.from_description(meta.get("uncertainty") or {"components": []})
-        sensors = SensorParams(**meta["sensors"]) if isinstance(meta.get("sensors"), dict) else SensorParams()
+        if args.uncertainty:
+            rig = options.rig_of(args.uncertainty)
+            unc, sensors = rig.uncertainty, rig.sensors
+        else:
+            unc = Uncertainty.from_description(meta.get("uncertainty") or {"components": []})
+            sensors = SensorParams(**meta["sensors"]) if isinstance(meta.get("sensors"), dict) else SensorParams()
         plant = PlantParams(uncertainty=unc, sensors=sensors, plant_rate_hz=float(meta.get("plant_rate_hz", 1000.0)))
         rate = float(meta.get("control_rate_hz", 50.0))
         config = SimConfig(log.rows / rate, rate, args.seed)
@@ -229,10 +233,8 @@ def replay_flight(args: argparse.Namespace, fmt: str) -> Path:
     except TableError as exc:
         raise UserError(str(exc)) from None
     controller = _controller(args.controller, "dob-smc")
-    try:
-        plant = PlantParams(uncertainty=preset(args.uncertainty or "rig"))
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    rig = options.rig_of(args.uncertainty or "rig")
+    plant = PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors)
     duration = float(tr.time_s[-1])
     if duration < 0.1:
         raise UserError(f"{args.path}: the log covers {duration:.3f} s, too short to replay")

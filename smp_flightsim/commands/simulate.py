@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from typing import Any
 
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
@@ -14,8 +15,7 @@ from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.model.plant import PlantParams
-from smp_flightsim.model.uncertainty import preset
-from smp_flightsim.paper.scenario import Scenario, builtin_scenario_names, builtin_scenarios, load_scenario
+from smp_flightsim.paper.scenario import Scenario, builtin_scenario_names, builtin_scenarios, excitation_scenarios, load_scenario
 from smp_flightsim.runlog import default_log_path
 
 HELP = "fly one of the paper's scenarios (or a scenario file) on the simulated plant and log it"
@@ -24,9 +24,10 @@ DEFAULT_SCENARIO = "sine-roll"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|FILE",
-                   help=f"{', '.join(builtin_scenario_names())} or a .toml file (default {DEFAULT_SCENARIO})")  # fmt: skip
+                   help=f"{', '.join(builtin_scenario_names())}, identification (the excitation for `identify`) or a .toml file "
+                        f"(default {DEFAULT_SCENARIO})")  # fmt: skip
     options.controller(p)
-    options.uncertainty(p, None, "uncertainty preset (default: the scenario's, rig)")
+    options.uncertainty(p, None, "the plant (default: the scenario's, mostly rig)")
     options.duration(p, "simulated seconds (default: the scenario's)")
     options.seed(p)
     p.add_argument("--plant-rate", dest="plant_rate_hz", type=float, default=1000.0, metavar="HZ")
@@ -35,16 +36,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def resolve_scenario(args: argparse.Namespace) -> Scenario:
-    builtins = builtin_scenarios()
+    builtins = builtin_scenarios() | excitation_scenarios()
     if args.scenario in builtins:
         scen = builtins[args.scenario]
     elif args.scenario.endswith(".toml"):
         scen = load_scenario(args.scenario)
     else:
         raise UserError(f"unknown scenario {args.scenario!r}; choose from {', '.join(builtins)} or give a .toml file")
-    changes = {}
+    changes: dict[str, Any] = {}
     if args.uncertainty is not None:
-        changes["uncertainty"] = preset(args.uncertainty)
+        rig = options.rig_of(args.uncertainty)
+        changes["uncertainty"], changes["sensors"] = rig.uncertainty, rig.sensors
     if args.duration_s is not None:
         if not args.duration_s > scen.metric_from_s:
             raise UserError(f"--duration must exceed the scenario's metric window start ({scen.metric_from_s:g} s)")
@@ -56,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         scen = resolve_scenario(args)
         controller = make_controller(args.controller)
-        plant = PlantParams(uncertainty=scen.uncertainty, plant_rate_hz=args.plant_rate_hz)
+        plant = PlantParams(uncertainty=scen.uncertainty, sensors=scen.sensors, plant_rate_hz=args.plant_rate_hz)
         config = SimConfig(scen.duration_s, args.control_rate_hz, args.seed)
         SimConfig.check_rates(plant.plant_rate_hz, config.control_rate_hz)
     except ValueError as exc:

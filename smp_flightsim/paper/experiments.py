@@ -63,7 +63,7 @@ def slug(text: str) -> str:
 def run_scenario(spec: RunSpec) -> RunLog:
     """Fly one scenario with one controller on the simulated plant (logged if log_dir is set)."""
     s = spec.scenario
-    plant = PlantParams(uncertainty=s.uncertainty, plant_rate_hz=spec.plant_rate_hz)
+    plant = PlantParams(uncertainty=s.uncertainty, sensors=s.sensors, plant_rate_hz=spec.plant_rate_hz)
     config = SimConfig(s.duration_s, spec.control_rate_hz, spec.seed)
     if spec.log_dir is None:
         return simulate(spec.controller, s.reference, plant, config, s.initial)

@@ -28,10 +28,11 @@ from typing import Any
 import numpy as np
 
 from smp_flightsim.closedloop.metrics import AXES
-from smp_flightsim.closedloop.reference import Hold, ReferenceTrajectory, Sinusoid
+from smp_flightsim.closedloop.reference import Hold, Multisine, ReferenceTrajectory, Sinusoid
 from smp_flightsim.files import Table, load_toml, read_toml
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, neutral_pose
+from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import PRESETS, Uncertainty, component_from_dict, preset
 
 
@@ -50,6 +51,7 @@ class Scenario:
     metric_from_s: float
     commanded_axes: tuple[str, ...]
     paper: str | None = None
+    sensors: SensorParams = SensorParams()  # the plant's sensors (a rig description's, `--uncertainty FILE`)
 
 
 def _si(t: Table, key: str, default: tuple[float, ...] | None = (0.0,) * 6) -> tuple[float, ...]:
@@ -58,9 +60,35 @@ def _si(t: Table, key: str, default: tuple[float, ...] | None = (0.0,) * 6) -> t
     return v[:3] + tuple(math.radians(x) for x in v[3:])
 
 
-def _reference(t: Table) -> ReferenceTrajectory:
+def _multisine(t: Table, duration_s: float) -> Multisine:
+    """kind = "multisine": taper_s, offset_m_deg and a table per moving axis (x, y, z, roll, pitch,
+    yaw) of frequencies_hz, amplitudes_m_deg (m or deg) and optionally phases_deg (else Schroeder's)."""
+    t.only("kind", "taper_s", "offset_m_deg", *AXES)
+    lines, phases, given = [], [], False
+    for i, axis in enumerate(AXES):
+        a = t.table(axis, ("frequencies_hz", "amplitudes_m_deg", "phases_deg"), optional=True)
+        if "frequencies_hz" not in a:
+            a.only()
+            lines.append(())
+            phases.append(())
+            continue
+        if not isinstance(a.data["frequencies_hz"], list):
+            raise a.error("frequencies_hz must be a list of frequencies (Hz)", "frequencies_hz")
+        n = len(a.data["frequencies_hz"])
+        f = a.numbers("frequencies_hz", n, lo=1e-6)
+        scale = 1.0 if i < 3 else math.pi / 180.0
+        lines.append(tuple((fk, ak * scale) for fk, ak in zip(f, a.numbers("amplitudes_m_deg", n))))
+        given = given or "phases_deg" in a
+        phases.append(tuple(math.radians(v) for v in a.numbers("phases_deg", n, (0.0,) * n)) if "phases_deg" in a else ())
+    taper = t.number("taper_s", 0.0, lo=0.0, hi=duration_s / 2)
+    return Multisine(tuple(lines), duration_s, taper, _si(t, "offset_m_deg"), tuple(phases) if given else None)  # type: ignore[arg-type]
+
+
+def _reference(t: Table, duration_s: float) -> ReferenceTrajectory:
+    if t.text("kind", choices=("hold", "sinusoid", "multisine")) == "multisine":
+        return _multisine(t, duration_s)
     t.only("kind", "pose_m_deg", "amplitude_m_deg", "frequency_hz", "phase_deg", "offset_m_deg")
-    if t.text("kind", choices=("hold", "sinusoid")) == "hold":
+    if t.text("kind") == "hold":
         return Hold(_si(t, "pose_m_deg"))  # type: ignore[arg-type]
     return Sinusoid(
         _si(t, "amplitude_m_deg", None),  # type: ignore[arg-type]
@@ -90,7 +118,7 @@ def scenario_from_dict(d: Mapping[str, Any] | Table, mech: MechanicalParams = Me
         unc = unc + component_from_dict(item)
     for item in t.tables("uncertainty_replace"):
         unc = unc.replacing(component_from_dict(item))
-    reference = _reference(t.table("reference"))
+    reference = _reference(t.table("reference"), duration)
     neutral = neutral_pose(mech)
     if t.flag("start_on_reference", False):
         pose, rate, _ = reference.offsets(np.zeros(1))
@@ -138,6 +166,13 @@ def builtin_scenarios() -> dict[str, Scenario]:
     """The paper's experiments, by name, in the order of the paper."""
     found = {s.name: s for s in (load_scenario(p) for p in _builtin_files())}
     return {n: found[n] for n in _ORDER if n in found} | {n: s for n, s in found.items() if n not in _ORDER}
+
+
+def excitation_scenarios() -> dict[str, Scenario]:
+    """The scenarios that are tools rather than experiments (not in `suite`): `identification`."""
+    folder = resources.files("smp_flightsim.paper.scenarios") / "excitation"
+    found = (load_scenario(Path(str(folder / p.name))) for p in sorted(folder.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml"))
+    return {s.name: s for s in found}
 
 
 def suite(names: list[str] | None = None) -> list[Scenario]:

@@ -40,7 +40,7 @@ class OmctConfig:
     command runs all 12."""
 
     controller: str = "dob-smc"
-    uncertainty: str = "rig"
+    uncertainty: str = "rig"  # a preset's name or a rig description file (`model.rig.resolve`)
     seed: int = 0
     washout: WashoutParams = field(default_factory=WashoutParams)
     cueing: Cueing = field(default_factory=Cueing)  # how the attitude is cued (a tilting mode is measured beside one to one)

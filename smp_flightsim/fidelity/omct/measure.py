@@ -34,7 +34,7 @@ from smp_flightsim.fidelity.omct.design import (
 )
 from smp_flightsim.model.params import GRAVITY_M_S2
 from smp_flightsim.model.plant import PlantParams, describe_flags
-from smp_flightsim.model.uncertainty import preset
+from smp_flightsim.model.rig import resolve
 from smp_flightsim.pool import parallel_map
 from smp_flightsim.runlog.columns import QUAT
 
@@ -115,7 +115,8 @@ def measure(case: Case) -> CaseMeasurement:
     grid = control_times(duration, dt)
     tr = aircraft_motion(case.input, p.omega_rad_s, case.amplitude, grid)
     res, ref = reference_from_trajectory(tr, cfg.washout, duration, cfg.control_rate_hz, cfg.plant_rate_hz, cfg.cueing)
-    plant = PlantParams(uncertainty=preset(cfg.uncertainty), plant_rate_hz=cfg.plant_rate_hz)
+    rig = resolve(cfg.uncertainty)
+    plant = PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors, plant_rate_hz=cfg.plant_rate_hz)
     config = SimConfig(duration, cfg.control_rate_hz, cfg.seed)
     log = simulate(make_controller(cfg.controller), ref, plant, config, initial_state(ref, plant))
     hm = head_motion(log)

@@ -1,0 +1,98 @@
+"""What `identify` makes of its estimates: every catalogue column's `Estimate` (`identify.json`)
+and the rig description file of the observable ones (`model.rig`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from smp_flightsim.identify import estimate as est
+from smp_flightsim.identify.signals import IdentifyError, Signals, check_excited, read_signals
+from smp_flightsim.model.params import MechanicalParams
+from smp_flightsim.model.rig import COLUMNS, PARAMETER_OF, Rig, apply_values, dumps
+from smp_flightsim.model.uncertainty import Uncertainty
+
+AXES = ("roll", "pitch", "yaw")
+BIAS_WHY = ("the per-run bias is one draw per log, so its spread (the catalogue's parameter) needs many runs; "
+            "within a run it is not told apart from the random slip's mean")  # fmt: skip
+
+
+def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> tuple[dict[str, est.Estimate], list[Signals]]:
+    """Every catalogue column's estimate from the logs; IdentifyError (one line) when they cannot identify."""
+    if not paths:
+        raise IdentifyError("identify needs at least one run log")
+    sigs = [read_signals(p, mech) for p in paths]
+    rates = {s.dt for s in sigs}
+    if len(rates) > 1:
+        raise IdentifyError(f"the logs have different control rates ({', '.join(f'{1 / r:g}' for r in sorted(rates))} Hz)")
+    for s in sigs:
+        check_excited(s)
+    kin = est.kinematics(sigs)
+    noise = est.noise(sigs, kin)
+    dyn = est.dynamics(sigs, kin, noise, mech)
+    return _columns(kin, noise, dyn, mech), sigs
+
+
+def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: MechanicalParams) -> dict[str, est.Estimate]:
+    out: dict[str, est.Estimate] = {}
+    kin_half = est.Z95 * np.sqrt(np.diag(kin.cov))
+    for i in range(3):
+        out[f"wheel_slip_{i + 1}"] = est._judged(f"wheel_slip_{i + 1}", float(kin.slip[i]), float(kin_half[i]))
+    out["sphere_flattening"] = est._judged("sphere_flattening", kin.flattening, float(kin_half[3]))
+    out["coupling_error"] = est._judged("coupling_error", kin.coupling, float(kin_half[4]))
+    for i, a in enumerate(AXES):
+        out[f"random_slip_deg_s_{a}"] = est._judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), math.degrees(noise.ou_std_half[i]))
+    out["random_slip_correlation_s"] = est._judged("random_slip_correlation_s", noise.ou_tau_s, noise.ou_tau_half)
+    half = est.Z95 * np.sqrt(np.diag(dyn.cov))
+    for i, a in enumerate(AXES):
+        out[f"friction_n_m_{a}"] = est._judged(f"friction_n_m_{a}", float(dyn.theta[5 + i]), float(half[5 + i]))
+    out["inertia_axial_kg_m2"] = est._judged("inertia_axial_kg_m2", float(dyn.theta[0]) - mech.inertia_axial_kg_m2, float(half[0]))
+    out["inertia_transverse_kg_m2"] = est._judged("inertia_transverse_kg_m2", float(dyn.theta[1]) - mech.inertia_transverse_kg_m2, float(half[1]))
+    out["mass_kg"] = est._judged("mass_kg", dyn.mass - mech.mass_kg, dyn.mass_half)
+    for i, a in enumerate("xyz"):
+        out[f"com_offset_mm_{a}"] = est._judged(f"com_offset_mm_{a}", 1e3 * float(dyn.theta[2 + i]) / dyn.mass, 1e3 * float(half[2 + i]) / dyn.mass)
+    out["imu_angle_noise_deg"] = est._judged("imu_angle_noise_deg", math.degrees(noise.angle_noise), math.degrees(noise.angle_noise_half))
+    out["imu_rate_noise_deg_s"] = est._judged("imu_rate_noise_deg_s", math.degrees(noise.rate_noise), math.degrees(noise.rate_noise_half))
+    out["imu_angle_bias_deg"] = est.unobservable(BIAS_WHY)
+    out["imu_rate_bias_deg_s"] = est.unobservable(BIAS_WHY)
+    at_edge = dyn.delay_s >= est.MAX_DELAY_S
+    out["control_delay_ms"] = est._judged("control_delay_ms", 1e3 * dyn.delay_s, 1e3 * max(dyn.delay_s - dyn.delay_low_s, dyn.delay_high_s - dyn.delay_s),
+                                          "the delay lies at the searched range's end (100 ms)" if at_edge else "")  # fmt: skip
+    return {c: out[c] for c in COLUMNS}
+
+
+def describe(estimates: dict[str, est.Estimate], paths: list[Path]) -> dict[str, object]:
+    """identify.json: {"parameters": {column: {estimate, ci_low, ci_high, observable[, why]}}, "logs": [...]}."""
+    def clean(d: dict[str, object]) -> dict[str, object]:
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+
+    return {"parameters": {c: clean(e.describe()) for c, e in estimates.items()}, "logs": [str(p) for p in paths],
+            "units": {c: PARAMETER_OF[c].doc for c in estimates}}  # fmt: skip
+
+
+def rig_of(estimates: dict[str, est.Estimate], name: str) -> tuple[Rig, dict[str, str]]:
+    """The rig description of the observable estimates (a vector parameter needs all its entries;
+    the others are left out, so the file keeps the sensors' defaults and no such component), and
+    a comment per column for the file."""
+    values: dict[str, float] = {}
+    notes: dict[str, str] = {}
+    for c, e in estimates.items():
+        p = PARAMETER_OF[c]
+        entries = [estimates[col] for col in p.columns]
+        if all(x.observable for x in entries):
+            low, high = (e.ci_low, e.ci_high)
+            values[c] = float(min(max(e.estimate, p.low), p.high))
+            notes[c] = f"95 % interval [{low:.4g}, {high:.4g}]" + ("" if p.low <= e.estimate <= p.high else f" (clipped to the range [{p.low:g}, {p.high:g}])")
+        else:
+            kept = " (the sensors' default is kept)" if p.target == "sensors" else ""
+            notes[c] = f"not identified{kept}: " + next(x.why for x in entries if not x.observable)
+    unc, sensors = apply_values(values, Uncertainty((), name))
+    return Rig(name, Uncertainty(unc.components, name), sensors, "identified by launch.py identify"), notes
+
+
+def rig_text(estimates: dict[str, est.Estimate], name: str, paths: list[Path]) -> str:
+    rig, notes = rig_of(estimates, name)
+    header = f"rig description {name!r}, identified from {', '.join(str(p) for p in paths)}\nunits as in the names; inertia and mass beyond Table I's"
+    return dumps(rig, notes, header)

@@ -1,0 +1,150 @@
+"""Identification: a rig flown through the excitation on the simulated plant (lock-step, seeded) is
+found again within the tolerances; logs that cannot identify are refused in one line, nothing written."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from smp_flightsim.closedloop.logged import simulate_logged
+from smp_flightsim.closedloop.loop import SimConfig
+from smp_flightsim.closedloop.summary import run_summary
+from smp_flightsim.control.registry import make_controller
+from smp_flightsim.files import Table
+from smp_flightsim.identify.estimate import TOLERANCE
+from smp_flightsim.identify.result import identify
+from smp_flightsim.identify.signals import IdentifyError
+from smp_flightsim.model.plant import PlantParams
+from smp_flightsim.model.rig import load, rig_from_table
+from smp_flightsim.paper.scenario import excitation_scenarios
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A rig unlike the presets (not the one the estimators were written against)
+TRUTH = {
+    "wheel_slip_1": 0.04, "wheel_slip_2": 0.02, "wheel_slip_3": 0.06, "coupling_error": 0.05,
+    "random_slip_deg_s_roll": 0.2, "random_slip_deg_s_pitch": 0.3, "random_slip_deg_s_yaw": 0.4, "random_slip_correlation_s": 1.0,
+    "friction_n_m_roll": 3.0, "friction_n_m_pitch": 2.0, "friction_n_m_yaw": 1.0,
+    "inertia_axial_kg_m2": 12.0, "inertia_transverse_kg_m2": -6.0, "mass_kg": 25.0,
+    "com_offset_mm_x": 1.5, "com_offset_mm_y": -1.0, "com_offset_mm_z": -3.0,
+    "imu_angle_noise_deg": 0.03, "imu_rate_noise_deg_s": 0.15, "control_delay_ms": 12.0,
+}  # fmt: skip
+# What the excitation makes observable on such a rig (the others are reported as not: the wheel
+# slips and the flattening scale the wheels' drive alike, the random slip's 120 s are few of its
+# correlation times, the biases are one draw per run)
+OBSERVED = ("friction_n_m_roll", "friction_n_m_pitch", "friction_n_m_yaw", "inertia_axial_kg_m2", "inertia_transverse_kg_m2", "mass_kg",
+            "com_offset_mm_x", "com_offset_mm_y", "com_offset_mm_z", "imu_angle_noise_deg", "imu_rate_noise_deg_s", "control_delay_ms")  # fmt: skip
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "launch.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
+def _fly(path: Path, duration_s: float | None = None, scenario: str = "identification", seed: int = 3) -> Path:
+    rig = rig_from_table(Table(TRUTH), "", "truth")
+    scen = excitation_scenarios()["identification"] if scenario == "identification" else None
+    assert scen is not None
+    plant = PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors)
+    config = SimConfig(duration_s or scen.duration_s, 50.0, seed)
+    meta = {"scenario": scen.name, "maneuver": None, "aircraft": None}
+    simulate_logged(make_controller("dob-smc"), scen.reference, plant, config, scen.initial, path, meta, lambda log: run_summary(log, 0.0))
+    return path
+
+
+@pytest.fixture(scope="module")
+def excitation_log(tmp_path_factory) -> Path:
+    return _fly(tmp_path_factory.mktemp("identify") / "excitation.csv")
+
+
+def test_the_excitation_stays_within_the_limits_and_finds_the_rig_again(excitation_log):
+    meta = json.loads(excitation_log.with_suffix(".json").read_text())
+    assert not any(meta["summary"]["limit_counts"].values()), meta["summary"]["limit_counts"]
+    found, _ = identify([excitation_log])
+    for name in OBSERVED:
+        e = found[name]
+        rel, floor = TOLERANCE[name]
+        assert e.observable, (name, e)
+        assert abs(e.estimate - TRUTH[name]) <= max(rel * abs(TRUTH[name]), floor), (name, e.estimate, TRUTH[name])
+    for name, e in found.items():
+        if not e.observable:
+            assert e.why and name not in OBSERVED
+
+
+def test_identify_writes_a_rig_description_and_its_report(excitation_log, tmp_path):
+    out, report = tmp_path / "found.toml", tmp_path / "report"
+    run = _cli("identify", str(excitation_log), "--out", str(out), "--report", str(report))
+    assert run.returncode == 0, run.stderr
+    rig = load(out)
+    values = rig.values()
+    assert values["mass_kg"] == pytest.approx(25.0, abs=1.0) and values["control_delay_ms"] == pytest.approx(12.0, abs=1.0)
+    assert "wheel_slip_1" not in values or json.loads((report / "identify.json").read_text())["parameters"]["wheel_slip_1"]["observable"]
+    params = json.loads((report / "identify.json").read_text())["parameters"]
+    assert set(params) >= {"wheel_slip_1", "inertia_axial_kg_m2", "com_offset_mm_x", "control_delay_ms", "friction_n_m_roll"}
+    assert all(set(p) >= {"estimate", "ci_low", "ci_high", "observable"} for p in params.values())
+    assert params["friction_n_m_roll"]["ci_low"] <= params["friction_n_m_roll"]["estimate"] <= params["friction_n_m_roll"]["ci_high"]
+
+
+def _rewrite(src: Path, dst: Path, change_row=None, meta_change=None) -> Path:
+    shutil.copy(src.with_suffix(".json"), dst.with_suffix(".json"))
+    with src.open() as f:
+        rows = list(csv.reader(f))
+    if change_row is not None:
+        change_row(rows)
+    with dst.open("w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    if meta_change is not None:
+        meta = json.loads(dst.with_suffix(".json").read_text())
+        meta_change(meta)
+        dst.with_suffix(".json").write_text(json.dumps(meta))
+    return dst
+
+
+def _set_column(name: str, value: str, row: int | None = None):
+    def change(rows: list[list[str]]) -> None:
+        j = rows[0].index(name)
+        for r in rows[1:] if row is None else [rows[row]]:
+            r[j] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("aborted", "not complete: a truncated or aborted log"),
+        ("limit", "a limit acted in 1 control steps (WHEEL1_RATE)"),
+        ("no-commands", "u1"),
+        ("short", "identify needs at least 20 s"),
+    ],
+)
+def test_a_log_that_cannot_identify_is_one_line_and_nothing_is_written(excitation_log, tmp_path, case, message):
+    bad = tmp_path / f"{case}.csv"
+    if case == "aborted":
+        _rewrite(excitation_log, bad, meta_change=lambda m: m.update(status="aborted", reason="watchdog"))
+    elif case == "limit":
+        _rewrite(excitation_log, bad, _set_column("limit_flags", "8", 500))
+    elif case == "no-commands":
+        _rewrite(excitation_log, bad, _set_column("u1", ""))
+    else:
+        _rewrite(excitation_log, bad, lambda rows: rows.__delitem__(slice(600, None)))
+    with pytest.raises(IdentifyError):
+        identify([bad])
+    out = tmp_path / "found.toml"
+    run = _cli("identify", str(bad), "--out", str(out), "--report", str(tmp_path / "report"))
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and message in run.stderr, run.stderr
+    assert not out.exists() and not (tmp_path / "report").exists()
+
+
+def test_a_log_without_rotational_excitation_is_refused(tmp_path):
+    """The paper's roll sine: roll moves, pitch and yaw hold (as a phugoid moves pitch alone)."""
+    log = tmp_path / "sine.csv"
+    run = _cli("simulate", "--scenario", "sine-roll", "--duration", "25", "--log", str(log))
+    assert run.returncode == 0, run.stderr
+    run = _cli("identify", str(log))
+    assert run.returncode == 2 and "does not excite" in run.stderr and "pitch, yaw (" in run.stderr and "identification scenario" in run.stderr
