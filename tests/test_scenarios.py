@@ -47,7 +47,7 @@ def test_a_user_file_loads(tmp_path):
         (GOOD.replace("[0, 0, 0, 10, 0, 0]", "[0, 0, 10]"), r":7: \[reference\]: pose_m_deg must be a list of 6 finite numbers"),
         (GOOD + '\n[[uncertainty_add]]\nkind = "Gremlin"\n', r":10: \[\[uncertainty_add\]\] 1: kind must be one of KinematicStep"),
         (GOOD + '\n[[uncertainty_add]]\nkind = "KinematicStep"\nvalue = [1, 2]\n', r":11: \[\[uncertainty_add\]\] 1: value must be a list of 6 numbers"),
-        (GOOD.replace('"hold"', '"spiral"'), r":6: \[reference\]: kind must be one of hold, sinusoid, got 'spiral'"),
+        (GOOD.replace('"hold"', '"spiral"'), r":6: \[reference\]: kind must be one of hold, sinusoid, multisine, got 'spiral'"),
     ],
 )
 def test_bad_files(tmp_path, text, message):

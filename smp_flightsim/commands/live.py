@@ -175,8 +175,8 @@ def run(args: argparse.Namespace) -> int:
             planner = WorkerPlanner(mode.perceptual)
             cleanup.callback(planner.close)
         cueing = LiveCueing(*cueing_args, planner=planner)
-        rig = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
-        print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {rig}"
+        target = f"the rig at {hardware.rig_text}" if hardware else "the simulated plant"
+        print(f"live: listening for net-FDM (version 24) on UDP {meta['live']['listen']}; {controller.name} on {target}"
               f"{'' if hardware else f', uncertainty {rig.name!r}'}; Ctrl-C parks the platform and ends the run "
               "(a second Ctrl-C stops at once)", flush=True)  # fmt: skip
         packet_rows = LogThread(packets.write, name="telemetry-csv")
