@@ -46,12 +46,11 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(ROOT / "launch.py"), *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
 
 
-def _fly(path: Path, duration_s: float | None = None, scenario: str = "identification", seed: int = 3) -> Path:
+def _fly(path: Path, seed: int = 3) -> Path:
     rig = rig_from_table(Table(TRUTH), "", "truth")
-    scen = excitation_scenarios()["identification"] if scenario == "identification" else None
-    assert scen is not None
+    scen = excitation_scenarios()["identification"]
     plant = PlantParams(uncertainty=rig.uncertainty, sensors=rig.sensors)
-    config = SimConfig(duration_s or scen.duration_s, 50.0, seed)
+    config = SimConfig(scen.duration_s, 50.0, seed)
     meta = {"scenario": scen.name, "maneuver": None, "aircraft": None}
     simulate_logged(make_controller("dob-smc"), scen.reference, plant, config, scen.initial, path, meta, lambda log: run_summary(log, 0.0))
     return path

@@ -197,12 +197,10 @@ def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path =
     controllers = _names(t, "controllers", None, FACTORIES)
     if not controllers:
         raise t.error("controllers must name at least one controller", "controllers")
-    base = t.text("uncertainty", "rig")
     try:
-        rig = resolve_rig(base, folder)
+        base = resolve_rig(t.text("uncertainty", "rig"), folder).locator
     except RigError as exc:
         raise t.error(f"uncertainty: {exc}", "uncertainty") from None
-    base = rig.source and str(Path(rig.source).resolve()) or base
     duration = t.number("duration_s", above=0.0, hi=3600.0) if "duration_s" in t else None
     maneuvers = []
     for case in _names(t, "maneuvers"):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -37,8 +38,9 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - start
     print(f"{'parameter':<28} {'estimate':>10}  {'95 % interval':<24} observable")
     for c, e in estimates.items():
-        interval = f"[{e.ci_low:.4g}, {e.ci_high:.4g}]" if e.estimate == e.estimate else "-"
-        value = f"{e.estimate:10.4g}" if e.estimate == e.estimate else f"{'-':>10}"
+        known = math.isfinite(e.estimate)
+        interval = f"[{e.ci_low:.4g}, {e.ci_high:.4g}]" if known else "-"
+        value = f"{e.estimate:10.4g}" if known else f"{'-':>10}"
         print(f"{c:<28} {value}  {interval:<24} {'yes' if e.observable else 'no: ' + e.why}")
     observable = sum(e.observable for e in estimates.values())
     print(f"{observable} of {len(estimates)} parameters observable from {len(args.logs)} log(s); {wall:.1f} s ({', '.join(sorted({PARAMETER_OF[c].name for c, e in estimates.items() if not e.observable}))} not)")

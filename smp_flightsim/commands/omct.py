@@ -69,8 +69,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise UserError("--seed must be at least 0")
     rig = options.rig_of(args.uncertainty)
-    cfg = OmctConfig(controller=args.controller, uncertainty=str(Path(rig.source).resolve()) if rig.source else rig.name, seed=args.seed,
-                     cueing=options.cueing_of(args))  # fmt: skip
+    cfg = OmctConfig(controller=args.controller, uncertainty=rig.locator, seed=args.seed, cueing=options.cueing_of(args))
     return measure_into(cfg, args.out, args.json_path, args.jobs)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.files import write_atomic
-from smp_flightsim.model.rig import PARAMETER_OF, dumps
+from smp_flightsim.model.rig import PARAMETER_OF, catalogued, dumps
 
 HELP = "print a rig description (a preset, or check and print a file): the file every --uncertainty takes"
 DESCRIPTION = ("Prints the rig description of a preset or of a file in the parameter catalogue's names and units (docs/rig.md): "
@@ -34,6 +34,6 @@ def run(args: argparse.Namespace) -> int:
         write_atomic(args.out, text)
     except OSError as exc:
         raise UserError(f"cannot write {args.out}: {exc.strerror or exc}") from None
-    print(f"wrote {args.out} ({len([c for c in PARAMETER_OF if c + ' =' in text])} parameters"
-          f"{', ' + str(text.count('[[components]]')) + ' further components' if '[[components]]' in text else ''})")
+    values, extras = catalogued(rig)
+    print(f"wrote {args.out} ({len(values)} parameters{f', {len(extras)} further components' if extras else ''})")
     return 0

@@ -42,8 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from smp_flightsim.geometry import attitude as att
 from smp_flightsim.identify.signals import Signals
-from smp_flightsim.model.dynamics import Inertia, inertia
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.sensors import lowpass_alpha
 
@@ -91,7 +91,7 @@ class Estimate:
         return d | ({"why": self.why} if self.why else {})
 
 
-def _judged(name: str, value: float, half: float, why_not: str = "") -> Estimate:
+def judged(name: str, value: float, half: float, why_not: str = "") -> Estimate:
     rel, floor = TOLERANCE[name]
     ok = math.isfinite(half) and half <= max(rel * abs(value), floor)
     why = "" if ok else why_not or f"the logs leave it uncertain by +/-{half:.3g} (tolerance {max(rel * abs(value), floor):.3g})"
@@ -127,7 +127,6 @@ class Kinematics:
     ahrs_delay_s: float
     cov: np.ndarray  # (5, 5) of [s1, s2, s3, f, c]
     residuals: list[np.ndarray]  # per log (n, 3): gyro minus the model (bias removed), rad/s, NaN at the ends
-    bias: list[np.ndarray]  # per log (3,) the residual's mean, rad/s
     slip_models: list[np.ndarray]  # per log (n, 3): the deterministic slip at each instant (no lag), rad/s
 
 
@@ -196,7 +195,7 @@ def kinematics(sigs: list[Signals]) -> Kinematics:
     groups = np.repeat(np.concatenate([np.full(len(s.t) - 2, j) for j, s in enumerate(sigs)]), 3)
     lags = 3 * int(round(HAC_LAG_S / sigs[0].dt))
     cov = hac_covariance(x, e, lags, groups)[:5, :5]
-    residuals, biases, slip_models = [], [], []
+    residuals, slip_models = [], []
     for j, s in enumerate(sigs):
         cols, base = _kin_columns(s, float(theta[3]))
         model = base + np.einsum("nak,k->na", cols, theta - np.array([0, 0, 0, theta[3], 0]))
@@ -205,8 +204,7 @@ def kinematics(sigs: list[Signals]) -> Kinematics:
         r = np.full((len(s.t), 3), np.nan)
         r[s.inner] = s.gyro[s.inner] - _shift(model, s.t, best_delay)[s.inner] - bias
         residuals.append(r)
-        biases.append(bias)
-    return Kinematics(theta[0:3].copy(), float(theta[3]), float(theta[4]), best_delay, cov, residuals, biases, slip_models)
+    return Kinematics(theta[0:3].copy(), float(theta[3]), float(theta[4]), best_delay, cov, residuals, slip_models)
 
 
 @dataclass(frozen=True)
@@ -268,13 +266,13 @@ def noise(sigs: list[Signals], kin: Kinematics) -> Noise:
     for r in kin.residuals:
         sm = np.nan_to_num(r)
         if 0 < rho < 1:  # the random slip's conditional mean given its noisy samples: a first-order smoother both ways
-            a = 1.0 - rho
+            gain = 1.0 - rho
             fwd = sm.copy()
             for k in range(1, len(sm)):
-                fwd[k] = fwd[k - 1] + a * (sm[k] - fwd[k - 1])
+                fwd[k] = fwd[k - 1] + gain * (sm[k] - fwd[k - 1])
             bwd = fwd.copy()
             for k in range(len(sm) - 2, -1, -1):
-                bwd[k] = bwd[k + 1] + a * (fwd[k] - bwd[k + 1])
+                bwd[k] = bwd[k + 1] + gain * (fwd[k] - bwd[k + 1])
             ou_est.append(bwd)
         else:
             ou_est.append(np.zeros_like(sm))
@@ -286,8 +284,6 @@ def _angle_noise(sigs: list[Signals], kin: Kinematics, ou: list[np.ndarray], kap
     """The AHRS angle noise from the attitude's steps: the step's rotation vector log(q_k^-1 q_k+1)
     less the modelled rate's integral; the filtered white noise e makes it e_k+1 - e_k, whose
     variance is 2 kappa sigma^2 (1 - (1 - a)^(2 m)) for m AHRS samples per control period."""
-    from smp_flightsim.geometry import attitude as att
-
     steps = []
     for s, slip, o in zip(sigs, kin.slip_models, ou):
         model = _shift(s.omega_v + slip + o, s.t, kin.ahrs_delay_s)
@@ -440,7 +436,3 @@ def _long_run_ratio(e: np.ndarray, lags: int, groups: np.ndarray) -> float:
         same = groups[lag:] == groups[:-lag]
         s += 2 * (1.0 - lag / (lags + 1)) * float(e[lag:][same] @ e[:-lag][same])
     return max(s / v0, 1.0)
-
-
-def nominal(mech: MechanicalParams = MechanicalParams()) -> Inertia:
-    return inertia(mech)

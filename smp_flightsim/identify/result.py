@@ -39,26 +39,26 @@ def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: Mec
     out: dict[str, est.Estimate] = {}
     kin_half = est.Z95 * np.sqrt(np.diag(kin.cov))
     for i in range(3):
-        out[f"wheel_slip_{i + 1}"] = est._judged(f"wheel_slip_{i + 1}", float(kin.slip[i]), float(kin_half[i]))
-    out["sphere_flattening"] = est._judged("sphere_flattening", kin.flattening, float(kin_half[3]))
-    out["coupling_error"] = est._judged("coupling_error", kin.coupling, float(kin_half[4]))
+        out[f"wheel_slip_{i + 1}"] = est.judged(f"wheel_slip_{i + 1}", float(kin.slip[i]), float(kin_half[i]))
+    out["sphere_flattening"] = est.judged("sphere_flattening", kin.flattening, float(kin_half[3]))
+    out["coupling_error"] = est.judged("coupling_error", kin.coupling, float(kin_half[4]))
     for i, a in enumerate(AXES):
-        out[f"random_slip_deg_s_{a}"] = est._judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), math.degrees(noise.ou_std_half[i]))
-    out["random_slip_correlation_s"] = est._judged("random_slip_correlation_s", noise.ou_tau_s, noise.ou_tau_half)
+        out[f"random_slip_deg_s_{a}"] = est.judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), math.degrees(noise.ou_std_half[i]))
+    out["random_slip_correlation_s"] = est.judged("random_slip_correlation_s", noise.ou_tau_s, noise.ou_tau_half)
     half = est.Z95 * np.sqrt(np.diag(dyn.cov))
     for i, a in enumerate(AXES):
-        out[f"friction_n_m_{a}"] = est._judged(f"friction_n_m_{a}", float(dyn.theta[5 + i]), float(half[5 + i]))
-    out["inertia_axial_kg_m2"] = est._judged("inertia_axial_kg_m2", float(dyn.theta[0]) - mech.inertia_axial_kg_m2, float(half[0]))
-    out["inertia_transverse_kg_m2"] = est._judged("inertia_transverse_kg_m2", float(dyn.theta[1]) - mech.inertia_transverse_kg_m2, float(half[1]))
-    out["mass_kg"] = est._judged("mass_kg", dyn.mass - mech.mass_kg, dyn.mass_half)
+        out[f"friction_n_m_{a}"] = est.judged(f"friction_n_m_{a}", float(dyn.theta[5 + i]), float(half[5 + i]))
+    out["inertia_axial_kg_m2"] = est.judged("inertia_axial_kg_m2", float(dyn.theta[0]) - mech.inertia_axial_kg_m2, float(half[0]))
+    out["inertia_transverse_kg_m2"] = est.judged("inertia_transverse_kg_m2", float(dyn.theta[1]) - mech.inertia_transverse_kg_m2, float(half[1]))
+    out["mass_kg"] = est.judged("mass_kg", dyn.mass - mech.mass_kg, dyn.mass_half)
     for i, a in enumerate("xyz"):
-        out[f"com_offset_mm_{a}"] = est._judged(f"com_offset_mm_{a}", 1e3 * float(dyn.theta[2 + i]) / dyn.mass, 1e3 * float(half[2 + i]) / dyn.mass)
-    out["imu_angle_noise_deg"] = est._judged("imu_angle_noise_deg", math.degrees(noise.angle_noise), math.degrees(noise.angle_noise_half))
-    out["imu_rate_noise_deg_s"] = est._judged("imu_rate_noise_deg_s", math.degrees(noise.rate_noise), math.degrees(noise.rate_noise_half))
+        out[f"com_offset_mm_{a}"] = est.judged(f"com_offset_mm_{a}", 1e3 * float(dyn.theta[2 + i]) / dyn.mass, 1e3 * float(half[2 + i]) / dyn.mass)
+    out["imu_angle_noise_deg"] = est.judged("imu_angle_noise_deg", math.degrees(noise.angle_noise), math.degrees(noise.angle_noise_half))
+    out["imu_rate_noise_deg_s"] = est.judged("imu_rate_noise_deg_s", math.degrees(noise.rate_noise), math.degrees(noise.rate_noise_half))
     out["imu_angle_bias_deg"] = est.unobservable(BIAS_WHY)
     out["imu_rate_bias_deg_s"] = est.unobservable(BIAS_WHY)
     at_edge = dyn.delay_s >= est.MAX_DELAY_S
-    out["control_delay_ms"] = est._judged("control_delay_ms", 1e3 * dyn.delay_s, 1e3 * max(dyn.delay_s - dyn.delay_low_s, dyn.delay_high_s - dyn.delay_s),
+    out["control_delay_ms"] = est.judged("control_delay_ms", 1e3 * dyn.delay_s, 1e3 * max(dyn.delay_s - dyn.delay_low_s, dyn.delay_high_s - dyn.delay_s),
                                           "the delay lies at the searched range's end (100 ms)" if at_edge else "")  # fmt: skip
     return {c: out[c] for c in COLUMNS}
 
@@ -72,7 +72,7 @@ def describe(estimates: dict[str, est.Estimate], paths: list[Path]) -> dict[str,
             "units": {c: PARAMETER_OF[c].doc for c in estimates}}  # fmt: skip
 
 
-def rig_of(estimates: dict[str, est.Estimate], name: str) -> tuple[Rig, dict[str, str]]:
+def identified_rig(estimates: dict[str, est.Estimate], name: str) -> tuple[Rig, dict[str, str]]:
     """The rig description of the observable estimates (a vector parameter needs all its entries;
     the others are left out, so the file keeps the sensors' defaults and no such component), and
     a comment per column for the file."""
@@ -93,6 +93,6 @@ def rig_of(estimates: dict[str, est.Estimate], name: str) -> tuple[Rig, dict[str
 
 
 def rig_text(estimates: dict[str, est.Estimate], name: str, paths: list[Path]) -> str:
-    rig, notes = rig_of(estimates, name)
+    rig, notes = identified_rig(estimates, name)
     header = f"rig description {name!r}, identified from {', '.join(str(p) for p in paths)}\nunits as in the names; inertia and mass beyond Table I's"
     return dumps(rig, notes, header)

@@ -21,9 +21,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from aircraft.trajectory import continuous
 from smp_flightsim.geometry import attitude as att
 from smp_flightsim.model.kinematics import cockpit_position, geometry, jacobian_parts
 from smp_flightsim.model.params import MechanicalParams
@@ -55,9 +57,7 @@ class Signals:
     u: np.ndarray  # (n, 6) commands held over [t_k, t_k+1)
     quat: np.ndarray  # (n, 4) AHRS attitude
     gyro: np.ndarray  # (n, 3) AHRS body rate, rad/s
-    p0: np.ndarray  # (n, 3) P0(q) from the stages
     wheel_rate: np.ndarray  # (n, 3) central differences of the wheel angles, rad/s
-    stage_rate: np.ndarray  # (n, 3) of the stage positions, m/s
     wheel_cols: np.ndarray  # (n, 3, 3) R^T W[:, i]: the body rate per unit rate of wheel i
     coupling: np.ndarray  # (n, 3) R^T C q_dot_stages, rad/s
     contact_z: np.ndarray  # (n, 3) body z of the unit vector to each wheel's contact, (R^T n_i)_z
@@ -111,10 +111,10 @@ def read_signals(path: Path, mech: MechanicalParams = MechanicalParams()) -> Sig
     if np.max(np.abs(np.diff(t) - dt)) > 1e-6:
         raise _refuse(path, "the control instants are not evenly spaced")
     plant_rate = float(meta.get("plant_rate_hz") or 0.0)
-    sensors = meta.get("sensors") if isinstance(meta.get("sensors"), dict) else {}
+    sensors: dict[str, Any] = meta["sensors"] if isinstance(meta.get("sensors"), dict) else {}
     n = len(t)
     g = geometry(mech)
-    quat = att_continuous(quat)
+    quat = continuous(quat)
     qd = np.zeros_like(q)
     qd[1:-1] = (q[2:] - q[:-2]) / (2 * dt)
     p0 = np.array([cockpit_position(g, q[k, 0:3]) for k in range(n)])
@@ -141,7 +141,7 @@ def read_signals(path: Path, mech: MechanicalParams = MechanicalParams()) -> Sig
     accel_rot = np.zeros((n, 3))
     accel_rot[1:-1] = np.diff(wbar, axis=0) / dt
     return Signals(
-        path, t, dt, 1.0 / plant_rate if plant_rate > 0 else dt / 20.0, u, quat, gyro, p0, qd[:, 3:6], qd[:, 0:3], wheel_cols,
+        path, t, dt, 1.0 / plant_rate if plant_rate > 0 else dt / 20.0, u, quat, gyro, qd[:, 3:6], wheel_cols,
         coupling, contact_z, omega_v, accel_rot, accel_lin, gravity_dir, float(sensors.get("imu_rate_hz") or 100.0),
         sensors.get("lowpass_hz"), meta,
     )  # fmt: skip
@@ -160,15 +160,6 @@ def _interval_mean_body_rate(q: np.ndarray, quat: np.ndarray, g: object, dt: flo
         qq = quat[k] + quat[k + 1]
         att.matrix_into(qq / np.linalg.norm(qq), rt)
         out[k] = rt.T @ (parts.wheel @ dq[3:6] + parts.coupling @ dq[0:3])
-    return out
-
-
-def att_continuous(quat: np.ndarray) -> np.ndarray:
-    """The quaternions with signs chosen so consecutive ones lie on the same side (q and -q are one attitude)."""
-    out = np.array(quat, dtype=np.float64)
-    for k in range(1, len(out)):
-        if out[k] @ out[k - 1] < 0:
-            out[k] = -out[k]
     return out
 
 

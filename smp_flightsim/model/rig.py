@@ -129,6 +129,11 @@ class Rig:
     description: str = ""
     source: str = ""
 
+    @property
+    def locator(self) -> str:
+        """What `resolve` finds it by from any folder (another process's too): the preset's name or the file's absolute path."""
+        return str(Path(self.source).resolve()) if self.source else self.name
+
     def values(self) -> dict[str, float]:
         """The catalogue's columns this rig sets (file units), `catalogued`'s values."""
         return catalogued(self)[0]

@@ -64,7 +64,9 @@ def _multisine(t: Table, duration_s: float) -> Multisine:
     """kind = "multisine": taper_s, offset_m_deg and a table per moving axis (x, y, z, roll, pitch,
     yaw) of frequencies_hz, amplitudes_m_deg (m or deg) and optionally phases_deg (else Schroeder's)."""
     t.only("kind", "taper_s", "offset_m_deg", *AXES)
-    lines, phases, given = [], [], False
+    lines: list[tuple[tuple[float, float], ...]] = []
+    phases: list[tuple[float, ...]] = []
+    given = False
     for i, axis in enumerate(AXES):
         a = t.table(axis, ("frequencies_hz", "amplitudes_m_deg", "phases_deg"), optional=True)
         if "frequencies_hz" not in a:
