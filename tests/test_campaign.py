@@ -86,31 +86,28 @@ def test_the_shipped_campaigns_load():
 
 
 @pytest.mark.parametrize(
-    "change, message",
+    "change, bad, message",
     [
-        ('samples = 4', "unknown key 'sampels'"),
-        ('controllers = ["dob-smc", "pid"]', "controllers: 'dob-smx' is not one of dob-smc"),
-        ('wheel_slip = { distribution = "uniform", low = 0.0, high = 0.06 }', "wheel_slip must lie in [0, 0.5]"),
-        ('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }', "a normal distribution needs low"),
-        ('name = "tiny"', "name must be letters, digits"),
-        ('control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }', "[parameters]: unknown key 'control_delay'"),
-        ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', "unknown key 'low' (known: distribution, value)"),
-        ('maneuvers = ["loop"]', "unknown maneuver 'lop'"),
-        ('seed = 7', "Invalid"),
+        ('samples = 4', 'sampels = 4\nsamples = 4', "unknown key 'sampels'"),
+        ('controllers = ["dob-smc", "pid"]', 'controllers = ["dob-smc", "dob-smx"]', "controllers: 'dob-smx' is not one of dob-smc"),
+        ('wheel_slip = { distribution = "uniform", low = 0.0, high = 0.06 }', 'wheel_slip = { distribution = "uniform", low = 0.0, high = 0.6 }',
+         "wheel_slip must lie in [0, 0.5]"),
+        ('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }',
+         'friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75 }', "a normal distribution needs low"),
+        ('name = "tiny"', 'name = "../escape"', "name must be letters, digits"),
+        ('control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }', 'control_delay = { distribution = "uniform", low = 0.0, high = 8.0 }',
+         "[parameters]: unknown key 'control_delay'"),
+        ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', 'imu_rate_noise_deg_s = { distribution = "fixed", low = 0.2 }',
+         "unknown key 'low' (known: distribution, value)"),
+        ('maneuvers = ["loop"]', 'maneuvers = ["lop"]', "unknown maneuver 'lop'"),
+        ('seed = 7', 'seed = = 7', "Invalid"),
+        ('imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }', 'friction_n_m_yaw = { distribution = "fixed", value = 1.0 }',
+         "friction_n_m and friction_n_m_yaw both set friction_n_m_yaw"),
+        ('com_offset_mm = { distribution = "normal", mean = 0.0, std = 1.5, low = -5.0, high = 5.0 }', 'com_offset_mm_x = { distribution = "fixed", value = 1.0 }',
+         "com_offset_mm_x needs its parameter's other entries (com_offset_mm_y, com_offset_mm_z)"),
     ],
-)
-def test_a_bad_campaign_file_is_one_line_naming_the_file(tmp_path, change, message):
-    bad = {
-        'samples = 4': 'sampels = 4\nsamples = 4',
-        'controllers = ["dob-smc", "pid"]': 'controllers = ["dob-smc", "dob-smx"]',
-        'wheel_slip = { distribution = "uniform", low = 0.0, high = 0.06 }': 'wheel_slip = { distribution = "uniform", low = 0.0, high = 0.6 }',
-        'friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }': 'friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75 }',
-        'control_delay_ms = { distribution = "uniform", low = 0.0, high = 8.0 }': 'control_delay = { distribution = "uniform", low = 0.0, high = 8.0 }',
-        'imu_rate_noise_deg_s = { distribution = "fixed", value = 0.2 }': 'imu_rate_noise_deg_s = { distribution = "fixed", low = 0.2 }',
-        'maneuvers = ["loop"]': 'maneuvers = ["lop"]',
-        'seed = 7': 'seed = = 7',
-        'name = "tiny"': 'name = "../escape"',
-    }[change]
+)  # fmt: skip
+def test_a_bad_campaign_file_is_one_line_naming_the_file(tmp_path, change, bad, message):
     path = _write(tmp_path, CAMPAIGN.replace(change, bad))
     with pytest.raises(CampaignError, match=None) as err:
         load_campaign(path)
@@ -138,6 +135,20 @@ def test_draws_are_seeded_bounded_and_independent_of_the_other_parameters(tmp_pa
     assert not np.any(col["friction_n_m_roll"] == 0.0)  # clipping would pile draws on the bound
     assert np.all(col["imu_rate_noise_deg_s"] == 0.2)
     assert abs(np.corrcoef(col["wheel_slip_1"], col["wheel_slip_2"])[0, 1]) < 0.15  # entries drawn independently
+
+
+def test_a_vector_parameter_may_draw_each_entry_from_its_own_distribution(tmp_path):
+    """As `identify --campaign` writes them: the entries' own distributions, the same uniform numbers."""
+    per_entry = CAMPAIGN.replace('friction_n_m = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }',
+                                 'friction_n_m_roll = { distribution = "normal", mean = 1.5, std = 0.75, low = 0.0, high = 4.0 }\n'
+                                 'friction_n_m_pitch = { distribution = "fixed", value = 2.0 }\n'
+                                 'friction_n_m_yaw = { distribution = "uniform", low = 0.5, high = 0.6 }')  # fmt: skip
+    whole, split = load_campaign(_write(tmp_path)), load_campaign(_write(tmp_path, per_entry, "split.toml"))
+    assert split.columns == whole.columns
+    for i in range(20):
+        a, b = draw(whole, i).values, draw(split, i).values
+        assert b["friction_n_m_roll"] == a["friction_n_m_roll"] and b["friction_n_m_pitch"] == 2.0 and 0.5 <= b["friction_n_m_yaw"] <= 0.6
+        assert {k: v for k, v in a.items() if "friction" not in k} == {k: v for k, v in b.items() if "friction" not in k}
 
 
 def test_a_sample_replaces_the_fields_it_draws_and_keeps_the_rest(tmp_path):

@@ -12,16 +12,19 @@ from pathlib import Path
 
 import pytest
 
+from smp_flightsim.campaign.identified import study
+from smp_flightsim.campaign.spec import draw, load_campaign
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
 from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.files import Table
+from smp_flightsim.identify.compare import CHANNELS, Model, compare
 from smp_flightsim.identify.estimate import TOLERANCE
 from smp_flightsim.identify.result import identify
 from smp_flightsim.identify.signals import IdentifyError
 from smp_flightsim.model.plant import PlantParams
-from smp_flightsim.model.rig import load, rig_from_table
+from smp_flightsim.model.rig import PARAMETER_OF, dumps, load, resolve, rig_from_table
 from smp_flightsim.paper.scenario import excitation_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,6 +90,58 @@ def test_identify_writes_a_rig_description_and_its_report(excitation_log, tmp_pa
     assert set(params) >= {"wheel_slip_1", "inertia_axial_kg_m2", "com_offset_mm_x", "control_delay_ms", "friction_n_m_roll"}
     assert all(set(p) >= {"estimate", "ci_low", "ci_high", "observable"} for p in params.values())
     assert params["friction_n_m_roll"]["ci_low"] <= params["friction_n_m_roll"]["estimate"] <= params["friction_n_m_roll"]["ci_high"]
+
+
+# robustness-200's draws 200-204: rigs the estimator was not written against (its development
+# looked at draws 0-39 and 100-104)
+DRAWN = [200, 201, 202, 203, 204]
+
+
+def test_rigs_drawn_from_the_campaign_table_are_found_within_their_intervals(tmp_path):
+    rows = study(load_campaign(ROOT / "campaigns" / "robustness-200.toml"), DRAWN, tmp_path)
+    seen = [r for r in rows if r.estimate.observable]
+    inside = sum(r.in_interval for r in seen) / len(seen)
+    assert inside >= 0.9, (inside, [(r.index, r.column, r.truth, r.estimate) for r in seen if not r.in_interval])
+    assert all(r.in_tolerance for r in seen), [(r.index, r.column, r.truth, r.estimate) for r in seen if not r.in_tolerance]
+    always = {"friction_n_m_roll", "inertia_axial_kg_m2", "inertia_transverse_kg_m2", "mass_kg", "com_offset_mm_z", "imu_angle_noise_deg", "control_delay_ms"}
+    assert always <= {r.column for r in seen if sum(x.column == r.column for x in seen) == len(DRAWN)}
+    assert all(r.estimate.why for r in rows if not r.estimate.observable)
+
+
+def test_compare_on_held_out_flights_beats_the_nominal_model(excitation_log, tmp_path):
+    """The identified rig predicts the commands of flights it was not identified from (the loop,
+    the paper's roll sine) better than Table I, the controllers' nominal model."""
+    found = tmp_path / "found.toml"
+    assert _cli("identify", str(excitation_log), "--out", str(found)).returncode == 0
+    truth = tmp_path / "truth.toml"
+    truth.write_text(dumps(rig_from_table(Table(TRUTH), "", "truth"), {}, "the test's rig"))
+    loop = tmp_path / "loop.csv"
+    run = _cli("fly", "--maneuver", "loop", "--uncertainty", str(truth), "--no-view", "--no-pace", "--seed", "5", "--log", str(loop))
+    assert run.returncode == 0, run.stderr
+    fits = compare([Model.of(load(found)), Model.of(resolve("none"))], [loop])[0]
+    moving = [c for c in CHANNELS if c.startswith("u") and fits.moving[c]]
+    assert {"u1", "u3", "u5"} <= set(moving)  # the loop pitches and climbs
+    for c in moving:
+        assert fits.fits["found"][c] >= 80.0 and fits.fits["found"][c] > fits.fits["none"][c], (c, fits.fits)
+    run = _cli("identify", "--compare", str(found), str(loop))
+    assert run.returncode == 0 and "worst fit on a moving commanded channel" in run.stdout, run.stderr
+
+
+def test_identify_writes_a_campaign_around_the_rig(excitation_log, tmp_path):
+    out, camp = tmp_path / "found.toml", tmp_path / "around.toml"
+    run = _cli("identify", str(excitation_log), "--out", str(out), "--campaign", str(camp))
+    assert run.returncode == 0, run.stderr
+    c = load_campaign(camp)
+    assert Path(c.uncertainty) == out.resolve()
+    found, _ = identify([excitation_log])
+    assert set(c.columns) == {k for k, e in found.items() if all(found[x].observable for x in PARAMETER_OF[k].columns)}
+    for i in range(20):
+        for k, v in draw(c, i).values.items():
+            e = found[k]
+            half = max(e.estimate - e.ci_low, e.ci_high - e.estimate)
+            assert e.estimate - 3 * half - 1e-12 <= v <= e.estimate + 3 * half + 1e-12
+    run = _cli("identify", str(excitation_log), "--campaign", str(camp))
+    assert run.returncode == 2 and "needs --out" in run.stderr
 
 
 def _rewrite(src: Path, dst: Path, change_row=None, meta_change=None) -> Path:

@@ -27,7 +27,7 @@ from cueing.chain import CUEING_MODES
 from smp_flightsim.closedloop.loop import substeps
 from smp_flightsim.control.registry import FACTORIES
 from smp_flightsim.files import Table, load_toml
-from smp_flightsim.model.rig import BY_NAME, CATALOGUE, Parameter, RigError, apply_values
+from smp_flightsim.model.rig import BY_NAME, CATALOGUE, PARAMETER_OF, Parameter, RigError, apply_values
 from smp_flightsim.model.rig import resolve as resolve_rig
 from smp_flightsim.model.sensors import SensorParams
 from smp_flightsim.model.uncertainty import Uncertainty
@@ -88,7 +88,7 @@ class Campaign:
     samples: int
     seed: int
     uncertainty: str  # the preset or rig description file (absolute) the maneuvers' samples start from (a scenario starts from its own)
-    parameters: dict[str, Distribution]  # in the catalogue's order
+    parameters: dict[str, Distribution]  # by the file's key (a parameter, or one entry's column), in the catalogue's order
     duration_s: float | None = None  # caps each maneuver's flight
     control_rate_hz: float = 50.0
     plant_rate_hz: float = 1000.0
@@ -101,9 +101,20 @@ class Campaign:
         return tuple(m.name for m in self.maneuvers) + tuple(s.name for s in self.scenarios)
 
     @property
+    def by_column(self) -> dict[str, Distribution]:
+        """Each drawn column's distribution, in the catalogue's order (a parameter's own for all its entries)."""
+        out = {}
+        for p in CATALOGUE:
+            for c in p.columns:
+                dist = self.parameters.get(c, self.parameters.get(p.name))
+                if dist is not None:
+                    out[c] = dist
+        return out
+
+    @property
     def columns(self) -> tuple[str, ...]:
         """The drawn values' columns, in the catalogue's order."""
-        return tuple(c for p in CATALOGUE if p.name in self.parameters for c in p.columns)
+        return tuple(self.by_column)
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -130,11 +141,12 @@ def draw(campaign: Campaign, index: int) -> Sample:
     rng = np.random.default_rng(np.random.SeedSequence([campaign.seed, index]))
     plant_seed = int(rng.integers(0, 2**31 - 1))
     values: dict[str, float] = {}
+    dists = campaign.by_column
     for p in CATALOGUE:
         u = rng.random(p.size)
-        dist = campaign.parameters.get(p.name)
-        if dist is not None:
-            values.update(zip(p.columns, (float(v) for v in dist.ppf(u))))
+        for c, ui in zip(p.columns, u):
+            if c in dists:
+                values[c] = float(dists[c].ppf(np.array([ui]))[0])
     return Sample(index, plant_seed, values)
 
 
@@ -220,13 +232,20 @@ def campaign_from_dict(d: Mapping[str, Any] | Table, source: str, folder: Path =
     names = [m.name for m in maneuvers] + [s.name for s in scenarios]
     if len(set(names)) != len(names):
         raise t.error(f"two cases share a name: {', '.join(sorted({n for n in names if names.count(n) > 1}))}")
-    params = t.table("parameters", BY_NAME, optional=True)
+    params = t.table("parameters", [*BY_NAME, *(c for p in CATALOGUE if p.entries for c in p.columns)], optional=True)
+    for p in CATALOGUE:
+        both = [c for c in p.columns if c in params and p.entries]
+        if p.name in params and both:
+            raise params.error(f"{p.name} and {both[0]} both set {both[0]}: give the parameter or its entries", both[0])
+        if both and len(both) < p.size:
+            raise params.error(f"{both[0]} needs its parameter's other entries ({', '.join(c for c in p.columns if c not in both)}): "
+                               f"all of them or {p.name} for all", both[0])  # fmt: skip
     rates = {"control_rate_hz": t.number("control_rate_hz", 50.0, above=0.0), "plant_rate_hz": t.number("plant_rate_hz", 1000.0, above=0.0)}
     substeps(rates["plant_rate_hz"], rates["control_rate_hz"])
     return Campaign(
         name=name, description=t.text("description", ""), source=source, maneuvers=tuple(maneuvers),
         scenarios=tuple(scenarios), controllers=controllers, samples=samples, seed=seed, uncertainty=base,
-        parameters={p.name: _distribution(p, params.table(p.name)) for p in CATALOGUE if p.name in params},
+        parameters={k: _distribution(PARAMETER_OF.get(k, p), params.table(k)) for p in CATALOGUE for k in (p.name, *p.columns) if k in params and (k == p.name or p.entries)},
         duration_s=duration, worst=worst, cueing=t.text("cueing", "one-to-one", CUEING_MODES), **rates,
     )  # fmt: skip
 

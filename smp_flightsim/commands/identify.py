@@ -1,4 +1,6 @@
-"""`launch.py identify LOG... [--out FILE.toml] [--report DIR]`: the rig's parameters from its run logs."""
+"""`launch.py identify LOG... [--out FILE.toml] [--report DIR] [--campaign FILE.toml]`: the rig's
+parameters from its run logs; `launch.py identify --compare FILE.toml LOG... [--against NAME|FILE]`:
+how well a rig description predicts logs it was not identified from."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import math
 import time
 from pathlib import Path
 
+from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.files import write_atomic
 from smp_flightsim.identify.result import describe, identify, rig_text
@@ -25,11 +28,52 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="FILE.toml", help="write the identified rig description here")
     p.add_argument("--report", type=Path, default=None, metavar="DIR", help="write identify.json (every parameter, its interval, observable) here")
     p.add_argument("--name", default=None, help="the rig's name in the file (default: the --out file's stem, else identified)")
+    p.add_argument("--campaign", type=Path, default=None, metavar="FILE.toml",
+                   help="write a campaign that draws each identified parameter within its interval (needs --out: the rig it starts from)")
+    p.add_argument("--compare", type=Path, default=None, metavar="FILE.toml",
+                   help="instead of identifying: the fit per cent of this rig description's predictions on the LOGs (held-out data)")
+    p.add_argument("--against", default="none", metavar="NAME|FILE",
+                   help="with --compare, the baseline shown beside it (default none: Table I, the model the controllers are designed on)")
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from smp_flightsim.identify.compare import CHANNELS, Model, compare
+
+    if args.out is not None or args.report is not None or args.campaign is not None:
+        raise UserError("--compare judges a rig description: it writes nothing (drop --out, --report and --campaign)")
+    rig = options.rig_of(str(args.compare), "--compare")
+    baseline = options.rig_of(args.against, "--against")
+    models = [Model.of(rig), Model.of(baseline)]
+    if models[0].name == models[1].name:
+        models[1] = Model(f"{models[1].name} (--against)", models[1].theta, models[1].mass, models[1].delay_s, models[1].kinematic)
+    try:
+        fits = compare(models, list(args.logs))
+    except IdentifyError as exc:
+        raise UserError(str(exc)) from None
+    worst: dict[str, float] = {m.name: math.inf for m in models}
+    for lf in fits:
+        print(f"{lf.path}: fit per cent, one control step ahead (still axes in brackets)")
+        print(f"  {'model':<24}" + "".join(f"{c:>9}" for c in CHANNELS))
+        for m in models:
+            cells = []
+            for c in CHANNELS:
+                v = lf.fits[m.name][c]
+                cell = f"{v:.1f}" if math.isfinite(v) else "-"
+                cells.append(f"{cell if lf.moving[c] else '(' + cell + ')':>9}")
+                if lf.moving[c] and c.startswith("u"):
+                    worst[m.name] = min(worst[m.name], v)
+            print(f"  {m.name:<24}" + "".join(cells))
+    print("worst fit on a moving commanded channel (u1..u6): " + ", ".join(f"{n} {v:.1f} %" for n, v in worst.items()))
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.compare is not None:
+        return _compare(args)
     if args.out is not None and args.out.suffix != ".toml":
         raise UserError(f"--out must name a .toml file, got {args.out}")
+    if args.campaign is not None and (args.campaign.suffix != ".toml" or args.out is None):
+        raise UserError("--campaign FILE.toml needs --out FILE.toml too: the campaign starts from the identified rig's file")
     start = time.perf_counter()
     try:
         estimates, _ = identify(list(args.logs))
@@ -53,6 +97,11 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             write_atomic(args.out, rig_text(estimates, name, list(args.logs)))
             print(f"rig description {args.out} (fly it: --uncertainty {args.out})")
+        if args.campaign is not None:
+            from smp_flightsim.campaign.identified import campaign_text
+
+            write_atomic(args.campaign, campaign_text(estimates, args.out, args.campaign, list(args.logs)))
+            print(f"campaign {args.campaign} (run it: launch.py campaign {args.campaign})")
     except OSError as exc:
         raise UserError(f"cannot write: {exc.strerror or exc}") from None
     return 0

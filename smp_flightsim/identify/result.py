@@ -11,7 +11,7 @@ import numpy as np
 from smp_flightsim.identify import estimate as est
 from smp_flightsim.identify.signals import IdentifyError, Signals, check_excited, read_signals
 from smp_flightsim.model.params import MechanicalParams
-from smp_flightsim.model.rig import COLUMNS, PARAMETER_OF, Rig, apply_values, dumps
+from smp_flightsim.model.rig import COLUMNS, PARAMETER_OF, Rig, apply_values, catalogued, dumps
 from smp_flightsim.model.uncertainty import Uncertainty
 
 AXES = ("roll", "pitch", "yaw")
@@ -31,6 +31,13 @@ def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> 
         check_excited(s)
     kin = est.kinematics(sigs)
     noise = est.noise(sigs, kin)
+    kin = est.kinematics(sigs, noise.whitening)
+    noise = est.noise(sigs, kin)
+    dyn = est.dynamics(sigs, kin, noise, mech)
+    # once more on the drive rate at the instants, which needs the inertia and delay just found
+    sigs = est.sharpened(sigs, dyn)
+    kin = est.kinematics(sigs, noise.whitening)
+    noise = est.noise(sigs, kin)
     dyn = est.dynamics(sigs, kin, noise, mech)
     return _columns(kin, noise, dyn, mech), sigs
 
@@ -43,7 +50,8 @@ def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: Mec
     out["sphere_flattening"] = est.judged("sphere_flattening", kin.flattening, float(kin_half[3]))
     out["coupling_error"] = est.judged("coupling_error", kin.coupling, float(kin_half[4]))
     for i, a in enumerate(AXES):
-        out[f"random_slip_deg_s_{a}"] = est.judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), math.degrees(noise.ou_std_half[i]))
+        ci = np.degrees(noise.ou_std_ci[i])
+        out[f"random_slip_deg_s_{a}"] = est.judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), 0.0, interval=(ci[0], ci[1]))
     out["random_slip_correlation_s"] = est.judged("random_slip_correlation_s", noise.ou_tau_s, noise.ou_tau_half)
     half = est.Z95 * np.sqrt(np.diag(dyn.cov))
     for i, a in enumerate(AXES):
@@ -77,19 +85,37 @@ def identified_rig(estimates: dict[str, est.Estimate], name: str) -> tuple[Rig, 
     the others are left out, so the file keeps the sensors' defaults and no such component), and
     a comment per column for the file."""
     values: dict[str, float] = {}
+    for c, e in estimates.items():
+        p = PARAMETER_OF[c]
+        if all(estimates[col].observable for col in p.columns):
+            values[c] = float(min(max(e.estimate, p.low), p.high))
+    def build() -> Rig:
+        unc, sensors = apply_values(values, Uncertainty((), name))
+        return Rig(name, Uncertainty(unc.components, name), sensors, "identified by launch.py identify")
+
+    identified = set(values)
+    # a column whose component the identified ones bring in needs a value: its estimate, said so
+    needed = [c for c in catalogued(build())[0] if c not in identified and PARAMETER_OF[c].target != "sensors"]
+    values |= {c: float(min(max(estimates[c].estimate, PARAMETER_OF[c].low), PARAMETER_OF[c].high)) for c in needed if math.isfinite(estimates[c].estimate)}
+    rig = build()
+    written = catalogued(rig)[0]
     notes: dict[str, str] = {}
     for c, e in estimates.items():
         p = PARAMETER_OF[c]
-        entries = [estimates[col] for col in p.columns]
-        if all(x.observable for x in entries):
-            low, high = (e.ci_low, e.ci_high)
-            values[c] = float(min(max(e.estimate, p.low), p.high))
-            notes[c] = f"95 % interval [{low:.4g}, {high:.4g}]" + ("" if p.low <= e.estimate <= p.high else f" (clipped to the range [{p.low:g}, {p.high:g}])")
+        interval = f"95 % interval [{e.ci_low:.4g}, {e.ci_high:.4g}]" + ("" if p.low <= e.estimate <= p.high else f" (clipped to the range [{p.low:g}, {p.high:g}])")
+        if c in identified:
+            notes[c] = interval
+            continue
+        why = next(estimates[col].why for col in p.columns if not estimates[col].observable)
+        if p.target == "sensors":
+            notes[c] = f"not identified (the sensors' default is kept): {why}"
+        elif c in values:
+            notes[c] = f"not identified, its estimate written as its component needs one ({interval}): {why}"
+        elif c in written:
+            notes[c] = f"not identified (its component's default, {written[c]:g}, stands: the component's other parameters are identified): {why}"
         else:
-            kept = " (the sensors' default is kept)" if p.target == "sensors" else ""
-            notes[c] = f"not identified{kept}: " + next(x.why for x in entries if not x.observable)
-    unc, sensors = apply_values(values, Uncertainty((), name))
-    return Rig(name, Uncertainty(unc.components, name), sensors, "identified by launch.py identify"), notes
+            notes[c] = f"not identified: {why}"
+    return rig, notes
 
 
 def rig_text(estimates: dict[str, est.Estimate], name: str, paths: list[Path]) -> str:
