@@ -14,9 +14,12 @@ import pytest
 
 from smp_flightsim.campaign.run import prepare_cases
 from smp_flightsim.campaign.spec import CampaignError, load_campaign
-from smp_flightsim.model.rig import COLUMNS, Rig, RigError, dumps, load, resolve
+from smp_flightsim.commands.regress import check
+from smp_flightsim.control.registry import make_controller
+from smp_flightsim.files import Table
+from smp_flightsim.model.rig import COLUMNS, Rig, RigError, dumps, load, resolve, rig_from_table
 from smp_flightsim.model.sensors import SensorParams
-from smp_flightsim.model.uncertainty import PRESETS, CoulombFriction, Uncertainty, WheelSlip
+from smp_flightsim.model.uncertainty import PRESETS, CoulombFriction, InertiaMismatch, KinematicStep, Uncertainty, WheelSlip
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -135,3 +138,44 @@ def test_a_campaign_draws_around_a_rig_file_and_its_digest_covers_the_file(tmp_p
 def test_the_catalogue_columns_are_the_campaign_samples_columns():
     assert "wheel_slip_1" in COLUMNS and "inertia_axial_kg_m2" in COLUMNS and "com_offset_mm_x" in COLUMNS
     assert "control_delay_ms" in COLUMNS and "friction_n_m_roll" in COLUMNS and len(set(COLUMNS)) == len(COLUMNS)
+
+
+def test_a_scenario_on_another_rig_keeps_its_own_steps_and_changes(tmp_path):
+    """`simulate`, `paper`, `regress` and `tune --uncertainty`: the experiment stays, the rig under it changes."""
+    from smp_flightsim.paper.scenario import suite
+    from smp_flightsim.paper.tuning import training_scenarios
+
+    rig = rig_from_table(Table({"friction_n_m_roll": 0.7, "friction_n_m_pitch": 0.8, "friction_n_m_yaw": 0.9, "mass_kg": 12.0,
+                                "imu_rate_noise_deg_s": 0.3}), "", "mine")  # fmt: skip
+    scen = {s.name: s for s in suite()}
+    kinematic = scen["robust-kinematic"].on_rig(rig)
+    assert kinematic.uncertainty.get(KinematicStep) == scen["robust-kinematic"].uncertainty.get(KinematicStep) is not None
+    assert kinematic.uncertainty.get(CoulombFriction).torque[3:6] == (0.7, 0.8, 0.9)
+    assert kinematic.uncertainty.get(InertiaMismatch).mass_kg == 12.0 and kinematic.sensors == rig.sensors
+    friction = scen["friction"].on_rig(rig)  # the experiment's friction replaces the rig's
+    assert friction.uncertainty.get(CoulombFriction) == scen["friction"].uncertainty.get(CoulombFriction)
+    assert friction.uncertainty.get(InertiaMismatch).mass_kg == 12.0
+    assert scen["step-roll"].on_rig(rig).uncertainty.components == rig.uncertainty.components
+    trained = {s.name: s for s in training_scenarios(rig)}
+    assert all(s.sensors == rig.sensors for s in trained.values()) and trained["train-translation"].uncertainty.get(InertiaMismatch).mass_kg == 12.0
+
+
+def test_regress_judges_a_rig_only_against_a_baseline_of_that_rig(tmp_path):
+    mine, base = tmp_path / "mine.toml", tmp_path / "mine.json"
+    assert _cli("rig", "show", "rig", "--out", str(mine)).returncode == 0
+    mine.write_text(mine.read_text().replace("friction_n_m_roll = 1.5", "friction_n_m_roll = 2.5").replace('name = "rig"', 'name = "mine"'))
+    for update in (True, False):  # one controller, in this process: the CLI's refusals below need no flight
+        assert check(base, update, 0.1, ["robust-kinematic"], [make_controller("pid")], 2, load(mine)) == 0
+    assert json.loads(base.read_text())["rig"].startswith("mine ")
+    run = _cli("regress", "--scenarios", "robust-kinematic", "--baseline", str(base))
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "was measured on the rig mine" in run.stderr
+    run = _cli("regress", "--scenarios", "robust-kinematic", "--uncertainty", str(mine), "--update-baseline")
+    assert run.returncode == 2 and "the committed baseline is the rig preset's" in run.stderr
+
+
+@pytest.mark.parametrize("command", [["paper", "--scenarios", "step-roll"], ["regress"], ["tune"]])
+def test_the_suite_commands_take_a_rig_file_and_refuse_a_bad_one_in_one_line(tmp_path, command):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("friction_n_m_roll = 1.0\n")
+    run = _cli(*command, "--uncertainty", str(bad))
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "friction_n_m" in run.stderr, run.stderr

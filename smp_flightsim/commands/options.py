@@ -10,6 +10,7 @@ from smp_flightsim.commands.errors import UserError
 
 if TYPE_CHECKING:
     from cueing.chain import Cueing
+    from smp_flightsim.closedloop.flight import FlightSpec
     from smp_flightsim.model.rig import Rig
     from smp_flightsim.paper.scenario import Scenario
 
@@ -105,18 +106,22 @@ def names(text: str | None) -> list[str] | None:
     return [n for n in text.split(",") if n] if text else None
 
 
-def suite_cases(names: list[str] | None) -> tuple[list[str], list[Scenario]]:
+def suite_cases(names: list[str] | None, rig: Rig | None = None) -> tuple[list[FlightSpec], list[Scenario]]:
     """The suite's flights (`closedloop.flight.SUITE_FLIGHTS`) and built-in scenarios among `names`
-    (all of both when None); UserError naming the choices for an unknown scenario."""
-    from smp_flightsim.closedloop.flight import SUITE_FLIGHTS
+    (all of both when None), on `rig` when given (`Scenario.on_rig`; the flights fly it, as on the
+    rig preset otherwise); UserError naming the choices for an unknown scenario."""
+    from aircraft.maneuver import resolve as resolve_maneuver
+    from smp_flightsim.closedloop.flight import SUITE_FLIGHTS, FlightSpec
     from smp_flightsim.paper.scenario import ScenarioError, suite
 
-    if names is None:
-        return list(SUITE_FLIGHTS), suite()
     try:
-        return [n for n in names if n in SUITE_FLIGHTS], suite([n for n in names if n not in SUITE_FLIGHTS])
+        flights = list(SUITE_FLIGHTS) if names is None else [n for n in names if n in SUITE_FLIGHTS]
+        scenarios = suite() if names is None else suite([n for n in names if n not in SUITE_FLIGHTS])
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
+    if rig is None:
+        return [FlightSpec(resolve_maneuver(f)) for f in flights], scenarios
+    return [FlightSpec(resolve_maneuver(f), uncertainty=rig.uncertainty, sensors=rig.sensors) for f in flights], [s.on_rig(rig) for s in scenarios]
 
 
 def three_numbers(text: str | None, option: str, what: str) -> tuple[float, float, float] | None:

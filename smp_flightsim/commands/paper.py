@@ -8,8 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from aircraft.maneuver import resolve
-from smp_flightsim.closedloop.flight import FlightSpec, simulate_flights
+from smp_flightsim.closedloop.flight import simulate_flights
 from smp_flightsim.closedloop.warmup import ensure_compiled
 from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
@@ -39,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.jobs(p)
     p.add_argument("--scenarios", default=None, metavar="A,B",
                    help="only these scenarios or flights (comma-separated; default all, with the flights phugoid, dutch-roll, loop)")  # fmt: skip
+    options.uncertainty(p, None, "the rig the suite flies on, each experiment's own steps and changes on top (default: each experiment's)")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="also fly seeds 1..N-1 and report RMSE and e_Max as the median and the worst of the N seeds (default 1)")  # fmt: skip
 
@@ -53,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     if seeds < 1:
         raise UserError("--seeds must be at least 1")
     start = time.perf_counter()
-    flights, listed = options.suite_cases(scenario_names)
+    rig = options.rig_of(args.uncertainty) if args.uncertainty is not None else None
+    flights, listed = options.suite_cases(scenario_names, rig)
     scenarios = {s.name: s for s in listed}
     pairs = [(s, make_controller(c)) for s in scenarios.values() for c in PAPER_CONTROLLERS]
     if "step-roll" in scenarios:
@@ -77,9 +78,9 @@ def run(args: argparse.Namespace) -> int:
         rows = seed_rows({key: [score] + more[key] for key, (score, _) in results.items()})
         rep["seeds"] = _seed_section(rows, seeds, None, f", median and worst of {seeds} seeds")
     if flights:
-        logs = simulate_flights([FlightSpec(resolve(f)) for f in flights], [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
+        logs = simulate_flights(flights, [make_controller(c) for c in PAPER_CONTROLLERS], jobs, tuple(range(seeds)))
         frows = flight_rows(logs)
-        title = (f"Flights (rig preset) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
+        title = (f"Flights ({'rig preset' if rig is None else 'rig ' + rig.name}) over {seeds} seed(s) (0-{seeds - 1}): RMSE and e_Max as median/worst "
                  "(attitude: the angle to the reference, deg; x, y, z in m; dutch roll over its first 50 s)")  # fmt: skip
         rep["flights"] = _seed_section(frows, seeds, title, f" on the flights, median and worst of {seeds} seed(s)")
         runs += sum(len(v) for v in logs.values())

@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"{', '.join(builtin_scenario_names())}, identification (the excitation for `identify`) or a .toml file "
                         f"(default {DEFAULT_SCENARIO})")  # fmt: skip
     options.controller(p)
-    options.uncertainty(p, None, "the plant (default: the scenario's, mostly rig)")
+    options.uncertainty(p, None, "the plant the scenario's own steps and changes apply to (default: the scenario's, mostly rig)")
     options.duration(p, "simulated seconds (default: the scenario's)")
     options.seed(p)
     p.add_argument("--plant-rate", dest="plant_rate_hz", type=float, default=1000.0, metavar="HZ")
@@ -45,8 +45,7 @@ def resolve_scenario(args: argparse.Namespace) -> Scenario:
         raise UserError(f"unknown scenario {args.scenario!r}; choose from {', '.join(builtins)} or give a .toml file")
     changes: dict[str, Any] = {}
     if args.uncertainty is not None:
-        rig = options.rig_of(args.uncertainty)
-        changes["uncertainty"], changes["sensors"] = rig.uncertainty, rig.sensors
+        scen = scen.on_rig(options.rig_of(args.uncertainty))
     if args.duration_s is not None:
         if not args.duration_s > scen.metric_from_s:
             raise UserError(f"--duration must exceed the scenario's metric window start ({scen.metric_from_s:g} s)")

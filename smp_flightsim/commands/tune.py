@@ -22,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.jobs(p)
     p.add_argument("--top", type=int, default=10, metavar="N", help="show the best N (default 10)")
     p.add_argument("--seeds", type=int, default=5, metavar="N", help="use the first N training seeds (default all 5)")
+    options.uncertainty(p, None, "the rig to tune on, the training scenarios' own steps and changes on top (default: theirs, the rig preset)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,13 +35,15 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= n_seeds <= len(tuning.TRAINING_SEEDS):
         raise UserError(f"--seeds must lie in 1..{len(tuning.TRAINING_SEEDS)}")
     seeds = tuning.TRAINING_SEEDS[:n_seeds]
+    rig = options.rig_of(args.uncertainty) if args.uncertainty is not None else None
     candidates = tuning.grid()
-    names = [s.name for s in tuning.training_scenarios()]
-    print(f"{len(candidates)} candidates x {len(names)} training scenarios x seeds {', '.join(map(str, seeds))}: "
+    names = [s.name for s in tuning.training_scenarios(rig)]
+    on = f" on the rig {rig.name}" + (f" ({rig.source})" if rig.source else "") if rig is not None else ""
+    print(f"{len(candidates)} candidates x {len(names)} training scenarios x seeds {', '.join(map(str, seeds))}{on}: "
           f"{len(candidates) * len(names) * len(seeds)} runs", flush=True)  # fmt: skip
     ensure_compiled()
     start = time.perf_counter()
-    ranked = tuning.tune(candidates, seeds, jobs)
+    ranked = tuning.tune(candidates, seeds, jobs, rig)
     print(f"\n{'rank':>4}  {'cost':>9}  {'c1':>5}  {'c2 x':>5}  {'k1 x':>5}  {'jerk':>6}")
     for i, (cost, c) in enumerate(ranked[:top], 1):
         mark = "  <- shipped" if c == DOB_SMC_TUNED else ""
@@ -53,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     elif rank is None:
         print(f"\nthe shipped default {DOB_SMC_TUNED} is not a point of the grid")
     else:
-        print(f"\nthe shipped default {DOB_SMC_TUNED} ranks {rank}; the winner is {ranked[0][1]}")
+        print(f"\nthe shipped default {DOB_SMC_TUNED} ranks {rank}; the winner is {ranked[0][1]} "
+              f"(its cost {ranked[0][0]:.3f} against the default's {ranked[rank - 1][0]:.3f}; to fly it, set control/gains.py DOB_SMC_TUNED)")
     print(f"wall time {time.perf_counter() - start:.0f} s with {jobs} processes")
     return 0

@@ -10,11 +10,13 @@ now > median + spread + tolerance * median + floor: the band is the baseline's o
 (a last-bit change of a flight's input moves a median by up to 16 %, about as much as the seeds
 spread), plus the relative tolerance, plus floors of 0.01 deg and 0.1 mm so that noise-level errors
 on uncommanded axes do not flap. Version 1 ({axis: value} from seed 0) is still read, as a median
-with no spread.
+with no spread. "rig" (optional; absent: the rig preset) names the rig the suite flew on
+(`rig_identity`): a baseline judges only runs on that rig.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +26,7 @@ import numpy as np
 
 from smp_flightsim.closedloop.metrics import ALL_AXES
 from smp_flightsim.files import write_atomic
+from smp_flightsim.model.rig import Rig, dumps
 
 FORMAT = "smp-flightsim-regress-baseline"
 VERSION = 2
@@ -94,10 +97,26 @@ def load_baseline(path: Path) -> Table:
     return out
 
 
-def save_baseline(path: Path, table: Table) -> None:
+def rig_identity(rig: Rig) -> str:
+    """What a baseline names its rig by: the preset's name, or a file's name and the digest of
+    what it describes (so a re-identified rig is another rig)."""
+    if not rig.source:
+        return rig.name
+    return f"{rig.name} {hashlib.sha256(dumps(rig).encode()).hexdigest()[:12]}"
+
+
+def baseline_rig(path: Path) -> str:
+    """The rig a (readable) baseline was measured on."""
+    data = json.loads(path.read_text())
+    return str(data.get("rig", "rig"))
+
+
+def save_baseline(path: Path, table: Table, rig: str = "rig") -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "seeds": list(SEEDS), "units": "m for x y z, deg for roll pitch yaw attitude",
                            "emax": table}  # fmt: skip
+    if rig != "rig":
+        doc["rig"] = rig
     write_atomic(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
 
 

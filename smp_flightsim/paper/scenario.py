@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -32,8 +32,9 @@ from smp_flightsim.closedloop.reference import Hold, Multisine, ReferenceTraject
 from smp_flightsim.files import Table, load_toml, read_toml
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.plant import InitialState, neutral_pose
+from smp_flightsim.model.rig import Rig
 from smp_flightsim.model.sensors import SensorParams
-from smp_flightsim.model.uncertainty import PRESETS, Uncertainty, component_from_dict, preset
+from smp_flightsim.model.uncertainty import PRESETS, Component, Uncertainty, component_from_dict, preset
 
 
 class ScenarioError(ValueError):
@@ -52,6 +53,25 @@ class Scenario:
     commanded_axes: tuple[str, ...]
     paper: str | None = None
     sensors: SensorParams = SensorParams()  # the plant's sensors (a rig description's, `--uncertainty FILE`)
+    # the file's base preset and its own changes to it ([[uncertainty_add]], [[uncertainty_replace]]), which `on_rig` keeps
+    base: str = "rig"
+    added: tuple[Component, ...] = ()
+    replaced: tuple[Component, ...] = ()
+
+    def on_rig(self, rig: Rig) -> Scenario:
+        """The scenario on another rig: that rig's uncertainty and sensors with what this scenario
+        sets on top: a base preset other than rig or none (a paper experiment's: fig6's step,
+        fig7's friction) replaces the rig's components of its kinds, then the file's additions and
+        replacements apply."""
+        unc = rig.uncertainty
+        for c in preset(self.base).components if self.base not in ("rig", "none") else ():
+            unc = unc.replacing(c)
+        for c in self.added:
+            unc = unc + c
+        for c in self.replaced:
+            unc = unc.replacing(c)
+        name = rig.name if self.base in ("rig", "none") and not (self.added or self.replaced) else f"{rig.name}+{self.name}"
+        return replace(self, uncertainty=Uncertainty(unc.components, name), sensors=rig.sensors)
 
 
 def _si(t: Table, key: str, default: tuple[float, ...] | None = (0.0,) * 6) -> tuple[float, ...]:
@@ -115,11 +135,14 @@ def scenario_from_dict(d: Mapping[str, Any] | Table, mech: MechanicalParams = Me
     axes = t.texts("commanded_axes", (), AXES)
     if not axes:
         raise t.error(f"commanded_axes must name some of {', '.join(AXES)}", "commanded_axes")
-    unc = preset(t.text("uncertainty", "rig", PRESETS))
-    for item in t.tables("uncertainty_add"):
-        unc = unc + component_from_dict(item)
-    for item in t.tables("uncertainty_replace"):
-        unc = unc.replacing(component_from_dict(item))
+    base = t.text("uncertainty", "rig", PRESETS)
+    unc = preset(base)
+    added = tuple(component_from_dict(item) for item in t.tables("uncertainty_add"))
+    replaced = tuple(component_from_dict(item) for item in t.tables("uncertainty_replace"))
+    for c in added:
+        unc = unc + c
+    for c in replaced:
+        unc = unc.replacing(c)
     reference = _reference(t.table("reference"), duration)
     neutral = neutral_pose(mech)
     if t.flag("start_on_reference", False):
@@ -139,6 +162,9 @@ def scenario_from_dict(d: Mapping[str, Any] | Table, mech: MechanicalParams = Me
         reference=reference,
         initial=initial,
         uncertainty=unc,
+        base=base,
+        added=added,
+        replaced=replaced,
         metric_from_s=metric_from,
         commanded_axes=axes,
         paper=t.text("paper") if "paper" in t else None,

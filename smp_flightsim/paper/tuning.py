@@ -30,7 +30,8 @@ gain, but not the hold after it, and a reference followed from t = 0 never. With
 training set chose a weak reaching gain (k1 3 x) that recovers slowly after a saturated step
 (measured on the paper's 30 deg friction and inertia steps: e_Max 0.32 deg against 0.034 with 9 x). The candidate of lowest cost is
 `gains.DOB_SMC_TUNED`; `launch.py tune` runs the procedure again and says whether the shipped
-default is still its winner.
+default is still its winner; `--uncertainty NAME|FILE` runs it on another rig (an identified one:
+docs/rig.md), the training scenarios' own steps and changes on top.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ import numpy as np
 from smp_flightsim.control.dob_smc import DobSmc
 from smp_flightsim.control.estimator import EstimatorParams
 from smp_flightsim.control.gains import DobSmcTuning
+from smp_flightsim.model.rig import Rig
 from smp_flightsim.paper.experiments import RunScore, run_seeds
 from smp_flightsim.paper.scenario import Scenario, load_scenario
 
@@ -69,9 +71,11 @@ def grid(spec: dict[str, tuple[float, ...]] = GRID) -> list[DobSmcTuning]:
     return [DobSmcTuning(**dict(zip(keys, values))) for values in itertools.product(*(spec[k] for k in keys))]
 
 
-def training_scenarios() -> list[Scenario]:
+def training_scenarios(rig: Rig | None = None) -> list[Scenario]:
+    """The training set, on `rig` when given (each scenario's own steps and changes on top: `Scenario.on_rig`)."""
     folder = resources.files("smp_flightsim.paper.scenarios") / "training"
-    return [load_scenario(Path(str(folder / p.name))) for p in sorted(folder.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")]
+    found = [load_scenario(Path(str(folder / p.name))) for p in sorted(folder.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")]
+    return found if rig is None else [s.on_rig(rig) for s in found]
 
 
 def cost(scores: dict[str, list[RunScore]], scenarios: list[Scenario]) -> float:
@@ -89,9 +93,9 @@ def cost(scores: dict[str, list[RunScore]], scenarios: list[Scenario]) -> float:
     return total
 
 
-def tune(candidates: list[DobSmcTuning], seeds: tuple[int, ...] = TRAINING_SEEDS, jobs: int = 2) -> list[tuple[float, DobSmcTuning]]:
-    """(cost, candidate) for every candidate over the training set, best first."""
-    scenarios = training_scenarios()
+def tune(candidates: list[DobSmcTuning], seeds: tuple[int, ...] = TRAINING_SEEDS, jobs: int = 2, rig: Rig | None = None) -> list[tuple[float, DobSmcTuning]]:
+    """(cost, candidate) for every candidate over the training set (on `rig` when given), best first."""
+    scenarios = training_scenarios(rig)
     ctrls = {controller(c).name: c for c in candidates}
     results = run_seeds([(s, controller(c)) for s in scenarios for c in candidates], list(seeds), jobs)
     ranked = [(cost({s.name: results[(s.name, name)] for s in scenarios}, scenarios), cand) for name, cand in ctrls.items()]
