@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # docs/architecture.md draws the same floors; a room imports only rooms on floors below its own
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("smp_flightsim", "smp_flightsim.files", "smp_flightsim.pool"),  # 0: the package's face and its two helpers
-    ("smp_flightsim.jit", "smp_flightsim.realtime"),  # 1
+    ("smp_flightsim.jit", "smp_flightsim.realtime", "smp_flightsim.plots"),  # 1
     ("smp_flightsim.geometry",),  # 2
     ("aircraft",),  # 3
     ("cueing", "smp_flightsim.model"),  # 4

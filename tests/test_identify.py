@@ -90,6 +90,9 @@ def test_identify_writes_a_rig_description_and_its_report(excitation_log, tmp_pa
     assert set(params) >= {"wheel_slip_1", "inertia_axial_kg_m2", "com_offset_mm_x", "control_delay_ms", "friction_n_m_roll"}
     assert all(set(p) >= {"estimate", "ci_low", "ci_high", "observable"} for p in params.values())
     assert params["friction_n_m_roll"]["ci_low"] <= params["friction_n_m_roll"]["estimate"] <= params["friction_n_m_roll"]["ci_high"]
+    page = (report / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 3 and "friction_n_m_roll" in page and "fit per cent" in page
+    assert all((report / f"{n}.png").read_bytes().startswith(b"\x89PNG") for n in ("commands", "rates", "noise"))
 
 
 # robustness-200's draws 200-204: rigs the estimator was not written against (its development

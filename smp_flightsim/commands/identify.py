@@ -5,7 +5,6 @@ how well a rig description predicts logs it was not identified from."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -13,7 +12,7 @@ from pathlib import Path
 from smp_flightsim.commands import options
 from smp_flightsim.commands.errors import UserError
 from smp_flightsim.files import write_atomic
-from smp_flightsim.identify.result import describe, identify, rig_text
+from smp_flightsim.identify.result import identify_logs, rig_text
 from smp_flightsim.identify.signals import IdentifyError
 from smp_flightsim.model.rig import PARAMETER_OF
 
@@ -26,7 +25,8 @@ DESCRIPTION = ("Estimates the rig description from run logs of the identificatio
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="run logs (CSV with its sidecar) of the excitation")
     p.add_argument("--out", type=Path, default=None, metavar="FILE.toml", help="write the identified rig description here")
-    p.add_argument("--report", type=Path, default=None, metavar="DIR", help="write identify.json (every parameter, its interval, observable) here")
+    p.add_argument("--report", type=Path, default=None, metavar="DIR",
+                   help="write identify.json (every parameter, its interval, observable) and report.html (the fits, as PNGs too) here")
     p.add_argument("--name", default=None, help="the rig's name in the file (default: the --out file's stem, else identified)")
     p.add_argument("--campaign", type=Path, default=None, metavar="FILE.toml",
                    help="write a campaign that draws each identified parameter within its interval (needs --out: the rig it starts from)")
@@ -76,10 +76,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--campaign FILE.toml needs --out FILE.toml too: the campaign starts from the identified rig's file")
     start = time.perf_counter()
     try:
-        estimates, _ = identify(list(args.logs))
+        found = identify_logs(list(args.logs))
     except IdentifyError as exc:
         raise UserError(str(exc)) from None
     wall = time.perf_counter() - start
+    estimates = found.estimates
     print(f"{'parameter':<28} {'estimate':>10}  {'95 % interval':<24} observable")
     for c, e in estimates.items():
         known = math.isfinite(e.estimate)
@@ -91,9 +92,10 @@ def run(args: argparse.Namespace) -> int:
     name = args.name or (args.out.stem if args.out is not None else "identified")
     try:
         if args.report is not None:
-            args.report.mkdir(parents=True, exist_ok=True)
-            write_atomic(args.report / "identify.json", json.dumps(describe(estimates, list(args.logs)), indent=1) + "\n")
-            print(f"report {args.report / 'identify.json'}")
+            from smp_flightsim.identify.report import write_report
+
+            written = write_report(found, list(args.logs), args.report)
+            print(f"report {written[1]} and {written[0]}")
         if args.out is not None:
             write_atomic(args.out, rig_text(estimates, name, list(args.logs)))
             print(f"rig description {args.out} (fly it: --uncertainty {args.out})")

@@ -28,7 +28,6 @@ figures' series and every number) and a PNG per figure.
 
 from __future__ import annotations
 
-import base64
 import html
 import json
 import math
@@ -43,18 +42,13 @@ from cueing.perception import CanalParams, OtolithParams, perceived_rotation, pe
 from smp_flightsim.fidelity.motion import HeadMotion, on_step
 from smp_flightsim.files import write_atomic
 from smp_flightsim.model.params import GRAVITY_M_S2
+from smp_flightsim.plots import Figure, html_image, html_table, plot_stride, render_png
 
 CHANNELS = ("roll", "pitch", "yaw", "surge", "sway", "heave")
 FAA_DELAY_S = 0.150  # 14 CFR Part 60, Levels C/D (docs/model.md, Washout values and the FAA delay limit)
 REPORT_FORMAT, REPORT_VERSION = "smp-flightsim-report", 1
-MAX_POINTS = 6000  # per plotted series (every k-th sample); the figures of merit use every sample
 FIGURE_KINDS = ("rates", "specific-force")  # each plotted raw (its name) and perceived ("perceived-" + its name)
 FIGURE_NAMES = tuple(n for kind in FIGURE_KINDS for n in (kind, f"perceived-{kind}"))
-
-
-def plot_stride(n: int) -> int:
-    """Every how many of n samples a plotted series keeps (at most about `MAX_POINTS`)."""
-    return max(1, n // MAX_POINTS)
 
 
 @dataclass(frozen=True)
@@ -309,16 +303,6 @@ def headline(report: Report) -> list[str]:
 _UNITS_SHOWN = {"rad/s": ("deg/s", 180.0 / math.pi), "m/s^2": ("m/s^2", 1.0)}
 
 
-@dataclass(frozen=True)
-class Figure:
-    """A figure: panels of (title, y label, [(label, y values)]) over one time axis (s)."""
-
-    name: str
-    title: str
-    time_s: np.ndarray
-    panels: tuple[tuple[str, str, tuple[tuple[str, np.ndarray], ...]], ...]
-
-
 def figures(report: Report) -> list[Figure]:
     """The plotted figures (in display units: deg/s, m/s^2): raw and perceived, rotation and specific force."""
     out = []
@@ -335,35 +319,6 @@ def figures(report: Report) -> list[Figure]:
         out.append(Figure(f"perceived-{kind}", f"Perceived {'rotation (semicircular canals)' if kind == 'rates' else 'specific force (otoliths)'}",
                           report.time_s, felt))  # fmt: skip
     return out
-
-
-def render_png(fig: Figure, path: Path | None = None) -> bytes:
-    """The figure as PNG bytes (matplotlib, Agg), also written to path when given."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure as MplFigure
-
-    mpl = MplFigure(figsize=(9.0, 2.2 * len(fig.panels) + 0.6), dpi=100, layout="constrained")
-    axes = mpl.subplots(len(fig.panels), 1, sharex=True, squeeze=False)[:, 0]
-    stride = plot_stride(len(fig.time_s))
-    for ax, (title, ylabel, lines) in zip(axes, fig.panels):
-        for label, y in lines:
-            ax.plot(fig.time_s[::stride], y[::stride], label=label, lw=1.0 if label != "error" else 0.8, ls="-" if label != "error" else ":")
-        ax.set_title(title, loc="left", fontsize=10)
-        ax.set_ylabel(ylabel, fontsize=9)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("time (s)")
-    mpl.suptitle(fig.title, fontsize=11)
-    buf = io.BytesIO()
-    mpl.savefig(buf, format="png")
-    data = buf.getvalue()
-    if path is not None:
-        write_atomic(path, data)
-    return data
 
 
 def _num(v: float | None) -> float | None:
@@ -412,12 +367,6 @@ def table_rows(report: Report) -> list[list[str]]:
     return rows
 
 
-def _html_table(rows: list[list[str]]) -> str:
-    e = html.escape
-    return ("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in rows[0]) + "</tr>"
-            + "".join("<tr>" + "".join(f"<td>{e(v)}</td>" for v in r) + "</tr>" for r in rows[1:]) + "</table>")  # fmt: skip
-
-
 def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure, bytes]], comparison: tuple[Comparison, dict[str, Any]] | None = None) -> str:
     """One static page (no server, no script): what was flown, the headline, the table (and the
     comparison with a second run when given), the notes and the figures inlined as PNG."""
@@ -432,7 +381,7 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
         f"<h1>Motion fidelity</h1><p><code>{e(str(meta.get('log', '')))}</code><br>{flown}; head at {e(str(list(report.head_m)))} m from the "
         "cockpit centre (forward, left, up)</p>",
         "<h2>In short</h2><ul>" + "".join(f"<li>{e(s)}</li>" for s in headline(report)) + "</ul>",
-        "<h2>Per channel</h2>" + _html_table(rows),
+        "<h2>Per channel</h2>" + html_table(rows),
         "<p>Perceived: through the semicircular-canal and otolith models (Reid &amp; Nahon 1985; Young &amp; Meiry 1968). False cues: both "
         "perceived signals above the threshold with opposite signs; spurious: the platform's above it while the aircraft's is not (specific "
         "force relative to sitting still upright). Motion delay: the platform against its reference (what the washout and the rotation "
@@ -441,13 +390,13 @@ def html_page(report: Report, meta: dict[str, Any], pngs: Sequence[tuple[Figure,
     if comparison is not None:
         cmp, meta_b = comparison
         parts.append(f"<h2>Against {e(cmp.label_b)}</h2><p>{e(cmp.label_a)}: this log; {e(cmp.label_b)}: <code>{e(str(meta_b.get('log', '')))}</code> "
-                     "(the same flight)</p>" + _html_table(comparison_rows(cmp)))  # fmt: skip
+                     "(the same flight)</p>" + html_table(comparison_rows(cmp)))  # fmt: skip
     parts += [f"<p class='note'>{e(n)}</p>" for n in report.notes]
     for c in report.channels.values():
         if c is not None:
             parts.append(f"<p><b>{e(c.name)}</b> delay: {e(c.delay_note)}</p>")
     for fig, png in pngs:
-        parts.append(f"<h2>{e(fig.title)}</h2><img alt='{e(fig.title)}' src='data:image/png;base64,{base64.b64encode(png).decode('ascii')}'>")
+        parts.append(html_image(fig, png))
     parts.append("</body></html>")
     return "\n".join(parts)
 

@@ -4,6 +4,7 @@ and the rig description file of the observable ones (`model.rig`)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +20,22 @@ BIAS_WHY = ("the per-run bias is one draw per log, so its spread (the catalogue'
             "within a run it is not told apart from the random slip's mean")  # fmt: skip
 
 
-def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> tuple[dict[str, est.Estimate], list[Signals]]:
-    """Every catalogue column's estimate from the logs; IdentifyError (one line) when they cannot identify."""
+@dataclass(frozen=True)
+class Identified:
+    """Everything `identify` found: every catalogue column's estimate and the stages' results (for the report's fits)."""
+
+    estimates: dict[str, est.Estimate]
+    signals: list[Signals]  # as read (the drive rate not yet made instantaneous)
+    kinematics: est.Kinematics
+    noise: est.Noise
+    dynamics: est.Dynamics
+
+
+def identify_logs(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> Identified:
+    """The rig from the logs (module docstring of `estimate`); IdentifyError (one line) when they cannot identify."""
     if not paths:
         raise IdentifyError("identify needs at least one run log")
-    sigs = [read_signals(p, mech) for p in paths]
+    sigs = raw = [read_signals(p, mech) for p in paths]
     rates = {s.dt for s in sigs}
     if len(rates) > 1:
         raise IdentifyError(f"the logs have different control rates ({', '.join(f'{1 / r:g}' for r in sorted(rates))} Hz)")
@@ -39,7 +51,13 @@ def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> 
     kin = est.kinematics(sigs, noise.whitening)
     noise = est.noise(sigs, kin)
     dyn = est.dynamics(sigs, kin, noise, mech)
-    return _columns(kin, noise, dyn, mech), sigs
+    return Identified(_columns(kin, noise, dyn, mech), raw, kin, noise, dyn)
+
+
+def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> tuple[dict[str, est.Estimate], list[Signals]]:
+    """Every catalogue column's estimate from the logs, and the logs' signals (`identify_logs`)."""
+    found = identify_logs(paths, mech)
+    return found.estimates, found.signals
 
 
 def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: MechanicalParams) -> dict[str, est.Estimate]:

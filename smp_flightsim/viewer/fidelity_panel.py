@@ -22,9 +22,9 @@ from smp_flightsim.fidelity.report import (
     compare_runs,
     comparison_rows,
     headline,
-    plot_stride,
     table_rows,
 )
+from smp_flightsim.plots import plot_stride
 from smp_flightsim.runlog import RunLog
 
 _LABELS = ("aircraft", "platform", "aircraft perceived", "platform perceived")
