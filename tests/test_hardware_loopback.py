@@ -135,6 +135,24 @@ def test_dutch_roll_through_the_emulator_completes_safely(tmp_path, capsys):
 
 
 @pytest.mark.realtime
+def test_simulate_flies_the_identification_excitation_on_the_rig(tmp_path, capsys):
+    """The bring-up's first flight: `simulate --scenario identification --plant hardware` (its first seconds)."""
+
+    def fly(emu: Emulator, tag: str) -> list[Any]:
+        log = tmp_path / f"{tag}ex.csv"
+        rc = launch.main(["simulate", "--scenario", "identification", "--duration", "3", "--plant", "hardware", "--hardware",
+                          f"127.0.0.1:{emu.port}", "--log", str(log), *key_args("rig")])  # fmt: skip
+        return [(rc, log, json.loads(log.with_suffix(".json").read_text()))]
+
+    [(rc, path, meta)], _ = on_fresh_emulators(fly)
+    assert rc == 0 and meta["status"] == "complete" and meta["plant"] == "hardware" and meta["scenario"] == "identification"
+    hw = read_run_log(path)
+    assert hw.rows >= 150 - meta["summary"]["loop"]["missed_deadlines"] - 1
+    assert_within_limits(hw)
+    assert "on the rig at" in capsys.readouterr().out
+
+
+@pytest.mark.realtime
 def test_an_old_rig_of_protocol_version_1_is_flown_in_its_version(tmp_path):
     [(rc, path, meta)], emu = on_fresh_emulators(lambda emu, tag: [cli_fly_on_rig(tmp_path, emu.port, 2.0, f"{tag}hw.csv", key=None)],
                                                  "--protocol", "1", key=None)  # fmt: skip

@@ -10,20 +10,26 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from smp_flightsim.campaign.identified import study
 from smp_flightsim.campaign.spec import draw, load_campaign
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
+from smp_flightsim.closedloop.reference import sample
 from smp_flightsim.closedloop.summary import run_summary
 from smp_flightsim.control.registry import make_controller
 from smp_flightsim.files import Table
+from smp_flightsim.hardware.emulator import EmulatorParams
+from smp_flightsim.hardware.lockstep import Lockstep
+from smp_flightsim.hardware.run import run_on_rig_logged
 from smp_flightsim.identify.compare import CHANNELS, Model, compare
 from smp_flightsim.identify.estimate import TOLERANCE
 from smp_flightsim.identify.result import identify
 from smp_flightsim.identify.signals import IdentifyError
-from smp_flightsim.model.plant import PlantParams
+from smp_flightsim.model.params import MechanicalParams
+from smp_flightsim.model.plant import PlantParams, neutral_pose
 from smp_flightsim.model.rig import PARAMETER_OF, dumps, load, resolve, rig_from_table
 from smp_flightsim.paper.scenario import excitation_scenarios
 
@@ -145,6 +151,30 @@ def test_identify_writes_a_campaign_around_the_rig(excitation_log, tmp_path):
             assert e.estimate - 3 * half - 1e-12 <= v <= e.estimate + 3 * half + 1e-12
     run = _cli("identify", str(excitation_log), "--campaign", str(camp))
     assert run.returncode == 2 and "needs --out" in run.stderr
+
+
+def test_a_rig_log_through_the_emulator_identifies_only_what_its_velocity_drives_let_through(tmp_path):
+    """Through the hardware emulator (lock-step): the drives follow velocity set-points, so the
+    commands do not carry the mass properties or the friction (nor, with no AHRS description in a
+    rig's log, the noise before its filter): said so, not guessed; the random slip is found."""
+    truth = rig_from_table(Table({k: v for k, v in TRUTH.items() if k != "control_delay_ms"}), "", "truth")
+    scen = excitation_scenarios()["identification"]
+    rig = Lockstep(EmulatorParams(plant=PlantParams(uncertainty=truth.uncertainty, sensors=truth.sensors), seed=4))
+    t = np.arange(round(scen.duration_s * 50)) / 50.0
+    log = tmp_path / "rig.csv"
+    run, _, _ = run_on_rig_logged(make_controller("dob-smc"), sample(scen.reference, t, neutral_pose(MechanicalParams())), rig.config(), log,
+                                  {"scenario": scen.name}, clock=rig.clock, transport=rig.transport)  # fmt: skip
+    assert run.stop.reason is None
+    found, _ = identify([log])
+    for name in ("friction_n_m_roll", "inertia_axial_kg_m2", "mass_kg", "com_offset_mm_z", "control_delay_ms", "imu_rate_noise_deg_s"):
+        assert not found[name].observable and ("velocity-controlled" in found[name].why or "does not describe the AHRS" in found[name].why)
+    for axis in ("roll", "pitch", "yaw"):
+        e = found[f"random_slip_deg_s_{axis}"]
+        assert e.ci_low <= TRUTH[f"random_slip_deg_s_{axis}"] <= e.ci_high, (axis, e)
+    run = _cli("identify", "--compare", str(ROOT / "does-not-matter.toml"), str(log))
+    assert run.returncode == 2
+    with pytest.raises(IdentifyError, match="velocity-controlled"):
+        compare([Model.of(resolve("none"))], [log])
 
 
 def _rewrite(src: Path, dst: Path, change_row=None, meta_change=None) -> Path:

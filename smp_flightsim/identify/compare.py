@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from smp_flightsim.identify import estimate as est
-from smp_flightsim.identify.signals import Signals, read_signals
+from smp_flightsim.identify.signals import VELOCITY_WHY, IdentifyError, Signals, read_signals
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.rig import Rig
 
@@ -108,6 +108,8 @@ def compare(models: list[Model], paths: list[Path], mech: MechanicalParams = Mec
     out = []
     for path in paths:
         sig = read_signals(path, mech)
+        if not sig.forces:
+            raise IdentifyError(f"{path}: cannot compare: {VELOCITY_WHY}")
         # the AHRS's lag, which belongs to the sensor, not the models: stage 1 on this log
         lag = est.kinematics([sig]).ahrs_delay_s
         inner = sig.inner

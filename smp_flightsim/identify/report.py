@@ -24,6 +24,7 @@ from smp_flightsim.files import write_atomic
 from smp_flightsim.identify import estimate as est
 from smp_flightsim.identify.compare import CHANNELS, Model, fit_percent, predictions
 from smp_flightsim.identify.result import Identified, describe
+from smp_flightsim.identify.signals import VELOCITY_WHY
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.plots import Figure, html_image, html_table, render_png
 
@@ -32,21 +33,20 @@ FILES = ("identify.json", "report.html", "commands.png", "rates.png", "noise.png
 UNITS = ("N", "N", "N", "N m", "N m", "N m")
 
 
-def _model(found: Identified) -> Model:
-    kin = found.kinematics
-    return Model("identified", found.dynamics.theta, found.dynamics.mass, found.dynamics.delay_s, np.array([*kin.slip, kin.flattening, kin.coupling]))
-
-
 def figures(found: Identified, mech: MechanicalParams = MechanicalParams()) -> tuple[list[Figure], dict[str, float]]:
-    """The three figures of the first log, and the fit per cent of its commands and rates."""
-    sig, kin, noise = found.signals[0], found.kinematics, found.noise
-    y, y_hat = predictions(sig, _model(found), kin.ahrs_delay_s, mech.gravity_m_s2)
-    t = sig.t[sig.inner]
-    fits = {c: fit_percent(y[:, j], y_hat[:, j]) for j, c in enumerate(CHANNELS)}
-    commands = Figure("commands", "Drive commands: the log's and the identified model's from the measured motion", t,
-                      tuple((f"{c} ({fits[c]:.1f} % fit)", UNITS[j], (("log", y[:, j]), ("model", y_hat[:, j]), ("error", y_hat[:, j] - y[:, j])))
-                            for j, c in enumerate(CHANNELS[:6])))  # fmt: skip
-    sharp = est.sharpened([sig], found.dynamics)[0]
+    """The figures of the first log, and the fit per cent of its commands and rates (neither for
+    a rig's log, whose commands set velocities: `result.VELOCITY_WHY`)."""
+    sig, kin, noise, dyn = found.signals[0], found.kinematics, found.noise, found.dynamics
+    figs, fits = [], {}
+    sharp = sig
+    if dyn is not None:
+        model_of = Model("identified", dyn.theta, dyn.mass, dyn.delay_s, np.array([*kin.slip, kin.flattening, kin.coupling]))
+        y, y_hat = predictions(sig, model_of, kin.ahrs_delay_s, mech.gravity_m_s2)
+        fits = {c: fit_percent(y[:, j], y_hat[:, j]) for j, c in enumerate(CHANNELS)}
+        figs.append(Figure("commands", "Drive commands: the log's and the identified model's from the measured motion", sig.t[sig.inner],
+                           tuple((f"{c} ({fits[c]:.1f} % fit)", UNITS[j], (("log", y[:, j]), ("model", y_hat[:, j]), ("error", y_hat[:, j] - y[:, j])))
+                                 for j, c in enumerate(CHANNELS[:6]))))  # fmt: skip
+        sharp = est.sharpened([sig], dyn)[0]
     model = est._shift(sharp.omega_v + kin.slip_models[0] + noise.ou[0], sig.t, kin.ahrs_delay_s)
     inner = slice(2, len(sig.t) - 2)
     rates = Figure("rates", "AHRS body rates and the model's (drive rate, slip, random slip, AHRS lag)", sig.t[inner],
@@ -67,7 +67,7 @@ def figures(found: Identified, mech: MechanicalParams = MechanicalParams()) -> t
     noise_fig = Figure("noise", "Stage 1's residual: its spectrum and the random slip plus AHRS noise fitted", f_hz,
                        tuple((a, "periodogram, (deg/s)^2", (("residual", banded[:, i] * scale), ("fitted", fitted[:, i] * scale))) for i, a in enumerate(AXES)),
                        x_label="frequency (Hz)", loglog=True)  # fmt: skip
-    return [commands, rates, noise_fig], fits
+    return [*figs, rates, noise_fig], fits
 
 
 def write_report(found: Identified, paths: list[Path], out: Path) -> list[Path]:
@@ -83,7 +83,8 @@ def write_report(found: Identified, paths: list[Path], out: Path) -> list[Path]:
     for c, x in found.estimates.items():
         known = math.isfinite(x.estimate)
         rows.append([c, f"{x.estimate:.4g}" if known else "-", f"[{x.ci_low:.4g}, {x.ci_high:.4g}]" if known else "-", "yes" if x.observable else "no: " + x.why])
-    fit_rows = [["channel", *CHANNELS], ["fit per cent", *(f"{fits[c]:.1f}" for c in CHANNELS)]]
+    fit = (html_table([["channel", *CHANNELS], ["fit per cent", *(f"{fits[c]:.1f}" for c in CHANNELS)]]) if fits else
+           f"<p>None: {e(VELOCITY_WHY)}.</p>")  # fmt: skip
     parts = [
         "<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'><title>Rig identification</title>",
         "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}table{border-collapse:collapse;font-size:0.9em}"
@@ -92,10 +93,10 @@ def write_report(found: Identified, paths: list[Path], out: Path) -> list[Path]:
         "<h2>Parameters</h2><p>Units in the names (the campaign table's); inertia and mass beyond Table I's. Observable: the interval's "
         "half-width within 10 % of the estimate or the parameter's floor (docs/rig.md, Identifying a rig).</p>" + html_table(rows),
         f"<h2>Fit on <code>{e(str(paths[0]))}</code></h2><p>MATLAB's fit per cent, 100 (1 - |y - y_hat| / |y - mean y|), one control "
-        "step ahead (the figures below; <code>launch.py identify --compare</code> judges other logs).</p>" + html_table(fit_rows),
+        "step ahead (the figures below; <code>launch.py identify --compare</code> judges other logs).</p>" + fit,
     ]  # fmt: skip
     parts += [html_image(f, png) for f, png in pngs]
     parts.append("</body></html>")
     write_atomic(out / "report.html", "\n".join(parts).encode())
-    return [out / name for name in FILES]
+    return [out / name for name in FILES if (out / name).exists()]
 

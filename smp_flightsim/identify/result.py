@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from smp_flightsim.identify import estimate as est
-from smp_flightsim.identify.signals import IdentifyError, Signals, check_excited, read_signals
+from smp_flightsim.identify.signals import AHRS_WHY, VELOCITY_WHY, IdentifyError, Signals, check_excited, read_signals
 from smp_flightsim.model.params import MechanicalParams
 from smp_flightsim.model.rig import COLUMNS, PARAMETER_OF, Rig, apply_values, catalogued, dumps
 from smp_flightsim.model.uncertainty import Uncertainty
 
 AXES = ("roll", "pitch", "yaw")
+DYNAMIC = ("friction_n_m_roll", "friction_n_m_pitch", "friction_n_m_yaw", "inertia_axial_kg_m2", "inertia_transverse_kg_m2", "mass_kg",
+           "com_offset_mm_x", "com_offset_mm_y", "com_offset_mm_z", "control_delay_ms")  # fmt: skip
 BIAS_WHY = ("the per-run bias is one draw per log, so its spread (the catalogue's parameter) needs many runs; "
             "within a run it is not told apart from the random slip's mean")  # fmt: skip
 
@@ -28,7 +30,7 @@ class Identified:
     signals: list[Signals]  # as read (the drive rate not yet made instantaneous)
     kinematics: est.Kinematics
     noise: est.Noise
-    dynamics: est.Dynamics
+    dynamics: est.Dynamics | None  # None for a rig's logs (`VELOCITY_WHY`)
 
 
 def identify_logs(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> Identified:
@@ -39,19 +41,29 @@ def identify_logs(paths: list[Path], mech: MechanicalParams = MechanicalParams()
     rates = {s.dt for s in sigs}
     if len(rates) > 1:
         raise IdentifyError(f"the logs have different control rates ({', '.join(f'{1 / r:g}' for r in sorted(rates))} Hz)")
+    if len({s.forces for s in sigs}) > 1:
+        raise IdentifyError("the logs mix the simulated plant's and a rig's: identify them apart (a rig's commands set velocities, not forces)")
     for s in sigs:
         check_excited(s)
     kin = est.kinematics(sigs)
     noise = est.noise(sigs, kin)
     kin = est.kinematics(sigs, noise.whitening)
     noise = est.noise(sigs, kin)
+    if not sigs[0].forces:
+        # Eq. (2) does not hold for u: the kinematics and the noise only, on the drive rate made
+        # instantaneous with the nominal model the set-points integrate (hardware/setpoints.py)
+        nominal = np.array([mech.inertia_axial_kg_m2, mech.inertia_transverse_kg_m2, 0, 0, 0, 0, 0, 0])
+        sigs = est.sharpened(sigs, est.Dynamics(nominal, np.zeros((8, 8)), mech.mass_kg, 0.0, 0.0, 0.0, 0.0, np.zeros((len(sigs), 3))))
+        kin = est.kinematics(sigs, noise.whitening)
+        noise = est.noise(sigs, kin)
+        return Identified(_columns(kin, noise, None, mech, all(x.ahrs_known for x in sigs)), raw, kin, noise, None)
     dyn = est.dynamics(sigs, kin, noise, mech)
     # once more on the drive rate at the instants, which needs the inertia and delay just found
     sigs = est.sharpened(sigs, dyn)
     kin = est.kinematics(sigs, noise.whitening)
     noise = est.noise(sigs, kin)
     dyn = est.dynamics(sigs, kin, noise, mech)
-    return Identified(_columns(kin, noise, dyn, mech), raw, kin, noise, dyn)
+    return Identified(_columns(kin, noise, dyn, mech, all(x.ahrs_known for x in sigs)), raw, kin, noise, dyn)
 
 
 def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> tuple[dict[str, est.Estimate], list[Signals]]:
@@ -60,7 +72,7 @@ def identify(paths: list[Path], mech: MechanicalParams = MechanicalParams()) -> 
     return found.estimates, found.signals
 
 
-def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: MechanicalParams) -> dict[str, est.Estimate]:
+def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics | None, mech: MechanicalParams, ahrs_known: bool = True) -> dict[str, est.Estimate]:
     out: dict[str, est.Estimate] = {}
     kin_half = est.Z95 * np.sqrt(np.diag(kin.cov))
     for i in range(3):
@@ -71,6 +83,23 @@ def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: Mec
         ci = np.degrees(noise.ou_std_ci[i])
         out[f"random_slip_deg_s_{a}"] = est.judged(f"random_slip_deg_s_{a}", math.degrees(noise.ou_std[i]), 0.0, interval=(ci[0], ci[1]))
     out["random_slip_correlation_s"] = est.judged("random_slip_correlation_s", noise.ou_tau_s, noise.ou_tau_half)
+    if dyn is None:
+        out |= {c: est.unobservable(VELOCITY_WHY) for c in DYNAMIC}
+    else:
+        out |= _dynamic_columns(dyn, mech)
+    if ahrs_known:
+        out["imu_angle_noise_deg"] = est.judged("imu_angle_noise_deg", math.degrees(noise.angle_noise), math.degrees(noise.angle_noise_half))
+        out["imu_rate_noise_deg_s"] = est.judged("imu_rate_noise_deg_s", math.degrees(noise.rate_noise), math.degrees(noise.rate_noise_half))
+    else:
+        out["imu_angle_noise_deg"] = out["imu_rate_noise_deg_s"] = est.unobservable(AHRS_WHY)
+    out["imu_angle_bias_deg"] = est.unobservable(BIAS_WHY)
+    out["imu_rate_bias_deg_s"] = est.unobservable(BIAS_WHY)
+    return {c: out[c] for c in COLUMNS}
+
+
+def _dynamic_columns(dyn: est.Dynamics, mech: MechanicalParams) -> dict[str, est.Estimate]:
+    """Stage 3's columns (`DYNAMIC`)."""
+    out: dict[str, est.Estimate] = {}
     half = est.Z95 * np.sqrt(np.diag(dyn.cov))
     for i, a in enumerate(AXES):
         out[f"friction_n_m_{a}"] = est.judged(f"friction_n_m_{a}", float(dyn.theta[5 + i]), float(half[5 + i]))
@@ -79,14 +108,10 @@ def _columns(kin: est.Kinematics, noise: est.Noise, dyn: est.Dynamics, mech: Mec
     out["mass_kg"] = est.judged("mass_kg", dyn.mass - mech.mass_kg, dyn.mass_half)
     for i, a in enumerate("xyz"):
         out[f"com_offset_mm_{a}"] = est.judged(f"com_offset_mm_{a}", 1e3 * float(dyn.theta[2 + i]) / dyn.mass, 1e3 * float(half[2 + i]) / dyn.mass)
-    out["imu_angle_noise_deg"] = est.judged("imu_angle_noise_deg", math.degrees(noise.angle_noise), math.degrees(noise.angle_noise_half))
-    out["imu_rate_noise_deg_s"] = est.judged("imu_rate_noise_deg_s", math.degrees(noise.rate_noise), math.degrees(noise.rate_noise_half))
-    out["imu_angle_bias_deg"] = est.unobservable(BIAS_WHY)
-    out["imu_rate_bias_deg_s"] = est.unobservable(BIAS_WHY)
     at_edge = dyn.delay_s >= est.MAX_DELAY_S
     out["control_delay_ms"] = est.judged("control_delay_ms", 1e3 * dyn.delay_s, 1e3 * max(dyn.delay_s - dyn.delay_low_s, dyn.delay_high_s - dyn.delay_s),
                                           "the delay lies at the searched range's end (100 ms)" if at_edge else "")  # fmt: skip
-    return {c: out[c] for c in COLUMNS}
+    return out
 
 
 def describe(estimates: dict[str, est.Estimate], paths: list[Path]) -> dict[str, object]:

@@ -37,6 +37,12 @@ JOINTS = ("q1_m", "q2_m", "q3_m", "q4_rad", "q5_rad", "q6_rad")
 MEAS_RATE = ("meas_p_deg_s", "meas_q_deg_s", "meas_r_deg_s")
 COMMANDS = tuple(f"u{i}" for i in range(1, 7))
 MIN_DURATION_S = 20.0
+# why Eq. (2) does not hold for a rig log's commands
+VELOCITY_WHY = ("the rig's drives are velocity-controlled: its logged commands u became velocity set-points through Table I's model "
+                "(docs/hardware-protocol.md), so the mass properties, friction and centre of mass act inside the drives' servo loops, "
+                "not on u; identify them from the drives' own current logs")  # fmt: skip
+AHRS_WHY = ("the log does not describe the AHRS (the sidecar's sensors: its rate and low-pass filter; a rig's log has none), and "
+            "the noise per reading is the noise before that filter")  # fmt: skip
 # RMS per axis: below them the inertia and the friction's sign hide under the slip and the noise
 MIN_RATE_RAD_S = math.radians(1.5)
 MIN_ANGULAR_ACCEL_RAD_S2 = math.radians(6.0)
@@ -68,6 +74,8 @@ class Signals:
     imu_rate_hz: float
     lowpass_hz: float | None
     sidecar: dict
+    forces: bool = True  # u acts as forces and torques (the simulated plant); False: velocity-controlled drives (a rig's log)
+    ahrs_known: bool = True  # the sidecar describes the AHRS (its rate and low-pass), which the noise before its filter needs
 
     @property
     def inner(self) -> slice:
@@ -143,7 +151,7 @@ def read_signals(path: Path, mech: MechanicalParams = MechanicalParams()) -> Sig
     return Signals(
         path, t, dt, 1.0 / plant_rate if plant_rate > 0 else dt / 20.0, u, quat, gyro, qd[:, 3:6], wheel_cols,
         coupling, contact_z, omega_v, accel_rot, accel_lin, gravity_dir, float(sensors.get("imu_rate_hz") or 100.0),
-        sensors.get("lowpass_hz"), meta,
+        sensors.get("lowpass_hz"), meta, meta.get("plant") != "hardware", bool(sensors),
     )  # fmt: skip
 
 

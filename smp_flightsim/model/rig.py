@@ -195,8 +195,9 @@ def rig_from_table(t: Table, source: str = "", default_name: str = "rig") -> Rig
     return Rig(name, Uncertainty(unc.components, name), sensors, t.text("description", ""), source)
 
 
-def load(path: Path) -> Rig:
+def load(path: str | Path) -> Rig:
     """Read a rig description file; RigError naming the file, the line and the key."""
+    path = Path(path)
     return load_toml(path, RigError, lambda t: rig_from_table(t, str(path), path.stem))
 
 
