@@ -17,7 +17,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from smp_flightsim.campaign.spec import Campaign, apply, draw
+from smp_flightsim.campaign.spec import Campaign, Sample, apply, draw
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
 from smp_flightsim.closedloop.summary import run_summary
@@ -60,16 +60,25 @@ class Judged:
         return abs(self.estimate.estimate - self.truth) <= max(rel * abs(self.truth), floor)
 
 
+def fly_sample(campaign: Campaign, index: int, folder: Path) -> tuple[Sample, Path]:
+    """Sample `index` of the campaign (its values on the campaign's base) flown through the excitation into `folder`."""
+    base = resolve(campaign.uncertainty, Path(campaign.source).parent)
+    sample = draw(campaign, index)
+    unc, sensors = apply(sample, base.uncertainty, base.sensors)
+    return sample, fly_excitation(unc, sensors, sample.plant_seed, folder / f"rig-{index}.csv")
+
+
+def judge(sample: Sample, found: dict[str, Estimate]) -> list[Judged]:
+    """Every drawn column of the sample against what identify found."""
+    return [Judged(sample.index, c, v, found[c]) for c, v in sample.values.items()]
+
+
 def study(campaign: Campaign, indices: list[int], folder: Path) -> list[Judged]:
     """Samples `indices` of the campaign flown (logs in `folder`) and identified, every drawn column judged."""
-    base = resolve(campaign.uncertainty, Path(campaign.source).parent)
     out = []
     for i in indices:
-        sample = draw(campaign, i)
-        unc, sensors = apply(sample, base.uncertainty, base.sensors)
-        log = fly_excitation(unc, sensors, sample.plant_seed, folder / f"rig-{i}.csv")
-        found, _ = identify([log])
-        out += [Judged(i, c, v, found[c]) for c, v in sample.values.items()]
+        sample, log = fly_sample(campaign, i, folder)
+        out += judge(sample, identify([log])[0])
     return out
 
 
