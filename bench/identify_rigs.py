@@ -48,7 +48,8 @@ def main() -> None:
     summary = identified.coverage(rows)
     print(f"{args.rigs} rigs of {args.campaign.name} (samples {args.first}-{args.first + args.rigs - 1})")
     print(f"{'column':<28} {'observable':>10} {'in interval':>12} {'in tolerance':>13}")
-    for c, d in summary["columns"].items():  # type: ignore[union-attr]
+    columns: dict[str, dict[str, int]] = summary["columns"]  # type: ignore[assignment]
+    for c, d in columns.items():
         print(f"{c:<28} {d['observable']:>6} / {d['rigs']:<3} {d['in_interval']:>12} {d['in_tolerance']:>13}")
     share = float(summary["in_interval_share"])  # type: ignore[arg-type]
     print(f"observable {summary['observable']}: inside their interval {share:.1%}, within tolerance {summary['in_tolerance']}")

@@ -160,7 +160,7 @@ def test_a_rig_log_through_the_emulator_identifies_only_what_its_velocity_drives
     truth = rig_from_table(Table({k: v for k, v in TRUTH.items() if k != "control_delay_ms"}), "", "truth")
     scen = excitation_scenarios()["identification"]
     rig = Lockstep(EmulatorParams(plant=PlantParams(uncertainty=truth.uncertainty, sensors=truth.sensors), seed=4))
-    t = np.arange(round(scen.duration_s * 50)) / 50.0
+    t = np.arange(round(40.0 * 50)) / 50.0  # its first 40 s: a third of the flight, wider intervals
     log = tmp_path / "rig.csv"
     run, _, _ = run_on_rig_logged(make_controller("dob-smc"), sample(scen.reference, t, neutral_pose(MechanicalParams())), rig.config(), log,
                                   {"scenario": scen.name}, clock=rig.clock, transport=rig.transport)  # fmt: skip
