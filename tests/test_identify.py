@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smp_flightsim.campaign.identified import study
+from smp_flightsim.campaign.identified import coverage, study
 from smp_flightsim.campaign.spec import draw, load_campaign
 from smp_flightsim.closedloop.logged import simulate_logged
 from smp_flightsim.closedloop.loop import SimConfig
@@ -109,7 +109,7 @@ DRAWN = [200, 201, 202, 203, 204]
 def test_rigs_drawn_from_the_campaign_table_are_found_within_their_intervals(tmp_path):
     rows = study(load_campaign(ROOT / "campaigns" / "robustness-200.toml"), DRAWN, tmp_path)
     seen = [r for r in rows if r.estimate.observable]
-    inside = sum(r.in_interval for r in seen) / len(seen)
+    inside = coverage(rows)["in_interval_share"]
     assert inside >= 0.9, (inside, [(r.index, r.column, r.truth, r.estimate) for r in seen if not r.in_interval])
     assert all(r.in_tolerance for r in seen), [(r.index, r.column, r.truth, r.estimate) for r in seen if not r.in_tolerance]
     always = {"friction_n_m_roll", "inertia_axial_kg_m2", "inertia_transverse_kg_m2", "mass_kg", "com_offset_mm_z", "imu_angle_noise_deg", "control_delay_ms"}

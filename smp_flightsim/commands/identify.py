@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from smp_flightsim.commands import options
@@ -45,7 +46,7 @@ def _compare(args: argparse.Namespace) -> int:
     baseline = options.rig_of(args.against, "--against")
     models = [Model.of(rig), Model.of(baseline)]
     if models[0].name == models[1].name:
-        models[1] = Model(f"{models[1].name} (--against)", models[1].theta, models[1].mass, models[1].delay_s, models[1].kinematic)
+        models[1] = replace(models[1], name=f"{models[1].name} (--against)")
     try:
         fits = compare(models, list(args.logs))
     except IdentifyError as exc:

@@ -21,10 +21,9 @@ from smp_flightsim.paper.regress import (
     SEEDS,
     BaselineError,
     Table,
-    baseline_rig,
     cell,
     compare,
-    load_baseline,
+    read_baseline,
     render,
     rig_identity,
     save_baseline,
@@ -85,8 +84,7 @@ def check(
     old: Table = {}
     if not update or path.exists():
         try:
-            old = load_baseline(path)
-            measured_on = baseline_rig(path)
+            old, measured_on = read_baseline(path)
         except BaselineError as exc:
             if not update:
                 raise UserError(str(exc)) from None

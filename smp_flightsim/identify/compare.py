@@ -59,6 +59,10 @@ class Model:
         kinematic = np.array([at("wheel_slip_1"), at("wheel_slip_2"), at("wheel_slip_3"), at("sphere_flattening"), at("coupling_error")])
         return Model(rig.name, theta, mass, 1e-3 * at("control_delay_ms"), kinematic)
 
+    def instantaneous(self, sig: Signals) -> Signals:
+        """The log's signals with the drive rate at each instant under this model (`estimate.sharpened`)."""
+        return est.sharpened([sig], float(self.theta[0]), float(self.theta[1]), self.delay_s)[0]
+
 
 def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
     """MATLAB's fit: 100 (1 - |y - y_hat| / |y - mean(y)|) (minus infinity for a constant y)."""
@@ -67,24 +71,21 @@ def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
 
 
 def predictions(sig: Signals, model: Model, ahrs_delay_s: float, g: float) -> tuple[np.ndarray, np.ndarray]:
-    """(measured, predicted), each (m, 9) over the channels u1..u6, p, q, r (rows: the instants both cover)."""
-    dyn = est.Dynamics(model.theta, np.zeros((8, 8)), model.mass, 0.0, model.delay_s, model.delay_s, model.delay_s, np.zeros((1, 3)))
-    sig = est.sharpened([sig], dyn)[0]
-    cols, base = est._kin_columns(sig, float(model.kinematic[3]))
-    kin = model.kinematic.copy()
-    kin[3] = 0.0  # the flattening is in base already, at its value
-    true_rate = base + np.einsum("nak,k->na", cols, kin)
-    x_rot, x_lin = est._dyn_rows(sig, true_rate, np.zeros(3), g)
+    """(measured, predicted), each (m, 9) over the channels u1..u6, p, q, r (rows: the instants
+    both cover), from a log's signals with the drive rate made instantaneous by this model
+    (`Model.instantaneous`)."""
+    true_rate = est.slipped_rate(sig, model.kinematic)
+    x_rot, x_lin = est.dyn_rows(sig, true_rate, np.zeros(3), g)
     m = len(sig.t) - 2
     u_hat = np.column_stack([(model.mass * x_lin).reshape(m, 3), (x_rot @ model.theta).reshape(m, 3)])
-    u_meas = est._delayed_kernel_mean(sig, model.delay_s)[sig.inner]
+    u_meas = est.delayed_kernel_mean(sig, model.delay_s)[sig.inner]
     # one step of the rotational dynamics from the AHRS's rate at t_k to t_k+1, the commands delayed
-    at = est._held_integrals(sig, model.delay_s)
+    at = est.held_integrals(sig, model.delay_s)
     t, dt = sig.t - ahrs_delay_s, sig.dt
     u_mean = (at(t[1:])[1] - at(t[:-1])[1]) / dt  # (n-1, 6): u(t - d) averaged over each step
-    w = est._shift(true_rate, sig.t, ahrs_delay_s)
+    w = est.shift(true_rate, sig.t, ahrs_delay_s)
     wm = 0.5 * (w[1:] + w[:-1])
-    b = est._shift(sig.gravity_dir, sig.t, ahrs_delay_s)
+    b = est.shift(sig.gravity_dir, sig.t, ahrs_delay_s)
     bm = 0.5 * (b[1:] + b[:-1]) * g
     ia, it = model.theta[0], model.theta[1]
     r = model.theta[2:5]
@@ -120,7 +121,7 @@ def compare(models: list[Model], paths: list[Path], mech: MechanicalParams = Mec
         moving |= {c: bool(r >= MOVING_RATE_RAD_S) for c, r in zip(CHANNELS[6:9], rate_rms)}
         fits = {}
         for model in models:
-            y, y_hat = predictions(sig, model, lag, mech.gravity_m_s2)
+            y, y_hat = predictions(model.instantaneous(sig), model, lag, mech.gravity_m_s2)
             fits[model.name] = {c: fit_percent(y[:, j], y_hat[:, j]) for j, c in enumerate(CHANNELS)}
         out.append(LogFit(path, moving, fits))
     return out

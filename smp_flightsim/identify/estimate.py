@@ -165,7 +165,7 @@ class Kinematics:
     slip_models: list[np.ndarray]  # per log (n, 3): the deterministic slip at each instant (no lag), rad/s
 
 
-def _shift(x: np.ndarray, t: np.ndarray, delay: float) -> np.ndarray:
+def shift(x: np.ndarray, t: np.ndarray, delay: float) -> np.ndarray:
     """x (n, ...) at t - delay by linear interpolation along time (the first row held before t_0)."""
     flat = x.reshape(len(t), -1)
     out = np.column_stack([np.interp(t - delay, t, flat[:, j]) for j in range(flat.shape[1])])
@@ -178,7 +178,7 @@ def _excess(contact_z: np.ndarray, flattening: float) -> np.ndarray:
     return np.sqrt(1.0 + contact_z**2 * g) - 1.0
 
 
-def _kin_columns(sig: Signals, flattening: float) -> tuple[np.ndarray, np.ndarray]:
+def kin_columns(sig: Signals, flattening: float) -> tuple[np.ndarray, np.ndarray]:
     """(n, 3, 5) regressors of [s1, s2, s3, f, c] about the flattening given, and (n, 3) the model's
     part without them (omega_v and the flattening's excess at the given f)."""
     n = len(sig.t)
@@ -209,6 +209,14 @@ class Whitening:
         return signal.lfilter([1.0, -self.rho], [1.0, -self.theta[axis]], x, axis=0) / self.scale[axis]
 
 
+def slipped_rate(sig: Signals, params: np.ndarray) -> np.ndarray:
+    """(n, 3) the drive rate with the slip of stage 1's params [s1, s2, s3, f, c] (Eq. 1's slip terms)."""
+    cols, base = kin_columns(sig, float(params[3]))
+    linear = np.array(params, dtype=np.float64)
+    linear[3] = 0.0  # the flattening is in base already, at its value
+    return base + np.einsum("nak,k->na", cols, linear)
+
+
 def kinematics(sigs: list[Signals], whiten: Whitening | None = None) -> Kinematics:
     """Stage 1 (module docstring) over all logs at once (a bias per log and axis); with `whiten`
     generalised least squares (stage 2's model of the residual), else ordinary."""
@@ -216,15 +224,15 @@ def kinematics(sigs: list[Signals], whiten: Whitening | None = None) -> Kinemati
     best_delay = 0.0
     for it in range(4):
         f0 = float(theta[3])
-        parts = [_kin_columns(s, f0) for s in sigs]
+        parts = [kin_columns(s, f0) for s in sigs]
         delays = AHRS_DELAYS_S if it == 0 else [best_delay]
         best = None
         for delay in delays:
             rows_x, rows_y = [], []
             for j, (s, (cols, base)) in enumerate(zip(sigs, parts)):
                 inner = s.inner
-                c = _shift(cols, s.t, delay)[inner]
-                b = _shift(base, s.t, delay)[inner]
+                c = shift(cols, s.t, delay)[inner]
+                b = shift(base, s.t, delay)[inner]
                 y = s.gyro[inner] - b + np.einsum("nak,k->na", c[:, :, 3:4], [f0])
                 m = len(y)
                 bias_cols = np.zeros((m, 3, 3 * len(sigs)))
@@ -252,12 +260,11 @@ def kinematics(sigs: list[Signals], whiten: Whitening | None = None) -> Kinemati
     cov = hac_covariance(x, e, lags, groups)[:5, :5]
     residuals, slip_models = [], []
     for j, s in enumerate(sigs):
-        cols, base = _kin_columns(s, float(theta[3]))
-        model = base + np.einsum("nak,k->na", cols, theta - np.array([0, 0, 0, theta[3], 0]))
+        model = slipped_rate(s, theta)
         slip_models.append(model - s.omega_v)
         bias = sol[5 + 3 * j : 8 + 3 * j]
         r = np.full((len(s.t), 3), np.nan)
-        r[s.inner] = s.gyro[s.inner] - _shift(model, s.t, best_delay)[s.inner] - bias
+        r[s.inner] = s.gyro[s.inner] - shift(model, s.t, best_delay)[s.inner] - bias
         residuals.append(r)
     return Kinematics(theta[0:3].copy(), float(theta[3]), float(theta[4]), best_delay, cov, residuals, slip_models)
 
@@ -278,7 +285,7 @@ class Noise:
 
 
 @dataclass(frozen=True)
-class _AhrsFilter:
+class AhrsFilter:
     """The AHRS's first-order low-pass y += a (x - y) at its rate, seen on the control grid."""
 
     a: float
@@ -287,10 +294,10 @@ class _AhrsFilter:
     imu_per_control: float  # AHRS samples per control period m
 
     @staticmethod
-    def of(sig: Signals) -> _AhrsFilter:
+    def of(sig: Signals) -> AhrsFilter:
         a = lowpass_alpha(sig.lowpass_hz, 1.0 / sig.imu_rate_hz)
         m = sig.imu_rate_hz * sig.dt
-        return _AhrsFilter(a, a / (2.0 - a), (1.0 - a) ** max(round(m), 1), m)
+        return AhrsFilter(a, a / (2.0 - a), (1.0 - a) ** max(round(m), 1), m)
 
     def gain2(self, w: np.ndarray) -> np.ndarray:
         """|H|^2 of the filter at the control grid's angular frequencies w (rad per control period)."""
@@ -298,7 +305,7 @@ class _AhrsFilter:
         return np.abs(self.a / (1.0 - (1.0 - self.a) * z)) ** 2
 
 
-def _log_spectrum(x: np.ndarray, w: np.ndarray, f: _AhrsFilter, dt: float) -> np.ndarray:
+def log_spectrum(x: np.ndarray, w: np.ndarray, f: AhrsFilter, dt: float) -> np.ndarray:
     """log S (3, nf) of the residual's model at w: x = [sigma_roll..yaw^2 in (deg/s)^2 (their
     size: the variances may be nil), log tau, log sigma_n]."""
     var, tau, sn = np.abs(x[0:3]) * DEG**2, math.exp(x[3]), math.exp(x[4])
@@ -311,7 +318,7 @@ def _log_spectrum(x: np.ndarray, w: np.ndarray, f: _AhrsFilter, dt: float) -> np
 def noise(sigs: list[Signals], kin: Kinematics) -> Noise:
     """Stage 2 (module docstring): the Whittle likelihood of the residuals' periodograms."""
     dt = sigs[0].dt
-    filt = _AhrsFilter.of(sigs[0])
+    filt = AhrsFilter.of(sigs[0])
     grams = []  # (w, I (3, nf)) per log, the zero frequency (the bias) left out
     for r in kin.residuals:
         e = r[np.all(np.isfinite(r), axis=1)]
@@ -322,7 +329,7 @@ def noise(sigs: list[Signals], kin: Kinematics) -> Noise:
     def nll(x: np.ndarray) -> float:
         total = 0.0
         for w, gram in grams:
-            ls = _log_spectrum(x, w, filt, dt)
+            ls = log_spectrum(x, w, filt, dt)
             total += float(np.sum(ls + gram * np.exp(-ls)))
         return total
 
@@ -338,7 +345,7 @@ def noise(sigs: list[Signals], kin: Kinematics) -> Noise:
         dx = np.zeros_like(x)
         dx[k] = step
         lo = x - dx if k >= 3 or x[k] >= step else x
-        grads.append(np.concatenate([((_log_spectrum(x + dx, w, filt, dt) - _log_spectrum(lo, w, filt, dt)) / (x[k] + step - lo[k])).ravel() for w, _ in grams]))
+        grads.append(np.concatenate([((log_spectrum(x + dx, w, filt, dt) - log_spectrum(lo, w, filt, dt)) / (x[k] + step - lo[k])).ravel() for w, _ in grams]))
     g = np.array(grads)
     sd = np.sqrt(np.diag(np.linalg.pinv(g @ g.T)))
     sigma, tau, sn = np.sqrt(x[0:3]) * DEG, math.exp(x[3]), math.exp(x[4])
@@ -373,13 +380,13 @@ def _smoothed(residuals: list[np.ndarray], sigma: np.ndarray, rho: float, noise_
     return out, ps, Whitening(rho, rho * (1 - k), np.sqrt(p + r))
 
 
-def _angle_noise(sigs: list[Signals], kin: Kinematics, ou: list[np.ndarray], filt: _AhrsFilter) -> tuple[float, float]:
+def _angle_noise(sigs: list[Signals], kin: Kinematics, ou: list[np.ndarray], filt: AhrsFilter) -> tuple[float, float]:
     """The AHRS angle noise from the attitude's steps: the step's rotation vector log(q_k^-1 q_k+1)
     less the modelled rate's integral; the filtered white noise e makes it e_k+1 - e_k, whose
-    variance is 2 kappa sigma^2 (1 - r1) (`_AhrsFilter`)."""
+    variance is 2 kappa sigma^2 (1 - r1) (`AhrsFilter`)."""
     steps = []
     for s, slip, o in zip(sigs, kin.slip_models, ou):
-        model = _shift(s.omega_v + slip + o, s.t, kin.ahrs_delay_s)
+        model = shift(s.omega_v + slip + o, s.t, kin.ahrs_delay_s)
         mid = 0.5 * (model[1:] + model[:-1]) * s.dt
         d = np.zeros((len(s.t) - 1, 3))
         dq, v = np.empty(4), np.empty(3)
@@ -405,7 +412,6 @@ class Dynamics:
     delay_s: float
     delay_low_s: float
     delay_high_s: float
-    rate_offsets: np.ndarray  # (logs, 3) rad/s: the true rate less stage 2's estimate, per log and axis
 
 
 def _double_integral(u: np.ndarray, dt: float, pad: int) -> tuple[np.ndarray, np.ndarray]:
@@ -417,7 +423,7 @@ def _double_integral(u: np.ndarray, dt: float, pad: int) -> tuple[np.ndarray, np
     return u1, u2
 
 
-def _held_integrals(sig: Signals, delay: float) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+def held_integrals(sig: Signals, delay: float) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """The double and first integrals (U2, U1) of u(t - delay) at given times, exact for u held
     over each period (the first command acting before t_0, as the plant takes it)."""
     dt = sig.dt
@@ -434,26 +440,26 @@ def _held_integrals(sig: Signals, delay: float) -> Callable[[np.ndarray], tuple[
     return at
 
 
-def _delayed_kernel_mean(sig: Signals, delay: float) -> np.ndarray:
+def delayed_kernel_mean(sig: Signals, delay: float) -> np.ndarray:
     """(n, 6): the triangle-kernel mean (1 / T^2) int Phi_k(t) u(t - d) dt at each instant, rows
     1..n-2 valid: the second difference of U2."""
-    at, t, dt = _held_integrals(sig, delay), sig.t, sig.dt
+    at, t, dt = held_integrals(sig, delay), sig.t, sig.dt
     out = np.zeros((len(t), 6))
     out[1:-1] = (at(t[2:])[0] - 2 * at(t[1:-1])[0] + at(t[:-2])[0]) / dt**2
     return out
 
 
-def sharpened(sigs: list[Signals], dyn: Dynamics) -> list[Signals]:
+def sharpened(sigs: list[Signals], inertia_axial: float, inertia_transverse: float, delay_s: float) -> list[Signals]:
     """The logs with the drive rate at each instant instead of its mean over the central
     difference's two periods. That mean is omega(t_k) + (1 / 2T) int_-T^T alpha(t_k + y) (T - |y|)
     sgn(y) dy; the command's part of the acceleration alpha jumps each period (it is held), which
     makes the difference a noise of about 0.02 deg/s, as large as the AHRS's; it is taken out with
-    the identified inertia and delay: I^-1 (U2(t + T) - U2(t - T) - 2 T U1(t)) / 2T. (The stages'
-    rates, done alike, moved no estimate: their part of the rotation is the coupling's, small.)"""
-    inertia = np.array([dyn.theta[0], dyn.theta[1], dyn.theta[1]])
+    the inertia and delay given (kg m^2, s): I^-1 (U2(t + T) - U2(t - T) - 2 T U1(t)) / 2T. (The
+    stages' rates, done alike, moved no estimate: their part of the rotation is the coupling's, small.)"""
+    inertia = np.array([inertia_axial, inertia_transverse, inertia_transverse])
     out = []
     for sig in sigs:
-        at, t, dt = _held_integrals(sig, dyn.delay_s), sig.t, sig.dt
+        at, t, dt = held_integrals(sig, delay_s), sig.t, sig.dt
         anti = np.zeros((len(t), 3))
         anti[1:-1] = ((at(t[2:])[0] - at(t[:-2])[0] - 2 * dt * at(t[1:-1])[1]) / (2 * dt))[:, 3:6]
         out.append(replace(sig, omega_v=sig.omega_v - anti / inertia))
@@ -486,7 +492,7 @@ def _kernel_sign(w: np.ndarray, error_var: np.ndarray, sub: int = 20) -> np.ndar
     return out
 
 
-def _dyn_rows(sig: Signals, true_rate: np.ndarray, error_var: np.ndarray, g: float) -> tuple[np.ndarray, np.ndarray]:
+def dyn_rows(sig: Signals, true_rate: np.ndarray, error_var: np.ndarray, g: float) -> tuple[np.ndarray, np.ndarray]:
     """The rotational regressors (3 m, 8) and the translational one (3 m,) of the inner rows."""
     inner = sig.inner
     a = sig.accel_rot[inner]
@@ -522,7 +528,7 @@ def dynamics(sigs: list[Signals], kin: Kinematics, noise_est: Noise, mech: Mecha
     def regressors(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rotational regressors, the translational one, and the rotational rows' derivatives
         by each offset per unit friction (3 m, 3 logs)."""
-        rows = [_dyn_rows(s, w + c, noise_est.ou_post_var, g) for s, w, c in zip(sigs, true_rates, offsets)]
+        rows = [dyn_rows(s, w + c, noise_est.ou_post_var, g) for s, w, c in zip(sigs, true_rates, offsets)]
         h = 1e-5
         d_sign = np.zeros((sum(sizes), 3 * len(sigs)))
         at = 0
@@ -536,7 +542,7 @@ def dynamics(sigs: list[Signals], kin: Kinematics, noise_est: Noise, mech: Mecha
     x_rot, x_lin, d_sign = regressors(offsets)
     step = sigs[0].plant_dt
     delays = np.arange(0.0, MAX_DELAY_S + step / 2, step)
-    commands = {float(d): np.vstack([_delayed_kernel_mean(s, float(d))[s.inner] for s in sigs]) for d in delays}
+    commands = {float(d): np.vstack([delayed_kernel_mean(s, float(d))[s.inner] for s in sigs]) for d in delays}
 
     def offset_columns(theta: np.ndarray) -> np.ndarray:
         friction = np.tile(theta[5:8], len(sigs))
@@ -578,7 +584,7 @@ def dynamics(sigs: list[Signals], kin: Kinematics, noise_est: Noise, mech: Mecha
     limit = score[k] + stats.chi2.ppf(0.95, 1) * inflation
     inside = np.nonzero(score <= limit)[0]
     lo, hi = delays[inside.min()], delays[inside.max()]
-    return Dynamics(theta, cov, mass, Z95 * math.sqrt(mass_var), float(delays[k]), float(lo - step / 2), float(hi + step / 2), offsets)
+    return Dynamics(theta, cov, mass, Z95 * math.sqrt(mass_var), float(delays[k]), float(lo - step / 2), float(hi + step / 2))
 
 
 def _long_run_ratio(e: np.ndarray, lags: int, groups: np.ndarray) -> float:

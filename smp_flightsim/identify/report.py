@@ -41,13 +41,13 @@ def figures(found: Identified, mech: MechanicalParams = MechanicalParams()) -> t
     sharp = sig
     if dyn is not None:
         model_of = Model("identified", dyn.theta, dyn.mass, dyn.delay_s, np.array([*kin.slip, kin.flattening, kin.coupling]))
-        y, y_hat = predictions(sig, model_of, kin.ahrs_delay_s, mech.gravity_m_s2)
+        sharp = model_of.instantaneous(sig)
+        y, y_hat = predictions(sharp, model_of, kin.ahrs_delay_s, mech.gravity_m_s2)
         fits = {c: fit_percent(y[:, j], y_hat[:, j]) for j, c in enumerate(CHANNELS)}
         figs.append(Figure("commands", "Drive commands: the log's and the identified model's from the measured motion", sig.t[sig.inner],
                            tuple((f"{c} ({fits[c]:.1f} % fit)", UNITS[j], (("log", y[:, j]), ("model", y_hat[:, j]), ("error", y_hat[:, j] - y[:, j])))
                                  for j, c in enumerate(CHANNELS[:6]))))  # fmt: skip
-        sharp = est.sharpened([sig], dyn)[0]
-    model = est._shift(sharp.omega_v + kin.slip_models[0] + noise.ou[0], sig.t, kin.ahrs_delay_s)
+    model = est.shift(sharp.omega_v + kin.slip_models[0] + noise.ou[0], sig.t, kin.ahrs_delay_s)
     inner = slice(2, len(sig.t) - 2)
     rates = Figure("rates", "AHRS body rates and the model's (drive rate, slip, random slip, AHRS lag)", sig.t[inner],
                    tuple((a, "deg/s", (("AHRS", np.degrees(sig.gyro[inner, i])), ("model", np.degrees(model[inner, i])),
@@ -58,7 +58,7 @@ def figures(found: Identified, mech: MechanicalParams = MechanicalParams()) -> t
     gram = np.abs(np.fft.rfft(r - r.mean(axis=0), axis=0)[1 : (n - 1) // 2 + 1]) ** 2 / n
     w = 2 * np.pi * np.arange(1, len(gram) + 1) / n
     x = np.array([*(noise.ou_std / est.DEG) ** 2, math.log(noise.ou_tau_s), math.log(noise.rate_noise)])
-    spectrum = np.exp(est._log_spectrum(x, w, est._AhrsFilter.of(sig), sig.dt)).T
+    spectrum = np.exp(est.log_spectrum(x, w, est.AhrsFilter.of(sig), sig.dt)).T
     edges = np.unique(np.geomspace(1, len(w), 60).astype(int)) - 1
     banded = np.array([gram[a:b].mean(axis=0) for a, b in zip(edges[:-1], edges[1:])])
     f_hz = np.array([w[a:b].mean() for a, b in zip(edges[:-1], edges[1:])]) / (2 * np.pi * sig.dt)

@@ -52,14 +52,13 @@ def identify_logs(paths: list[Path], mech: MechanicalParams = MechanicalParams()
     if not sigs[0].forces:
         # Eq. (2) does not hold for u: the kinematics and the noise only, on the drive rate made
         # instantaneous with the nominal model the set-points integrate (hardware/setpoints.py)
-        nominal = np.array([mech.inertia_axial_kg_m2, mech.inertia_transverse_kg_m2, 0, 0, 0, 0, 0, 0])
-        sigs = est.sharpened(sigs, est.Dynamics(nominal, np.zeros((8, 8)), mech.mass_kg, 0.0, 0.0, 0.0, 0.0, np.zeros((len(sigs), 3))))
+        sigs = est.sharpened(sigs, mech.inertia_axial_kg_m2, mech.inertia_transverse_kg_m2, 0.0)
         kin = est.kinematics(sigs, noise.whitening)
         noise = est.noise(sigs, kin)
         return Identified(_columns(kin, noise, None, mech, all(x.ahrs_known for x in sigs)), raw, kin, noise, None)
     dyn = est.dynamics(sigs, kin, noise, mech)
     # once more on the drive rate at the instants, which needs the inertia and delay just found
-    sigs = est.sharpened(sigs, dyn)
+    sigs = est.sharpened(sigs, float(dyn.theta[0]), float(dyn.theta[1]), dyn.delay_s)
     kin = est.kinematics(sigs, noise.whitening)
     noise = est.noise(sigs, kin)
     dyn = est.dynamics(sigs, kin, noise, mech)

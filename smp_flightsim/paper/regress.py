@@ -63,6 +63,12 @@ class Row:
 
 
 def load_baseline(path: Path) -> Table:
+    """The baseline's e_Max table (`read_baseline`)."""
+    return read_baseline(path)[0]
+
+
+def read_baseline(path: Path) -> tuple[Table, str]:
+    """The baseline's e_Max table and the rig it was measured on; BaselineError naming the file."""
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -79,6 +85,9 @@ def load_baseline(path: Path) -> Table:
     table = data.get("emax")
     if not isinstance(table, dict):
         raise BaselineError(f"{path}: missing 'emax' table")
+    rig = data.get("rig", "rig")
+    if not isinstance(rig, str):
+        raise BaselineError(f"{path}: rig must name the rig the baseline was measured on, got {rig!r}")
     number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0  # noqa: E731
     out: Table = {}
     for scen, ctrls in table.items():
@@ -94,7 +103,7 @@ def load_baseline(path: Path) -> Table:
                     raise BaselineError(f"{path}: emax.{scen}.{ctrl}.{axis} must be a known axis with "
                                         + ("a number >= 0" if version == 1 else "a median and a spread >= 0"))  # fmt: skip
                 out.setdefault(scen, {}).setdefault(ctrl, {})[axis] = {"median": float(v["median"]), "spread": float(v["spread"])}
-    return out
+    return out, rig
 
 
 def rig_identity(rig: Rig) -> str:
@@ -103,12 +112,6 @@ def rig_identity(rig: Rig) -> str:
     if not rig.source:
         return rig.name
     return f"{rig.name} {hashlib.sha256(dumps(rig).encode()).hexdigest()[:12]}"
-
-
-def baseline_rig(path: Path) -> str:
-    """The rig a (readable) baseline was measured on."""
-    data = json.loads(path.read_text())
-    return str(data.get("rig", "rig"))
 
 
 def save_baseline(path: Path, table: Table, rig: str = "rig") -> None:
