@@ -54,13 +54,13 @@ def _compare(args: argparse.Namespace) -> int:
     worst: dict[str, float] = {m.name: math.inf for m in models}
     for lf in fits:
         print(f"{lf.path}: fit per cent, one control step ahead (still axes in brackets)")
-        print(f"  {'model':<24}" + "".join(f"{c:>9}" for c in CHANNELS))
+        print(f"  {'model':<24}" + "".join(f"{c:>11}" for c in CHANNELS))
         for m in models:
             cells = []
             for c in CHANNELS:
                 v = lf.fits[m.name][c]
                 cell = f"{v:.1f}" if math.isfinite(v) else "-"
-                cells.append(f"{cell if lf.moving[c] else '(' + cell + ')':>9}")
+                cells.append(f"{cell if lf.moving[c] else '(' + cell + ')':>11}")
                 if lf.moving[c] and c.startswith("u"):
                     worst[m.name] = min(worst[m.name], v)
             print(f"  {m.name:<24}" + "".join(cells))
